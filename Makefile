@@ -1,0 +1,45 @@
+# skillbank: every target sets itself up on a fresh machine (virtual environment in .venv,
+# packages pinned by requirements.lock). Nothing relies on packages installed by hand.
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-$(shell cat pyproject.toml requirements.lock | sha256sum | cut -c1-16)
+
+# numba's compile cache: writable and kept between runs, so sktime's kernels compile once
+export NUMBA_CACHE_DIR ?= $(CURDIR)/.cache/numba
+export MUJOCO_GL ?= egl
+
+.PHONY: install run test ui bench lock clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml requirements.lock
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade "pip==26.3"
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -c requirements.lock -e ".[dev]"
+	$(BIN)/python -m pip check
+	@rm -f $(VENV)/.installed-*
+	@touch $@
+
+run: install  ## simulate the default plan, materialise every asset, print where the reports are
+	$(BIN)/skillbank simulate
+	$(BIN)/skillbank run
+
+test: install  ## the whole test suite
+	$(BIN)/python -m pytest
+
+ui: install  ## the Dagster UI on the same data (http://127.0.0.1:3000)
+	$(BIN)/skillbank ui
+
+bench: install  ## speed measurements, side by side with their baselines
+	$(BIN)/python benchmarks/bench_simulate.py
+
+lock:  ## re-resolve the pinned set from pyproject.toml into requirements.lock
+	rm -rf .venv-lock && $(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/pip install --quiet -e ".[dev]"
+	(echo "# Every package of the tested set, as resolved by pip for Python 3.11 (make lock rewrites it)."; \
+	 .venv-lock/bin/pip freeze --exclude-editable) > requirements.lock
+	rm -rf .venv-lock
+
+clean:
+	rm -rf $(VENV) .cache .pytest_cache

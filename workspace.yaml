@@ -1,0 +1,6 @@
+load_from:
+  - python_module:
+      module_name: pipelines.definitions
+      attribute: defs
+      location_name: skillbank
+      working_directory: .
