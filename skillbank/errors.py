@@ -1,0 +1,28 @@
+"""Named exceptions of skillbank, so callers can tell bad input from bugs."""
+
+
+class SkillbankError(Exception):
+    """Base class of every error skillbank raises on purpose."""
+
+
+class PlanError(SkillbankError):
+    """A session plan is malformed or asks for something impossible.
+
+    The message names the plan file and the offending field.
+    """
+
+    def __init__(self, plan: str, field: str, problem: str):
+        self.plan, self.field, self.problem = plan, field, problem
+        super().__init__(f"{plan}: {field}: {problem}")
+
+
+class UnreachableError(SkillbankError):
+    """A TCP target lies outside what the FR3 can reach with its joint limits."""
+
+
+class RecordingError(SkillbankError):
+    """A recording cannot be read: the message names the file and what is wrong."""
+
+    def __init__(self, path, problem: str):
+        self.path, self.problem = str(path), problem
+        super().__init__(f"{path}: {problem}")

@@ -1,0 +1,72 @@
+"""SKILLBANK_HOME: the one data root. Everything the pipeline reads or writes lives under it.
+
+Default: the repository's ``datasets/``. Two homes never share a file, so tests and
+benchmarks point it at a temporary folder.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_HOME = REPO_ROOT / "datasets"
+BUNDLED_PLANS = DEFAULT_HOME / "plans"
+DEFAULT_PLAN = "thesis"
+
+
+@dataclass(frozen=True)
+class Home:
+    root: Path
+
+    @classmethod
+    def from_env(cls) -> "Home":
+        return cls(Path(os.environ.get("SKILLBANK_HOME") or DEFAULT_HOME).expanduser().resolve())
+
+    @property
+    def plans(self) -> Path:
+        return self.root / "plans"
+
+    @property
+    def raw(self) -> Path:
+        """Recordings: simulated sessions and copied bags (``raw/<plan>/<id>.mcap``)."""
+        return self.root / "raw"
+
+    @property
+    def inbox(self) -> Path:
+        """Where a lab drops new recordings."""
+        return self.root / "inbox"
+
+    @property
+    def annotations(self) -> Path:
+        return self.root / "annotations"
+
+    @property
+    def lake(self) -> Path:
+        """Parquet tables, one folder per asset."""
+        return self.root / "lake"
+
+    @property
+    def reports(self) -> Path:
+        return self.lake / "reports"
+
+    @property
+    def models(self) -> Path:
+        return self.root / "models"
+
+    @property
+    def dagster_home(self) -> Path:
+        """The Dagster instance (runs, event log, schedules) that belongs to this home."""
+        return self.root / "dagster"
+
+    def find_plan(self, plan: str | Path) -> Path:
+        """A plan by path, or by name in this home's plans/ or the bundled ones."""
+        p = Path(plan)
+        if p.suffix in (".yaml", ".yml") or p.exists():
+            return p
+        for folder in (self.plans, BUNDLED_PLANS):
+            candidate = folder / f"{plan}.yaml"
+            if candidate.exists():
+                return candidate
+        return self.plans / f"{plan}.yaml"  # load_plan names it in its error

@@ -1,0 +1,56 @@
+"""Shared fixtures: a temporary SKILLBANK_HOME and a small simulated session, made once."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".cache" / "numba"))
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+SMALL_PLAN = """\
+name: small
+seed: 11
+demonstrators:
+  expert: {profile: expert}
+  novice: {profile: novice}
+tasks:
+  flow: [line_px, updown_z, circle_ccw]
+recordings:
+  - {demonstrators: [expert], skills: [line_py, circle_ccw, z_mirrored], repeats: 1, role: library}
+  - {demonstrators: [novice], skills: [circle_ccw], repeats: 1}
+  - {demonstrators: [novice], tasks: [flow], repeats: 1, size_scale: 0.7}
+"""
+
+
+def write_plan(folder: Path, text: str = SMALL_PLAN, name: str = "small.yaml") -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture
+def home(tmp_path, monkeypatch):
+    """An empty SKILLBANK_HOME of this test's own."""
+    root = tmp_path / "home"
+    root.mkdir()
+    monkeypatch.setenv("SKILLBANK_HOME", str(root))
+    monkeypatch.delenv("DAGSTER_HOME", raising=False)
+    from skillbank.home import Home
+
+    return Home(root)
+
+
+@pytest.fixture(scope="session")
+def small_session(tmp_path_factory):
+    """The small plan simulated once into a home shared (read-only) by the tests."""
+    from skillbank.home import Home
+    from skillbank.sim.plan import expand, load_plan
+    from skillbank.sim.session import simulate_plan
+
+    root = tmp_path_factory.mktemp("small_home")
+    plan = load_plan(write_plan(root / "plans"))
+    specs = expand(plan)
+    results = simulate_plan(specs, Home(root).raw, workers=2)
+    return Home(root), specs, results
