@@ -1,0 +1,105 @@
+"""Run a session plan: simulate each planned recording and write it as ROS 2 MCAP.
+
+Recordings are independent, so they run in worker processes; each one's randomness comes
+from its own seed, so the files are byte-identical whatever the number of workers.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable, Iterator
+
+import numpy as np
+
+from skillbank.recordings.mcap_io import read_ground_truth, write_recording
+from skillbank.sim.demonstrator import hand_motion
+from skillbank.sim.plan import RecordingSpec
+from skillbank.sim.teaching import teach
+
+GROUND_TRUTH_SCHEMA = "skillbank.ground_truth/1"
+
+
+@dataclass(frozen=True)
+class SimulatedRecording:
+    recording_id: str
+    path: Path
+    duration_s: float
+    joint_limit_violations: int
+    skipped: bool  # already on disk from the same spec
+
+
+def recording_path(raw_dir: Path, spec: RecordingSpec) -> Path:
+    return Path(raw_dir) / spec.plan / f"{spec.recording_id}.mcap"
+
+
+def ground_truth(spec: RecordingSpec, motion, violations: int) -> dict:
+    import mujoco
+
+    return {
+        "schema": GROUND_TRUTH_SCHEMA,
+        "recording_id": spec.recording_id,
+        "plan": spec.plan,
+        "plan_seed": spec.plan_seed,
+        "spec_sha256": spec.sha256,
+        "demonstrator": spec.demonstrator,
+        "profile": asdict(spec.profile),
+        "role": spec.role,
+        "kind": spec.kind,
+        "label": spec.label,
+        "skills": motion.skills,
+        "origin_m": np.round(motion.origin, 9).tolist(),
+        "joint_limit_violations": violations,
+        "simulator": f"mujoco {mujoco.__version__}",
+    }
+
+
+def simulate_recording(spec: RecordingSpec, raw_dir: Path) -> SimulatedRecording:
+    """Simulate one planned recording into ``raw_dir/<plan>/<id>.mcap`` (skipped if current)."""
+    path = recording_path(raw_dir, spec)
+    if path.exists():
+        try:
+            known = read_ground_truth(path)
+        except Exception:  # an unreadable old file is simply simulated again
+            known = {}
+        if known.get("spec_sha256") == spec.sha256:
+            return SimulatedRecording(spec.recording_id, path, 0.0, known.get("joint_limit_violations", 0), True)
+    rng = np.random.default_rng(spec.seed)
+    motion = hand_motion(list(spec.sequence), np.array(spec.centre), spec.profile, rng)
+    log = teach(motion.target)
+    violations = log.joint_limit_violations()
+    write_recording(path, log, spec.start_ns, ground_truth(spec, motion, violations))
+    return SimulatedRecording(spec.recording_id, path, motion.duration_s, violations, False)
+
+
+def _run(args) -> SimulatedRecording:
+    return simulate_recording(*args)
+
+
+def simulate_plan(
+    specs: list[RecordingSpec],
+    raw_dir: Path,
+    workers: int | None = None,
+    on_done: Callable[[SimulatedRecording], None] | None = None,
+) -> list[SimulatedRecording]:
+    """Simulate every spec; ``workers`` processes (default: one per core)."""
+    workers = max(1, min(workers or os.cpu_count() or 1, len(specs)))
+    results: dict[str, SimulatedRecording] = {}
+    for result in _iterate(specs, raw_dir, workers):
+        results[result.recording_id] = result
+        if on_done:
+            on_done(result)
+    return [results[s.recording_id] for s in specs]
+
+
+def _iterate(specs, raw_dir, workers) -> Iterator[SimulatedRecording]:
+    jobs = [(s, Path(raw_dir)) for s in specs]
+    if workers == 1:
+        yield from map(_run, jobs)
+        return
+    import multiprocessing
+
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        yield from pool.map(_run, jobs, chunksize=1)
