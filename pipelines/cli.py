@@ -1,0 +1,132 @@
+"""The ``skillbank`` command: simulate sessions, run the pipeline, open the UI.
+
+Every subcommand works on SKILLBANK_HOME (default: the repository's datasets/).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from skillbank.errors import SkillbankError
+from skillbank.home import DEFAULT_PLAN, REPO_ROOT, Home
+
+
+def _print_json(obj) -> None:
+    json.dump(obj, sys.stdout, indent=2, default=str)
+    sys.stdout.write("\n")
+
+
+def cmd_simulate(args) -> int:
+    from tqdm import tqdm
+
+    from skillbank.sim.plan import expand, load_plan
+    from skillbank.sim.session import simulate_plan
+
+    home = Home.from_env()
+    plan = load_plan(home.find_plan(args.plan))
+    if args.seed is not None:
+        plan = plan.model_copy(update={"seed": args.seed})
+    specs = expand(plan)
+    started = time.perf_counter()
+    with tqdm(total=len(specs), desc=f"simulating {plan.name}", unit="rec", disable=args.json or None) as bar:
+        results = simulate_plan(specs, home.raw, workers=args.workers, on_done=lambda r: bar.update())
+    wall = time.perf_counter() - started
+    simulated = [r for r in results if not r.skipped]
+    sim_seconds = sum(r.duration_s for r in simulated)
+    violations = {r.recording_id: r.joint_limit_violations for r in results if r.joint_limit_violations}
+    summary = {
+        "plan": plan.name,
+        "seed": plan.seed,
+        "recordings": len(results),
+        "simulated": len(simulated),
+        "up_to_date": len(results) - len(simulated),
+        "simulated_seconds": round(sim_seconds, 3),
+        "wall_seconds": round(wall, 3),
+        "joint_limit_violations": violations,
+        "folder": str(home.raw / plan.name),
+    }
+    if args.json:
+        _print_json(summary)
+    else:
+        speed = f", {sim_seconds / wall:.0f}x real time" if simulated else ""
+        print(f"{len(results)} recordings of plan {plan.name!r} in {summary['folder']}")
+        print(f"  simulated {len(simulated)} ({sim_seconds:.1f} s of teaching in {wall:.1f} s{speed}), {summary['up_to_date']} already up to date")
+        for rid, n in violations.items():
+            print(f"  warning: {rid}: {n} samples beyond the FR3 joint limits")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from pipelines.environment import prepare_dagster_home
+    from pipelines.runner import run_all
+
+    home = Home.from_env()
+    prepare_dagster_home(home)
+    summary = run_all(home, progress=not args.json)
+    if args.json:
+        _print_json(summary)
+    else:
+        print(f"{summary['recordings']} recordings registered ({summary['new']} new); "
+              f"{len(summary['runs'])} runs, all {'succeeded' if summary['ok'] else 'NOT successful'}")
+        print(f"Parquet lake: {summary['lake']}")
+        for name, path in summary["tables"].items():
+            print(f"  {name}: {path}")
+        print(f"Dagster instance: {os.environ['DAGSTER_HOME']} (open it with `make ui`)")
+    return 0 if summary["ok"] else 1
+
+
+def cmd_ui(args) -> int:
+    from pipelines.environment import prepare_dagster_home
+
+    home = Home.from_env()
+    prepare_dagster_home(home)
+    command = [sys.executable, "-m", "dagster", "dev", "-w", str(REPO_ROOT / "workspace.yaml"),
+               "-h", args.host, "-p", str(args.port)]
+    print(f"Dagster UI on http://{args.host}:{args.port} (instance {os.environ['DAGSTER_HOME']})", flush=True)
+    os.chdir(REPO_ROOT)
+    os.execv(sys.executable, command)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="skillbank",
+        description="Learning from Demonstration on a Franka Research 3: simulate teaching "
+        "sessions, turn recordings into Parquet and models, review the results. "
+        "Data lives under SKILLBANK_HOME (default: the repository's datasets/).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("simulate", help="simulate a session plan into SKILLBANK_HOME/raw/<plan>/")
+    p.add_argument("--plan", default=DEFAULT_PLAN, help="plan name (in plans/) or path to a plan YAML (default: %(default)s)")
+    p.add_argument("--seed", type=int, help="override the plan's seed")
+    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("run", help="register every recording under SKILLBANK_HOME and materialise all assets")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("ui", help="the Dagster UI (dagster dev) on this home's instance")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")
+    p.add_argument("--port", type=int, default=3000)
+    p.set_defaults(func=cmd_ui)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except SkillbankError as exc:
+        print(f"skillbank {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,44 @@
+"""Parquet in the lake: ``<lake>/<asset>/<recording>.parquet`` per partition,
+``<lake>/<asset>.parquet`` otherwise, written atomically."""
+
+from __future__ import annotations
+
+import os
+
+import dagster as dg
+import pandas as pd
+from upath import UPath
+
+from skillbank.home import Home
+
+
+class LakeParquetIOManager(dg.UPathIOManager):
+    extension = ".parquet"
+
+    def handle_output(self, context: dg.OutputContext, obj) -> None:
+        # A batch of recordings (single-run backfill) hands over {partition: table}; the
+        # base class stores only one partition per output.
+        if context.has_asset_partitions and len(context.asset_partition_keys) > 1:
+            folder = self._base_path / self.get_asset_relative_path(context)
+            for key in context.asset_partition_keys:
+                self.dump_to_path(context, obj[key], self.get_path_for_partition(context, folder, key).with_suffix(self.extension))
+            return
+        super().handle_output(context, obj)
+
+    def dump_to_path(self, context: dg.OutputContext, obj: pd.DataFrame, path: UPath) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        obj.to_parquet(tmp, index=False)
+        os.replace(tmp, path)  # readers see the old table or the new one, never a mix
+
+    def load_from_path(self, context: dg.InputContext, path: UPath) -> pd.DataFrame:
+        return pd.read_parquet(path)
+
+
+class LakeIOManager(dg.ConfigurableIOManagerFactory):
+    """The lake under SKILLBANK_HOME (or ``base_path`` when given)."""
+
+    base_path: str = ""
+
+    def create_io_manager(self, context) -> LakeParquetIOManager:
+        return LakeParquetIOManager(base_path=UPath(self.base_path or Home.from_env().lake))

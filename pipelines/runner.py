@@ -1,0 +1,85 @@
+"""``skillbank run``: register the recordings on disk and materialise every asset, in
+process, with the same definitions and instance the UI uses.
+
+Per-recording assets run as one run per contiguous range of partitions (their
+single-run backfill policy loops over the range), then the unpartitioned assets in one
+more run, so the cost is a few runs, not one per recording.
+"""
+
+from __future__ import annotations
+
+import dagster as dg
+
+from assets.partitions import recordings
+from skillbank.home import Home
+from skillbank.recordings.catalog import discover
+
+
+def contiguous_ranges(ordered: list[str], wanted: set[str]) -> list[tuple[str, str]]:
+    """(first, last) of each run of consecutive ``ordered`` keys that are all ``wanted``."""
+    ranges, start, prev = [], None, None
+    for key in ordered:
+        if key in wanted:
+            start = key if start is None else start
+            prev = key
+        elif start is not None:
+            ranges.append((start, prev))
+            start = None
+    if start is not None:
+        ranges.append((start, prev))
+    return ranges
+
+
+def register(instance: dg.DagsterInstance, home: Home) -> tuple[dict, list[str]]:
+    found = discover(home.raw, home.inbox)
+    known = set(instance.get_dynamic_partitions(recordings.name))
+    new = [k for k in found if k not in known]
+    if new:
+        instance.add_dynamic_partitions(recordings.name, new)
+    return found, new
+
+
+QUIET = {"loggers": {"console": {"config": {"log_level": "WARNING"}}}}
+
+
+def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | None = None) -> dict:
+    from pipelines.definitions import defs
+
+    instance = instance or dg.DagsterInstance.get()
+    found, new = register(instance, home)
+    job = defs.resolve_implicit_global_asset_job_def()
+    graph = defs.resolve_asset_graph()
+    partitioned = [k for k in graph.materializable_asset_keys if graph.get(k).partitions_def is not None]
+    unpartitioned = [k for k in graph.materializable_asset_keys if graph.get(k).partitions_def is None]
+
+    runs = []
+    ordered = instance.get_dynamic_partitions(recordings.name)
+    for first, last in contiguous_ranges(ordered, set(found)) if partitioned else []:
+        if progress:
+            print(f"materialising {len(partitioned)} per-recording assets for {first} .. {last}", flush=True)
+        result = job.execute_in_process(
+            instance=instance,
+            asset_selection=partitioned,
+            run_config=QUIET,
+            tags={"dagster/asset_partition_range_start": first, "dagster/asset_partition_range_end": last,
+                  "skillbank/launched_by": "skillbank run"},
+            raise_on_error=False,
+        )
+        runs.append({"run_id": result.run_id, "range": [first, last], "success": result.success})
+    if unpartitioned:
+        if progress:
+            print(f"materialising {len(unpartitioned)} library-wide assets", flush=True)
+        result = job.execute_in_process(
+            instance=instance, asset_selection=unpartitioned, raise_on_error=False, run_config=QUIET,
+            tags={"skillbank/launched_by": "skillbank run"},
+        )
+        runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in unpartitioned], "success": result.success})
+    tables = {k.to_user_string(): str(home.lake / f"{k.to_user_string()}.parquet") for k in unpartitioned}
+    return {
+        "recordings": len(found),
+        "new": len(new),
+        "runs": runs,
+        "ok": all(r["success"] for r in runs),
+        "lake": str(home.lake),
+        "tables": tables,
+    }

@@ -1,0 +1,53 @@
+"""`skillbank run` over a home: every recording registered and catalogued, re-runs stable."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import dagster as dg
+import pandas as pd
+
+from conftest import write_plan
+from skillbank.recordings.catalog import CATALOGUE_COLUMNS
+
+
+def test_run_registers_and_catalogues_every_recording(small_session, home):
+    from pipelines.runner import run_all
+
+    src, specs, results = small_session
+    shutil.copytree(src.raw, home.raw)
+    with dg.instance_for_test() as instance:
+        summary = run_all(home, progress=False, instance=instance)
+        assert summary["ok"] and summary["new"] == len(specs)
+        assert sorted(instance.get_dynamic_partitions("recordings")) == sorted(s.recording_id for s in specs)
+        table = pd.read_parquet(home.lake / "raw_recordings.parquet")
+        assert list(table.columns) == list(CATALOGUE_COLUMNS)
+        assert sorted(table["recording_id"]) == sorted(s.recording_id for s in specs)
+        assert (home.lake / "raw_recording" / f"{specs[0].recording_id}.parquet").exists()
+
+        again = run_all(home, progress=False, instance=instance)
+        assert again["ok"] and again["new"] == 0
+        pd.testing.assert_frame_equal(pd.read_parquet(home.lake / "raw_recordings.parquet"), table)
+
+
+def test_make_run_path_from_the_command_line(home, tmp_path):
+    plan = write_plan(tmp_path, name="cli.yaml", text="""\
+name: cli
+seed: 1
+demonstrators: {expert: {profile: expert}}
+recordings:
+  - {demonstrators: [expert], skills: [line_px, circle_cw], repeats: 1, role: library}
+""")
+    sim = subprocess.run([sys.executable, "-m", "pipelines.cli", "simulate", "--plan", str(plan), "--json"], capture_output=True, text=True)
+    assert sim.returncode == 0, sim.stderr
+    summary = json.loads(sim.stdout)
+    assert summary["recordings"] == 2 and summary["simulated"] == 2
+    assert sorted(p.name for p in (home.raw / "cli").iterdir()) == ["cli-expert-circle_cw-01.mcap", "cli-expert-line_px-01.mcap"]
+
+    run = subprocess.run([sys.executable, "-m", "pipelines.cli", "run", "--json"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    assert out["ok"] and out["recordings"] == 2
+    assert (home.dagster_home / "dagster.yaml").exists()  # a persistent instance inside the home
+    assert len(pd.read_parquet(out["tables"]["raw_recordings"])) == 2
