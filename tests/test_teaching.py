@@ -83,7 +83,7 @@ def test_expert_stops_at_corners_but_tasks_flow_through_skill_boundaries():
     path = z.target - z.origin
     corner = np.array([0.0, 0.2, 0.0])
     at_corner = np.argmin(np.linalg.norm(path - corner, axis=1))
-    speed = smooth_speed(z.target, window=50)
+    speed = smooth_speed(z.target)
     assert speed[at_corner - 150 : at_corner + 150].min() < 0.03 * speed.max()
 
 

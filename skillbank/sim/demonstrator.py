@@ -116,6 +116,11 @@ def band_noise(n: int, rate_hz: float, low_hz: float, high_hz: float, rms: float
     """Gaussian noise (n, 3) limited to [low_hz, high_hz], scaled to ``rms`` per axis."""
     if rms <= 0 or n < 4:
         return np.zeros((n, 3))
+    step = int(rate_hz // (20 * high_hz))
+    if step > 1:  # slow noise: make it on a coarse grid, 20 samples per period, and interpolate
+        coarse = band_noise(n // step + 2, rate_hz / step, low_hz, high_hz, rms, rng)
+        x = np.arange(n) / step
+        return np.column_stack([np.interp(x, np.arange(len(coarse)), coarse[:, i]) for i in range(3)])
     spectrum = np.fft.rfft(rng.standard_normal((n, 3)), axis=0)
     freq = np.fft.rfftfreq(n, 1.0 / rate_hz)
     spectrum[(freq < low_hz) | (freq > high_hz)] = 0.0
@@ -124,21 +129,23 @@ def band_noise(n: int, rate_hz: float, low_hz: float, high_hz: float, rms: float
     return noise * (rms / np.where(std > 0, std, 1.0))
 
 
-def _time_warp(n_nominal: int, rate_hz: float, profile: DemonstratorProfile, n_skills: int, rng) -> np.ndarray:
-    """Nominal motion time (s) reached at each real sample: monotonic, ends at the nominal end."""
-    total = n_nominal / rate_hz
-    n_guess = int(n_nominal * 3) + 1
-    t = np.arange(n_guess) / rate_hz
-    log_speed = band_noise(n_guess, rate_hz, 0.0, 0.4, profile.speed_variation, rng)[:, 0]
-    speed = np.exp(log_speed)
-    speed /= speed.mean()  # speed changes, not a faster demonstration
-    for _ in range(rng.poisson(profile.hesitations_per_skill * n_skills)):
-        centre = rng.uniform(0.1, 0.9) * total
-        width = rng.uniform(*profile.hesitation_s) / 2
-        speed *= 1.0 - 0.92 * np.exp(-0.5 * ((t - centre) / (width / 2)) ** 2)
-    tau = np.cumsum(speed) / rate_hz
-    end = int(np.searchsorted(tau, total)) + 1
-    return np.minimum(tau[:end], total)
+def _time_warp(bounds: list[float], rate_hz: float, profile: DemonstratorProfile, rng) -> tuple[np.ndarray, np.ndarray]:
+    """Nominal motion time reached at each real sample, and the real time of each nominal
+    sample. Speed changes are slow log-normal noise; hesitations are near-stops placed
+    inside skills (20-80 % of a skill's span), never on a boundary between two skills."""
+    n = int(round(bounds[-1] * rate_hz)) + 1
+    tau = np.arange(n) / rate_hz
+    log_speed = band_noise(n, rate_hz, 0.0, 0.4, profile.speed_variation, rng)[:, 0]
+    slowness = np.exp(-log_speed)
+    slowness /= slowness.mean()  # speed changes, not a faster demonstration
+    for start, end in zip(bounds[:-1], bounds[1:]):
+        for _ in range(rng.poisson(profile.hesitations_per_skill)):
+            centre = start + rng.uniform(0.2, 0.8) * (end - start)
+            width = rng.uniform(*profile.hesitation_s)  # real seconds spent nearly still
+            slowness += 12.0 * np.exp(-0.5 * ((tau - centre) / 0.05) ** 2) * width / (12.0 * 0.05 * np.sqrt(2 * np.pi))
+    real_of_tau = np.concatenate([[0.0], np.cumsum(slowness[1:]) / rate_hz])
+    real = np.arange(int(real_of_tau[-1] * rate_hz) + 1) / rate_hz
+    return np.interp(real, real_of_tau, tau), real_of_tau
 
 
 def hand_motion(
@@ -192,7 +199,7 @@ def hand_motion(
             bounds.append(0.5 * (starts[j] + starts[j - 1] + durations[j - 1]))
     bounds.append(nominal_end)
 
-    tau = _time_warp(int(round(nominal_end * rate_hz)), rate_hz, profile, len(sequence), rng)
+    tau, real_of_tau = _time_warp(bounds, rate_hz, profile, rng)
     path = np.zeros((len(tau), 3))
     for s, t0, dur in zip(strokes, starts, durations):
         u = _min_jerk(np.clip((tau - t0) / dur, 0.0, 1.0))
@@ -209,7 +216,8 @@ def hand_motion(
     target = origin + path + noise
 
     # nominal times of the boundaries -> real times (the warp is monotonic)
-    real_bounds = [(rest_before + float(np.searchsorted(tau, b))) / rate_hz for b in bounds]
+    nominal = np.arange(len(real_of_tau)) / rate_hz
+    real_bounds = [round(rest_before / rate_hz + float(np.interp(b, nominal, real_of_tau)), 6) for b in bounds]
     skills = [
         {"skill": name, "size_m": float(size) if size is not None else None, "start_s": real_bounds[i], "end_s": real_bounds[i + 1]}
         for i, (name, size) in enumerate(sequence)
