@@ -30,7 +30,7 @@ class DemonstratorProfile:
     flow_overlap: float = 0.35  # the same between two skills of a task (no stop there)
     speed_variation: float = 0.08  # s.d. of log speed of the time warp (speed changes)
     hesitations_per_skill: float = 0.0  # mean number of near-stops inside a skill
-    hesitation_s: tuple[float, float] = (0.3, 0.6)  # duration range of one hesitation
+    hesitation_s: tuple[float, float] = (0.3, 0.6)  # seconds nearly still, per hesitation (range)
     tremor_rms_mm: float = 0.3  # 8-12 Hz tremor, per axis
     wander_rms_mm: float = 0.8  # slow (< 0.5 Hz) drift of the hand, per axis
     scale_jitter: float = 0.005  # relative s.d. of a skill's drawn size
