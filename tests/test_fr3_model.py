@@ -56,3 +56,14 @@ def test_inverse_kinematics_round_trip_and_unreachable_target():
         assert fr3.within_limits(q).all()
     with pytest.raises(UnreachableError, match="out of the FR3's reach"):
         fr3.inverse_kinematics([1.2, 0.0, 0.2])
+
+
+def test_samples_beyond_the_joint_limits_are_counted():
+    from skillbank.recordings.state import RobotStateLog
+
+    q = np.tile(fr3.Q_HOME, (5, 1))
+    q[1, 3] = fr3.Q_MAX[3] + 0.01  # joint 4 past its upper limit
+    q[3, 0] = fr3.Q_MIN[0] - 0.2
+    log = RobotStateLog(t=np.arange(5) * 1e-3, tcp_position=np.zeros((5, 3)), q=q)
+    assert log.joint_limit_violations() == 2
+    assert RobotStateLog(t=np.zeros(1), tcp_position=np.zeros((1, 3))).joint_limit_violations() == 0

@@ -1,0 +1,29 @@
+"""The README documents what the code defines: profile parameters and catalogue columns."""
+
+from dataclasses import fields
+
+from skillbank.home import REPO_ROOT
+from skillbank.recordings.catalog import CATALOGUE_COLUMNS
+from skillbank.sim.demonstrator import PROFILES
+from skillbank.sim.skills import SKILLS
+
+README = (REPO_ROOT / "README.md").read_text()
+
+
+def test_every_profile_parameter_is_documented():
+    for f in fields(PROFILES["expert"]):
+        if f.name != "name":
+            assert f"`{f.name}`" in README, f.name
+
+
+def test_every_catalogue_column_and_skill_is_documented():
+    for column in CATALOGUE_COLUMNS:
+        assert f"`{column}`" in README, column
+    for skill in SKILLS:
+        assert f"`{skill}`" in README, skill
+
+
+def test_readme_gives_the_commands_on_its_first_screen():
+    first_screen = "\n".join(README.splitlines()[:25])
+    for command in ("make run", "make test", "make ui"):
+        assert command in first_screen
