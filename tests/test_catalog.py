@@ -39,7 +39,7 @@ def test_a_file_cut_short_is_marked_truncated_salvaged_and_left_untouched(small_
     cut.write_bytes(data[: len(data) // 2])
     before = hashlib.sha256(cut.read_bytes()).hexdigest()
     row = describe("cut", cut)
-    assert row["truncated"] is True and "summary unreadable" in row["error"]
+    assert row["truncated"] is True and "damaged, salvaged whole chunks" in row["error"]
     full = describe("full", results[0].path)["n_messages"]
     assert 0.3 * full < row["n_messages"] < 0.6 * full  # whole chunks before the cut
     assert hashlib.sha256(cut.read_bytes()).hexdigest() == before

@@ -133,7 +133,7 @@ def test_missing_pose_topic_and_non_mcap_files_are_named_in_the_error(tmp_path):
     stamps = np.arange(5) * 1_000_000
     data = layout.encode({**cdr.stamp_columns(stamps), "force": np.zeros((5, 3)), "torque": np.zeros((5, 3))})
     path = _write(tmp_path / "no_pose.mcap", {ros2.EXTERNAL_WRENCH: [bytes(d) for d in data]}, stamps)
-    with pytest.raises(RecordingError, match=r"no_pose\.mcap: missing required topic .*current_pose"):
+    with pytest.raises(RecordingError, match=r"no_pose\.mcap: required topic .*current_pose is missing"):
         read_recording(path)
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"this is not a recording")

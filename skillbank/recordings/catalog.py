@@ -15,7 +15,9 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
+from skillbank.errors import RecordingError
 from skillbank.recordings import ros2
+from skillbank.recordings.mcap_reader import read_topics
 
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 RECORDING_SUFFIXES = (".mcap",)
@@ -59,31 +61,8 @@ def sha256_of(path: Path) -> str:
     return h.hexdigest()
 
 
-def _scan_damaged(path: Path) -> tuple[dict[str, int], int, int]:
-    """Message counts and time span recovered chunk by chunk from a file without summary."""
-    from mcap.records import Channel, Message
-    from mcap.stream_reader import StreamReader
-
-    topics, counts, first, last = {}, {}, None, None
-    with open(path, "rb") as f:
-        try:
-            for record in StreamReader(f, skip_magic=False, emit_chunks=False).records:
-                if isinstance(record, Channel):
-                    topics[record.id] = record.topic
-                elif isinstance(record, Message):
-                    topic = topics.get(record.channel_id, str(record.channel_id))
-                    counts[topic] = counts.get(topic, 0) + 1
-                    first = record.log_time if first is None else min(first, record.log_time)
-                    last = record.log_time if last is None else max(last, record.log_time)
-        except Exception:  # the damaged tail: keep what the whole chunks before it held
-            pass
-    return counts, first or 0, last or 0
-
-
 def describe(key: str, path: Path) -> dict:
     """One catalogue row: what the file is, what it holds, and what is known of it."""
-    from mcap.reader import make_reader
-
     from skillbank.recordings.mcap_io import GROUND_TRUTH
 
     path = Path(path)
@@ -96,25 +75,15 @@ def describe(key: str, path: Path) -> dict:
         "truncated": False,
         "error": "",
     }
-    truth, counts, start, end = {}, {}, 0, 0
     try:
-        with open(path, "rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-            if summary is None or summary.statistics is None:
-                raise ValueError("no summary")
-            stats = summary.statistics
-            counts = {c.topic: int(stats.channel_message_counts.get(cid, 0)) for cid, c in summary.channels.items()}
-            start, end = stats.message_start_time, stats.message_end_time
-            for record in reader.iter_metadata():
-                if record.name == GROUND_TRUTH:
-                    truth = {k: json.loads(v) for k, v in record.metadata.items()}
-    except Exception as exc:  # damaged or not MCAP: count what can be salvaged
-        counts, start, end = _scan_damaged(path)
-        row["truncated"] = True
-        row["error"] = f"summary unreadable ({type(exc).__name__}: {exc})"
-        if not counts:
-            row["error"] = f"no readable messages ({type(exc).__name__}: {exc})"
+        raw = read_topics(path, lambda topic: False)  # summary and metadata only
+        counts, start, end = raw.all_topics, raw.start_ns, raw.end_ns
+        truth = {k: json.loads(v) for k, v in raw.metadata.get(GROUND_TRUTH, {}).items()}
+        if raw.truncated:
+            row["truncated"], row["error"] = True, f"damaged, salvaged whole chunks ({raw.problem})"
+    except RecordingError as exc:
+        counts, start, end, truth = {}, 0, 0, {}
+        row["truncated"], row["error"] = True, f"no readable messages ({exc.problem})"
     topics = sorted(counts)
     skills = truth.get("skills", [])
     row.update(

@@ -18,6 +18,7 @@ from skillbank import __version__
 from skillbank.errors import RecordingError
 from skillbank.io import atomic_write_bytes
 from skillbank.recordings import cdr, ros2
+from skillbank.recordings.mcap_reader import TopicMessages, read_topics
 from skillbank.recordings.mcap_writer import ChannelData, write_mcap
 from skillbank.recordings.state import RobotStateLog
 from skillbank.sim import fr3
@@ -90,9 +91,11 @@ class Recording:
     path: Path
     stamp_ns: np.ndarray
     state: RobotStateLog
-    topics: dict[str, int]  # topic -> message count
+    topics: dict[str, int]  # every topic of the file -> message count
     ground_truth: dict = field(default_factory=dict)
     decoder: str = "fixed-layout"  # or "generic" when some topic's layout varied
+    truncated: bool = False
+    problem: str = ""  # what was damaged in a truncated file
 
 
 def read_ground_truth(path: Path) -> dict:
@@ -100,32 +103,10 @@ def read_ground_truth(path: Path) -> dict:
     from mcap.reader import make_reader
 
     with open(path, "rb") as f:
-        reader = make_reader(f)
-        for record in reader.iter_metadata():
+        for record in make_reader(f).iter_metadata():
             if record.name == GROUND_TRUTH:
                 return {k: json.loads(v) for k, v in record.metadata.items()}
     return {}
-
-
-def _raw_messages(reader, topic: str) -> tuple[np.ndarray, list[bytes]]:
-    stamps, data = [], []
-    for _, _, message in reader.iter_messages(topics=[topic], log_time_order=True):
-        stamps.append(message.log_time)
-        data.append(message.data)
-    return np.asarray(stamps, dtype=np.int64), data
-
-
-def _decode_fixed(layout_of_first, data: list[bytes]) -> dict[str, np.ndarray] | None:
-    if not data:
-        return None
-    size = len(data[0])
-    if any(len(d) != size for d in data):
-        return None
-    messages = np.frombuffer(b"".join(data), dtype=np.uint8).reshape(len(data), size)
-    layout = layout_of_first
-    if layout is None or layout.size != size or not layout.matches(messages):
-        return None
-    return layout.decode(messages)
 
 
 def _layout_for(msgtype: str, first) -> cdr.Layout | None:
@@ -139,98 +120,91 @@ def _layout_for(msgtype: str, first) -> cdr.Layout | None:
 
 
 def _decode_generic(msgtype: str, decoded: list) -> dict[str, np.ndarray]:
-    sec = np.array([[m.header.stamp.sec] for m in decoded])
-    nsec = np.array([[m.header.stamp.nanosec] for m in decoded])
-    out = {"sec": sec, "nanosec": nsec}
+    out = {
+        "sec": np.array([[m.header.stamp.sec] for m in decoded]),
+        "nanosec": np.array([[m.header.stamp.nanosec] for m in decoded]),
+    }
     if msgtype == "sensor_msgs/msg/JointState":
         for name in ("position", "velocity", "effort"):
             out[name] = np.array([list(getattr(m, name)) for m in decoded], dtype=float)
     elif msgtype == "geometry_msgs/msg/PoseStamped":
         out["position"] = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in decoded])
-        o = [m.pose.orientation for m in decoded]
-        out["orientation"] = np.array([[q.x, q.y, q.z, q.w] for q in o])
+        out["orientation"] = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w] for m in decoded])
     else:
-        f = [m.wrench.force for m in decoded]
-        t = [m.wrench.torque for m in decoded]
-        out["force"] = np.array([[v.x, v.y, v.z] for v in f])
-        out["torque"] = np.array([[v.x, v.y, v.z] for v in t])
+        out["force"] = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z] for m in decoded])
+        out["torque"] = np.array([[m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z] for m in decoded])
     return out
+
+
+def decode_topic(messages: TopicMessages) -> tuple[dict[str, np.ndarray], bool]:
+    """Fields of every message of a franka_ros2 topic, and whether the fixed layout held."""
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+
+    schema = Schema(id=0, name=messages.schema_name, encoding=messages.schema_encoding, data=messages.schema)
+    decode = DecoderFactory().decoder_for(messages.message_encoding, schema)
+    if decode is None:
+        raise ValueError(f"{messages.topic}: cannot decode {messages.message_encoding!r} / {messages.schema_encoding!r}")
+    if messages.payloads is not None:
+        layout = _layout_for(messages.schema_name, decode(bytes(messages.payloads[0])))
+        if layout is not None and layout.size == messages.payloads.shape[1] and layout.matches(messages.payloads):
+            return layout.decode(messages.payloads), True
+    return _decode_generic(messages.schema_name, [decode(m) for m in messages.as_list()]), False
 
 
 def read_recording(path: Path) -> Recording:
     """Read an FR3 recording (MCAP, ROS 2): the TCP pose is required, joints and wrench optional.
 
-    Raises RecordingError naming the file when it is not MCAP or lacks the pose topic.
+    Topics are matched by suffix (a namespace may precede them); ``header.stamp`` is the
+    time base and samples are ordered by it. A damaged file is salvaged chunk by chunk and
+    marked truncated. Raises RecordingError naming the file when it is not MCAP, lacks the
+    pose topic, or the pose topic holds nothing readable.
     """
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
     path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-            if summary is None:
-                raise RecordingError(path, "MCAP file has no summary section")
-            by_topic = {c.topic: c for c in summary.channels.values()}
-            counts = {}
-            if summary.statistics is not None:
-                counts = {by_topic_id.topic: int(summary.statistics.channel_message_counts.get(cid, 0))
-                          for cid, by_topic_id in summary.channels.items()}
-            found = {want: ros2.match_topic(list(by_topic), want) for want in ros2.TOPIC_TYPES}
-            if found[ros2.CURRENT_POSE] is None:
-                raise RecordingError(path, f"missing required topic {ros2.CURRENT_POSE} (found: {sorted(by_topic) or 'none'})")
-            factory = DecoderFactory()
-            tables, generic = {}, False
-            for want, topic in found.items():
-                if topic is None:
-                    continue
-                channel = by_topic[topic]
-                schema = summary.schemas[channel.schema_id]
-                _, data = _raw_messages(reader, topic)
-                if not data:
-                    continue
-                decode = factory.decoder_for(channel.message_encoding, schema)
-                first = decode(data[0])
-                table = _decode_fixed(_layout_for(schema.name, first), data)
-                if table is None:
-                    table = _decode_generic(schema.name, [decode(d) for d in data])
-                    generic = True
-                tables[want] = table
-            ground_truth = {}
-            for record in reader.iter_metadata():
-                if record.name == GROUND_TRUTH:
-                    ground_truth = {k: json.loads(v) for k, v in record.metadata.items()}
-    except McapError as exc:
-        raise RecordingError(path, f"not a readable MCAP file ({type(exc).__name__}: {exc})") from exc
+    raw = read_topics(path, lambda topic: any(topic.endswith(t) for t in ros2.TOPIC_TYPES))
+    found = {want: ros2.match_topic(list(raw.topics), want) for want in ros2.TOPIC_TYPES}
+    if found[ros2.CURRENT_POSE] is None:
+        listed = ", ".join(sorted(raw.all_topics)) or "none"
+        state = "has no messages" if ros2.match_topic(list(raw.all_topics), ros2.CURRENT_POSE) else "is missing"
+        raise RecordingError(path, f"required topic {ros2.CURRENT_POSE} {state} (topics: {listed})")
+    tables, generic = {}, False
+    for want, topic in found.items():
+        if topic is None:
+            continue
+        try:
+            tables[want], fixed = decode_topic(raw.topics[topic])
+        except Exception as exc:
+            if want == ros2.CURRENT_POSE:
+                raise RecordingError(path, f"cannot decode {topic}: {type(exc).__name__}: {exc}") from exc
+            continue  # an optional topic that will not decode is left out
+        generic |= not fixed
 
-    pose = tables.get(ros2.CURRENT_POSE)
-    if pose is None:
-        raise RecordingError(path, f"topic {ros2.CURRENT_POSE} has no messages")
+    pose = tables[ros2.CURRENT_POSE]
     stamp_ns = cdr.stamps_ns(pose)
+    order = np.argsort(stamp_ns, kind="stable")
+    stamp_ns = stamp_ns[order]
     t = (stamp_ns - stamp_ns[0]) / 1e9
 
     def on_pose_time(table, *names):
         if table is None:
             return None
-        values = np.hstack([table[n] for n in names])
         s = cdr.stamps_ns(table)
-        if len(s) == len(stamp_ns) and np.array_equal(s, stamp_ns):
-            return values
-        ts = (s - stamp_ns[0]) / 1e9
-        return np.column_stack([np.interp(t, ts, values[:, i]) for i in range(values.shape[1])])
+        values = np.hstack([table[n] for n in names])
+        if len(s) == len(stamp_ns) and np.array_equal(s[order], stamp_ns):
+            return values[order]
+        by_time = np.argsort(s, kind="stable")
+        ts = (s[by_time] - stamp_ns[0]) / 1e9
+        return np.column_stack([np.interp(t, ts, values[by_time, i]) for i in range(values.shape[1])])
 
-    joints = tables.get(ros2.JOINT_STATES)
-    wrench = tables.get(ros2.EXTERNAL_WRENCH)
+    joints, wrench = tables.get(ros2.JOINT_STATES), tables.get(ros2.EXTERNAL_WRENCH)
     state = RobotStateLog(
         t=t,
-        tcp_position=pose["position"],
-        tcp_orientation=pose["orientation"],
+        tcp_position=pose["position"][order],
+        tcp_orientation=pose["orientation"][order],
         q=on_pose_time(joints, "position"),
         dq=on_pose_time(joints, "velocity"),
         tau=on_pose_time(joints, "effort"),
         wrench=on_pose_time(wrench, "force", "torque"),
     )
-    topic_counts = counts or {found[w]: len(tables[w]["sec"]) for w in tables}
-    return Recording(path, stamp_ns, state, topic_counts, ground_truth, "generic" if generic else "fixed-layout")
+    truth = {k: json.loads(v) for k, v in raw.metadata.get(GROUND_TRUTH, {}).items()}
+    return Recording(path, stamp_ns, state, raw.all_topics, truth, "generic" if generic else "fixed-layout", raw.truncated, raw.problem)

@@ -1,0 +1,213 @@
+"""Read the messages of chosen topics from an MCAP file, as fast as the file allows.
+
+Three ways in, tried in order:
+  indexed   the summary's chunk indexes and each chunk's message indexes give every
+            message's offset, so a chunk is decompressed once and its messages are cut out
+            with numpy (no Python per message);
+  records   a file with a summary but no message indexes: the ``mcap`` library's reader;
+  salvage   a file whose summary cannot be read (cut short, recorder killed): whole chunks
+            are read one after another until the damage; the recording is marked truncated.
+The file is only ever opened for reading.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from skillbank.errors import RecordingError
+
+_CHUNK_HEADER = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompressed size, crc
+_INDEX_HEADER = struct.Struct("<BQHI")  # opcode, length, channel id, records length
+
+
+@dataclass
+class TopicMessages:
+    """The serialised messages of one topic, in file order."""
+
+    topic: str
+    schema_name: str
+    schema_encoding: str
+    schema: bytes
+    message_encoding: str
+    payloads: np.ndarray | None = None  # (n, size) uint8 when all messages have one size
+    messages: list[bytes] | None = None  # otherwise
+
+    def __len__(self) -> int:
+        return len(self.payloads) if self.payloads is not None else len(self.messages or [])
+
+    def as_list(self) -> list[bytes]:
+        return [bytes(row) for row in self.payloads] if self.payloads is not None else list(self.messages or [])
+
+
+@dataclass
+class RawRecording:
+    path: Path
+    topics: dict[str, TopicMessages]  # the topics asked for that have messages
+    all_topics: dict[str, int]  # every topic of the file -> message count
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    truncated: bool = False
+    method: str = "indexed"  # "indexed", "records" or "salvage"
+    problem: str = ""  # what was damaged, for a truncated file
+    start_ns: int = 0  # log time of the first and last message
+    end_ns: int = 0
+
+
+def _gather(data: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    return data[starts[:, None] + np.arange(width)]
+
+
+def _payloads(data: np.ndarray, offsets: np.ndarray):
+    """Message payloads at record ``offsets`` of an uncompressed chunk: an (n, size) array
+    when they all have one size, else a list of bytes."""
+    if len(offsets) == 0:
+        return np.empty((0, 0), dtype=np.uint8)
+    lengths = np.ascontiguousarray(_gather(data, offsets + 1, 8)).view("<u8")[:, 0].astype(np.int64) - 22
+    if np.all(lengths == lengths[0]):
+        return _gather(data, offsets + 31, int(lengths[0]))
+    return [data[o + 31 : o + 31 + n].tobytes() for o, n in zip(offsets, lengths)]
+
+
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    if compression == "":
+        return data
+    if compression == "zstd":
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if compression == "lz4":
+        import lz4.frame
+
+        return lz4.frame.decompress(data)
+    raise ValueError(f"unsupported chunk compression {compression!r}")
+
+
+class _Collector:
+    """Per-channel pieces of payloads, joined into one TopicMessages per topic at the end."""
+
+    def __init__(self):
+        self.pieces: dict[int, list] = {}
+
+    def add(self, channel_id: int, piece) -> None:
+        self.pieces.setdefault(channel_id, []).append(piece)
+
+    def topic(self, channel, schema) -> TopicMessages:
+        pieces = [p for p in self.pieces.get(channel.id, []) if len(p)]
+        arrays = [p for p in pieces if isinstance(p, np.ndarray)]
+        out = TopicMessages(
+            topic=channel.topic,
+            schema_name=schema.name if schema else "",
+            schema_encoding=schema.encoding if schema else "",
+            schema=schema.data if schema else b"",
+            message_encoding=channel.message_encoding,
+        )
+        if len(arrays) == len(pieces) and len({a.shape[1] for a in arrays}) <= 1:
+            out.payloads = np.concatenate(arrays) if arrays else np.empty((0, 0), np.uint8)
+        else:
+            out.messages = [m for p in pieces for m in (p if isinstance(p, list) else [bytes(r) for r in p])]
+        return out
+
+
+def _read_indexed(f, summary, channel_ids: set[int], collector: _Collector) -> str:
+    problems = []
+    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        wanted = [cid for cid in channel_ids if cid in ci.message_index_offsets]
+        if not wanted:
+            continue
+        f.seek(ci.chunk_start_offset)
+        raw = f.read(ci.chunk_length + ci.message_index_length)
+        try:
+            _, _, _, _, size, _ = _CHUNK_HEADER.unpack_from(raw, 0)
+            p = _CHUNK_HEADER.size
+            (n,) = struct.unpack_from("<I", raw, p)
+            compression = raw[p + 4 : p + 4 + n].decode()
+            p += 4 + n
+            (records_length,) = struct.unpack_from("<Q", raw, p)
+            chunk = _decompress(compression, raw[p + 8 : p + 8 + records_length], size)
+        except Exception as exc:  # a damaged chunk: skip it, keep the rest
+            problems.append(f"chunk at byte {ci.chunk_start_offset}: {type(exc).__name__}: {exc}")
+            continue
+        data = np.frombuffer(chunk, dtype=np.uint8)
+        for cid in wanted:
+            at = ci.message_index_offsets[cid] - ci.chunk_start_offset
+            _, _, _, records_len = _INDEX_HEADER.unpack_from(raw, at)
+            pairs = np.frombuffer(raw, dtype="<u8", count=records_len // 8, offset=at + _INDEX_HEADER.size).reshape(-1, 2)
+            collector.add(cid, _payloads(data, pairs[:, 1].astype(np.int64)))
+    return "; ".join(problems)
+
+
+def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
+    """Messages of every topic for which ``wanted(topic)`` is true. Raises RecordingError
+    naming the file when nothing of it is readable as MCAP."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    path = Path(path)
+    with open(path, "rb") as f:
+        summary, summary_problem = None, ""
+        try:
+            summary = make_reader(f).get_summary()
+        except Exception as exc:
+            summary_problem = f"{type(exc).__name__}: {exc}"
+        if summary is None or summary.statistics is None:
+            return _salvage(path, f, wanted, summary_problem or "no summary section")
+        channels = {cid: c for cid, c in summary.channels.items()}
+        counts = {c.topic: int(summary.statistics.channel_message_counts.get(cid, 0)) for cid, c in channels.items()}
+        ids = {cid for cid, c in channels.items() if wanted(c.topic)}
+        collector = _Collector()
+        indexed = bool(summary.chunk_indexes) and all(ci.message_index_offsets for ci in summary.chunk_indexes)
+        problem = ""
+        if indexed:
+            problem = _read_indexed(f, summary, ids, collector)
+            method = "indexed"
+        else:
+            f.seek(0)
+            try:
+                for _, channel, message in make_reader(f).iter_messages(topics=[channels[i].topic for i in ids], log_time_order=False):
+                    collector.add(channel.id, [message.data])
+            except McapError as exc:
+                problem = f"{type(exc).__name__}: {exc}"
+            method = "records"
+        f.seek(0)
+        metadata = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    topics = {channels[i].topic: collector.topic(channels[i], summary.schemas.get(channels[i].schema_id)) for i in ids}
+    topics = {t: m for t, m in topics.items() if len(m)}
+    stats = summary.statistics
+    return RawRecording(path, topics, counts, metadata, bool(problem), method, problem, stats.message_start_time, stats.message_end_time)
+
+
+def _salvage(path: Path, f, wanted, problem: str) -> RawRecording:
+    from mcap.records import Channel, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+
+    f.seek(0)
+    schemas, channels, metadata, collector, counts = {}, {}, {}, _Collector(), {}
+    seen_any, first, last = False, None, None
+    try:
+        for record in StreamReader(f, skip_magic=False, emit_chunks=False).records:
+            seen_any = True
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message):
+                channel = channels.get(record.channel_id)
+                first = record.log_time if first is None else min(first, record.log_time)
+                last = record.log_time if last is None else max(last, record.log_time)
+                if channel is not None:
+                    counts[channel.topic] = counts.get(channel.topic, 0) + 1
+                    if wanted(channel.topic):
+                        collector.add(record.channel_id, [record.data])
+            elif isinstance(record, Metadata):
+                metadata[record.name] = dict(record.metadata)
+    except Exception as exc:  # the damage: everything in whole chunks before it is kept
+        problem = f"{problem}; stopped at {type(exc).__name__}: {exc}".rstrip(": ")
+    if not seen_any or not channels:
+        raise RecordingError(path, f"not a readable MCAP file ({problem})")
+    topics = {c.topic: collector.topic(c, schemas.get(c.schema_id)) for cid, c in channels.items() if wanted(c.topic)}
+    topics = {t: m for t, m in topics.items() if len(m)}
+    return RawRecording(path, topics, counts, metadata, True, "salvage", problem, first or 0, last or 0)
