@@ -5,9 +5,7 @@ that loops over ``context.partition_keys`` (a run per recording costs seconds of
 start-up, too much for hundreds of recordings).
 """
 
-from __future__ import annotations
-
-from typing import Callable, TypeVar
+from typing import Any, Callable
 
 import dagster as dg
 
@@ -16,12 +14,30 @@ recordings = dg.DynamicPartitionsDefinition(name="recordings")
 
 per_recording = dict(partitions_def=recordings, backfill_policy=dg.BackfillPolicy.single_run())
 
-T = TypeVar("T")
 
-
-def for_each_recording(context: dg.AssetExecutionContext, fn: Callable[[str], T]) -> T | dict[str, T]:
-    """``fn(key)`` for every partition of the run: one value, or {key: value} for a batch,
-    as the IO manager expects."""
+def for_each_recording(context: dg.AssetExecutionContext, fn: Callable[[str], tuple[Any, dict]]):
+    """``fn(key) -> (value, metadata)`` for every partition of the run. Returns one value,
+    or {key: value} for a batch (as the IO manager expects); each partition's metadata goes
+    to its own materialisation."""
     keys = context.partition_keys
-    results = {key: fn(key) for key in keys}
-    return results if len(keys) > 1 else results[keys[0]]
+    values = {}
+    for key in keys:
+        values[key], metadata = fn(key)
+        context.add_asset_metadata(metadata, partition_key=key)
+    return values if len(keys) > 1 else values[keys[0]]
+
+
+def all_partitions(context: dg.AssetExecutionContext, input_name: str, value) -> dict:
+    """A fan-in input (every partition of an upstream asset) as {key: value}: the IO manager
+    hands over None when there is no partition and the bare value when there is one."""
+    if value is None:
+        return {}
+    if isinstance(value, dict):
+        return value
+    return {context.asset_partition_keys_for_input(input_name)[0]: value}
+
+
+def as_batch(context: dg.AssetExecutionContext, value) -> dict:
+    """The {key: value} form of an input or output, whatever the size of the run."""
+    keys = context.partition_keys
+    return value if len(keys) > 1 else {keys[0]: value}

@@ -1,10 +1,10 @@
 """Raw recordings: one catalogue row per MCAP file, and the catalogue of all of them."""
 
-
 import dagster as dg
 import pandas as pd
 
-from assets.partitions import for_each_recording, per_recording
+from assets.automation import after_upstream
+from assets.partitions import all_partitions, for_each_recording, per_recording
 from assets.resources import SkillbankHome
 from skillbank.recordings.catalog import CATALOGUE_COLUMNS, describe
 
@@ -17,39 +17,35 @@ def raw_recording(context: dg.AssetExecutionContext, home: SkillbankHome):
     ground truth of a simulated session (one row)."""
     found = home.recordings()
 
-    def row(key: str) -> pd.DataFrame:
+    def row(key: str):
         path = found.get(key)
-        if path is None:
-            raise dg.Failure(f"recording {key!r}: no such file under {home.get().raw} or {home.get().inbox}")
-        return pd.DataFrame([describe(key, path)])
+        if path is None or not path.exists():
+            raise dg.Failure(f"recording {key!r}: its file {path or '(not registered)'} is gone")
+        r = describe(key, path)
+        return pd.DataFrame([r]), {
+            "file": dg.MetadataValue.path(r["path"]),
+            "original_name": r["file_name"],
+            "sha256": r["sha256"],
+            "duration_s": float(r["duration_s"]),
+            "kind": r["kind"],
+            "label": r["label"],
+            "demonstrator": r["demonstrator"],
+            "truncated": bool(r["truncated"]),
+            "error": r["error"],
+        }
 
-    out = for_each_recording(context, row)
-    if isinstance(out, pd.DataFrame):
-        r = out.iloc[0]
-        context.add_output_metadata(
-            {
-                "path": dg.MetadataValue.path(r["path"]),
-                "sha256": r["sha256"],
-                "duration_s": float(r["duration_s"]),
-                "label": r["label"],
-                "truncated": bool(r["truncated"]),
-            }
-        )
-    else:
-        context.add_output_metadata({"recordings": len(out)})
-    return out
+    return for_each_recording(context, row)
 
 
 @dg.asset(
     ins={"raw_recording": dg.AssetIn(metadata={"allow_missing_partitions": True})},
     group_name="ingest",
     kinds={"parquet"},
-    automation_condition=dg.AutomationCondition.any_deps_updated().since_last_handled()
-    & ~dg.AutomationCondition.in_progress(),
+    automation_condition=after_upstream,
 )
-def raw_recordings(context: dg.AssetExecutionContext, raw_recording: dict[str, pd.DataFrame]) -> pd.DataFrame:
+def raw_recordings(context: dg.AssetExecutionContext, raw_recording) -> pd.DataFrame:
     """The catalogue of every registered recording, one row each (columns in the README)."""
-    rows = [df for _, df in sorted(raw_recording.items())]
+    rows = [df for _, df in sorted(all_partitions(context, "raw_recording", raw_recording).items())]
     table = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(columns=list(CATALOGUE_COLUMNS))
     context.add_output_metadata(
         {

@@ -1,13 +1,11 @@
 """The resource every stage uses to find its data: the skillbank home."""
 
-from __future__ import annotations
-
 from pathlib import Path
 
 import dagster as dg
 
 from skillbank.home import Home
-from skillbank.recordings.catalog import discover
+from skillbank.recordings.registry import Registry
 
 
 class SkillbankHome(dg.ConfigurableResource):
@@ -18,7 +16,9 @@ class SkillbankHome(dg.ConfigurableResource):
     def get(self) -> Home:
         return Home(Path(self.root).resolve()) if self.root else Home.from_env()
 
+    def registry(self) -> Registry:
+        return Registry(self.get())
+
     def recordings(self) -> dict[str, Path]:
-        """Partition key -> file of every recording in raw/ and inbox/."""
-        home = self.get()
-        return discover(home.raw, home.inbox)
+        """Partition key -> file of every registered recording (read only)."""
+        return self.registry().recordings()

@@ -73,11 +73,30 @@ def cmd_run(args) -> int:
     else:
         print(f"{summary['recordings']} recordings registered ({summary['new']} new); "
               f"{len(summary['runs'])} runs, all {'succeeded' if summary['ok'] else 'NOT successful'}")
+        for rel, reason in summary["quarantined"].items():
+            print(f"  quarantined {rel}: {reason}")
         print(f"Parquet lake: {summary['lake']}")
         for name, path in summary["tables"].items():
             print(f"  {name}: {path}")
         print(f"Dagster instance: {os.environ['DAGSTER_HOME']} (open it with `make ui`)")
     return 0 if summary["ok"] else 1
+
+
+def cmd_import(args) -> int:
+    from skillbank.recordings.tabular import import_tabular
+
+    home = Home.from_env()
+    result = import_tabular(args.files, home.raw, role=args.role)
+    if args.json:
+        _print_json({"imported": result.imported, "rejected": result.rejected})
+    else:
+        for item in result.imported:
+            print(f"imported {item['file']} [{item['demo_id']}] {item['skill'] or '(no skill)'}: {item['samples']} samples -> {item['path']}")
+        for item in result.rejected:
+            where = f"{item['file']} [{item['demo_id']}]" if item["demo_id"] else item["file"]
+            print(f"error: {where}: {item['reason']}", file=sys.stderr)
+        print(f"{len(result.imported)} demonstrations imported, {len(result.rejected)} refused; `skillbank run` processes them")
+    return 0 if result.imported or not result.rejected else 1
 
 
 def cmd_ui(args) -> int:
@@ -111,6 +130,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="register every recording under SKILLBANK_HOME and materialise all assets")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("import", help="import tabular demonstrations (Parquet or CSV) as recordings of their own")
+    p.add_argument("files", nargs="+", type=Path, help="Parquet or CSV files: columns demo_id, skill, t, x, y[, z], extra channels")
+    p.add_argument("--role", choices=["library", "demo"], default="demo", help="library: templates of the skill library (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print what was imported and refused as JSON")
+    p.set_defaults(func=cmd_import)
 
     p = sub.add_parser("ui", help="the Dagster UI (dagster dev) on this home's instance")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")

@@ -15,7 +15,8 @@ DAGSTER_YAML = REPO_ROOT / "deploy" / "dagster.yaml"
 
 def prepare_dagster_home(home: Home) -> Path:
     """Create the instance folder if needed and point DAGSTER_HOME at it."""
-    dagster_home = Path(os.environ.get("DAGSTER_HOME") or home.dagster_home).resolve()
+    # always the home's own instance: an inherited DAGSTER_HOME would let two homes share runs
+    dagster_home = home.dagster_home.resolve()
     dagster_home.mkdir(parents=True, exist_ok=True)
     target = dagster_home / "dagster.yaml"
     if not target.exists():

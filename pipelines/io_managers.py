@@ -3,13 +3,15 @@
 
 from __future__ import annotations
 
-import os
+import io
+from pathlib import Path
 
 import dagster as dg
 import pandas as pd
 from upath import UPath
 
 from skillbank.home import Home
+from skillbank.io import atomic_write_bytes
 
 
 class LakeParquetIOManager(dg.UPathIOManager):
@@ -21,15 +23,17 @@ class LakeParquetIOManager(dg.UPathIOManager):
         if context.has_asset_partitions and len(context.asset_partition_keys) > 1:
             folder = self._base_path / self.get_asset_relative_path(context)
             for key in context.asset_partition_keys:
-                self.dump_to_path(context, obj[key], self.get_path_for_partition(context, folder, key).with_suffix(self.extension))
+                self.dump_to_path(context, obj[key], self._with_extension(self.get_path_for_partition(context, folder, key)))
             return
         super().handle_output(context, obj)
 
     def dump_to_path(self, context: dg.OutputContext, obj: pd.DataFrame, path: UPath) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        obj.to_parquet(tmp, index=False)
-        os.replace(tmp, path)  # readers see the old table or the new one, never a mix
+        buffer = io.BytesIO()
+        obj.to_parquet(buffer, index=False)
+        if path.protocol in ("", "file"):
+            atomic_write_bytes(Path(path.path), buffer.getvalue())  # readers see the old table or the new one
+        else:
+            path.write_bytes(buffer.getvalue())  # object stores replace whole objects anyway
 
     def load_from_path(self, context: dg.InputContext, path: UPath) -> pd.DataFrame:
         return pd.read_parquet(path)

@@ -12,7 +12,7 @@ import dagster as dg
 
 from assets.partitions import recordings
 from skillbank.home import Home
-from skillbank.recordings.catalog import discover
+from skillbank.recordings.registry import Registry
 
 
 def contiguous_ranges(ordered: list[str], wanted: set[str]) -> list[tuple[str, str]]:
@@ -30,13 +30,16 @@ def contiguous_ranges(ordered: list[str], wanted: set[str]) -> list[tuple[str, s
     return ranges
 
 
-def register(instance: dg.DagsterInstance, home: Home) -> tuple[dict, list[str]]:
-    found = discover(home.raw, home.inbox)
+def register(instance: dg.DagsterInstance, home: Home) -> tuple[dict, list[str], dict]:
+    """Update the registry and add its keys to the instance: (key -> file, new keys, quarantined)."""
+    registry = Registry(home)
+    update = registry.update()
+    found = registry.recordings()
     known = set(instance.get_dynamic_partitions(recordings.name))
     new = [k for k in found if k not in known]
     if new:
         instance.add_dynamic_partitions(recordings.name, new)
-    return found, new
+    return found, new, update.quarantined
 
 
 QUIET = {"loggers": {"console": {"config": {"log_level": "WARNING"}}}}
@@ -46,7 +49,7 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
     from pipelines.definitions import defs
 
     instance = instance or dg.DagsterInstance.get()
-    found, new = register(instance, home)
+    found, new, quarantined = register(instance, home)
     job = defs.resolve_implicit_global_asset_job_def()
     graph = defs.resolve_asset_graph()
     partitioned = [k for k in graph.materializable_asset_keys if graph.get(k).partitions_def is not None]
@@ -74,10 +77,12 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
             tags={"skillbank/launched_by": "skillbank run"},
         )
         runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in unpartitioned], "success": result.success})
-    tables = {k.to_user_string(): str(home.lake / f"{k.to_user_string()}.parquet") for k in unpartitioned}
+    tables = {k.to_user_string(): str(home.lake / k.to_user_string()) + "/" for k in partitioned}
+    tables.update({k.to_user_string(): str(home.lake / f"{k.to_user_string()}.parquet") for k in unpartitioned})
     return {
         "recordings": len(found),
         "new": len(new),
+        "quarantined": quarantined,
         "runs": runs,
         "ok": all(r["success"] for r in runs),
         "lake": str(home.lake),

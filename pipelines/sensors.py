@@ -1,48 +1,68 @@
-"""Sensors: new recording files become partitions, and a run describes them."""
+"""Sensors: recording files become partitions, and runs process them.
 
+``recordings_sensor`` registers new files under SKILLBANK_HOME/raw and inbox (the
+registry keeps each file's key, size, time and hash), quarantines files that cannot be
+recordings, and requests one run per batch of new recordings and one per changed file.
+Run keys carry the files' hashes, so a daemon restart or a second tick never runs a file
+twice, and a re-written file runs again.
+"""
+
+import hashlib
 
 import dagster as dg
 
+from assets.ingest import trajectories
 from assets.partitions import recordings
+from assets.preprocess import preprocessed
 from assets.raw import raw_recording
 from assets.resources import SkillbankHome
 
 BATCH = 200  # recordings per run: one run's start-up is paid per batch, not per file
+PER_RECORDING = [raw_recording.key, trajectories.key, preprocessed.key]
 
 
-def new_recording_requests(found: list[str], known: set[str]) -> tuple[list[str], list[dg.RunRequest]]:
-    """Keys to add and one run request per batch of them (a contiguous range once added)."""
-    new = [k for k in found if k not in known]
+def _digest(shas: list[str]) -> str:
+    return hashlib.sha256("".join(shas).encode()).hexdigest()[:16]
+
+
+def recording_run_requests(added: list[str], changed: dict[str, str], sha_of: dict[str, str]) -> list[dg.RunRequest]:
+    """One run per batch of newly added keys (a contiguous range once added) and one per
+    changed file."""
     requests = []
-    for i in range(0, len(new), BATCH):
-        batch = new[i : i + BATCH]
+    for i in range(0, len(added), BATCH):
+        batch = added[i : i + BATCH]
+        key = f"rec:{batch[0]}..{batch[-1]}:{_digest([sha_of[k] for k in batch])}"
         if len(batch) == 1:
-            requests.append(dg.RunRequest(partition_key=batch[0], run_key=f"raw:{batch[0]}", asset_selection=[raw_recording.key]))
+            requests.append(dg.RunRequest(partition_key=batch[0], run_key=key, asset_selection=PER_RECORDING))
         else:
-            requests.append(
-                dg.RunRequest(
-                    run_key=f"raw:{batch[0]}..{batch[-1]}:{len(batch)}",
-                    asset_selection=[raw_recording.key],
-                    tags={
-                        "dagster/asset_partition_range_start": batch[0],
-                        "dagster/asset_partition_range_end": batch[-1],
-                    },
-                )
-            )
-    return new, requests
+            requests.append(dg.RunRequest(
+                run_key=key, asset_selection=PER_RECORDING,
+                tags={"dagster/asset_partition_range_start": batch[0], "dagster/asset_partition_range_end": batch[-1]},
+            ))
+    for key, sha in changed.items():
+        requests.append(dg.RunRequest(partition_key=key, run_key=f"rec:{key}:{sha[:16]}", asset_selection=PER_RECORDING))
+    return requests
 
 
 @dg.sensor(
     name="recordings_sensor",
-    target=[raw_recording],
+    target=PER_RECORDING,
     minimum_interval_seconds=30,
     default_status=dg.DefaultSensorStatus.RUNNING,
-    description="Registers every new MCAP file under SKILLBANK_HOME/raw and inbox as a partition.",
+    description="Registers new recordings under SKILLBANK_HOME/raw and inbox as partitions and processes them.",
 )
 def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
-    found = list(home.recordings())
+    registry = home.registry()
+    update = registry.update()
+    for rel, reason in update.quarantined.items():
+        context.log.warning(f"{rel}: {reason} (moved to {home.get().quarantine})")
     known = set(context.instance.get_dynamic_partitions(recordings.name))
-    new, requests = new_recording_requests(found, known)
-    if not new:
-        return dg.SkipReason(f"no new recordings ({len(found)} known)")
-    return dg.SensorResult(dynamic_partitions_requests=[recordings.build_add_request(new)], run_requests=requests)
+    entries = {e["key"]: e["sha256"] for e in registry.load().values()}
+    # keys the registry holds that the instance lacks (a new instance, a lost tick) are added too
+    added = update.added + sorted(k for k in entries if k not in known and k not in update.added)
+    if not added and not update.changed:
+        return dg.SkipReason(f"no new or changed recordings ({len(entries)} registered, {len(update.quarantined)} quarantined)")
+    return dg.SensorResult(
+        dynamic_partitions_requests=[recordings.build_add_request(added)] if added else [],
+        run_requests=recording_run_requests(added, update.changed, entries),
+    )

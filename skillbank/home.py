@@ -39,6 +39,11 @@ class Home:
         return self.root / "inbox"
 
     @property
+    def quarantine(self) -> Path:
+        """Inputs that could not be used, each with a ``.reason.json`` beside it."""
+        return self.root / "quarantine"
+
+    @property
     def annotations(self) -> Path:
         return self.root / "annotations"
 
@@ -63,7 +68,7 @@ class Home:
     def find_plan(self, plan: str | Path) -> Path:
         """A plan by path, or by name in this home's plans/ or the bundled ones."""
         p = Path(plan)
-        if p.suffix in (".yaml", ".yml") or p.exists():
+        if p.suffix in (".yaml", ".yml") or p.is_file():
             return p
         for folder in (self.plans, BUNDLED_PLANS):
             candidate = folder / f"{plan}.yaml"

@@ -30,8 +30,19 @@ def test_asset_graph_snapshot():
         k.to_user_string(): sorted(p.to_user_string() for p in graph.get(k).parent_keys)
         for k in graph.materializable_asset_keys
     }
-    assert edges == {"raw_recording": [], "raw_recordings": ["raw_recording"]}
-    assert graph.get(dg.AssetKey("raw_recording")).partitions_def.name == "recordings"
+    assert edges == {
+        "raw_recording": [],
+        "raw_recordings": ["raw_recording"],
+        "trajectories": ["raw_recording"],
+        "preprocessed": ["trajectories"],
+        "skill_library": ["preprocessed", "raw_recordings"],
+        "training_set": ["skill_library"],
+    }
+    per_recording = {k.to_user_string() for k in graph.materializable_asset_keys if graph.get(k).partitions_def}
+    assert per_recording == {"raw_recording", "trajectories", "preprocessed"}
+    assert {graph.get(dg.AssetKey(k)).partitions_def.name for k in per_recording} == {"recordings"}
+    checks = {(c.asset_key.to_user_string(), c.name) for c in graph.asset_check_keys}
+    assert ("preprocessed", "no_nan") in checks and ("training_set", "count_per_template") in checks
     sensors = {s.name: s.default_status for s in defs.sensors}
     assert sensors == {"recordings_sensor": dg.DefaultSensorStatus.RUNNING, "automation_sensor": dg.DefaultSensorStatus.RUNNING}
 
@@ -43,20 +54,35 @@ def test_dagster_packages_are_one_lock_step_set():
         assert version(package) == core, package
 
 
-def test_sensor_registers_new_recordings_once(small_session):
+def test_sensor_picks_a_dropped_file_up_exactly_once(small_session, home):
     from assets.resources import SkillbankHome
     from pipelines.definitions import defs
     from pipelines.sensors import recordings_sensor
 
-    home, specs, results = small_session
+    src, specs, results = small_session
+    home.raw.mkdir()
+    for r in results:
+        (home.raw / r.path.name).write_bytes(r.path.read_bytes())
     with dg.instance_for_test() as instance:
         context = dg.build_sensor_context(instance=instance, resources={"home": SkillbankHome(root=str(home.root))}, definitions=defs)
-        result = recordings_sensor(context)
-        (request,) = result.dynamic_partitions_requests
+        first = recordings_sensor(context)
+        (request,) = first.dynamic_partitions_requests
         assert sorted(request.partition_keys) == sorted(s.recording_id for s in specs)
-        (run,) = result.run_requests  # one run for the whole batch
+        (run,) = first.run_requests  # one run for the whole batch, all per-recording assets
         assert run.tags["dagster/asset_partition_range_start"] == request.partition_keys[0]
         assert run.tags["dagster/asset_partition_range_end"] == request.partition_keys[-1]
+        assert {k.to_user_string() for k in run.asset_selection} == {"raw_recording", "trajectories", "preprocessed"}
         instance.add_dynamic_partitions("recordings", list(request.partition_keys))
-        again = recordings_sensor(context)
-        assert isinstance(again, dg.SkipReason)
+        assert isinstance(recordings_sensor(context), dg.SkipReason)  # the same files: nothing
+
+        home.inbox.mkdir()
+        dropped = home.inbox / "dropped file.mcap"
+        dropped.write_bytes(results[0].path.read_bytes())
+        second = recordings_sensor(context)
+        (key,) = second.dynamic_partitions_requests[0].partition_keys
+        (run,) = second.run_requests
+        assert run.partition_key == key and key.startswith("dropped_file-")
+        sha = __import__("hashlib").sha256(dropped.read_bytes()).hexdigest()
+        assert run.run_key == f"rec:{key}..{key}:" + __import__("hashlib").sha256(sha.encode()).hexdigest()[:16]
+        instance.add_dynamic_partitions("recordings", [key])
+        assert isinstance(recordings_sensor(context), dg.SkipReason)  # exactly once

@@ -24,7 +24,22 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
         table = pd.read_parquet(home.lake / "raw_recordings.parquet")
         assert list(table.columns) == list(CATALOGUE_COLUMNS)
         assert sorted(table["recording_id"]) == sorted(s.recording_id for s in specs)
-        assert (home.lake / "raw_recording" / f"{specs[0].recording_id}.parquet").exists()
+        for asset in ("raw_recording", "trajectories", "preprocessed"):
+            assert sorted(p.stem for p in (home.lake / asset).glob("*.parquet")) == sorted(s.recording_id for s in specs)
+        library = pd.read_parquet(home.lake / "skill_library.parquet")
+        assert sorted(library["skill"]) == ["circle_ccw", "line_py", "z_mirrored"]  # the expert's, role library
+        training = pd.read_parquet(home.lake / "training_set.parquet")
+        assert len(training) == 100 * len(library) and (home.lake / "training_set.png").exists()
+        assert {len(v) for v in training["x"]} == {int(library["length"].iloc[0])}
+        evaluations = [e for r in summary["runs"] for e in instance.get_records_for_run(r["run_id"]).records
+                       if e.event_log_entry.dagster_event and e.event_log_entry.dagster_event.event_type_value == "ASSET_CHECK_EVALUATION"]
+        assert evaluations and all(e.event_log_entry.dagster_event.event_specific_data.passed for e in evaluations)
+
+        # analysts read the lake with plain pandas and DuckDB
+        import duckdb
+
+        counts = duckdb.sql(f"select recording_id, count(*) n from read_parquet('{home.lake}/preprocessed/*.parquet') group by 1").df()
+        assert len(counts) == len(specs) and (counts["n"] > 100).all()
 
         again = run_all(home, progress=False, instance=instance)
         assert again["ok"] and again["new"] == 0

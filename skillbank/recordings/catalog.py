@@ -1,69 +1,18 @@
-"""Which recordings are on disk, the partition key of each, and one catalogue row per file.
-
-Partition keys come from file names but must be safe everywhere Dagster and the lake use
-them (paths, UI ranges): ``^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$``. A name that needs
-changing gets a short hash of its path appended, so two files never share a key; the
-original name stays in the catalogue.
-"""
+"""One catalogue row per recording file: what it is, what it holds, what is known of it."""
 
 from __future__ import annotations
 
-import hashlib
-import json
-import re
-from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
 from skillbank.errors import RecordingError
 from skillbank.recordings import ros2
 from skillbank.recordings.mcap_reader import read_topics
-
-KEY_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
-RECORDING_SUFFIXES = (".mcap",)
-
-
-def partition_key(path: Path) -> str:
-    stem = Path(path).stem
-    if KEY_PATTERN.match(stem) and ".." not in stem:
-        return stem
-    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", stem).replace("..", "_").lstrip("_.-") or "recording"
-    digest = hashlib.sha1(str(path).encode()).hexdigest()[:8]
-    return f"{safe[:55]}-{digest}"
-
-
-@dataclass(frozen=True)
-class FoundRecording:
-    key: str
-    path: Path
-
-
-def discover(*folders: Path) -> dict[str, Path]:
-    """Partition key -> path of every recording under ``folders``, in a stable order."""
-    found: dict[str, Path] = {}
-    for folder in folders:
-        if not Path(folder).is_dir():
-            continue
-        for path in sorted(Path(folder).rglob("*")):
-            if path.suffix in RECORDING_SUFFIXES and path.is_file() and not path.name.startswith("."):
-                key = partition_key(path)
-                if key in found:  # the same file name in two folders
-                    key = f"{key[:55]}-{hashlib.sha1(str(path).encode()).hexdigest()[:8]}"
-                found[key] = path
-    return found
-
-
-def sha256_of(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
+from skillbank.recordings.registry import sha256_of
 
 def describe(key: str, path: Path) -> dict:
     """One catalogue row: what the file is, what it holds, and what is known of it."""
-    from skillbank.recordings.mcap_io import GROUND_TRUTH
+    from skillbank.recordings.mcap_io import GROUND_TRUTH, parse_ground_truth
 
     path = Path(path)
     row = {
@@ -75,10 +24,12 @@ def describe(key: str, path: Path) -> dict:
         "truncated": False,
         "error": "",
     }
+    if path.suffix == ".parquet":
+        return {**row, **_describe_tabular(path)}
     try:
         raw = read_topics(path, lambda topic: False)  # summary and metadata only
         counts, start, end = raw.all_topics, raw.start_ns, raw.end_ns
-        truth = {k: json.loads(v) for k, v in raw.metadata.get(GROUND_TRUTH, {}).items()}
+        truth = parse_ground_truth(raw.metadata.get(GROUND_TRUTH, {}))
         if raw.truncated:
             row["truncated"], row["error"] = True, f"damaged, salvaged whole chunks ({raw.problem})"
     except RecordingError as exc:
@@ -106,6 +57,31 @@ def describe(key: str, path: Path) -> dict:
     return row
 
 
+def _describe_tabular(path: Path) -> dict:
+    import pyarrow.parquet as pq
+
+    from skillbank.recordings.tabular import tabular_meta
+
+    meta = tabular_meta(path)
+    t = pq.read_table(path, columns=["t"]).column("t").to_numpy()
+    skill = meta.get("skill", "")
+    return {
+        "start_time": None,
+        "duration_s": float(t[-1] - t[0]) if len(t) else 0.0,
+        "topics": [],
+        "message_counts": [],
+        "n_messages": len(t),
+        "has_pose": True,
+        "plan": "",
+        "demonstrator": "",
+        "role": meta.get("role", ""),
+        "kind": "skill" if skill else "",
+        "label": skill,
+        "skill_sequence": [skill] if skill else [],
+        "joint_limit_violations": 0,
+    }
+
+
 CATALOGUE_COLUMNS = {
     "recording_id": "partition key of the recording (from its file name)",
     "file_name": "original file name",
@@ -118,7 +94,7 @@ CATALOGUE_COLUMNS = {
     "duration_s": "last minus first message stamp, s",
     "topics": "topics in the file",
     "message_counts": "messages per topic, same order as topics",
-    "n_messages": "messages in all",
+    "n_messages": "messages in all (rows of an imported table)",
     "has_pose": "the TCP pose topic (current_pose) is present",
     "plan": "session plan that simulated it (empty for a real bag)",
     "demonstrator": "who demonstrated (ground truth of simulated sessions)",

@@ -98,6 +98,14 @@ class Recording:
     problem: str = ""  # what was damaged in a truncated file
 
 
+def parse_ground_truth(record: dict[str, str]) -> dict:
+    """The ground truth from a ``skillbank`` metadata record ({} when it is not ours)."""
+    try:
+        return {k: json.loads(v) for k, v in record.items()}
+    except ValueError:  # a foreign record of the same name: the file is still a recording
+        return {}
+
+
 def read_ground_truth(path: Path) -> dict:
     """The ``skillbank`` metadata record of a recording ({} for a real bag)."""
     from mcap.reader import make_reader
@@ -105,7 +113,7 @@ def read_ground_truth(path: Path) -> dict:
     with open(path, "rb") as f:
         for record in make_reader(f).iter_metadata():
             if record.name == GROUND_TRUTH:
-                return {k: json.loads(v) for k, v in record.metadata.items()}
+                return parse_ground_truth(record.metadata)
     return {}
 
 
@@ -206,5 +214,5 @@ def read_recording(path: Path) -> Recording:
         tau=on_pose_time(joints, "effort"),
         wrench=on_pose_time(wrench, "force", "torque"),
     )
-    truth = {k: json.loads(v) for k, v in raw.metadata.get(GROUND_TRUTH, {}).items()}
+    truth = parse_ground_truth(raw.metadata.get(GROUND_TRUTH, {}))
     return Recording(path, stamp_ns, state, raw.all_topics, truth, "generic" if generic else "fixed-layout", raw.truncated, raw.problem)

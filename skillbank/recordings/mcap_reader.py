@@ -48,7 +48,7 @@ class TopicMessages:
 class RawRecording:
     path: Path
     topics: dict[str, TopicMessages]  # the topics asked for that have messages
-    all_topics: dict[str, int]  # every topic of the file -> message count
+    all_topics: dict[str, int]  # every topic of the file -> message count (-1: not known)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     truncated: bool = False
     method: str = "indexed"  # "indexed", "records" or "salvage"
@@ -128,15 +128,18 @@ def _read_indexed(f, summary, channel_ids: set[int], collector: _Collector) -> s
             p += 4 + n
             (records_length,) = struct.unpack_from("<Q", raw, p)
             chunk = _decompress(compression, raw[p + 8 : p + 8 + records_length], size)
-        except Exception as exc:  # a damaged chunk: skip it, keep the rest
+            data = np.frombuffer(chunk, dtype=np.uint8)
+            pieces = {}
+            for cid in wanted:
+                at = ci.message_index_offsets[cid] - ci.chunk_start_offset
+                _, _, _, records_len = _INDEX_HEADER.unpack_from(raw, at)
+                pairs = np.frombuffer(raw, dtype="<u8", count=records_len // 8, offset=at + _INDEX_HEADER.size).reshape(-1, 2)
+                pieces[cid] = _payloads(data, pairs[:, 1].astype(np.int64))
+        except Exception as exc:  # a damaged chunk or index: skip the chunk, keep the rest
             problems.append(f"chunk at byte {ci.chunk_start_offset}: {type(exc).__name__}: {exc}")
             continue
-        data = np.frombuffer(chunk, dtype=np.uint8)
-        for cid in wanted:
-            at = ci.message_index_offsets[cid] - ci.chunk_start_offset
-            _, _, _, records_len = _INDEX_HEADER.unpack_from(raw, at)
-            pairs = np.frombuffer(raw, dtype="<u8", count=records_len // 8, offset=at + _INDEX_HEADER.size).reshape(-1, 2)
-            collector.add(cid, _payloads(data, pairs[:, 1].astype(np.int64)))
+        for cid, piece in pieces.items():
+            collector.add(cid, piece)
     return "; ".join(problems)
 
 
@@ -153,10 +156,11 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
             summary = make_reader(f).get_summary()
         except Exception as exc:
             summary_problem = f"{type(exc).__name__}: {exc}"
-        if summary is None or summary.statistics is None:
+        if summary is None:
             return _salvage(path, f, wanted, summary_problem or "no summary section")
         channels = {cid: c for cid, c in summary.channels.items()}
-        counts = {c.topic: int(summary.statistics.channel_message_counts.get(cid, 0)) for cid, c in channels.items()}
+        stats = summary.statistics
+        counts = {c.topic: int(stats.channel_message_counts.get(cid, 0)) if stats else -1 for cid, c in channels.items()}
         ids = {cid for cid, c in channels.items() if wanted(c.topic)}
         collector = _Collector()
         indexed = bool(summary.chunk_indexes) and all(ci.message_index_offsets for ci in summary.chunk_indexes)
@@ -176,8 +180,10 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
         metadata = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
     topics = {channels[i].topic: collector.topic(channels[i], summary.schemas.get(channels[i].schema_id)) for i in ids}
     topics = {t: m for t, m in topics.items() if len(m)}
-    stats = summary.statistics
-    return RawRecording(path, topics, counts, metadata, bool(problem), method, problem, stats.message_start_time, stats.message_end_time)
+    for topic, messages in topics.items():
+        counts[topic] = len(messages) if counts[topic] < 0 else counts[topic]  # no statistics record
+    start, end = (stats.message_start_time, stats.message_end_time) if stats else (0, 0)
+    return RawRecording(path, topics, counts, metadata, bool(problem), method, problem, start, end)
 
 
 def _salvage(path: Path, f, wanted, problem: str) -> RawRecording:

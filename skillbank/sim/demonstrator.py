@@ -38,12 +38,33 @@ class DemonstratorProfile:
     tilt_jitter_deg: float = 0.2  # s.d. of its tilt out of the drawing plane
     placement_jitter_m: float = 0.01  # s.d. of where the demonstration is placed
 
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "name":
+                continue
+            if isinstance(value, tuple):
+                if len(value) != 2 or not 0 <= value[0] <= value[1]:
+                    raise ValueError(f"{f.name} must be a range [low, high] with 0 <= low <= high, not {list(value)}")
+            elif not np.isfinite(value) or value < 0:
+                raise ValueError(f"{f.name} must be a finite number >= 0, not {value}")
+        if self.motion_duration_s <= 0 or self.stroke_exponent <= 0:
+            raise ValueError("motion_duration_s and stroke_exponent must be > 0")
+        if not (self.corner_overlap < 1 and self.flow_overlap < 1):
+            raise ValueError("corner_overlap and flow_overlap must be < 1")
+
     def with_overrides(self, **overrides) -> "DemonstratorProfile":
+        """A copy with some parameters changed; KeyError for unknown ones, ValueError for bad values."""
         known = {f.name for f in fields(self)}
         unknown = sorted(set(overrides) - known)
         if unknown:
             raise KeyError(", ".join(unknown))
-        coerced = {k: tuple(v) if isinstance(getattr(self, k), tuple) else type(getattr(self, k))(v) for k, v in overrides.items()}
+        coerced = {}
+        for key, value in overrides.items():
+            try:
+                coerced[key] = tuple(float(v) for v in value) if isinstance(getattr(self, key), tuple) else type(getattr(self, key))(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"{key}: {value!r} is not a {'range [low, high]' if isinstance(getattr(self, key), tuple) else 'number'}") from None
         return replace(self, **coerced)
 
 
@@ -123,10 +144,10 @@ def band_noise(n: int, rate_hz: float, low_hz: float, high_hz: float, rms: float
         return np.column_stack([np.interp(x, np.arange(len(coarse)), coarse[:, i]) for i in range(3)])
     spectrum = np.fft.rfft(rng.standard_normal((n, 3)), axis=0)
     freq = np.fft.rfftfreq(n, 1.0 / rate_hz)
-    spectrum[(freq < low_hz) | (freq > high_hz)] = 0.0
+    spectrum[(freq < max(low_hz, 1e-12)) | (freq > high_hz)] = 0.0  # no DC: noise, not an offset
     noise = np.fft.irfft(spectrum, n=n, axis=0)
-    std = noise.std(axis=0)
-    return noise * (rms / np.where(std > 0, std, 1.0))
+    actual = np.sqrt((noise**2).mean(axis=0))
+    return noise * (rms / np.where(actual > 0, actual, 1.0))
 
 
 def _time_warp(bounds: list[float], rate_hz: float, profile: DemonstratorProfile, rng) -> tuple[np.ndarray, np.ndarray]:
@@ -142,7 +163,10 @@ def _time_warp(bounds: list[float], rate_hz: float, profile: DemonstratorProfile
         for _ in range(rng.poisson(profile.hesitations_per_skill)):
             centre = start + rng.uniform(0.2, 0.8) * (end - start)
             width = rng.uniform(*profile.hesitation_s)  # real seconds spent nearly still
-            slowness += 12.0 * np.exp(-0.5 * ((tau - centre) / 0.05) ** 2) * width / (12.0 * 0.05 * np.sqrt(2 * np.pi))
+            # a narrow bump of slowness whose area is ``width``: ~0.04 s of nominal motion
+            # stretched over ``width`` real seconds, a 10-15x slow-down
+            sigma = 0.015
+            slowness += width / (sigma * np.sqrt(2 * np.pi)) * np.exp(-0.5 * ((tau - centre) / sigma) ** 2)
     real_of_tau = np.concatenate([[0.0], np.cumsum(slowness[1:]) / rate_hz])
     real = np.arange(int(real_of_tau[-1] * rate_hz) + 1) / rate_hz
     return np.interp(real, real_of_tau, tau), real_of_tau
@@ -170,7 +194,7 @@ def hand_motion(
             np.deg2rad(profile.tilt_jitter_deg) * _bounded_normal(rng),
         )
         for k, s in enumerate(shape):
-            strokes.append((s - s[0]) @ rot.T * scale)
+            strokes.append(s @ rot.T * scale)  # strokes are relative to their own start
             owner.append(index)
             overlaps.append(profile.corner_overlap if k < len(shape) - 1 else profile.flow_overlap)
 
@@ -212,7 +236,12 @@ def hand_motion(
     origin = np.asarray(centre, float) - (lo + hi) / 2 + profile.placement_jitter_m * _bounded_normal(rng, 3)
     n = len(path)
     noise = band_noise(n, rate_hz, 8.0, 12.0, profile.tremor_rms_mm * 1e-3, rng)
-    noise += band_noise(n, rate_hz, 0.0, 0.5, profile.wander_rms_mm * 1e-3, rng)
+    # a hand resting on the robot hardly wanders: full wander while moving, a tenth at rest
+    moving = np.zeros(n)
+    moving[rest_before : n - rest_after] = 1.0
+    ramp = int(0.3 * rate_hz)
+    envelope = 0.1 + 0.9 * np.convolve(np.pad(moving, ramp, mode="edge"), np.ones(ramp) / ramp, mode="same")[ramp:-ramp]
+    noise += envelope[:, None] * band_noise(n, rate_hz, 0.0, 0.5, profile.wander_rms_mm * 1e-3, rng)
     target = origin + path + noise
 
     # nominal times of the boundaries -> real times (the warp is monotonic)

@@ -3,8 +3,8 @@
 A plan is YAML (see ``datasets/plans/thesis.yaml``). ``load_plan`` validates all of it
 before anything is simulated, including that every demonstration stays within the FR3's
 reach, and raises one PlanError naming the plan file and the field. ``expand`` turns a
-valid plan into one RecordingSpec per recording, each with its own seed derived from the
-plan's seed and the recording's id, so adding a recording does not change the others.
+valid plan into one RecordingSpec per recording; its seed and start time derive from the
+plan's seed and start and the recording's id, so adding a recording changes no other file.
 """
 
 from __future__ import annotations
@@ -20,15 +20,16 @@ from typing import Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, field_validator, model_validator
 
 from skillbank.errors import PlanError, UnreachableError
+from skillbank.recordings.registry import KEY_PATTERN
 from skillbank.sim import fr3
 from skillbank.sim.demonstrator import PROFILES, DemonstratorProfile, reach_points
 from skillbank.sim.skills import SKILLS
 
 NAME = re.compile(r"^[a-z0-9][a-z0-9_]{0,23}$")
-RECORDING_SPACING_S = 60  # a new recording starts each minute of the session clock
+SESSION_SPAN_S = 8 * 3600  # recordings start somewhere in an 8-hour day of the session clock
 
 
 class _Strict(BaseModel):
@@ -47,8 +48,11 @@ class Demonstrator(_Strict):
         return v
 
     def resolve(self, name: str) -> DemonstratorProfile:
+        overrides = dict(self.model_extra or {})
+        if "name" in overrides:
+            raise ValueError("'name' is the demonstrator's key, not a profile parameter")
         try:
-            return PROFILES[self.profile].with_overrides(name=name, **(self.model_extra or {}))
+            return PROFILES[self.profile].with_overrides(name=name, **overrides)
         except KeyError as exc:
             raise ValueError(f"unknown profile parameter(s): {exc.args[0]}") from None
 
@@ -74,7 +78,7 @@ class Plan(_Strict):
     seed: int = Field(ge=0)
     start_time: datetime = datetime(2026, 1, 5, 9, 0, tzinfo=timezone.utc)
     workspace_centre_m: tuple[float, float, float] = (0.52, 0.0, 0.25)
-    sizes_m: dict[str, float] = {}
+    sizes_m: dict[str, PositiveFloat] = {}
     demonstrators: dict[str, Demonstrator] = Field(min_length=1)
     tasks: dict[str, list[str]] = {}
     recordings: list[RecordingGroup] = Field(min_length=1)
@@ -85,6 +89,11 @@ class Plan(_Strict):
         if not NAME.match(v):
             raise ValueError("must be lower-case letters, digits and _ (at most 24)")
         return v
+
+    @field_validator("start_time")
+    @classmethod
+    def _utc(cls, v: datetime):
+        return v if v.tzinfo else v.replace(tzinfo=timezone.utc)  # a session clock without a zone is UTC
 
 
 @dataclass(frozen=True)
@@ -126,8 +135,8 @@ def load_plan(path: Path) -> Plan:
     label = str(path)
     try:
         raw = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise PlanError(label, "file", "no such plan") from None
+    except (FileNotFoundError, IsADirectoryError):
+        raise PlanError(label, "file", "no such plan file") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
@@ -146,6 +155,9 @@ def load_plan(path: Path) -> Plan:
     if len(set(ids)) != len(ids):
         dup = sorted({i for i in ids if ids.count(i) > 1})[0]
         raise PlanError(label, "recordings", f"recording {dup!r} is planned twice")
+    too_long = [i for i in ids if not KEY_PATTERN.match(i)]
+    if too_long:
+        raise PlanError(label, "recordings", f"recording id {too_long[0]!r} is longer than 64 characters: use shorter names")
     _check_reach(plan, label)
     return plan
 
@@ -217,10 +229,15 @@ def _check_reach(plan: Plan, label: str) -> None:
                         ) from None
 
 
+def _start_offset_ns(recording_id: str) -> int:
+    # from the id, not the position in the plan: adding a recording changes no other file
+    return (zlib.crc32(recording_id.encode()) % (SESSION_SPAN_S * 1000)) * 1_000_000
+
+
 def expand(plan: Plan) -> list[RecordingSpec]:
     """One spec per recording, in plan order; ids are ``plan-demonstrator-label-NN``."""
     specs: list[RecordingSpec] = []
-    start_ns = int(plan.start_time.timestamp()) * 1_000_000_000
+    start_ns = int(round(plan.start_time.timestamp() * 1e6)) * 1000
     for group in plan.recordings:
         for who in group.demonstrators:
             profile = plan.demonstrators[who].resolve(who)
@@ -238,7 +255,7 @@ def expand(plan: Plan) -> list[RecordingSpec]:
                             label=name,
                             sequence=seq,
                             centre=tuple(plan.workspace_centre_m),
-                            start_ns=start_ns + len(specs) * RECORDING_SPACING_S * 1_000_000_000,
+                            start_ns=start_ns + _start_offset_ns(f"{plan.name}-{who}-{name}-{rep:02d}"),
                         )
                     )
     return specs

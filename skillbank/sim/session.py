@@ -6,6 +6,7 @@ from its own seed, so the files are byte-identical whatever the number of worker
 
 from __future__ import annotations
 
+import hashlib
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
@@ -14,6 +15,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from skillbank import __version__
 from skillbank.recordings.mcap_io import read_ground_truth, write_recording
 from skillbank.sim.demonstrator import hand_motion
 from skillbank.sim.plan import RecordingSpec
@@ -35,15 +37,24 @@ def recording_path(raw_dir: Path, spec: RecordingSpec) -> Path:
     return Path(raw_dir) / spec.plan / f"{spec.recording_id}.mcap"
 
 
-def ground_truth(spec: RecordingSpec, motion, violations: int) -> dict:
+def simulator_version() -> str:
     import mujoco
 
+    return f"skillbank {__version__}, mujoco {mujoco.__version__}"
+
+
+def fingerprint(spec: RecordingSpec) -> str:
+    """What a recording's bytes depend on: its spec and the simulator's versions."""
+    return hashlib.sha256(f"{spec.sha256} {simulator_version()}".encode()).hexdigest()
+
+
+def ground_truth(spec: RecordingSpec, motion, violations: int) -> dict:
     return {
         "schema": GROUND_TRUTH_SCHEMA,
         "recording_id": spec.recording_id,
         "plan": spec.plan,
         "plan_seed": spec.plan_seed,
-        "spec_sha256": spec.sha256,
+        "spec_sha256": fingerprint(spec),
         "demonstrator": spec.demonstrator,
         "profile": asdict(spec.profile),
         "role": spec.role,
@@ -52,7 +63,7 @@ def ground_truth(spec: RecordingSpec, motion, violations: int) -> dict:
         "skills": motion.skills,
         "origin_m": np.round(motion.origin, 9).tolist(),
         "joint_limit_violations": violations,
-        "simulator": f"mujoco {mujoco.__version__}",
+        "simulator": simulator_version(),
     }
 
 
@@ -64,7 +75,7 @@ def simulate_recording(spec: RecordingSpec, raw_dir: Path) -> SimulatedRecording
             known = read_ground_truth(path)
         except Exception:  # an unreadable old file is simply simulated again
             known = {}
-        if known.get("spec_sha256") == spec.sha256:
+        if known.get("spec_sha256") == fingerprint(spec):
             return SimulatedRecording(spec.recording_id, path, 0.0, known.get("joint_limit_violations", 0), True)
     rng = np.random.default_rng(spec.seed)
     motion = hand_motion(list(spec.sequence), np.array(spec.centre), spec.profile, rng)

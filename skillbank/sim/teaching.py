@@ -53,19 +53,25 @@ def initial_state(model, data, q0: np.ndarray) -> np.ndarray:
     return state
 
 
+SETTLE_S = 0.3  # simulated before the recording starts: the arm comes to rest in the hand
+
+
 def teach(target: np.ndarray) -> RobotStateLog:
     """Simulate hand-guiding the TCP along ``target`` (n, 3) m sampled at the physics rate.
 
-    The arm starts at rest in the joint configuration that puts the TCP at the first
-    target point, gripper pointing down.
+    The arm starts in the joint configuration that puts the TCP at the first target point,
+    gripper pointing down, and is held there for SETTLE_S before the first logged sample,
+    so a recording never begins with the simulation's start-up transient.
     """
     from mujoco import rollout
 
     model, data = _model_and_data()
+    settle = int(round(SETTLE_S / model.opt.timestep))
     q0 = fr3.inverse_kinematics(target[0], q_start=fr3.Q_HOME)
     state0 = initial_state(model, data, q0)
-    _, sensors = rollout.rollout(model, data, state0, hand_controls(target, model)[None])
-    s = sensors[0]
+    held = np.vstack([np.repeat(target[:1], settle, axis=0), target])
+    _, sensors = rollout.rollout(model, data, state0, hand_controls(held, model)[None])
+    s = sensors[0, settle:]
     grip = data.site("grip_ref").xmat.reshape(3, 3)
     wxyz = s[:, 3:7]
     return RobotStateLog(

@@ -1,0 +1,41 @@
+"""Ingest: every recording as one trajectory table at its own rate (``trajectories``)."""
+
+import dagster as dg
+import pandas as pd
+
+from assets.checks import table_check_specs, table_checks
+from assets.partitions import as_batch, for_each_recording, per_recording
+from assets.raw import raw_recording
+from assets.resources import SkillbankHome
+from skillbank.errors import SkillbankError
+from skillbank.recordings.ingest import REQUIRED_COLUMNS, load_trajectory
+
+
+@dg.asset(
+    **per_recording,
+    deps=[raw_recording],
+    group_name="ingest",
+    kinds={"parquet"},
+    check_specs=table_check_specs("trajectories", REQUIRED_COLUMNS),
+)
+def trajectories(context: dg.AssetExecutionContext, home: SkillbankHome):
+    """TCP position (and orientation, joints, torques, wrench where recorded) at the
+    recording's own rate, on header.stamp; damaged files salvaged chunk by chunk."""
+    found = home.recordings()
+    errors = {}
+
+    def load(key: str):
+        try:
+            table, info = load_trajectory(key, found[key])
+        except (SkillbankError, KeyError, OSError) as exc:  # this recording only: the batch goes on
+            errors[key] = str(exc) if not isinstance(exc, KeyError) else f"{key}: not registered"
+            return pd.DataFrame({c: pd.Series(dtype="float64") for c in REQUIRED_COLUMNS}).astype({"recording_id": "str"}), {"error": errors[key]}
+        return table, {
+            "samples": info["samples"], "duration_s": info["duration_s"], "rate_hz": round(info["rate_hz"], 3),
+            "decoder": info["decoder"], "truncated": info["truncated"], "dropped_non_finite": info["dropped_non_finite"],
+            "problem": info["problem"], "dagster/row_count": info["samples"],
+        }
+
+    out = for_each_recording(context, load)
+    yield dg.Output(out)
+    yield from table_checks(as_batch(context, out), REQUIRED_COLUMNS, errors)

@@ -1,0 +1,110 @@
+"""The skill library (labelled templates) and its augmented training set."""
+
+import dagster as dg
+import pandas as pd
+from pydantic import Field
+
+from assets.automation import after_upstream
+from assets.partitions import all_partitions
+from assets.resources import SkillbankHome
+from skillbank.augment import AugmentConfig, augment_template
+from skillbank.io import atomic_write_bytes
+from skillbank.library import ALIGNMENTS, CHANNELS, LibraryConfig, build_library
+from skillbank.plots import augmentation_figure, finite_series, markdown_image
+
+_A = AugmentConfig()
+fan_in = dict(metadata={"allow_missing_partitions": True})
+
+
+class LibraryParams(dg.Config):
+    """How the library turns templates into series: a property of this library."""
+
+    series_length: int = Field(0, description="samples per series; 0: the longest template's length")
+    alignment: str = Field("none", description=f"one of {ALIGNMENTS}: 'none' keeps direction, 'svd' is rotation invariant")
+
+
+class AugmentParams(dg.Config):
+    per_template: int = Field(_A.per_template, description="augmented series per template")
+    drift_scale: float = Field(_A.drift_scale, description="drift s.d. as a fraction of the channel's s.d.")
+    drift_knots: int = Field(_A.drift_knots, description="random drift values at this many points")
+    min_speed_changes: int = Field(_A.min_speed_changes, description="fewest speed changes of a time warp")
+    max_speed_changes: int = Field(_A.max_speed_changes, description="most speed changes of a time warp")
+    max_speed_ratio: float = Field(_A.max_speed_ratio, description="fastest / slowest speed within a warp")
+    seed: int = Field(_A.seed, description="seed of every augmentation")
+
+
+def _source(row) -> str:
+    if row["plan"]:
+        return f"simulated:{row['plan']}/{row['demonstrator']}"
+    return f"imported:{row['file_name']}"
+
+
+@dg.asset(
+    ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)},
+    group_name="library",
+    kinds={"parquet"},
+    automation_condition=after_upstream,
+    check_specs=[
+        dg.AssetCheckSpec("templates_finite", asset="skill_library", blocking=True, description="no NaN in any template"),
+        dg.AssetCheckSpec("has_templates", asset="skill_library", blocking=True, description="at least one skill with a template"),
+    ],
+)
+def skill_library(context: dg.AssetExecutionContext, config: LibraryParams, raw_recordings: pd.DataFrame, preprocessed):
+    """One row per template: its skill, source and version, and its series resampled to the
+    library's length (list columns x, y, z)."""
+    catalogue = raw_recordings
+    chosen = catalogue[(catalogue["role"] == "library") & (catalogue["kind"] == "skill") & (catalogue["label"] != "")]
+    templates = [{**row, "source": _source(row)} for row in chosen.to_dict("records")]
+    tables = all_partitions(context, "preprocessed", preprocessed)
+    library = build_library(templates, tables, LibraryConfig(config.series_length, config.alignment))
+    counts = library.groupby("skill").size().to_dict() if len(library) else {}
+    yield dg.Output(
+        library,
+        metadata={
+            "dagster/row_count": len(library),
+            "skills": len(counts),
+            "templates_per_skill": dg.MetadataValue.json(counts),
+            "length": int(library["length"].iloc[0]) if len(library) else 0,
+            "alignment": config.alignment,
+            "templates": dg.MetadataValue.md(library.drop(columns=list(CHANNELS)).to_markdown(index=False)) if len(library) else "",
+        },
+    )
+    yield dg.AssetCheckResult(check_name="templates_finite", passed=bool(len(library) == 0 or finite_series(library)))
+    yield dg.AssetCheckResult(check_name="has_templates", passed=len(library) > 0, metadata={"skills": len(counts)})
+
+
+@dg.asset(
+    group_name="library",
+    kinds={"parquet"},
+    automation_condition=after_upstream,
+    check_specs=[
+        dg.AssetCheckSpec("series_finite", asset="training_set", blocking=True, description="no NaN in any augmented series"),
+        dg.AssetCheckSpec("count_per_template", asset="training_set", blocking=True, description="per_template samples of every template"),
+    ],
+)
+def training_set(context: dg.AssetExecutionContext, config: AugmentParams, home: SkillbankHome, skill_library: pd.DataFrame):
+    """Every template augmented (smooth drift, random time warp), ``per_template`` each, with
+    the parameters of each sample so it can be regenerated."""
+    settings = AugmentConfig(**config.model_dump())
+    rows = []
+    for _, template in skill_library.iterrows():
+        series = pd.DataFrame({c: template[c] for c in CHANNELS}).to_numpy()
+        for params, augmented in augment_template(series, template["template_id"], settings):
+            rows.append({
+                "template_id": template["template_id"], "skill": template["skill"], "template_version": template["version"],
+                **params, **{c: augmented[:, i] for i, c in enumerate(CHANNELS)},
+            })
+    table = pd.DataFrame(rows, columns=None if rows else ["template_id", "skill", "template_version", "sample", "seed", *CHANNELS])
+    metadata = {"dagster/row_count": len(table), "templates": len(skill_library)}
+    if len(table):
+        png = augmentation_figure(skill_library, table)
+        figure = atomic_write_bytes(home.get().lake / "training_set.png", png)
+        metadata.update(figure=dg.MetadataValue.path(str(figure)), augmentations=dg.MetadataValue.md(markdown_image(png, "templates and augmentations")))
+    yield dg.Output(table, metadata=metadata)
+    per_template = table.groupby("template_id").size() if len(table) else pd.Series(dtype=int)
+    yield dg.AssetCheckResult(check_name="series_finite", passed=bool(len(table) == 0 or finite_series(table)))
+    yield dg.AssetCheckResult(
+        check_name="count_per_template",
+        passed=bool(len(per_template) == len(skill_library) and (per_template == settings.per_template).all()),
+        metadata={"expected": settings.per_template, "templates": len(per_template)},
+    )

@@ -1,0 +1,52 @@
+"""Preprocessing: each trajectory trimmed of its idle start and end and downsampled."""
+
+import dagster as dg
+import pandas as pd
+from pydantic import Field
+
+from assets.checks import table_check_specs, table_checks
+from assets.partitions import as_batch, for_each_recording, per_recording
+from skillbank.preprocess import PreprocessConfig, PreprocessError, preprocess
+
+_D = PreprocessConfig()
+COLUMNS = ("recording_id", "t", "x", "y", "z")
+
+
+class PreprocessParams(dg.Config):
+    """Preprocessing parameters (the thesis' values by default)."""
+
+    idle_speed_fraction: float = Field(_D.idle_speed_fraction, description="idle while slower than this fraction of the peak speed")
+    idle_smoothing_s: float = Field(_D.idle_smoothing_s, description="speed smoothed over this window, s")
+    min_motion_s: float = Field(_D.min_motion_s, description="motion must last this long to count, s")
+    target_rate_hz: float = Field(_D.target_rate_hz, description="rate after downsampling, Hz (x10 at 1 kHz)")
+    min_samples: int = Field(_D.min_samples, description="fewer samples than this after preprocessing is refused")
+
+    def to_config(self) -> PreprocessConfig:
+        return PreprocessConfig(**self.model_dump())
+
+
+@dg.asset(**per_recording, group_name="preprocess", kinds={"parquet"}, check_specs=table_check_specs("preprocessed", COLUMNS))
+def preprocessed(context: dg.AssetExecutionContext, config: PreprocessParams, trajectories):
+    """TCP position trimmed of the rest at both ends and resampled at 100 Hz from the
+    stamps (t from 0 s at the first moving sample)."""
+    settings = config.to_config()
+    errors = {}
+
+    def run(key: str):
+        table = as_batch(context, trajectories)[key]
+        empty = pd.DataFrame({c: pd.Series(dtype="float64") for c in COLUMNS}).astype({"recording_id": "str"})
+        if len(table) == 0:
+            errors[key] = "no trajectory"
+            return empty, {"error": errors[key]}
+        try:
+            t, series = preprocess(table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy(), settings)
+        except PreprocessError as exc:
+            errors[key] = str(exc)
+            return empty, {"error": errors[key]}
+        out = pd.DataFrame({"recording_id": key, "t": t, "x": series[:, 0], "y": series[:, 1], "z": series[:, 2]})
+        kept = float(t[-1]) / max(float(table["t"].iloc[-1]), 1e-9)
+        return out, {"samples": len(out), "duration_s": float(t[-1]), "kept_fraction": round(kept, 3), "dagster/row_count": len(out)}
+
+    out = for_each_recording(context, run)
+    yield dg.Output(out)
+    yield from table_checks(as_batch(context, out), COLUMNS, errors)

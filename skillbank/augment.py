@@ -1,0 +1,83 @@
+"""Augmentation of skill templates, as in the thesis: smooth drift and random time warps.
+
+drift      an additive smooth random curve per channel (cubic through a few random knots),
+           its size a fraction of the channel's standard deviation, so units and scale do
+           not matter (the thesis says "proportional to the variance"; the standard
+           deviation keeps the drift in the channel's own unit)
+time warp  the template replayed at a varying speed: ``n_speed_changes`` changes, the
+           speeds within [1, max_speed_ratio] of each other, smoothly joined
+Every sample is regenerated exactly from its template and its row of parameters.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline, PchipInterpolator
+
+
+@dataclass(frozen=True)
+class AugmentConfig:
+    per_template: int = 100  # augmented series per template
+    drift_scale: float = 0.1  # drift amplitude (s.d.) as a fraction of the channel's s.d.
+    drift_knots: int = 4  # random drift values at this many points, cubic in between
+    min_speed_changes: int = 1  # number of speed changes of the time warp, uniform in
+    max_speed_changes: int = 4  # [min_speed_changes, max_speed_changes]
+    max_speed_ratio: float = 2.0  # fastest / slowest speed within one warp
+    seed: int = 0
+
+
+def sample_seed(seed: int, template_id: str, index: int) -> int:
+    return int(np.random.SeedSequence([seed, zlib.crc32(template_id.encode()), index]).generate_state(1)[0])
+
+
+def sample_parameters(config: AugmentConfig, template_id: str, index: int) -> dict:
+    """The parameters of augmentation ``index`` of a template (deterministic)."""
+    seed = sample_seed(config.seed, template_id, index)
+    rng = np.random.default_rng(seed)
+    return {
+        "seed": seed,
+        "drift_scale": config.drift_scale,
+        "drift_knots": config.drift_knots,
+        "n_speed_changes": int(rng.integers(config.min_speed_changes, config.max_speed_changes + 1)),
+        "max_speed_ratio": config.max_speed_ratio,
+    }
+
+
+def time_warp(length: int, n_speed_changes: int, max_speed_ratio: float, rng: np.random.Generator) -> np.ndarray:
+    """Monotonic positions in [0, 1] (length,) at which to read the template."""
+    pieces = n_speed_changes + 1
+    log_speed = rng.uniform(0.0, np.log(max_speed_ratio), pieces)
+    if pieces > 1:  # the fastest and slowest pieces span the whole ratio
+        log_speed -= log_speed.min()
+        log_speed *= np.log(max_speed_ratio) / max(log_speed.max(), 1e-12)
+    centres = (np.arange(pieces) + 0.5) / pieces
+    u = np.linspace(0.0, 1.0, length)
+    # monotone between the pieces' centres, constant beyond them: the ratio is never exceeded
+    inside = np.clip(u, centres[0], centres[-1])
+    speed = np.exp(PchipInterpolator(centres, log_speed)(inside)) if pieces > 1 else np.ones(length)
+    position = np.concatenate([[0.0], np.cumsum((speed[1:] + speed[:-1]) / 2)])
+    return position / position[-1]
+
+
+def augment(series: np.ndarray, params: dict) -> np.ndarray:
+    """One augmented copy of ``series`` (n, c) from its parameter row."""
+    rng = np.random.default_rng(params["seed"])
+    n, channels = series.shape
+    u = np.linspace(0.0, 1.0, n)
+    warped = CubicSpline(u, series, axis=0)(time_warp(n, params["n_speed_changes"], params["max_speed_ratio"], rng))
+    knots = np.linspace(0.0, 1.0, max(2, params["drift_knots"]))
+    spread = series.std(axis=0)
+    drift = CubicSpline(knots, rng.standard_normal((len(knots), channels)) * params["drift_scale"] * spread, axis=0)(u)
+    return warped + drift
+
+
+def augment_template(series: np.ndarray, template_id: str, config: AugmentConfig) -> list[tuple[dict, np.ndarray]]:
+    """``config.per_template`` (parameters, series) pairs for one template."""
+    out = []
+    for index in range(config.per_template):
+        params = sample_parameters(config, template_id, index)
+        out.append(({"sample": index, **params}, augment(series, params)))
+    return out

@@ -1,0 +1,71 @@
+"""The skill library: labelled templates at one length, with the library's invariance.
+
+Which invariance a library uses is a property of the library, not a constant: a library
+of key-turning skills needs direction (``alignment="none"``), one of stirring motions may
+not (``"svd"``: rotation invariant). Every template is resampled, cubic, to the library's
+length (never padded); by default the length of its longest template.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import pandas as pd
+
+from skillbank.preprocess import align_svd, resample
+
+CHANNELS = ("x", "y", "z")
+ALIGNMENTS = ("none", "svd")
+
+
+@dataclass(frozen=True)
+class LibraryConfig:
+    series_length: int = 0  # samples per series; 0: the longest template's length
+    alignment: str = "none"  # "none" keeps direction; "svd" is rotation invariant
+
+    def __post_init__(self):
+        if self.alignment not in ALIGNMENTS:
+            raise ValueError(f"alignment must be one of {ALIGNMENTS}, not {self.alignment!r}")
+        if self.series_length < 0:
+            raise ValueError("series_length must be >= 0")
+
+
+def to_library_series(table: pd.DataFrame, length: int, alignment: str) -> np.ndarray:
+    """A preprocessed demonstration (columns x, y, z) as a library series (length, 3)."""
+    series = resample(table[list(CHANNELS)].to_numpy(dtype=float), length)
+    return align_svd(series) if alignment == "svd" else series
+
+
+def build_library(templates: list[dict], preprocessed: dict[str, pd.DataFrame], config: LibraryConfig) -> pd.DataFrame:
+    """One row per template. ``templates``: catalogue rows (recording_id, label, source,
+    sha256) of the recordings that are templates; ``preprocessed``: their tables."""
+    usable = [t for t in templates if t["recording_id"] in preprocessed and len(preprocessed[t["recording_id"]])]
+    if not usable:
+        return pd.DataFrame(columns=["template_id", "skill", "source", "version", "length", "alignment", "duration_s", *CHANNELS])
+    length = config.series_length or max(len(preprocessed[t["recording_id"]]) for t in usable)
+    rows = []
+    for t in sorted(usable, key=lambda r: (r["label"], r["recording_id"])):
+        table = preprocessed[t["recording_id"]]
+        series = to_library_series(table, length, config.alignment)
+        version = hashlib.sha256(json.dumps([t["sha256"], asdict(config), length]).encode()).hexdigest()[:12]
+        rows.append(
+            {
+                "template_id": t["recording_id"],
+                "skill": t["label"],
+                "source": t["source"],
+                "version": version,
+                "length": length,
+                "alignment": config.alignment,
+                "duration_s": float(table["t"].iloc[-1]),
+                **{c: series[:, i] for i, c in enumerate(CHANNELS)},
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def series_of(table: pd.DataFrame) -> np.ndarray:
+    """(n_rows, length, 3) array of the series of a library or training-set table."""
+    return np.stack([np.column_stack([row[c] for c in CHANNELS]) for _, row in table.iterrows()])

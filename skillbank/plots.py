@@ -1,0 +1,54 @@
+"""Small figures for the UI and the reports (PNG bytes, matplotlib's Agg backend)."""
+
+from __future__ import annotations
+
+import base64
+import io
+
+import numpy as np
+import pandas as pd
+
+
+def _png(fig) -> bytes:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=72, bbox_inches="tight")
+    return buffer.getvalue()
+
+
+def augmentation_figure(library: pd.DataFrame, training: pd.DataFrame, skills: int = 4, per_skill: int = 5) -> bytes:
+    """For a few skills: the template (black) and some of its augmentations, x and y
+    over the samples and the path seen from above."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    shown = library.drop_duplicates("skill").head(skills)
+    fig, axes = plt.subplots(2, max(1, len(shown)), figsize=(3.2 * max(1, len(shown)), 5.4), squeeze=False)
+    for col, (_, template) in enumerate(shown.iterrows()):
+        augmented = training[training["template_id"] == template["template_id"]].head(per_skill)
+        top, bottom = axes[0, col], axes[1, col]
+        for _, row in augmented.iterrows():
+            top.plot(row["x"], lw=0.8, alpha=0.7)
+            bottom.plot(row["y"], row["x"], lw=0.8, alpha=0.7)
+        top.plot(template["x"], "k", lw=1.6)
+        bottom.plot(template["y"], template["x"], "k", lw=1.6)
+        top.set_title(template["skill"], fontsize=9)
+        top.set_xlabel("sample", fontsize=8)
+        top.set_ylabel("x [m]", fontsize=8)
+        bottom.set_xlabel("y [m]", fontsize=8)
+        bottom.set_ylabel("x [m]", fontsize=8)
+        bottom.invert_xaxis()  # seen from above, facing the robot: +y to the left
+        bottom.set_aspect("equal", adjustable="datalim")
+    fig.tight_layout()
+    png = _png(fig)
+    plt.close(fig)
+    return png
+
+
+def markdown_image(png: bytes, alt: str) -> str:
+    return f"![{alt}](data:image/png;base64,{base64.b64encode(png).decode()})"
+
+
+def finite_series(table: pd.DataFrame, channels=("x", "y", "z")) -> bool:
+    return all(np.isfinite(np.asarray(v, dtype=float)).all() for c in channels for v in table[c])

@@ -1,0 +1,143 @@
+"""The registry of recordings: which files are registered, under which partition key.
+
+A key, once given, stays with its file (``registry.json`` in the home, relative paths),
+so a later file with the same name never takes over an existing partition. Keys come
+from file names but must be safe everywhere Dagster and the lake use them (paths, UI
+ranges): ``^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$``; a name that is not safe, or already
+taken, gets a short hash of its relative path appended. New files are checked before
+they are registered: one that cannot be a recording (not MCAP, no pose topic) is moved
+to ``quarantine/`` with a reason file beside it, never deleted.
+
+The registry also keeps each file's size, modification time and SHA-256, so a changed
+file is noticed (and hashed) without reading every file on every sensor tick.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import shutil
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+from skillbank.errors import RecordingError
+from skillbank.home import Home
+from skillbank.io import atomic_write_bytes
+
+KEY_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+RECORDING_SUFFIXES = (".mcap", ".parquet")
+
+
+def sha256_of(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def safe_key(stem: str, relpath: str, taken: set[str]) -> str:
+    if KEY_PATTERN.match(stem) and ".." not in stem and stem not in taken:
+        return stem
+    clean = re.sub(r"[^A-Za-z0-9_.-]+", "_", stem).replace("..", "_").strip("_.-") or "recording"
+    return f"{clean[:55]}-{hashlib.sha1(relpath.encode()).hexdigest()[:8]}"
+
+
+def recording_problem(path: Path) -> str | None:
+    """Why ``path`` cannot be registered as a recording, or None when it can."""
+    from skillbank.recordings import ros2
+    from skillbank.recordings.mcap_reader import read_topics
+
+    if path.suffix == ".parquet":
+        from skillbank.recordings.tabular import check_tabular_recording
+
+        return check_tabular_recording(path)
+    try:
+        raw = read_topics(path, lambda topic: False)
+    except RecordingError as exc:
+        return exc.problem
+    except OSError as exc:
+        return f"cannot be read ({exc})"
+    pose = ros2.match_topic(list(raw.all_topics), ros2.CURRENT_POSE)
+    if pose is None:
+        return f"required topic {ros2.CURRENT_POSE} is missing (topics: {', '.join(sorted(raw.all_topics)) or 'none'})"
+    if raw.all_topics.get(pose, 0) == 0 and not raw.truncated:
+        return f"required topic {pose} has no messages"
+    return None
+
+
+@dataclass
+class Registration:
+    added: list[str] = field(default_factory=list)  # new partition keys
+    changed: dict[str, str] = field(default_factory=dict)  # key -> new sha256 of a re-written file
+    quarantined: dict[str, str] = field(default_factory=dict)  # original relative path -> reason
+
+
+class Registry:
+    def __init__(self, home: Home):
+        self.home = home
+        self.path = home.root / "registry.json"
+
+    def load(self) -> dict[str, dict]:
+        """{relative path: {key, sha256, size, mtime_ns}} of every registered file."""
+        try:
+            return json.loads(self.path.read_text())
+        except FileNotFoundError:
+            return {}
+
+    def recordings(self) -> dict[str, Path]:
+        """Partition key -> file, for every registered recording."""
+        return {entry["key"]: self.home.root / rel for rel, entry in self.load().items()}
+
+    def files(self) -> list[Path]:
+        out = []
+        for folder in (self.home.raw, self.home.inbox):
+            if folder.is_dir():
+                out += [p for p in folder.rglob("*") if p.suffix in RECORDING_SUFFIXES and p.is_file() and not p.name.startswith(".")]
+        return sorted(out)
+
+    def update(self) -> Registration:
+        """Register new files, notice changed ones, quarantine the ones that cannot be
+        recordings. Deterministic: new files are taken in sorted path order."""
+        entries = self.load()
+        taken = {e["key"] for e in entries.values()}
+        result, dirty = Registration(), False
+        for path in self.files():
+            rel = path.relative_to(self.home.root).as_posix()
+            stat = path.stat()
+            entry = entries.get(rel)
+            if entry and entry["size"] == stat.st_size and entry["mtime_ns"] == stat.st_mtime_ns:
+                continue
+            problem = recording_problem(path)
+            if problem is not None:
+                if entry is None:  # a registered file that went bad keeps its partition
+                    result.quarantined[rel] = problem
+                    self.quarantine(path, problem)
+                    continue
+            sha, dirty = sha256_of(path), True
+            if entry is None:
+                key = safe_key(path.stem, rel, taken)
+                taken.add(key)
+                entries[rel] = {"key": key, "sha256": sha, "size": stat.st_size, "mtime_ns": stat.st_mtime_ns}
+                result.added.append(key)
+            else:
+                if sha != entry["sha256"]:
+                    result.changed[entry["key"]] = sha
+                entry.update(sha256=sha, size=stat.st_size, mtime_ns=stat.st_mtime_ns)
+        if dirty:
+            atomic_write_bytes(self.path, json.dumps(entries, indent=1, sort_keys=True).encode())
+        return result
+
+    def quarantine(self, path: Path, reason: str) -> Path:
+        """Move a bad input aside, with a reason file next to it; never delete it."""
+        rel = path.relative_to(self.home.root)
+        target = self.home.quarantine / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if target.exists():
+            target = target.with_name(f"{target.stem}.{datetime.now(timezone.utc):%Y%m%dT%H%M%S%f}{target.suffix}")
+        shutil.move(str(path), target)
+        note = {"file": str(rel), "reason": reason, "quarantined_at": datetime.now(timezone.utc).isoformat()}
+        atomic_write_bytes(target.with_name(target.name + ".reason.json"), json.dumps(note, indent=1).encode())
+        return target

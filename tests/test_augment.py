@@ -1,0 +1,39 @@
+"""Augmentation: deterministic, regenerable from its row, drift scaled to the channel."""
+
+import numpy as np
+
+from skillbank.augment import AugmentConfig, augment, augment_template, sample_parameters, time_warp
+
+
+def _template(n=500):
+    u = np.linspace(0, 1, n)
+    return np.column_stack([0.2 * np.cos(2 * np.pi * u), 0.2 * np.sin(2 * np.pi * u), 0.001 * u])
+
+
+def test_every_sample_regenerates_from_its_parameters():
+    config = AugmentConfig(per_template=5, seed=3)
+    samples = augment_template(_template(), "tpl", config)
+    assert len(samples) == 5 and len({p["seed"] for p, _ in samples}) == 5
+    for params, series in samples:
+        np.testing.assert_array_equal(augment(_template(), params), series)
+        assert params == {"sample": params["sample"], **sample_parameters(config, "tpl", params["sample"])}
+    other = augment_template(_template(), "tpl", AugmentConfig(per_template=5, seed=4))
+    assert not np.array_equal(samples[0][1], other[0][1])
+
+
+def test_drift_follows_the_channels_spread_so_units_do_not_matter():
+    params = sample_parameters(AugmentConfig(), "tpl", 0)
+    a = augment(_template(), params)
+    b = augment(1000 * _template(), params)  # millimetres
+    np.testing.assert_allclose(b, 1000 * a, rtol=1e-9, atol=1e-9)
+    change = np.abs(a - _template()).max(axis=0)
+    assert change[2] < 0.01 * change[0]  # the flat channel hardly drifts
+
+
+def test_time_warp_is_monotonic_with_the_asked_speed_ratio():
+    rng = np.random.default_rng(0)
+    for changes in (1, 2, 4):
+        u = time_warp(1000, changes, 2.0, rng)
+        assert u[0] == 0 and u[-1] == 1 and np.all(np.diff(u) > 0)
+        speed = np.diff(u)
+        assert 1.6 < speed.max() / speed.min() <= 2.0 + 1e-6

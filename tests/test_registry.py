@@ -1,0 +1,65 @@
+"""The registry: safe, stable partition keys; new, changed and bad files told apart."""
+
+import json
+import os
+
+from skillbank.home import Home
+from skillbank.recordings.registry import KEY_PATTERN, Registry
+
+
+def _copy(src, dst):
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    dst.write_bytes(src.read_bytes())
+    return dst
+
+
+def test_keys_are_safe_distinct_and_kept(small_session, tmp_path):
+    src, specs, results = small_session
+    home = Home(tmp_path)
+    good = results[0].path
+    names = ["plain-01.mcap", "with space.mcap", "ünïcode.mcap", "a..b.mcap", "pipe|x.mcap", "_lead.mcap", "x" * 120 + ".mcap"]
+    for name in names:
+        _copy(good, home.inbox / name)
+    _copy(good, home.raw / "b" / "plain-01.mcap")  # the same name in another folder
+    update = Registry(home).update()
+    assert len(update.added) == len(names) + 1 and not update.quarantined
+    assert all(KEY_PATTERN.match(k) and ".." not in k for k in update.added)
+    keys = Registry(home).recordings()
+    assert keys["plain-01"] == home.inbox / "plain-01.mcap" or keys["plain-01"] == home.raw / "b" / "plain-01.mcap"
+    before = dict(keys)
+    _copy(good, home.raw / "a" / "plain-01.mcap")  # sorts first, but the key stays taken
+    again = Registry(home).update()
+    assert len(again.added) == 1 and again.added[0] != "plain-01"
+    assert all(Registry(home).recordings()[k] == p for k, p in before.items())
+
+
+def test_unchanged_files_are_not_read_again_and_changed_ones_are_noticed(small_session, tmp_path):
+    src, specs, results = small_session
+    home = Home(tmp_path)
+    path = _copy(results[0].path, home.raw / "s" / "one.mcap")
+    assert Registry(home).update().added == ["one"]
+    assert Registry(home).update().added == [] and Registry(home).update().changed == {}
+    path.write_bytes(results[1].path.read_bytes())  # re-written with other content
+    os.utime(path, ns=(1, 1))
+    update = Registry(home).update()
+    assert list(update.changed) == ["one"]
+    entry = json.loads((home.root / "registry.json").read_text())["raw/s/one.mcap"]
+    assert entry["sha256"] == update.changed["one"]
+
+
+def test_files_that_cannot_be_recordings_are_quarantined_with_a_reason(small_session, tmp_path):
+    from test_ingest import write_bag  # a real-style bag without the pose topic
+
+    home = Home(tmp_path)
+    junk = home.inbox / "junk.mcap"
+    junk.parent.mkdir(parents=True)
+    junk.write_bytes(b"not a recording at all")
+    write_bag(home.inbox / "no_pose.mcap", pose=False)
+    _copy(small_session[2][0].path, home.inbox / "fine.mcap")
+    update = Registry(home).update()
+    assert update.added == ["fine"]
+    assert set(update.quarantined) == {"inbox/junk.mcap", "inbox/no_pose.mcap"}
+    assert "current_pose is missing" in update.quarantined["inbox/no_pose.mcap"]
+    assert not junk.exists() and (home.quarantine / "inbox" / "junk.mcap").read_bytes() == b"not a recording at all"
+    reason = json.loads((home.quarantine / "inbox" / "no_pose.mcap.reason.json").read_text())
+    assert reason["file"] == "inbox/no_pose.mcap" and "current_pose" in reason["reason"]
