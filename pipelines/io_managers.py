@@ -29,7 +29,7 @@ class LakeParquetIOManager(dg.UPathIOManager):
 
     def dump_to_path(self, context: dg.OutputContext, obj: pd.DataFrame, path: UPath) -> None:
         buffer = io.BytesIO()
-        obj.to_parquet(buffer, index=False)
+        obj.to_parquet(buffer, index=False, compression="zstd")
         if path.protocol in ("", "file"):
             atomic_write_bytes(Path(path.path), buffer.getvalue())  # readers see the old table or the new one
         else:

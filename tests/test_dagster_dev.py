@@ -1,5 +1,6 @@
 """The real thing: `dagster dev` with its daemon registers recordings through the sensor,
-in one batched run, and declarative automation rebuilds the catalogue when a file arrives."""
+in one batched run; declarative automation builds the catalogue, the skill library and
+the training set, and rebuilds the catalogue when a file arrives."""
 
 import os
 import shutil
@@ -64,6 +65,9 @@ def test_sensor_and_automation_under_dagster_dev(small_session, home, tmp_path):
         _wait(lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200, 180, "the webserver", proc)
         expected = sorted(s.recording_id for s in specs)
         _wait(lambda: _catalogue_ids(home) == expected, 240, "the catalogue of the first recordings", proc)
+        # declarative automation carries on to the library and the training set
+        _wait(lambda: (home.lake / "training_set.parquet").exists(), 240, "the training set", proc)
+        assert len(pd.read_parquet(home.lake / "skill_library.parquet")) == 3
 
         # a lab drops a new recording (an awkward file name) into the inbox
         home.inbox.mkdir()
@@ -85,5 +89,5 @@ def test_sensor_and_automation_under_dagster_dev(small_session, home, tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)
         log.close()
-    leftover = subprocess.run(["pgrep", "-f", f"-p {port}"], capture_output=True, text=True).stdout.split()
+    leftover = subprocess.run(["pgrep", "-f", "--", f"-p {port}"], capture_output=True, text=True).stdout.split()
     assert not leftover, f"processes left running: {leftover}"

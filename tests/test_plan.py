@@ -1,5 +1,6 @@
 """Session plans: the default plan reproduces the thesis data set; bad plans fail clearly."""
 
+import re
 import subprocess
 import sys
 from collections import Counter
@@ -56,6 +57,11 @@ BAD_PLANS = {
     "unknown demonstrator": (SMALL_PLAN.replace("demonstrators: [novice], skills", "demonstrators: [nobody], skills"), r"recordings\[1\]\.demonstrators\[0\]", "unknown demonstrator 'nobody'"),
     "unknown field": (SMALL_PLAN + "speed: fast\n", "speed", "Extra inputs are not permitted"),
     "unknown profile parameter": (SMALL_PLAN.replace("{profile: novice}", "{profile: novice, jitter: 2}"), "demonstrators.novice", "jitter"),
+    "range given as a number": (SMALL_PLAN.replace("{profile: novice}", "{profile: novice, rest_s: 1.0}"), "demonstrators.novice", "rest_s: 1.0 is not a range"),
+    "negative duration": (SMALL_PLAN.replace("{profile: novice}", "{profile: novice, motion_duration_s: -1}"), "demonstrators.novice", "motion_duration_s must be a finite number >= 0"),
+    "negative size": (SMALL_PLAN + "sizes_m: {line_py: -0.2}\n", r"sizes_m\.line_py", "greater than 0"),
+    "name too long": (SMALL_PLAN.replace("name: small", "name: " + "s" * 25), "name", "at most 24"),
+    "id too long": (SMALL_PLAN.replace("name: small", "name: " + "s" * 24).replace("flow", "f" * 24).replace("  novice:", "  " + "n" * 20 + ":").replace("[novice]", "[" + "n" * 20 + "]"), "recordings", "longer than 64"),
 }
 
 
@@ -66,7 +72,7 @@ def test_bad_plan_gets_one_clear_error_naming_plan_and_field(tmp_path, case):
     with pytest.raises(PlanError) as err:
         load_plan(path)
     assert err.value.plan == str(path)
-    assert pytest.importorskip("re").fullmatch(field, err.value.field), err.value.field
+    assert re.fullmatch(field, err.value.field), err.value.field
     assert problem in err.value.problem
     assert str(path) in str(err.value)
 

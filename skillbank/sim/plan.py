@@ -87,7 +87,7 @@ class Plan(_Strict):
     @classmethod
     def _name(cls, v):
         if not NAME.match(v):
-            raise ValueError("must be lower-case letters, digits and _ (at most 24)")
+            raise ValueError("must be lower-case letters, digits and _, at most 24 characters")
         return v
 
     @field_validator("start_time")
@@ -165,7 +165,7 @@ def load_plan(path: Path) -> Plan:
 def _check_names(plan: Plan, label: str) -> None:
     for name, demo in plan.demonstrators.items():
         if not NAME.match(name):
-            raise PlanError(label, f"demonstrators.{name}", "names are lower-case letters, digits and _")
+            raise PlanError(label, f"demonstrators.{name}", "names are lower-case letters, digits and _, at most 24 characters")
         try:
             demo.resolve(name)
         except ValueError as exc:
@@ -175,7 +175,7 @@ def _check_names(plan: Plan, label: str) -> None:
             raise PlanError(label, f"sizes_m.{skill}", f"unknown skill; known: {', '.join(SKILLS)}")
     for task, skills in plan.tasks.items():
         if not NAME.match(task):
-            raise PlanError(label, f"tasks.{task}", "names are lower-case letters, digits and _")
+            raise PlanError(label, f"tasks.{task}", "names are lower-case letters, digits and _, at most 24 characters")
         for i, skill in enumerate(skills):
             if skill not in SKILLS:
                 raise PlanError(label, f"tasks.{task}[{i}]", f"unknown skill {skill!r}; known: {', '.join(SKILLS)}")
