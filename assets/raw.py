@@ -15,13 +15,15 @@ _PREVIEW = ["recording_id", "kind", "label", "demonstrator", "role", "duration_s
 def raw_recording(context: dg.AssetExecutionContext, home: SkillbankHome):
     """What one recording file is: hash, size, duration, topics, message counts, and the
     ground truth of a simulated session (one row)."""
-    found = home.recordings()
+    registry = home.registry()
+    found = registry.recordings()
+    sha_of = {e["key"]: e["sha256"] for e in registry.load().values()}
 
     def row(key: str):
         path = found.get(key)
         if path is None or not path.exists():
             raise dg.Failure(f"recording {key!r}: its file {path or '(not registered)'} is gone")
-        r = describe(key, path)
+        r = describe(key, path, sha_of.get(key))
         return pd.DataFrame([r]), {
             "file": dg.MetadataValue.path(r["path"]),
             "original_name": r["file_name"],

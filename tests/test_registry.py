@@ -63,3 +63,24 @@ def test_files_that_cannot_be_recordings_are_quarantined_with_a_reason(small_ses
     assert not junk.exists() and (home.quarantine / "inbox" / "junk.mcap").read_bytes() == b"not a recording at all"
     reason = json.loads((home.quarantine / "inbox" / "no_pose.mcap.reason.json").read_text())
     assert reason["file"] == "inbox/no_pose.mcap" and "current_pose" in reason["reason"]
+
+
+def test_table_checks_name_the_failing_recordings():
+    import numpy as np
+    import pandas as pd
+
+    from assets.checks import table_checks
+
+    good = pd.DataFrame({"recording_id": "a", "t": [0.0, 0.01, 0.02], "x": 0.0, "y": 0.0, "z": 0.0})
+    tables = {
+        "good": good,
+        "nan": good.assign(x=[0.0, np.nan, 0.0]),
+        "backwards": good.assign(t=[0.0, 0.02, 0.01]),
+        "no_z": good.drop(columns=["z"]),
+    }
+    results = {r.check_name: r for r in table_checks(tables, ("recording_id", "t", "x", "y", "z"), {"lost": "cannot be read"})}
+    assert not results["no_nan"].passed and results["no_nan"].metadata["failing"].value == {"nan": 1}
+    assert not results["monotonic_time"].passed and results["monotonic_time"].metadata["failing"].value == ["backwards"]
+    assert not results["expected_columns"].passed and results["expected_columns"].metadata["failing"].value == {"no_z": ["z"]}
+    assert not results["readable"].passed and results["readable"].severity.value == "WARN"
+    assert all(r.passed for r in table_checks({"good": good}, ("t",), {}))

@@ -10,8 +10,9 @@ from skillbank.recordings import ros2
 from skillbank.recordings.mcap_reader import read_topics
 from skillbank.recordings.registry import sha256_of
 
-def describe(key: str, path: Path) -> dict:
-    """One catalogue row: what the file is, what it holds, and what is known of it."""
+def describe(key: str, path: Path, sha256: str | None = None) -> dict:
+    """One catalogue row: what the file is, what it holds, and what is known of it
+    (``sha256`` when the caller knows it already, e.g. from the registry)."""
     from skillbank.recordings.mcap_io import GROUND_TRUTH, parse_ground_truth
 
     path = Path(path)
@@ -19,7 +20,7 @@ def describe(key: str, path: Path) -> dict:
         "recording_id": key,
         "file_name": path.name,
         "path": str(path),
-        "sha256": sha256_of(path),
+        "sha256": sha256 or sha256_of(path),
         "size_bytes": path.stat().st_size,
         "truncated": False,
         "error": "",
