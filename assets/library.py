@@ -20,7 +20,7 @@ class LibraryParams(dg.Config):
     """How the library turns templates into series: a property of this library."""
 
     series_length: int = Field(0, description="samples per series; 0: the longest template's length")
-    alignment: str = Field("none", description=f"one of {ALIGNMENTS}: 'none' keeps direction, 'svd' is rotation invariant")
+    alignment: str = Field("centre", description=f"one of {ALIGNMENTS}: 'centre' translation invariant (keeps direction), 'svd' also rotation invariant, 'none' absolute")
 
 
 class AugmentParams(dg.Config):

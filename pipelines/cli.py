@@ -78,6 +78,8 @@ def cmd_run(args) -> int:
         print(f"Parquet lake: {summary['lake']}")
         for name, path in summary["tables"].items():
             print(f"  {name}: {path}")
+        if home.models.exists():
+            print(f"Models: {home.models}")
         print(f"Dagster instance: {os.environ['DAGSTER_HOME']} (open it with `make ui`)")
     return 0 if summary["ok"] else 1
 
@@ -97,6 +99,32 @@ def cmd_import(args) -> int:
             print(f"error: {where}: {item['reason']}", file=sys.stderr)
         print(f"{len(result.imported)} demonstrations imported, {len(result.rejected)} refused; `skillbank run` processes them")
     return 0 if result.imported or not result.rejected else 1
+
+
+def cmd_classify(args) -> int:
+    from skillbank.recognition import load_recognizer
+    from skillbank.recordings.ingest import read_demonstrations
+
+    home = Home.from_env()
+    recognizer = load_recognizer(home.models)
+    demos, errors = read_demonstrations(args.file)
+    answers = []
+    for demo_id, t, xyz in demos:
+        try:
+            answers.append({"demo_id": demo_id, **recognizer.classify(t, xyz)})
+        except SkillbankError as exc:
+            errors.append(f"{args.file} [{demo_id}]: {exc}")
+    for line in errors:
+        print(f"error: {line}", file=sys.stderr)
+    if args.json:
+        _print_json(answers)
+    else:
+        for a in answers:
+            ranked = sorted(a["scores"].items(), key=lambda kv: -kv[1])[:3]
+            flag = "NEW (in no skill of the library)" if a["novel"] else "known"
+            print(f"{a['demo_id']}: {a['skill']}  [{', '.join(f'{k} {v:+.2f}' for k, v in ranked)}]  novelty {a['novelty_score']:.2f}: {flag}")
+        print(f"(model {recognizer.version} in {home.models})")
+    return 0 if answers else 1
 
 
 def cmd_ui(args) -> int:
@@ -136,6 +164,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--role", choices=["library", "demo"], default="demo", help="library: templates of the skill library (default: %(default)s)")
     p.add_argument("--json", action="store_true", help="print what was imported and refused as JSON")
     p.set_defaults(func=cmd_import)
+
+    p = sub.add_parser("classify", help="recognise the skill of each demonstration in a file, and flag new ones")
+    p.add_argument("file", type=Path, help="an MCAP recording, or a tabular file (Parquet or CSV, one or more demo_id)")
+    p.add_argument("--json", action="store_true", help="one JSON list: demo_id, skill, scores, novelty_score, novel")
+    p.set_defaults(func=cmd_classify)
 
     p = sub.add_parser("ui", help="the Dagster UI (dagster dev) on this home's instance")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")

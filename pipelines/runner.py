@@ -78,7 +78,8 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
         )
         runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in unpartitioned], "success": result.success})
     tables = {k.to_user_string(): str(home.lake / k.to_user_string()) + "/" for k in partitioned}
-    tables.update({k.to_user_string(): str(home.lake / f"{k.to_user_string()}.parquet") for k in unpartitioned})
+    tables.update({k.to_user_string(): str(home.lake / f"{k.to_user_string()}.parquet") for k in unpartitioned
+                   if (home.lake / f"{k.to_user_string()}.parquet").exists()})  # models live in models/
     return {
         "recordings": len(found),
         "new": len(new),

@@ -1,9 +1,10 @@
 """The skill library: labelled templates at one length, with the library's invariance.
 
-Which invariance a library uses is a property of the library, not a constant: a library
-of key-turning skills needs direction (``alignment="none"``), one of stirring motions may
-not (``"svd"``: rotation invariant). Every template is resampled, cubic, to the library's
-length (never padded); by default the length of its longest template.
+Which invariance a library uses is a property of the library, not a constant:
+``"centre"`` (the default) subtracts the mean, so where on the table a skill is drawn does
+not matter but its direction does (turning a key); ``"svd"`` is also rotation invariant
+(stirring); ``"none"`` keeps absolute positions. Every template is resampled, cubic, to the
+library's length (never padded); by default the length of its longest template.
 """
 
 from __future__ import annotations
@@ -18,13 +19,13 @@ import pandas as pd
 from skillbank.preprocess import align_svd, resample
 
 CHANNELS = ("x", "y", "z")
-ALIGNMENTS = ("none", "svd")
+ALIGNMENTS = ("none", "centre", "svd")
 
 
 @dataclass(frozen=True)
 class LibraryConfig:
     series_length: int = 0  # samples per series; 0: the longest template's length
-    alignment: str = "none"  # "none" keeps direction; "svd" is rotation invariant
+    alignment: str = "centre"  # "none": as recorded; "centre": where it is drawn does not matter; "svd": nor its rotation
 
     def __post_init__(self):
         if self.alignment not in ALIGNMENTS:
@@ -36,7 +37,9 @@ class LibraryConfig:
 def to_library_series(table: pd.DataFrame, length: int, alignment: str) -> np.ndarray:
     """A preprocessed demonstration (columns x, y, z) as a library series (length, 3)."""
     series = resample(table[list(CHANNELS)].to_numpy(dtype=float), length)
-    return align_svd(series) if alignment == "svd" else series
+    if alignment == "svd":
+        return align_svd(series)
+    return series - series.mean(axis=0) if alignment == "centre" else series
 
 
 def build_library(templates: list[dict], preprocessed: dict[str, pd.DataFrame], config: LibraryConfig) -> pd.DataFrame:

@@ -46,6 +46,28 @@ def augmentation_figure(library: pd.DataFrame, training: pd.DataFrame, skills: i
     return png
 
 
+def sfd_figure(n_active: np.ndarray, accuracy: np.ndarray, selected: int) -> bytes:
+    """Validation accuracy against the fraction of features detached, the chosen step marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    detached = 1.0 - np.asarray(n_active) / n_active[0]
+    fig, ax = plt.subplots(figsize=(5.0, 3.2))
+    ax.plot(100 * detached, accuracy, "-", lw=1.2)
+    ax.plot(100 * detached[selected], accuracy[selected], "o", color="crimson",
+            label=f"kept {int(n_active[selected])} of {int(n_active[0])} features")
+    ax.set_xlabel("features detached [%]")
+    ax.set_ylabel("validation accuracy")
+    ax.legend(fontsize=8, loc="lower left")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    png = _png(fig)
+    plt.close(fig)
+    return png
+
+
 def markdown_image(png: bytes, alt: str) -> str:
     return f"![{alt}](data:image/png;base64,{base64.b64encode(png).decode()})"
 

@@ -27,6 +27,34 @@ TRAJECTORY_COLUMNS = {
 REQUIRED_COLUMNS = ("recording_id", "t", "x", "y", "z")
 
 
+def read_demonstrations(path: Path) -> tuple[list[tuple[str, np.ndarray, np.ndarray]], list[str]]:
+    """(demo_id, t s, positions (n, 3) m) of each demonstration in a file: one for a
+    recording (MCAP, or one imported by ``skillbank import``), one per demo_id of a tabular
+    file; and an error line per demonstration that cannot be used."""
+    from skillbank.recordings.tabular import demonstration_problem, read_table, tabular_meta
+
+    path = Path(path)
+    if path.suffix == ".mcap" or (path.suffix == ".parquet" and tabular_meta(path)):
+        table, _ = load_trajectory(path.stem, path)
+        return [(path.stem, table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy())], []
+    table = read_table(path)
+    missing = [c for c in ("demo_id", "t", "x", "y") if c not in table.columns]
+    if missing:
+        return [], [f"{path}: missing columns: {', '.join(missing)}"]
+    demos, errors = [], []
+    position = ["x", "y", "z"] if "z" in table.columns else ["x", "y"]
+    for demo_id, demo in table.groupby(table["demo_id"].astype(str), sort=False):
+        problem = demonstration_problem(demo, position)
+        if problem:
+            errors.append(f"{path} [{demo_id}]: {problem}")
+            continue
+        xyz = demo[position].to_numpy(dtype=float)
+        if xyz.shape[1] == 2:
+            xyz = np.column_stack([xyz, np.zeros(len(xyz))])
+        demos.append((demo_id, demo["t"].to_numpy(dtype=float), xyz))
+    return demos, errors
+
+
 def load_trajectory(key: str, path: Path) -> tuple[pd.DataFrame, dict]:
     """The trajectory table of one recording and what was learnt reading it."""
     path = Path(path)

@@ -1,0 +1,91 @@
+"""Recognition: the Detach-ROCKET skill classifier and the LOF novelty detector, fitted on
+the training set and kept by the model store (``SKILLBANK_HOME/models``), never pickled."""
+
+import time
+from dataclasses import asdict
+
+import dagster as dg
+import pandas as pd
+from pydantic import Field
+
+from assets.automation import after_upstream
+from assets.resources import SkillbankHome
+from skillbank.io import atomic_write_bytes
+from skillbank.plots import markdown_image, sfd_figure
+from skillbank.recognition import (
+    RecognitionConfig, fit_classifier, fit_novelty, load_classifier, model_version, panel, save_classifier, save_novelty,
+)
+
+_D = RecognitionConfig()
+
+
+class RecognitionParams(dg.Config):
+    transform: str = Field(_D.transform, description="minirocket (savable), rocket or multirocket")
+    num_kernels: int = Field(_D.num_kernels, description="kernels of the transform")
+    drop_fraction: float = Field(_D.drop_fraction, description="SFD: fraction of active features detached per step")
+    trade_off: float = Field(_D.trade_off, description="SFD: step chosen by accuracy + trade_off * fraction detached")
+    random_state: int = Field(_D.random_state)
+    n_jobs: int = Field(_D.n_jobs, description="numba threads of the transform")
+    novelty_threshold: float = Field(_D.novelty_threshold, description="a local outlier factor above this is new")
+    n_neighbors: int = Field(_D.n_neighbors, description="LOF neighbours; 0: the samples of the smallest skill")
+
+
+@dg.asset(group_name="recognition", kinds={"sklearn"}, automation_condition=after_upstream, pool="cpu_heavy")
+def skill_classifier(context: dg.AssetExecutionContext, config: RecognitionParams, home: SkillbankHome,
+                     training_set: pd.DataFrame, skill_library: pd.DataFrame) -> dg.MaterializeResult:
+    """Detach-ROCKET fitted on the training set, stored under models/ by the version of what
+    it was fitted on."""
+    settings = RecognitionConfig(**config.model_dump())
+    if len(training_set) == 0:
+        raise dg.Failure("the training set is empty: the library has no templates yet")
+    started = time.perf_counter()
+    clf = fit_classifier(training_set, settings)
+    version = model_version(training_set, settings)
+    library = {"length": int(skill_library["length"].iloc[0]), "alignment": str(skill_library["alignment"].iloc[0])}
+    models = home.get().models
+    save_classifier(models, version, clf, settings, library)
+    png = sfd_figure(clf.sfd_.n_active, clf.sfd_.accuracy, clf.sfd_.selected)
+    figure = atomic_write_bytes(models / "skill_classifier" / f"{version}_sfd.png", png)
+    return dg.MaterializeResult(
+        data_version=dg.DataVersion(version),
+        metadata={
+            "version": version,
+            "models": dg.MetadataValue.path(str(models)),
+            "skills": len(clf.classes_),
+            "kept_features": clf.n_kept_,
+            "features": int(clf.sfd_.n_active[0]),
+            "detached_percent": round(float(100 * (1 - clf.n_kept_ / clf.sfd_.n_active[0])), 2),
+            "validation_accuracy": float(clf.sfd_.accuracy[clf.sfd_.selected]),
+            "full_alpha": clf.full_alpha_,
+            "alpha": clf.alpha_,
+            "fit_seconds": round(time.perf_counter() - started, 2),
+            **{k: round(float(v), 3) for k, v in clf.timings_.items()},
+            "sfd_curve": dg.MetadataValue.md(markdown_image(png, "SFD curve")),
+            "sfd_figure": dg.MetadataValue.path(str(figure)),
+            "library": dg.MetadataValue.json(library),
+            "params": dg.MetadataValue.json(asdict(settings)),
+        },
+    )
+
+
+@dg.asset(deps=["skill_classifier"], group_name="recognition", kinds={"sklearn"}, automation_condition=after_upstream)
+def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParams, home: SkillbankHome,
+                     training_set: pd.DataFrame) -> dg.MaterializeResult:
+    """Local Outlier Factor (novelty=True) on the current classifier's kept, standardised
+    features of the training set; its score is the local outlier factor."""
+    models = home.get().models
+    clf, manifest = load_classifier(models)
+    settings = RecognitionConfig(**config.model_dump())
+    novelty = fit_novelty(clf, training_set, settings)
+    save_novelty(models, manifest["version"], novelty)
+    scores = novelty.score(clf.kept_features(panel(training_set)))
+    return dg.MaterializeResult(
+        data_version=dg.DataVersion(manifest["version"]),
+        metadata={
+            "version": manifest["version"],
+            "n_neighbors": novelty.n_neighbors_,
+            "threshold": novelty.threshold,
+            "training_score_median": float(pd.Series(scores).median()),
+            "training_flagged_fraction": float((scores > novelty.threshold).mean()),
+        },
+    )

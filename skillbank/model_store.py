@@ -1,0 +1,85 @@
+"""Fitted models on disk, in a format that cannot run code when loaded.
+
+A model is ``<models>/<name>/<version>.npz`` (numpy arrays only, loaded with
+allow_pickle=False) and ``<version>.json`` (what it is: its parameters, the SHA-256 of the
+arrays, and the versions of the libraries that made it), plus ``current.json`` naming the
+version in use. Loading refuses a file whose hash does not match (tampered or half
+written) and a model made by other library versions, with a message saying so.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+from datetime import datetime, timezone
+from importlib.metadata import version as installed
+from pathlib import Path
+
+import numpy as np
+
+from skillbank.errors import SkillbankError
+from skillbank.io import atomic_write_bytes
+
+FORMAT = "skillbank.model/1"
+LIBRARIES = ("numpy", "scikit-learn", "sktime", "scipy", "skillbank")
+
+
+class ModelError(SkillbankError):
+    """A stored model is missing, damaged, or was made by other library versions."""
+
+
+def library_versions() -> dict[str, str]:
+    return {name: installed(name) for name in LIBRARIES}
+
+
+def save_model(folder: Path, name: str, version: str, arrays: dict[str, np.ndarray], params: dict) -> Path:
+    """Store a model and make it the current one; returns the manifest's path."""
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    data = buffer.getvalue()
+    where = Path(folder) / name
+    atomic_write_bytes(where / f"{version}.npz", data)
+    manifest = {
+        "format": FORMAT,
+        "name": name,
+        "version": version,
+        "created": datetime.now(timezone.utc).isoformat(),
+        "sha256": hashlib.sha256(data).hexdigest(),
+        "libraries": library_versions(),
+        "params": params,
+    }
+    path = atomic_write_bytes(where / f"{version}.json", json.dumps(manifest, indent=1, sort_keys=True).encode())
+    atomic_write_bytes(where / "current.json", json.dumps({"version": version}).encode())
+    return path
+
+
+def current_version(folder: Path, name: str) -> str:
+    pointer = Path(folder) / name / "current.json"
+    try:
+        return json.loads(pointer.read_text())["version"]
+    except FileNotFoundError:
+        raise ModelError(f"no {name} model in {Path(folder)}: train one first (`skillbank run`)") from None
+
+
+def load_model(folder: Path, name: str, version: str | None = None) -> tuple[dict[str, np.ndarray], dict]:
+    """(arrays, manifest) of a stored model (the current one by default)."""
+    version = version or current_version(folder, name)
+    where = Path(folder) / name
+    try:
+        manifest = json.loads((where / f"{version}.json").read_text())
+        data = (where / f"{version}.npz").read_bytes()
+    except FileNotFoundError as exc:
+        raise ModelError(f"{name} model {version}: {exc.filename} is missing") from None
+    if manifest.get("format") != FORMAT:
+        raise ModelError(f"{where / version}.json: not a {FORMAT} manifest")
+    if hashlib.sha256(data).hexdigest() != manifest["sha256"]:
+        raise ModelError(f"{where / version}.npz does not match its manifest's SHA-256: damaged or tampered with")
+    made, here = manifest["libraries"], library_versions()
+    different = {k: (made.get(k), v) for k, v in here.items() if made.get(k) != v}
+    if different:
+        listed = ", ".join(f"{k} {a} (here {b})" for k, (a, b) in different.items())
+        raise ModelError(f"{name} model {version} was made with {listed}: re-train it with these versions (`skillbank run`)")
+    with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    return arrays, manifest

@@ -1,0 +1,39 @@
+"""Novelty: is a demonstration in no skill of the library? Local Outlier Factor
+(novelty=True, Euclidean) on the classifier's kept, standardised features.
+
+The score is the local outlier factor itself: about 1 inside a skill's cloud, larger the
+further a demonstration is from every cloud. A demonstration is new when its score is
+above ``threshold`` (default 1.5: scikit-learn's offset for contamination="auto").
+``n_neighbors`` defaults to the number of samples of the smallest skill, so a skill's own
+cloud is the neighbourhood against which density is compared.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.neighbors import LocalOutlierFactor
+from sklearn.utils.validation import check_is_fitted
+
+
+class NoveltyDetector(BaseEstimator):
+    def __init__(self, n_neighbors=None, threshold=1.5):
+        self.n_neighbors = n_neighbors
+        self.threshold = threshold
+
+    def fit(self, features, y):
+        features = np.asarray(features, dtype=np.float64)
+        _, counts = np.unique(np.asarray(y), return_counts=True)
+        self.n_neighbors_ = int(self.n_neighbors or counts.min())
+        self.n_neighbors_ = max(1, min(self.n_neighbors_, len(features) - 1))
+        self.lof_ = LocalOutlierFactor(n_neighbors=self.n_neighbors_, novelty=True, metric="euclidean").fit(features)
+        self.training_features_ = features
+        return self
+
+    def score(self, features) -> np.ndarray:
+        """Local outlier factor of each row (~1: like the library; larger: unlike it)."""
+        check_is_fitted(self, "lof_")
+        return -self.lof_.score_samples(np.asarray(features, dtype=np.float64))
+
+    def is_novel(self, features) -> np.ndarray:
+        return self.score(features) > self.threshold

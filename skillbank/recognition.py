@@ -1,0 +1,114 @@
+"""Skill recognition end to end: fit the classifier and the novelty detector on a training
+set, store them, and classify new demonstrations with what is stored.
+
+A demonstration is classified the way templates were made: trimmed and downsampled
+(``preprocess``), resampled to the library's length with the library's invariance
+(``to_library_series``), then Detach-ROCKET for the skill and LOF for novelty.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from skillbank.library import series_of, to_library_series
+from skillbank.model_store import load_model, save_model
+from skillbank.novelty import NoveltyDetector
+from skillbank.preprocess import PreprocessConfig, preprocess
+from skillbank.rocket.detach import DetachRocketClassifier
+
+CLASSIFIER, DETECTOR = "skill_classifier", "novelty_detector"
+
+
+@dataclass(frozen=True)
+class RecognitionConfig:
+    transform: str = "minirocket"
+    num_kernels: int = 10000
+    drop_fraction: float = 0.05  # SFD: fraction of active features detached per step
+    trade_off: float = 0.1  # SFD: the step maximises accuracy + trade_off * fraction detached
+    random_state: int = 0
+    n_jobs: int = 2  # numba threads of the transform
+    novelty_threshold: float = 1.5  # a local outlier factor above this is new
+    n_neighbors: int = 0  # LOF neighbours; 0: the samples of the smallest skill
+
+
+def panel(training: pd.DataFrame) -> np.ndarray:
+    """(n_series, 3 channels, length) from a library or training-set table."""
+    return series_of(training).transpose(0, 2, 1)
+
+
+def model_version(training: pd.DataFrame, config: RecognitionConfig) -> str:
+    """What a model depends on: the training set's templates and augmentations, and its parameters."""
+    signature = training[["template_id", "template_version", "sample", "seed"]].to_json(orient="values")
+    return hashlib.sha256(f"{signature}{json.dumps(asdict(config), sort_keys=True)}".encode()).hexdigest()[:16]
+
+
+def fit_classifier(training: pd.DataFrame, config: RecognitionConfig) -> DetachRocketClassifier:
+    clf = DetachRocketClassifier(config.transform, config.num_kernels, config.drop_fraction, config.trade_off,
+                                 random_state=config.random_state, n_jobs=config.n_jobs)
+    return clf.fit(panel(training), training["skill"].to_numpy(), groups=training["template_id"].to_numpy())
+
+
+def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: RecognitionConfig) -> NoveltyDetector:
+    return NoveltyDetector(config.n_neighbors or None, config.novelty_threshold).fit(
+        clf.kept_features(panel(training)), training["skill"].to_numpy()
+    )
+
+
+def save_classifier(models: Path, version: str, clf: DetachRocketClassifier, config: RecognitionConfig, library: dict) -> Path:
+    return save_model(models, CLASSIFIER, version, clf.to_arrays(), {**asdict(config), **library})
+
+
+def load_classifier(models: Path, version: str | None = None) -> tuple[DetachRocketClassifier, dict]:
+    arrays, manifest = load_model(models, CLASSIFIER, version)
+    return DetachRocketClassifier.from_arrays(arrays, transform=manifest["params"]["transform"], n_jobs=1), manifest
+
+
+def save_novelty(models: Path, version: str, novelty: NoveltyDetector) -> Path:
+    """The detector of the classifier ``version`` (same version: they belong together)."""
+    return save_model(models, DETECTOR, version, {"training_features": novelty.training_features_},
+                      {"n_neighbors": novelty.n_neighbors_, "threshold": novelty.threshold})
+
+
+@dataclass
+class Recognizer:
+    classifier: DetachRocketClassifier
+    novelty: NoveltyDetector
+    length: int
+    alignment: str
+    preprocess: PreprocessConfig
+    version: str
+
+    def classify_series(self, series: list[np.ndarray]) -> list[dict]:
+        """For library series (length, 3): skill, scores per skill, novelty score and flag."""
+        X = np.stack([s.T for s in series])
+        kept = self.classifier.kept_features(X)
+        scores = self.classifier.decision_from_kept(kept)
+        novelty = self.novelty.score(kept)
+        classes = [str(c) for c in self.classifier.classes_]
+        return [
+            {"skill": classes[int(np.argmax(s))], "scores": dict(zip(classes, map(float, s))),
+             "novelty_score": float(n), "novel": bool(n > self.novelty.threshold)}
+            for s, n in zip(scores, novelty)
+        ]
+
+    def classify(self, t: np.ndarray, xyz: np.ndarray) -> dict:
+        """One demonstration at any rate: (t s, positions (n, 3) m)."""
+        grid, series = preprocess(t, xyz, self.preprocess)
+        table = pd.DataFrame({"x": series[:, 0], "y": series[:, 1], "z": series[:, 2]})
+        return self.classify_series([to_library_series(table, self.length, self.alignment)])[0]
+
+
+def load_recognizer(models: Path, version: str | None = None) -> Recognizer:
+    clf, manifest = load_classifier(models, version)
+    params = manifest["params"]
+    novelty_arrays, novelty_manifest = load_model(models, DETECTOR, manifest["version"])
+    novelty = NoveltyDetector(novelty_manifest["params"]["n_neighbors"], novelty_manifest["params"]["threshold"])
+    # LOF is refitted on the stored features: deterministic, and no estimator is unpickled
+    novelty.fit(novelty_arrays["training_features"], np.zeros(len(novelty_arrays["training_features"])))
+    return Recognizer(clf, novelty, int(params["length"]), params["alignment"], PreprocessConfig(), manifest["version"])

@@ -1,0 +1,142 @@
+"""The Detach-ROCKET classifier, a scikit-learn estimator.
+
+fit:  features of the ROCKET family; a stratified validation split; a ridge classifier on
+      all standardised features with its alpha chosen by leave-one-out CV; Sequential
+      Feature Detachment at that alpha; the step chosen by accuracy + trade_off * q; then
+      the scaler and a RidgeClassifierCV (LOOCV alpha) refitted on every training series
+      with only the kept features.
+predict / decision_function: the same features, kept columns only.
+Series come as numpy panels (n_series, n_channels, n_samples).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.linear_model import RidgeClassifierCV
+from sklearn.model_selection import train_test_split
+from sklearn.utils.validation import check_is_fitted
+
+from skillbank.rocket.sfd import sfd
+from skillbank.rocket.transforms import MINIROCKET_PARAMETERS, features, make_transform, minirocket_features
+
+ALPHAS = np.logspace(-3, 3, 10)  # as in the ROCKET papers
+
+
+class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
+    def __init__(self, transform="minirocket", num_kernels=10000, drop_fraction=0.05, trade_off=0.1,
+                 validation_size=0.2, sfd_method="fast", random_state=0, n_jobs=1):
+        self.transform = transform
+        self.num_kernels = num_kernels
+        self.drop_fraction = drop_fraction
+        self.trade_off = trade_off
+        self.validation_size = validation_size
+        self.sfd_method = sfd_method
+        self.random_state = random_state
+        self.n_jobs = n_jobs
+
+    def fit(self, X, y, groups=None):
+        """``groups``: the template each series was augmented from. With groups, SFD is
+        validated on whole held-out templates (one per skill that has two or more), which
+        measures what matters, recognising a new demonstration, instead of recognising
+        other augmentations of demonstrations it has seen."""
+        X = np.asarray(X, dtype=np.float64)
+        y = np.asarray(y)
+        self.classes_, codes = np.unique(y, return_inverse=True)
+        started = time.perf_counter()
+        transform = make_transform(self.transform, self.num_kernels, self.random_state, self.n_jobs)
+        transform.fit(X)
+        self.transform_ = transform.parameters if self.transform == "minirocket" else transform
+        F = self._features(X)
+        self.timings_ = {"transform_s": time.perf_counter() - started}
+
+        t0 = time.perf_counter()
+        train, val = self._validation_split(codes, groups)
+        mean, scale = F[train].mean(axis=0), F[train].std(axis=0)
+        scale[scale == 0] = 1.0
+        Ft, Fv = (F[train] - mean) / scale, (F[val] - mean) / scale
+        self.full_alpha_ = float(RidgeClassifierCV(alphas=ALPHAS).fit(Ft, codes[train]).alpha_)
+        self.sfd_ = sfd(Ft, codes[train], Fv, codes[val], self.full_alpha_, self.drop_fraction, self.trade_off, self.sfd_method)
+        self.feature_mask_ = self.sfd_.mask()
+        self.timings_["sfd_s"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        kept = F[:, self.feature_mask_]
+        self.mean_, self.scale_ = kept.mean(axis=0), kept.std(axis=0)
+        self.scale_[self.scale_ == 0] = 1.0
+        ridge = RidgeClassifierCV(alphas=ALPHAS).fit((kept - self.mean_) / self.scale_, codes)
+        self.alpha_ = float(ridge.alpha_)
+        self.coef_, self.intercept_ = np.atleast_2d(ridge.coef_), np.atleast_1d(ridge.intercept_)
+        self.timings_["refit_s"] = time.perf_counter() - t0
+        self.timings_["fit_s"] = time.perf_counter() - started
+        return self
+
+    def _validation_split(self, codes: np.ndarray, groups) -> tuple[np.ndarray, np.ndarray]:
+        index = np.arange(len(codes))
+        if groups is not None:
+            groups = np.asarray(groups)
+            rng = np.random.default_rng(self.random_state)
+            held = []
+            for c in np.unique(codes):
+                mine = np.unique(groups[codes == c])
+                if len(mine) >= 2:
+                    held.append(rng.choice(mine))
+            if held:
+                val = np.isin(groups, held)
+                if len(np.unique(codes[~val])) == len(np.unique(codes)):
+                    return index[~val], index[val]
+        return tuple(train_test_split(index, test_size=self.validation_size, stratify=codes, random_state=self.random_state))
+
+    def _features(self, X) -> np.ndarray:
+        X = np.asarray(X, dtype=np.float64)
+        if isinstance(self.transform_, tuple):
+            return minirocket_features(X, self.transform_, self.n_jobs)
+        return features(self.transform_, X)
+
+    def kept_features(self, X) -> np.ndarray:
+        """The standardised kept features (n_series, n_kept) of series X."""
+        check_is_fitted(self, "coef_")
+        return (self._features(X)[:, self.feature_mask_] - self.mean_) / self.scale_
+
+    def decision_function(self, X) -> np.ndarray:
+        """Ridge scores (n_series, n_classes), columns in ``classes_`` order."""
+        return self.decision_from_kept(self.kept_features(X))
+
+    def decision_from_kept(self, kept: np.ndarray) -> np.ndarray:
+        scores = kept @ self.coef_.T + self.intercept_
+        return np.column_stack([-scores[:, 0], scores[:, 0]]) if scores.shape[1] == 1 else scores
+
+    # -- saving as plain arrays (no pickle): only MINIROCKET's state is arrays ------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        check_is_fitted(self, "coef_")
+        if not isinstance(self.transform_, tuple):
+            raise ValueError(f"only a MINIROCKET classifier can be saved, not {self.transform}")
+        arrays = {f"transform_{name}": a for name, a in zip(MINIROCKET_PARAMETERS, self.transform_)}
+        arrays.update(
+            classes=np.asarray(self.classes_).astype(str), feature_mask=self.feature_mask_, mean=self.mean_, scale=self.scale_,
+            coef=self.coef_, intercept=self.intercept_, sfd_n_active=self.sfd_.n_active, sfd_accuracy=self.sfd_.accuracy,
+            sfd_drop_step=self.sfd_.drop_step, sfd_selected=np.array(self.sfd_.selected),
+        )
+        return arrays
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], **params) -> "DetachRocketClassifier":
+        from skillbank.rocket.sfd import SFDResult
+
+        model = cls(**params)
+        model.transform_ = tuple(arrays[f"transform_{name}"] for name in MINIROCKET_PARAMETERS)
+        model.classes_ = arrays["classes"]
+        model.feature_mask_ = arrays["feature_mask"].astype(bool)
+        model.mean_, model.scale_ = arrays["mean"], arrays["scale"]
+        model.coef_, model.intercept_ = arrays["coef"], arrays["intercept"]
+        model.sfd_ = SFDResult(arrays["sfd_drop_step"], arrays["sfd_n_active"], arrays["sfd_accuracy"], int(arrays["sfd_selected"]))
+        return model
+
+    def predict(self, X) -> np.ndarray:
+        return self.classes_[self.decision_function(X).argmax(axis=1)]
+
+    @property
+    def n_kept_(self) -> int:
+        return int(self.feature_mask_.sum())

@@ -1,0 +1,50 @@
+"""The ROCKET family from sktime, on numpy panels (n_series, n_channels, n_samples).
+
+sktime compiles its kernels with numba on first use; keep NUMBA_CACHE_DIR on a writable,
+persistent path (the Makefile and tests do) so that is paid once per machine.
+
+MINIROCKET's fitted state is five arrays (channel combinations, dilations, features per
+dilation, biases); ``minirocket_features`` applies sktime's own kernel to them, so a model
+saved as arrays gives the very features it was trained on.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+KINDS = ("minirocket", "rocket", "multirocket")
+MINIROCKET_PARAMETERS = ("num_channels_per_combination", "channel_indices", "dilations", "num_features_per_dilation", "biases")
+
+
+def make_transform(kind: str, num_kernels: int, random_state: int, n_jobs: int = 1):
+    from sktime.transformations.panel.rocket import MiniRocketMultivariate, MultiRocketMultivariate, Rocket
+
+    if kind == "minirocket":
+        return MiniRocketMultivariate(num_kernels=num_kernels, random_state=random_state, n_jobs=n_jobs)
+    if kind == "rocket":
+        return Rocket(num_kernels=num_kernels, random_state=random_state, n_jobs=n_jobs)
+    if kind == "multirocket":
+        return MultiRocketMultivariate(num_kernels=num_kernels, random_state=random_state, n_jobs=n_jobs)
+    raise ValueError(f"transform must be one of {KINDS}, not {kind!r}")
+
+
+def minirocket_features(panel: np.ndarray, parameters: tuple[np.ndarray, ...], n_jobs: int = 1) -> np.ndarray:
+    """sktime's MINIROCKET kernel on fitted ``parameters``: (n_series, n_features) float64."""
+    from numba import get_num_threads, set_num_threads
+    from sktime.transformations.rocket._minirocket_multi_numba import _transform_multi
+
+    previous = get_num_threads()
+    set_num_threads(max(1, min(n_jobs, previous)))
+    try:
+        out = _transform_multi(np.ascontiguousarray(panel, dtype=np.float32), tuple(parameters))
+    finally:
+        set_num_threads(previous)
+    return np.asarray(out, dtype=np.float64)
+
+
+def features(transform, panel: np.ndarray, n_jobs: int = 1) -> np.ndarray:
+    """Features (n_series, n_features) float64 of a fitted transform."""
+    if getattr(transform, "parameters", None) is not None and type(transform).__name__ == "MiniRocketMultivariate":
+        return minirocket_features(panel, transform.parameters, n_jobs)
+    out = transform.transform(np.ascontiguousarray(panel, dtype=np.float64))
+    return np.ascontiguousarray(np.asarray(out, dtype=np.float64))
