@@ -47,18 +47,19 @@ def augmentation_figure(library: pd.DataFrame, training: pd.DataFrame, skills: i
 
 
 def sfd_figure(n_active: np.ndarray, accuracy: np.ndarray, selected: int) -> bytes:
-    """Validation accuracy against the fraction of features detached, the chosen step marked."""
+    """Validation accuracy as features are detached (log scale), the chosen step marked."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    detached = 1.0 - np.asarray(n_active) / n_active[0]
     fig, ax = plt.subplots(figsize=(5.0, 3.2))
-    ax.plot(100 * detached, accuracy, "-", lw=1.2)
-    ax.plot(100 * detached[selected], accuracy[selected], "o", color="crimson",
+    ax.plot(n_active, accuracy, "-", lw=1.2)
+    ax.plot(n_active[selected], accuracy[selected], "o", color="crimson",
             label=f"kept {int(n_active[selected])} of {int(n_active[0])} features")
-    ax.set_xlabel("features detached [%]")
+    ax.set_xscale("log")
+    ax.invert_xaxis()  # detachment proceeds to the right
+    ax.set_xlabel("active features")
     ax.set_ylabel("validation accuracy")
     ax.legend(fontsize=8, loc="lower left")
     ax.grid(alpha=0.3)

@@ -37,6 +37,8 @@ def test_asset_graph_snapshot():
         "preprocessed": ["trajectories"],
         "skill_library": ["preprocessed", "raw_recordings"],
         "training_set": ["skill_library"],
+        "skill_classifier": ["skill_library", "training_set"],
+        "novelty_detector": ["skill_classifier", "training_set"],
     }
     per_recording = {k.to_user_string() for k in graph.materializable_asset_keys if graph.get(k).partitions_def}
     assert per_recording == {"raw_recording", "trajectories", "preprocessed"}

@@ -35,6 +35,20 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
                        if e.event_log_entry.dagster_event and e.event_log_entry.dagster_event.event_type_value == "ASSET_CHECK_EVALUATION"]
         assert evaluations and all(e.event_log_entry.dagster_event.event_specific_data.passed for e in evaluations)
 
+        # the models are fitted and stored; the stored model recognises a recording
+        from skillbank.recognition import load_recognizer
+        from skillbank.recordings.ingest import read_demonstrations
+
+        recognizer = load_recognizer(home.models)
+        assert set(recognizer.classifier.classes_) == {"circle_ccw", "line_py", "z_mirrored"}
+        answers = {}
+        for spec, result in zip(specs, results):
+            ((demo_id, t, xyz),), _ = read_demonstrations(result.path)
+            answers[spec.recording_id] = recognizer.classify(t, xyz)
+        for spec in specs:
+            if spec.role == "library":
+                assert answers[spec.recording_id]["skill"] == spec.label and not answers[spec.recording_id]["novel"]
+
         # analysts read the lake with plain pandas and DuckDB
         import duckdb
 

@@ -22,14 +22,14 @@ import numpy as np
 
 @dataclass
 class SFDResult:
-    drop_step: np.ndarray  # (n_features,) step at which each feature was detached (n_steps: never)
+    drop_step: np.ndarray  # (n_features,) step after whose evaluation each feature was detached (n_steps: never)
     n_active: np.ndarray  # (n_steps,) active features at each step
     accuracy: np.ndarray  # (n_steps,) validation accuracy at each step
     selected: int  # the step chosen
 
     def mask(self, step: int | None = None) -> np.ndarray:
-        """Active features at ``step`` (default: the selected one)."""
-        return self.drop_step > (self.selected if step is None else step)
+        """The features active when ``step`` (default: the selected one) was evaluated."""
+        return self.drop_step >= (self.selected if step is None else step)
 
     @property
     def fraction_detached(self) -> np.ndarray:

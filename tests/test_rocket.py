@@ -1,0 +1,132 @@
+"""Detach-ROCKET, SFD, novelty and the model store on small data the tests make."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from skillbank.augment import AugmentConfig, augment_template
+from skillbank.library import CHANNELS
+from skillbank.model_store import ModelError, load_model, save_model
+from skillbank.novelty import NoveltyDetector
+from skillbank.preprocess import resample
+from skillbank.rocket.detach import DetachRocketClassifier
+from skillbank.rocket.sfd import sfd
+from skillbank.sim.skills import nominal_path
+
+SKILLS = ["line_py", "circle_ccw", "z_mirrored", "updown_y"]
+
+
+def _demonstration(skill: str, rng, length=200):
+    """A nominal path, jittered like a person would, centred, at the library length."""
+    path = nominal_path(skill)
+    path = path @ np.array([[1, 0.05 * rng.normal(), 0], [0.05 * rng.normal(), 1, 0], [0, 0, 1]])
+    series = resample(np.vstack([path[:1], path]), length) + rng.normal(0, 0.002, (length, 3))
+    return series - series.mean(axis=0)
+
+
+@pytest.fixture(scope="module")
+def dataset():
+    rng = np.random.default_rng(0)
+    X, y, groups = [], [], []
+    for skill in SKILLS:
+        for template in range(2):
+            base = _demonstration(skill, rng)
+            for params, series in augment_template(base, f"{skill}-{template}", AugmentConfig(per_template=15)):
+                X.append(series.T), y.append(skill), groups.append(f"{skill}-{template}")
+    test = [(_demonstration(s, rng).T, s) for s in SKILLS for _ in range(3)]
+    return np.array(X), np.array(y), np.array(groups), np.array([t for t, _ in test]), np.array([s for _, s in test])
+
+
+@pytest.fixture(scope="module")
+def fitted(dataset):
+    X, y, groups, _, _ = dataset
+    return DetachRocketClassifier(num_kernels=840, random_state=1).fit(X, y, groups=groups)
+
+
+def test_estimator_recognises_new_demonstrations(fitted, dataset):
+    X, y, groups, X_test, y_test = dataset
+    assert set(fitted.classes_) == set(SKILLS)
+    assert (fitted.predict(X_test) == y_test).mean() >= 0.9
+    assert fitted.n_kept_ < 0.5 * fitted.sfd_.n_active[0]  # detachment pruned
+    assert fitted.decision_function(X_test).shape == (len(X_test), len(SKILLS))
+    for s in range(len(fitted.sfd_.n_active)):
+        assert fitted.sfd_.mask(s).sum() == fitted.sfd_.n_active[s]
+
+
+def test_same_seed_same_model(fitted, dataset):
+    X, y, groups, X_test, _ = dataset
+    again = DetachRocketClassifier(num_kernels=840, random_state=1).fit(X, y, groups=groups)
+    np.testing.assert_array_equal(again.feature_mask_, fitted.feature_mask_)
+    np.testing.assert_array_equal(again.decision_function(X_test), fitted.decision_function(X_test))
+
+
+def test_fast_sfd_gives_exactly_the_naive_masks(fitted, dataset):
+    X, y, _, _, _ = dataset
+    F = fitted._features(X)
+    F = (F - F.mean(axis=0)) / np.where(F.std(axis=0) > 0, F.std(axis=0), 1)
+    codes = np.unique(y, return_inverse=True)[1]
+    rng = np.random.default_rng(3)
+    val = rng.random(len(F)) < 0.25
+    naive = sfd(F[~val], codes[~val], F[val], codes[val], alpha=1.0, method="naive")
+    fast = sfd(F[~val], codes[~val], F[val], codes[val], alpha=1.0, method="fast")
+    np.testing.assert_array_equal(fast.drop_step, naive.drop_step)
+    np.testing.assert_array_equal(fast.accuracy, naive.accuracy)
+    assert fast.selected == naive.selected
+
+
+def test_novelty_detector_scores_far_from_every_skill_as_new():
+    rng = np.random.default_rng(0)
+    centres = rng.normal(0, 5, (4, 6))
+    known = np.vstack([c + rng.normal(0, 0.3, (30 + 5 * i, 6)) for i, c in enumerate(centres)])
+    labels = np.repeat(np.arange(4), [30, 35, 40, 45])
+    detector = NoveltyDetector().fit(known, labels)
+    assert detector.n_neighbors_ == 30  # the samples of the smallest skill
+    inside = centres + rng.normal(0, 0.3, centres.shape)
+    outside = rng.normal(0, 5, (20, 6)) + 30.0
+    assert np.all(detector.score(inside) < 1.3) and not detector.is_novel(inside).any()
+    assert np.all(detector.score(outside) > 3.0) and detector.is_novel(outside).all()
+    assert NoveltyDetector(threshold=1e9).fit(known, labels).is_novel(outside).sum() == 0  # the threshold is the knob
+
+
+def test_saved_model_round_trips_and_damage_is_refused(fitted, dataset, tmp_path):
+    X_test = dataset[3]
+    save_model(tmp_path, "clf", "v1", fitted.to_arrays(), {"transform": "minirocket"})
+    arrays, manifest = load_model(tmp_path, "clf")
+    loaded = DetachRocketClassifier.from_arrays(arrays)
+    np.testing.assert_array_equal(loaded.decision_function(X_test), fitted.decision_function(X_test))
+    assert list(loaded.predict(X_test)) == list(fitted.predict(X_test))
+    assert manifest["libraries"]["scikit-learn"] and manifest["version"] == "v1"
+
+    npz = tmp_path / "clf" / "v1.npz"
+    data = bytearray(npz.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    npz.write_bytes(bytes(data))
+    with pytest.raises(ModelError, match="does not match its manifest's SHA-256"):
+        load_model(tmp_path, "clf")
+
+    save_model(tmp_path, "clf", "v2", fitted.to_arrays(), {})
+    manifest_path = tmp_path / "clf" / "v2.json"
+    manifest = json.loads(manifest_path.read_text())
+    manifest["libraries"]["scikit-learn"] = "0.24.2"
+    manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(ModelError, match=r"made with scikit-learn 0.24.2 \(here .*re-train"):
+        load_model(tmp_path, "clf")
+    with pytest.raises(ModelError, match="no other model in"):
+        load_model(tmp_path, "other")
+
+
+def test_a_pickle_in_the_arrays_is_never_loaded(tmp_path):
+    import io
+    import hashlib
+
+    buffer = io.BytesIO()
+    np.savez(buffer, evil=np.array([object()], dtype=object))
+    save_model(tmp_path, "m", "v", {"ok": np.zeros(2)}, {})
+    (tmp_path / "m" / "v.npz").write_bytes(buffer.getvalue())
+    manifest = json.loads((tmp_path / "m" / "v.json").read_text())
+    manifest["sha256"] = hashlib.sha256(buffer.getvalue()).hexdigest()  # a consistent forgery
+    (tmp_path / "m" / "v.json").write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match="allow_pickle"):
+        load_model(tmp_path, "m")
