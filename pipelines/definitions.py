@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dagster as dg
 
-from assets import ingest, library, preprocess, raw, recognition
+from assets import ingest, library, preprocess, raw, recognition, reports
 from assets.resources import SkillbankHome
 from pipelines.io_managers import LakeIOManager
 from pipelines.sensors import recordings_sensor
@@ -17,7 +17,7 @@ automation_sensor = dg.AutomationConditionSensorDefinition(
 )
 
 defs = dg.Definitions(
-    assets=dg.load_assets_from_modules([raw, ingest, preprocess, library, recognition]),
+    assets=dg.load_assets_from_modules([raw, ingest, preprocess, library, recognition, reports]),
     sensors=[recordings_sensor, automation_sensor],
     resources={"io_manager": LakeIOManager(), "home": SkillbankHome()},
 )

@@ -67,6 +67,8 @@ def classification(catalogue, preprocessed, recognition=RecognitionConfig(), aug
                    library_config=LibraryConfig()) -> tuple[pd.DataFrame, dict]:
     """One row per test demonstration: truth, prediction, novelty; and the fitted model."""
     templates, expert_test, novice_test = split(catalogue)
+    if templates["label"].nunique() < 2:
+        return pd.DataFrame(columns=["recording_id", "group", "demonstrator", "skill", "predicted", "correct", "novelty_score", "flagged_new"]), None
     library, clf, novelty = fit_evaluation_models(templates, preprocessed, library_config, augment, recognition)
     length, alignment = int(library["length"].iloc[0]), library_config.alignment
     rows = []
@@ -90,6 +92,8 @@ def classification(catalogue, preprocessed, recognition=RecognitionConfig(), aug
 def downsampling_sweep(catalogue, trajectories, model, factors=(10, 20, 50, 100, 200), alignment="centre") -> pd.DataFrame:
     """Accuracy on the expert's held-out recordings preprocessed at 1 kHz / factor."""
     _, expert_test, _ = split(catalogue)
+    if model is None:
+        return pd.DataFrame(columns=["factor", "rate_hz", "samples", "recording_id", "skill", "predicted", "correct"])
     clf, rows = model["classifier"], []
     for factor in factors:
         for _, r in expert_test.iterrows():
@@ -115,6 +119,8 @@ def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig
     for alignment in alignments:
         for category, skills in CATEGORIES.items():
             kept_templates = templates[~templates["label"].isin(skills)]
+            if kept_templates["label"].nunique() < 2 or not templates["label"].isin(skills).any():
+                continue  # nothing to leave out, or too little left to classify
             library, clf, novelty = fit_evaluation_models(kept_templates, preprocessed, LibraryConfig(alignment=alignment), augment, recognition)
             series = _series(preprocessed, list(test["recording_id"]), int(library["length"].iloc[0]), alignment)
             flagged = novelty.is_novel(clf.kept_features(series))
@@ -127,4 +133,4 @@ def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig
                          "test_demonstrations": len(test), "held_out_demonstrations": int(truth.sum()),
                          "flagged": int(flagged.sum()), "precision": precision, "recall": recall, "f1": f1,
                          "thesis_f1": THESIS_NOVELTY_F1[category], "kept_features": clf.n_kept_})
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=None if rows else ["alignment", "held_out", "precision", "recall", "f1", "thesis_f1"])

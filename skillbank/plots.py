@@ -69,6 +69,36 @@ def sfd_figure(n_active: np.ndarray, accuracy: np.ndarray, selected: int) -> byt
     return png
 
 
+def confusion_figure(truth, predicted, title: str) -> bytes:
+    """Confusion matrix (rows: true skill, columns: predicted), counts in the cells."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = sorted(set(truth) | set(predicted))
+    index = {l: i for i, l in enumerate(labels)}
+    counts = np.zeros((len(labels), len(labels)), dtype=int)
+    for t, p in zip(truth, predicted):
+        counts[index[t], index[p]] += 1
+    size = 1.0 + 0.45 * len(labels)
+    fig, ax = plt.subplots(figsize=(size + 1.5, size))
+    ax.imshow(counts, cmap="Blues")
+    for i in range(len(labels)):
+        for j in range(len(labels)):
+            if counts[i, j]:
+                ax.text(j, i, counts[i, j], ha="center", va="center", fontsize=7, color="white" if counts[i, j] > counts.max() / 2 else "black")
+    ax.set_xticks(range(len(labels)), labels, rotation=60, ha="right", fontsize=7)
+    ax.set_yticks(range(len(labels)), labels, fontsize=7)
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true skill")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    png = _png(fig)
+    plt.close(fig)
+    return png
+
+
 def markdown_image(png: bytes, alt: str) -> str:
     return f"![{alt}](data:image/png;base64,{base64.b64encode(png).decode()})"
 

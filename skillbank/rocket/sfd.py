@@ -7,9 +7,12 @@ kept is the argmax of accuracy(q) + trade_off * q, q the fraction of features de
 
 Two exact implementations of the same steps:
   naive  a scikit-learn RidgeClassifier refit on the active features at every step;
-  fast   the dual solution with M = (X X^T + alpha I)^-1 kept up to date by the Woodbury
-         identity as columns leave, so a step costs O(n^2 d) for d detached features
-         instead of a new O(n^3) (or O(n p^2)) solve.
+  fast   while there are more active features p than n/2 (n samples): the dual solution
+         with M = (X X^T + alpha I)^-1 kept up to date by the Woodbury identity as columns
+         leave, O(n^2 d) a step for d detached features instead of a new solve; below
+         that: the primal, with X^T X computed once and each step a fresh p x p Cholesky
+         solve on its rows and columns (exact: Woodbury updates drift once the system is
+         ill-conditioned, the last steps would otherwise differ).
 X is standardised (column means 0), y given as class indices.
 """
 
@@ -44,7 +47,17 @@ def _targets(y: np.ndarray, n_classes: int) -> np.ndarray:
 
 
 def _predict(scores: np.ndarray) -> np.ndarray:
+    # scores equal up to round-off (a series whose kept features all saturate) are ties,
+    # broken the same way by both implementations: by the lower class index
+    scores = np.round(scores, 9)
     return (scores[:, 0] > 0).astype(int) if scores.shape[1] == 1 else scores.argmax(axis=1)
+
+
+def _ranking(coef_t: np.ndarray) -> np.ndarray:
+    """Active features from least to most important (|coef| summed over classes); equal up
+    to round-off counts as equal, then the earlier feature goes first."""
+    importance = np.abs(coef_t).sum(axis=1)
+    return np.argsort(np.round(importance / max(importance.max(), 1e-300), 10), kind="stable")
 
 
 def _n_drop(n_active: int, fraction: float) -> int:
@@ -81,8 +94,7 @@ def _steps_naive(X, targets, X_val, y_val, alpha, drop_fraction):
         n_active.append(len(active))
         if len(active) == 1:
             break
-        importance = np.abs(coef).sum(axis=0)
-        order = np.argsort(importance, kind="stable")
+        order = _ranking(coef.T)
         gone = order[: _n_drop(len(active), drop_fraction)]
         drop_step[active[gone]] = step
         active = np.delete(active, gone)
@@ -111,25 +123,36 @@ def _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction):
     drop_step = np.full(n_features, -1)
     n_active, accuracy = [], []
     step = 0
+    primal = None  # (X^T X, X^T Y) over the rows of XT once the primal is cheaper
     while True:
         idx = np.flatnonzero(live)  # active rows, in feature order
-        coef_t = XT[idx] @ dual if len(idx) < len(XT) else XT @ dual
+        if primal is None and len(idx) <= n // 2:
+            XT, VT, rows, live = XT[live], VT[live], rows[live], live[live]
+            idx = np.arange(len(XT))
+            primal = (XT @ XT.T, XT @ Yc)
+        if primal is not None:
+            gram_p = primal[0][np.ix_(idx, idx)]
+            gram_p[np.diag_indices(len(idx))] += alpha
+            coef_t = cho_solve(cho_factor(gram_p), primal[1][idx])
+        else:
+            coef_t = XT[idx] @ dual if len(idx) < len(XT) else XT @ dual
         intercept = y_mean - x_mean[rows[idx]] @ coef_t
         val = VT[idx] if len(idx) < len(VT) else VT
         accuracy.append(np.mean(_predict(val.T @ coef_t + intercept) == y_val))
         n_active.append(len(idx))
         if len(idx) == 1:
             break
-        order = np.argsort(np.abs(coef_t).sum(axis=1), kind="stable")
+        order = _ranking(coef_t)
         gone = idx[order[: _n_drop(len(idx), drop_fraction)]]
-        D = XT[gone].T  # the detached columns leave the Gram matrix: G - D D^T (Woodbury)
-        MD = M @ D
-        S = np.linalg.solve(np.eye(len(gone)) - D.T @ MD, MD.T)
-        M += MD @ S
-        dual += MD @ (S @ Yc)  # = M' Yc, without an n^2 K product
+        if primal is None:
+            D = XT[gone].T  # the detached columns leave the Gram matrix: G - D D^T (Woodbury)
+            MD = M @ D
+            S = np.linalg.solve(np.eye(len(gone)) - D.T @ MD, MD.T)
+            M += MD @ S
+            dual += MD @ (S @ Yc)  # = M' Yc, without an n^2 K product
         drop_step[rows[gone]] = step
         live[gone] = False
-        if live.sum() < 2 * len(live) / 3:
+        if primal is None and live.sum() < 2 * len(live) / 3:
             XT, VT, rows, live = XT[live], VT[live], rows[live], live[live]
         step += 1
     drop_step[drop_step < 0] = step + 1

@@ -1,0 +1,58 @@
+"""Reports for analysts: Parquet under lake/reports/, figures beside them. Each refits its
+own models on the thesis' protocol (see skillbank.evaluate), never the production model."""
+
+import dagster as dg
+import pandas as pd
+
+from assets.automation import after_upstream
+from assets.partitions import all_partitions
+from assets.resources import SkillbankHome
+from skillbank.evaluate import classification, downsampling_sweep, novelty_leave_one_out
+from skillbank.io import atomic_write_bytes
+from skillbank.plots import confusion_figure, markdown_image
+
+fan_in = dict(metadata={"allow_missing_partitions": True})
+report = dict(key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=after_upstream)
+
+
+@dg.multi_asset(
+    outs={
+        "classification": dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=after_upstream,
+                                      description="one row per held-out demonstration: truth, prediction, novelty"),
+        "downsampling_sweep": dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=after_upstream,
+                                          description="accuracy as the test downsampling factor grows"),
+    },
+    ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in), "trajectories": dg.AssetIn(**fan_in)},
+    group_name="reports",
+    can_subset=False,
+)
+def classification_reports(context: dg.AssetExecutionContext, home: SkillbankHome, raw_recordings: pd.DataFrame, preprocessed, trajectories):
+    """Accuracy on the expert's second recordings (library: the first ones) and on non-expert
+    demonstrations, per skill with a confusion matrix; then the same model on test series
+    downsampled x10 .. x200."""
+    tables = all_partitions(context, "preprocessed", preprocessed)
+    table, model = classification(raw_recordings, tables)
+    full = all_partitions(context, "trajectories", trajectories)
+    sweep = downsampling_sweep(raw_recordings, full, model)
+    metadata = {"dagster/row_count": len(table)}
+    if len(table):
+        accuracy = table.groupby("group")["correct"].mean().to_dict()
+        png = confusion_figure(table["skill"], table["predicted"], "held-out and non-expert demonstrations")
+        path = atomic_write_bytes(home.get().reports / "classification_confusion.png", png)
+        metadata.update(accuracy=dg.MetadataValue.json({k: float(v) for k, v in accuracy.items()}),
+                        kept_features=model["kept_features"], confusion=dg.MetadataValue.md(markdown_image(png, "confusion")),
+                        figure=dg.MetadataValue.path(str(path)))
+    yield dg.Output(table, output_name="classification", metadata=metadata)
+    by_factor = sweep.groupby("factor")["correct"].mean().to_dict() if len(sweep) else {}
+    yield dg.Output(sweep, output_name="downsampling_sweep",
+                    metadata={"accuracy_by_factor": dg.MetadataValue.json({str(k): float(v) for k, v in by_factor.items()})})
+
+
+@dg.asset(**report, ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
+def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, preprocessed) -> pd.DataFrame:
+    """Leave one category of skills out of the library; precision, recall and F1 of flagging
+    its demonstrations as new, with and without SVD alignment, beside the thesis' F1."""
+    table = novelty_leave_one_out(raw_recordings, all_partitions(context, "preprocessed", preprocessed))
+    context.add_output_metadata({"dagster/row_count": len(table),
+                                 "f1": dg.MetadataValue.md(table.to_markdown(index=False)) if len(table) else ""})
+    return table
