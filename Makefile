@@ -34,6 +34,7 @@ ui: install  ## the Dagster UI on the same data (http://127.0.0.1:3000)
 bench: install  ## speed measurements, side by side with their baselines
 	$(BIN)/python benchmarks/bench_simulate.py
 	$(BIN)/python benchmarks/bench_ingest.py
+	$(BIN)/python benchmarks/bench_recognition.py
 
 lock:  ## re-resolve the pinned set from pyproject.toml into requirements.lock
 	rm -rf .venv-lock && $(PYTHON) -m venv .venv-lock

@@ -49,6 +49,12 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
             if spec.role == "library":
                 assert answers[spec.recording_id]["skill"] == spec.label and not answers[spec.recording_id]["novel"]
 
+        # the reports are there for analysts
+        for report in ("classification", "downsampling_sweep", "novelty"):
+            assert (home.reports / f"{report}.parquet").exists(), report
+        classified = pd.read_parquet(home.reports / "classification.parquet")
+        assert set(classified.columns) >= {"recording_id", "group", "skill", "predicted", "correct", "novelty_score", "flagged_new"}
+
         # analysts read the lake with plain pandas and DuckDB
         import duckdb
 
