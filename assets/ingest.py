@@ -7,7 +7,6 @@ from assets.checks import table_check_specs, table_checks
 from assets.partitions import as_batch, for_each_recording, per_recording
 from assets.raw import raw_recording
 from assets.resources import SkillbankHome
-from skillbank.errors import SkillbankError
 from skillbank.recordings.ingest import REQUIRED_COLUMNS, load_trajectory
 
 
@@ -27,13 +26,14 @@ def trajectories(context: dg.AssetExecutionContext, home: SkillbankHome):
     def load(key: str):
         try:
             table, info = load_trajectory(key, found[key])
-        except (SkillbankError, KeyError, OSError) as exc:  # this recording only: the batch goes on
-            errors[key] = str(exc) if not isinstance(exc, KeyError) else f"{key}: not registered"
+        except Exception as exc:  # this recording only: the batch goes on
+            errors[key] = f"{key}: not registered" if isinstance(exc, KeyError) else f"{type(exc).__name__}: {exc}"
             return pd.DataFrame({c: pd.Series(dtype="float64") for c in REQUIRED_COLUMNS}).astype({"recording_id": "str"}), {"error": errors[key]}
         return table, {
             "samples": info["samples"], "duration_s": info["duration_s"], "rate_hz": round(info["rate_hz"], 3),
             "decoder": info["decoder"], "truncated": info["truncated"], "dropped_non_finite": info["dropped_non_finite"],
-            "problem": info["problem"], "dagster/row_count": info["samples"],
+            "dropped_repeated_stamps": info["dropped_repeated_stamps"], "problem": info["problem"],
+            "dagster/row_count": info["samples"],
         }
 
     out = for_each_recording(context, load)

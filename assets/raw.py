@@ -21,8 +21,10 @@ def raw_recording(context: dg.AssetExecutionContext, home: SkillbankHome):
 
     def row(key: str):
         path = found.get(key)
-        if path is None or not path.exists():
-            raise dg.Failure(f"recording {key!r}: its file {path or '(not registered)'} is gone")
+        if path is None or not path.exists():  # this recording only: the batch goes on
+            r = {c: None for c in CATALOGUE_COLUMNS} | {"recording_id": key, "truncated": True, "n_messages": 0,
+                 "duration_s": 0.0, "error": f"file {path or '(not registered)'} is gone", "path": str(path or "")}
+            return pd.DataFrame([r]), {"error": r["error"]}
         r = describe(key, path, sha_of.get(key))
         return pd.DataFrame([r]), {
             "file": dg.MetadataValue.path(r["path"]),

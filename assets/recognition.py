@@ -36,6 +36,8 @@ def skill_classifier(context: dg.AssetExecutionContext, config: RecognitionParam
     """Detach-ROCKET fitted on the training set, stored under models/ by the version of what
     it was fitted on."""
     settings = RecognitionConfig(**config.model_dump())
+    if settings.transform != "minirocket":
+        raise dg.Failure("only a MINIROCKET classifier can be stored (ROCKET and MULTIROCKET are compared in the reports)")
     if len(training_set) == 0:
         raise dg.Failure("the training set is empty: the library has no templates yet")
     started = time.perf_counter()
@@ -74,8 +76,8 @@ def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParam
     """Local Outlier Factor (novelty=True) on the current classifier's kept, standardised
     features of the training set; its score is the local outlier factor."""
     models = home.get().models
-    clf, manifest = load_classifier(models)
     settings = RecognitionConfig(**config.model_dump())
+    clf, manifest = load_classifier(models, model_version(training_set, settings))  # the classifier of this training set
     novelty = fit_novelty(clf, training_set, settings)
     save_novelty(models, manifest["version"], novelty)
     scores = novelty.score(clf.kept_features(panel(training_set)))

@@ -16,8 +16,8 @@ class SkillbankHome(dg.ConfigurableResource):
     def get(self) -> Home:
         return Home(Path(self.root).resolve()) if self.root else Home.from_env()
 
-    def registry(self) -> Registry:
-        return Registry(self.get())
+    def registry(self, settle_s: float = 0.0) -> Registry:
+        return Registry(self.get(), settle_s)
 
     def recordings(self) -> dict[str, Path]:
         """Partition key -> file of every registered recording (read only)."""

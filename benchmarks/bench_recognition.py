@@ -52,6 +52,8 @@ def main() -> None:
     same = np.array_equal(naive.feature_mask_, fast.feature_mask_) and np.array_equal(naive.sfd_.accuracy, fast.sfd_.accuracy)
     print(f"  same kept features and SFD curve: {same}; SFD speed-up {naive.timings_['sfd_s'] / fast.timings_['sfd_s']:.1f}x, "
           f"whole fit {naive.timings_['fit_s'] / fast.timings_['fit_s']:.1f}x")
+    if not same:
+        raise SystemExit("the fast SFD did not give the naive SFD's features: a bug")
 
     with tempfile.TemporaryDirectory() as tmp:
         config = RecognitionConfig()

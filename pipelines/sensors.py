@@ -18,6 +18,7 @@ from assets.raw import raw_recording
 from assets.resources import SkillbankHome
 
 BATCH = 200  # recordings per run: one run's start-up is paid per batch, not per file
+SETTLE_S = 5.0  # a file written to in the last seconds may still be being copied in
 PER_RECORDING = [raw_recording.key, trajectories.key, preprocessed.key]
 
 
@@ -52,7 +53,7 @@ def recording_run_requests(added: list[str], changed: dict[str, str], sha_of: di
     description="Registers new recordings under SKILLBANK_HOME/raw and inbox as partitions and processes them.",
 )
 def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
-    registry = home.registry()
+    registry = home.registry(settle_s=SETTLE_S)
     update = registry.update()
     for rel, reason in update.quarantined.items():
         context.log.warning(f"{rel}: {reason} (moved to {home.get().quarantine})")
@@ -61,7 +62,8 @@ def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
     # keys the registry holds that the instance lacks (a new instance, a lost tick) are added too
     added = update.added + sorted(k for k in entries if k not in known and k not in update.added)
     if not added and not update.changed:
-        return dg.SkipReason(f"no new or changed recordings ({len(entries)} registered, {len(update.quarantined)} quarantined)")
+        waiting = f", {len(update.unsettled)} still being written" if update.unsettled else ""
+        return dg.SkipReason(f"no new or changed recordings ({len(entries)} registered, {len(update.quarantined)} quarantined{waiting})")
     return dg.SensorResult(
         dynamic_partitions_requests=[recordings.build_add_request(added)] if added else [],
         run_requests=recording_run_requests(added, update.changed, entries),

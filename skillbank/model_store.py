@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import re
 from datetime import datetime, timezone
 from importlib.metadata import version as installed
 from pathlib import Path
@@ -33,8 +34,19 @@ def library_versions() -> dict[str, str]:
     return {name: installed(name) for name in LIBRARIES}
 
 
-def save_model(folder: Path, name: str, version: str, arrays: dict[str, np.ndarray], params: dict) -> Path:
-    """Store a model and make it the current one; returns the manifest's path."""
+VERSION = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
+
+
+def _checked(version: str) -> str:
+    if not VERSION.match(version) or ".." in version:
+        raise ModelError(f"{version!r} is not a model version")
+    return version
+
+
+def save_model(folder: Path, name: str, version: str, arrays: dict[str, np.ndarray], params: dict, current: bool = True) -> Path:
+    """Store a model (and make it the current one unless ``current`` is False); returns
+    the manifest's path."""
+    _checked(version)
     buffer = io.BytesIO()
     np.savez(buffer, **arrays)
     data = buffer.getvalue()
@@ -50,8 +62,13 @@ def save_model(folder: Path, name: str, version: str, arrays: dict[str, np.ndarr
         "params": params,
     }
     path = atomic_write_bytes(where / f"{version}.json", json.dumps(manifest, indent=1, sort_keys=True).encode())
-    atomic_write_bytes(where / "current.json", json.dumps({"version": version}).encode())
+    if current:
+        make_current(folder, name, version)
     return path
+
+
+def make_current(folder: Path, name: str, version: str) -> None:
+    atomic_write_bytes(Path(folder) / name / "current.json", json.dumps({"version": _checked(version)}).encode())
 
 
 def current_version(folder: Path, name: str) -> str:
@@ -64,7 +81,7 @@ def current_version(folder: Path, name: str) -> str:
 
 def load_model(folder: Path, name: str, version: str | None = None) -> tuple[dict[str, np.ndarray], dict]:
     """(arrays, manifest) of a stored model (the current one by default)."""
-    version = version or current_version(folder, name)
+    version = _checked(version or current_version(folder, name))
     where = Path(folder) / name
     try:
         manifest = json.loads((where / f"{version}.json").read_text())
@@ -80,6 +97,9 @@ def load_model(folder: Path, name: str, version: str | None = None) -> tuple[dic
     if different:
         listed = ", ".join(f"{k} {a} (here {b})" for k, (a, b) in different.items())
         raise ModelError(f"{name} model {version} was made with {listed}: re-train it with these versions (`skillbank run`)")
-    with np.load(io.BytesIO(data), allow_pickle=False) as npz:
-        arrays = {k: npz[k] for k in npz.files}
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+    except ValueError as exc:  # an object array: numpy refuses to unpickle it
+        raise ModelError(f"{where / version}.npz holds something other than plain arrays ({exc})") from None
     return arrays, manifest

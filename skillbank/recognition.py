@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from skillbank.library import series_of, to_library_series
-from skillbank.model_store import load_model, save_model
+from skillbank.model_store import load_model, make_current, save_model
 from skillbank.novelty import NoveltyDetector
 from skillbank.preprocess import PreprocessConfig, preprocess
 from skillbank.rocket.detach import DetachRocketClassifier
@@ -43,8 +43,10 @@ def panel(training: pd.DataFrame) -> np.ndarray:
 
 
 def model_version(training: pd.DataFrame, config: RecognitionConfig) -> str:
-    """What a model depends on: the training set's templates and augmentations, and its parameters."""
-    signature = training[["template_id", "template_version", "sample", "seed"]].to_json(orient="values")
+    """What a model depends on: the training set (its templates, which carry the library's
+    settings in their version, and every augmentation's parameters) and the parameters."""
+    described = [c for c in training.columns if c not in ("x", "y", "z")]
+    signature = training[described].to_json(orient="values")
     return hashlib.sha256(f"{signature}{json.dumps(asdict(config), sort_keys=True)}".encode()).hexdigest()[:16]
 
 
@@ -61,7 +63,8 @@ def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: Rec
 
 
 def save_classifier(models: Path, version: str, clf: DetachRocketClassifier, config: RecognitionConfig, library: dict) -> Path:
-    return save_model(models, CLASSIFIER, version, clf.to_arrays(), {**asdict(config), **library})
+    """Stored, not yet current: it becomes current with its novelty detector (``save_novelty``)."""
+    return save_model(models, CLASSIFIER, version, clf.to_arrays(), {**asdict(config), **library}, current=False)
 
 
 def load_classifier(models: Path, version: str | None = None) -> tuple[DetachRocketClassifier, dict]:
@@ -70,9 +73,13 @@ def load_classifier(models: Path, version: str | None = None) -> tuple[DetachRoc
 
 
 def save_novelty(models: Path, version: str, novelty: NoveltyDetector) -> Path:
-    """The detector of the classifier ``version`` (same version: they belong together)."""
-    return save_model(models, DETECTOR, version, {"training_features": novelty.training_features_},
-                      {"n_neighbors": novelty.n_neighbors_, "threshold": novelty.threshold})
+    """The detector of the classifier ``version``; then both become the current models
+    together, so `classify` never finds one without the other."""
+    path = save_model(models, DETECTOR, version, {"training_features": novelty.training_features_},
+                      {"n_neighbors": novelty.n_neighbors_, "threshold": novelty.threshold}, current=False)
+    make_current(models, CLASSIFIER, version)
+    make_current(models, DETECTOR, version)
+    return path
 
 
 @dataclass

@@ -65,9 +65,16 @@ def test_sensor_picks_a_dropped_file_up_exactly_once(small_session, home):
     from pipelines.sensors import recordings_sensor
 
     src, specs, results = small_session
+    import os
+    import time
+
+    def settled(path):  # written a minute ago: not still being copied in
+        os.utime(path, (time.time() - 60, time.time() - 60))
+
     home.raw.mkdir()
     for r in results:
         (home.raw / r.path.name).write_bytes(r.path.read_bytes())
+        settled(home.raw / r.path.name)
     with dg.instance_for_test() as instance:
         context = dg.build_sensor_context(instance=instance, resources={"home": SkillbankHome(root=str(home.root))}, definitions=defs)
         first = recordings_sensor(context)
@@ -83,6 +90,8 @@ def test_sensor_picks_a_dropped_file_up_exactly_once(small_session, home):
         home.inbox.mkdir()
         dropped = home.inbox / "dropped file.mcap"
         dropped.write_bytes(results[0].path.read_bytes())
+        assert isinstance(recordings_sensor(context), dg.SkipReason)  # just written: maybe still being copied
+        settled(dropped)
         second = recordings_sensor(context)
         (key,) = second.dynamic_partitions_requests[0].partition_keys
         (run,) = second.run_requests

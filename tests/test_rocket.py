@@ -93,6 +93,7 @@ def test_novelty_detector_scores_far_from_every_skill_as_new():
 def test_saved_model_round_trips_and_damage_is_refused(fitted, dataset, tmp_path):
     X_test = dataset[3]
     save_model(tmp_path, "clf", "v1", fitted.to_arrays(), {"transform": "minirocket"})
+    save_model(tmp_path, "clf", "v0", fitted.to_arrays(), {}, current=False)  # stored, not current
     arrays, manifest = load_model(tmp_path, "clf")
     loaded = DetachRocketClassifier.from_arrays(arrays)
     np.testing.assert_array_equal(loaded.decision_function(X_test), fitted.decision_function(X_test))
@@ -128,5 +129,7 @@ def test_a_pickle_in_the_arrays_is_never_loaded(tmp_path):
     manifest = json.loads((tmp_path / "m" / "v.json").read_text())
     manifest["sha256"] = hashlib.sha256(buffer.getvalue()).hexdigest()  # a consistent forgery
     (tmp_path / "m" / "v.json").write_text(json.dumps(manifest))
-    with pytest.raises(ValueError, match="allow_pickle"):
+    with pytest.raises(ModelError, match="holds something other than plain arrays"):
         load_model(tmp_path, "m")
+    with pytest.raises(ModelError, match="is not a model version"):
+        load_model(tmp_path, "m", "../../etc")

@@ -25,17 +25,18 @@ def describe(key: str, path: Path, sha256: str | None = None) -> dict:
         "truncated": False,
         "error": "",
     }
-    if path.suffix == ".parquet":
-        return {**row, **_describe_tabular(path)}
     try:
+        if path.suffix == ".parquet":
+            return {**row, **_describe_tabular(path)}
         raw = read_topics(path, lambda topic: False)  # summary and metadata only
         counts, start, end = raw.all_topics, raw.start_ns, raw.end_ns
         truth = parse_ground_truth(raw.metadata.get(GROUND_TRUTH, {}))
         if raw.truncated:
             row["truncated"], row["error"] = True, f"damaged, salvaged whole chunks ({raw.problem})"
-    except RecordingError as exc:
+    except Exception as exc:  # unreadable: the row says so, the catalogue goes on
         counts, start, end, truth = {}, 0, 0, {}
-        row["truncated"], row["error"] = True, f"no readable messages ({exc.problem})"
+        problem = exc.problem if isinstance(exc, RecordingError) else f"{type(exc).__name__}: {exc}"
+        row["truncated"], row["error"] = True, f"no readable messages ({problem})"
     topics = sorted(counts)
     skills = truth.get("skills", [])
     row.update(

@@ -1,8 +1,8 @@
 """A recording (MCAP or imported tabular) as one trajectory table: the lake's ``trajectories``.
 
 One row per sample at the recording's own rate, SI units, base frame ``fr3_link0``. A
-sample whose TCP position is not finite is dropped and counted (a recorder glitch must
-not poison every later stage).
+sample with a non-finite value, or a stamp already seen, is dropped and counted: a
+recorder glitch must not poison every later stage, nor fail the checks of a whole batch.
 """
 
 from __future__ import annotations
@@ -12,18 +12,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-JOINTS = [f"q{i}" for i in range(1, 8)]
-TRAJECTORY_COLUMNS = {
-    "recording_id": "partition key of the recording",
-    "stamp_ns": "header.stamp of the pose message, ns since the epoch (MCAP recordings)",
-    "t": "time since the first sample, s",
-    "x": "TCP position in fr3_link0, m", "y": "", "z": "",
-    "qx": "TCP orientation, quaternion x, y, z, w (where recorded)", "qy": "", "qz": "", "qw": "",
-    **{f"q{i}": "joint positions fr3_joint1..7, rad (where recorded)" if i == 1 else "" for i in range(1, 8)},
-    **{f"dq{i}": "joint velocities, rad/s" if i == 1 else "" for i in range(1, 8)},
-    **{f"tau{i}": "measured joint torques, N m" if i == 1 else "" for i in range(1, 8)},
-    "fx": "external wrench at the TCP in the base frame: force N, torque N m", "fy": "", "fz": "", "mx": "", "my": "", "mz": "",
-}
 REQUIRED_COLUMNS = ("recording_id", "t", "x", "y", "z")
 
 
@@ -78,8 +66,11 @@ def load_trajectory(key: str, path: Path) -> tuple[pd.DataFrame, dict]:
             columns.update(zip(("fx", "fy", "fz", "mx", "my", "mz"), s.wrench.T))
         table = pd.DataFrame(columns)
         info = {"source": "mcap", "decoder": rec.decoder, "truncated": rec.truncated, "problem": rec.problem}
-    finite = np.isfinite(table[["t", "x", "y", "z"]].to_numpy()).all(axis=1)
-    table = table[finite].reset_index(drop=True)
+    numeric = table.select_dtypes(include="number").drop(columns=["stamp_ns"], errors="ignore")
+    finite = np.isfinite(numeric.to_numpy(dtype=float)).all(axis=1)
+    table = table[finite]
+    repeated = table["t"].duplicated().to_numpy()  # a stamp sent twice: the first one counts
+    table = table[~repeated].reset_index(drop=True)
     if len(table):
         table["t"] = table["t"] - table["t"].iloc[0]
     table.insert(0, "recording_id", key)
@@ -87,6 +78,7 @@ def load_trajectory(key: str, path: Path) -> tuple[pd.DataFrame, dict]:
     info.update(
         samples=len(table),
         dropped_non_finite=int((~finite).sum()),
+        dropped_repeated_stamps=int(repeated.sum()),
         duration_s=float(table["t"].iloc[-1]) if len(table) else 0.0,
         rate_hz=float(1.0 / np.median(dt)) if len(dt) else 0.0,
     )

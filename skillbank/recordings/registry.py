@@ -18,6 +18,7 @@ import hashlib
 import json
 import re
 import shutil
+import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -73,12 +74,17 @@ class Registration:
     added: list[str] = field(default_factory=list)  # new partition keys
     changed: dict[str, str] = field(default_factory=dict)  # key -> new sha256 of a re-written file
     quarantined: dict[str, str] = field(default_factory=dict)  # original relative path -> reason
+    unsettled: list[str] = field(default_factory=list)  # still being written: looked at next time
 
 
 class Registry:
-    def __init__(self, home: Home):
+    """``settle_s``: a file modified more recently than this is left for the next look (it
+    may still be being copied in); 0 takes every file as it is."""
+
+    def __init__(self, home: Home, settle_s: float = 0.0):
         self.home = home
         self.path = home.root / "registry.json"
+        self.settle_s = settle_s
 
     def load(self) -> dict[str, dict]:
         """{relative path: {key, sha256, size, mtime_ns}} of every registered file."""
@@ -104,9 +110,13 @@ class Registry:
         entries = self.load()
         taken = {e["key"] for e in entries.values()}
         result, dirty = Registration(), False
+        now = time.time()
         for path in self.files():
             rel = path.relative_to(self.home.root).as_posix()
             stat = path.stat()
+            if now - stat.st_mtime < self.settle_s:
+                result.unsettled.append(rel)
+                continue
             entry = entries.get(rel)
             if entry and entry["size"] == stat.st_size and entry["mtime_ns"] == stat.st_mtime_ns:
                 continue
@@ -119,6 +129,8 @@ class Registry:
             sha, dirty = sha256_of(path), True
             if entry is None:
                 key = safe_key(path.stem, rel, taken)
+                while key in taken:  # a hashed key can collide too
+                    key = safe_key(f"{key}_", rel + key, taken)
                 taken.add(key)
                 entries[rel] = {"key": key, "sha256": sha, "size": stat.st_size, "mtime_ns": stat.st_mtime_ns}
                 result.added.append(key)
