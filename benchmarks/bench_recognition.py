@@ -33,6 +33,10 @@ def main() -> None:
     print(f"training set: {len(training)} series x 3 channels x {len(training['x'].iloc[0])} samples, "
           f"{training['skill'].nunique()} skills")
 
+    from skillbank.rocket.transforms import make_transform, minirocket_features
+
+    warm = make_transform("minirocket", 840, 0, 2).fit(panel(training)[:20])  # numba compiled (or loaded) before timing
+    minirocket_features(panel(training)[:20], warm.parameters, 2)
     fits = {}
     for method in ("naive", "fast"):
         config = RecognitionConfig()

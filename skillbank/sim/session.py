@@ -10,6 +10,7 @@ import hashlib
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -37,10 +38,19 @@ def recording_path(raw_dir: Path, spec: RecordingSpec) -> Path:
     return Path(raw_dir) / spec.plan / f"{spec.recording_id}.mcap"
 
 
+_SOURCES = ("sim/fr3.py", "sim/fr3.xml", "sim/skills.py", "sim/demonstrator.py", "sim/teaching.py",
+            "recordings/cdr.py", "recordings/ros2.py", "recordings/mcap_writer.py", "recordings/mcap_io.py")
+
+
+@lru_cache(maxsize=1)
 def simulator_version() -> str:
+    """mujoco's version and a hash of the code that makes a recording's bytes, so a change
+    to either simulates again what is already on disk."""
     import mujoco
 
-    return f"skillbank {__version__}, mujoco {mujoco.__version__}"
+    root = Path(__file__).resolve().parents[1]
+    code = hashlib.sha256(b"".join((root / name).read_bytes() for name in _SOURCES)).hexdigest()[:12]
+    return f"skillbank {__version__} ({code}), mujoco {mujoco.__version__}"
 
 
 def fingerprint(spec: RecordingSpec) -> str:
