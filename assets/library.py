@@ -7,7 +7,7 @@ from pydantic import Field
 from assets.automation import after_upstream
 from assets.partitions import all_partitions
 from assets.resources import SkillbankHome
-from skillbank.augment import AugmentConfig, augment_template
+from skillbank.augment import AugmentConfig, training_table
 from skillbank.io import atomic_write_bytes
 from skillbank.library import ALIGNMENTS, CHANNELS, LibraryConfig, build_library
 from skillbank.plots import augmentation_figure, finite_series, markdown_image
@@ -86,15 +86,7 @@ def training_set(context: dg.AssetExecutionContext, config: AugmentParams, home:
     """Every template augmented (smooth drift, random time warp), ``per_template`` each, with
     the parameters of each sample so it can be regenerated."""
     settings = AugmentConfig(**config.model_dump())
-    rows = []
-    for _, template in skill_library.iterrows():
-        series = pd.DataFrame({c: template[c] for c in CHANNELS}).to_numpy()
-        for params, augmented in augment_template(series, template["template_id"], settings):
-            rows.append({
-                "template_id": template["template_id"], "skill": template["skill"], "template_version": template["version"],
-                **params, **{c: augmented[:, i] for i, c in enumerate(CHANNELS)},
-            })
-    table = pd.DataFrame(rows, columns=None if rows else ["template_id", "skill", "template_version", "sample", "seed", *CHANNELS])
+    table = training_table(skill_library, settings)
     metadata = {"dagster/row_count": len(table), "templates": len(skill_library)}
     if len(table):
         png = augmentation_figure(skill_library, table)

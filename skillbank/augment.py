@@ -81,3 +81,18 @@ def augment_template(series: np.ndarray, template_id: str, config: AugmentConfig
         params = sample_parameters(config, template_id, index)
         out.append(({"sample": index, **params}, augment(series, params)))
     return out
+
+
+def training_table(library, config: AugmentConfig):
+    """The training set of a library table: ``per_template`` augmentations of every
+    template, one row each with its parameters and its series (list columns x, y, z)."""
+    import pandas as pd
+
+    channels = ("x", "y", "z")
+    rows = []
+    for _, template in library.iterrows():
+        series = np.column_stack([template[c] for c in channels])
+        for params, augmented in augment_template(series, template["template_id"], config):
+            rows.append({"template_id": template["template_id"], "skill": template["skill"],
+                         "template_version": template["version"], **params, **{c: augmented[:, i] for i, c in enumerate(channels)}})
+    return pd.DataFrame(rows, columns=None if rows else ["template_id", "skill", "template_version", "sample", "seed", *channels])

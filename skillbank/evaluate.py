@@ -14,12 +14,10 @@ evaluation, never the production model.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pandas as pd
 
-from skillbank.augment import AugmentConfig, augment_template
+from skillbank.augment import AugmentConfig, training_table
 from skillbank.library import CHANNELS, LibraryConfig, build_library, to_library_series
 from skillbank.preprocess import PreprocessConfig, preprocess
 from skillbank.recognition import RecognitionConfig, fit_classifier, fit_novelty
@@ -33,16 +31,6 @@ CATEGORIES = {
 THESIS_NOVELTY_F1 = {"lines": 1.00, "circle shapes": 0.50, "S-Z shapes": 0.67, "up-down": 1.00}
 
 
-def _training_set(library: pd.DataFrame, augment: AugmentConfig) -> pd.DataFrame:
-    rows = []
-    for _, t in library.iterrows():
-        series = np.column_stack([t[c] for c in CHANNELS])
-        for params, s in augment_template(series, t["template_id"], augment):
-            rows.append({"template_id": t["template_id"], "skill": t["skill"], "template_version": t["version"], **params,
-                         **{c: s[:, i] for i, c in enumerate(CHANNELS)}})
-    return pd.DataFrame(rows)
-
-
 def split(catalogue: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """(templates: the expert's first recordings, expert held-out: the second ones, non-expert single skills)."""
     singles = catalogue[(catalogue["kind"] == "skill") & (catalogue["label"] != "")]
@@ -54,7 +42,7 @@ def split(catalogue: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataF
 def fit_evaluation_models(templates, preprocessed, library_config, augment, recognition):
     rows = [{**r, "source": "evaluation"} for r in templates.to_dict("records")]
     library = build_library(rows, preprocessed, library_config)
-    training = _training_set(library, augment)
+    training = training_table(library, augment)
     clf = fit_classifier(training, recognition)
     return library, clf, fit_novelty(clf, training, recognition)
 

@@ -23,9 +23,11 @@ def test_keys_are_safe_distinct_and_kept(small_session, tmp_path):
     _copy(good, home.raw / "b" / "plain-01.mcap")  # the same name in another folder
     update = Registry(home).update()
     assert len(update.added) == len(names) + 1 and not update.quarantined
+    assert len(set(update.added)) == len(update.added)  # distinct
     assert all(KEY_PATTERN.match(k) and ".." not in k for k in update.added)
     keys = Registry(home).recordings()
-    assert keys["plain-01"] == home.inbox / "plain-01.mcap" or keys["plain-01"] == home.raw / "b" / "plain-01.mcap"
+    assert keys["plain-01"] == home.inbox / "plain-01.mcap"  # sorted paths: inbox/ before raw/
+    assert keys["plain-01"] != keys[[k for k in keys if k.startswith("plain-01-")][0]]
     before = dict(keys)
     _copy(good, home.raw / "a" / "plain-01.mcap")  # sorts first, but the key stays taken
     again = Registry(home).update()
@@ -33,16 +35,22 @@ def test_keys_are_safe_distinct_and_kept(small_session, tmp_path):
     assert all(Registry(home).recordings()[k] == p for k, p in before.items())
 
 
-def test_unchanged_files_are_not_read_again_and_changed_ones_are_noticed(small_session, tmp_path):
+def test_unchanged_files_are_not_read_again_and_changed_ones_are_noticed(small_session, tmp_path, monkeypatch):
+    import skillbank.recordings.registry as registry_module
+
     src, specs, results = small_session
     home = Home(tmp_path)
     path = _copy(results[0].path, home.raw / "s" / "one.mcap")
     assert Registry(home).update().added == ["one"]
+    hashed = []
+    real = registry_module.sha256_of
+    monkeypatch.setattr(registry_module, "sha256_of", lambda p: hashed.append(p) or real(p))
     assert Registry(home).update().added == [] and Registry(home).update().changed == {}
+    assert hashed == []  # unchanged size and time: not read again
     path.write_bytes(results[1].path.read_bytes())  # re-written with other content
     os.utime(path, ns=(1, 1))
     update = Registry(home).update()
-    assert list(update.changed) == ["one"]
+    assert list(update.changed) == ["one"] and hashed == [path]
     entry = json.loads((home.root / "registry.json").read_text())["raw/s/one.mcap"]
     assert entry["sha256"] == update.changed["one"]
 

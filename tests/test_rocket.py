@@ -3,11 +3,9 @@
 import json
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from skillbank.augment import AugmentConfig, augment_template
-from skillbank.library import CHANNELS
 from skillbank.model_store import ModelError, load_model, save_model
 from skillbank.novelty import NoveltyDetector
 from skillbank.preprocess import resample
@@ -74,6 +72,22 @@ def test_fast_sfd_gives_exactly_the_naive_masks(fitted, dataset):
     np.testing.assert_array_equal(fast.drop_step, naive.drop_step)
     np.testing.assert_array_equal(fast.accuracy, naive.accuracy)
     assert fast.selected == naive.selected
+
+
+@pytest.mark.parametrize("classes, alpha", [(2, 1.0), (5, 0.01), (3, 100.0)])
+def test_fast_sfd_matches_naive_for_binary_and_extreme_alphas(classes, alpha):
+    rng = np.random.default_rng(classes)
+    n, p = 160, 600
+    y = rng.integers(0, classes, n)
+    X = rng.normal(size=(n, p))
+    X[:, :10] += y[:, None]
+    X[:, 10:20] = X[:, :10] + 1e-3 * rng.normal(size=(n, 10))  # near-duplicates, like MINIROCKET's
+    X = (X - X.mean(axis=0)) / X.std(axis=0)
+    val = rng.random(n) < 0.3
+    naive = sfd(X[~val], y[~val], X[val], y[val], alpha=alpha, method="naive")
+    fast = sfd(X[~val], y[~val], X[val], y[val], alpha=alpha, method="fast")
+    np.testing.assert_array_equal(fast.drop_step, naive.drop_step)
+    np.testing.assert_array_equal(fast.accuracy, naive.accuracy)
 
 
 def test_novelty_detector_scores_far_from_every_skill_as_new():

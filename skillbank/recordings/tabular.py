@@ -144,7 +144,7 @@ def check_tabular_recording(path: Path) -> str | None:
     except Exception as exc:
         return f"not a readable tabular recording ({type(exc).__name__}: {exc})"
     if meta.get("schema") != SCHEMA:
-        return f"Parquet without skillbank metadata: import it with `skillbank import` first"
+        return "Parquet without skillbank metadata: import it with `skillbank import` first"
     if not {"t", "x", "y", "z"} <= columns:
         return "missing one of the columns t, x, y, z"
     return None

@@ -34,10 +34,6 @@ class SFDResult:
         """The features active when ``step`` (default: the selected one) was evaluated."""
         return self.drop_step >= (self.selected if step is None else step)
 
-    @property
-    def fraction_detached(self) -> np.ndarray:
-        return 1.0 - self.n_active / self.n_active[0]
-
 
 def _targets(y: np.ndarray, n_classes: int) -> np.ndarray:
     """RidgeClassifier's targets: +1 for the class, -1 otherwise (one column when binary)."""

@@ -42,9 +42,7 @@ def minirocket_features(panel: np.ndarray, parameters: tuple[np.ndarray, ...], n
     return np.asarray(out, dtype=np.float64)
 
 
-def features(transform, panel: np.ndarray, n_jobs: int = 1) -> np.ndarray:
-    """Features (n_series, n_features) float64 of a fitted transform."""
-    if getattr(transform, "parameters", None) is not None and type(transform).__name__ == "MiniRocketMultivariate":
-        return minirocket_features(panel, transform.parameters, n_jobs)
+def features(transform, panel: np.ndarray) -> np.ndarray:
+    """Features (n_series, n_features) float64 of a fitted sktime transform."""
     out = transform.transform(np.ascontiguousarray(panel, dtype=np.float64))
     return np.ascontiguousarray(np.asarray(out, dtype=np.float64))
