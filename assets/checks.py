@@ -6,6 +6,11 @@ import numpy as np
 import pandas as pd
 
 
+def empty_table(columns: tuple[str, ...]) -> pd.DataFrame:
+    """The table of a recording that gave no data: the columns, no rows."""
+    return pd.DataFrame({c: pd.Series(dtype="float64") for c in columns}).astype({"recording_id": "str"})
+
+
 def table_check_specs(asset: str, required: tuple[str, ...]) -> list[dg.AssetCheckSpec]:
     return [
         dg.AssetCheckSpec("expected_columns", asset=asset, blocking=True, description=f"columns {', '.join(required)} are present"),

@@ -1,9 +1,8 @@
 """Ingest: every recording as one trajectory table at its own rate (``trajectories``)."""
 
 import dagster as dg
-import pandas as pd
 
-from assets.checks import table_check_specs, table_checks
+from assets.checks import empty_table, table_check_specs, table_checks
 from assets.partitions import as_batch, for_each_recording, per_recording
 from assets.raw import raw_recording
 from assets.resources import SkillbankHome
@@ -28,7 +27,7 @@ def trajectories(context: dg.AssetExecutionContext, home: SkillbankHome):
             table, info = load_trajectory(key, found[key])
         except Exception as exc:  # this recording only: the batch goes on
             errors[key] = f"{key}: not registered" if isinstance(exc, KeyError) else f"{type(exc).__name__}: {exc}"
-            return pd.DataFrame({c: pd.Series(dtype="float64") for c in REQUIRED_COLUMNS}).astype({"recording_id": "str"}), {"error": errors[key]}
+            return empty_table(REQUIRED_COLUMNS), {"error": errors[key]}
         return table, {
             "samples": info["samples"], "duration_s": info["duration_s"], "rate_hz": round(info["rate_hz"], 3),
             "decoder": info["decoder"], "truncated": info["truncated"], "dropped_non_finite": info["dropped_non_finite"],

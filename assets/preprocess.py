@@ -4,7 +4,7 @@ import dagster as dg
 import pandas as pd
 from pydantic import Field
 
-from assets.checks import table_check_specs, table_checks
+from assets.checks import empty_table, table_check_specs, table_checks
 from assets.partitions import as_batch, for_each_recording, per_recording
 from skillbank.preprocess import PreprocessConfig, PreprocessError, preprocess
 
@@ -34,7 +34,7 @@ def preprocessed(context: dg.AssetExecutionContext, config: PreprocessParams, tr
 
     def run(key: str):
         table = as_batch(context, trajectories)[key]
-        empty = pd.DataFrame({c: pd.Series(dtype="float64") for c in COLUMNS}).astype({"recording_id": "str"})
+        empty = empty_table(COLUMNS)
         if len(table) == 0:
             errors[key] = "no trajectory"
             return empty, {"error": errors[key]}
