@@ -7,6 +7,8 @@ STAMP := $(VENV)/.installed-$(shell cat pyproject.toml requirements.lock | sha25
 
 # numba's compile cache: writable and kept between runs, so sktime's kernels compile once
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.cache/numba
+# our MINIROCKET kernel, compiled with cc on first use, is kept here the same way
+export SKILLBANK_CACHE_DIR ?= $(CURDIR)/.cache/skillbank
 export MUJOCO_GL ?= egl
 
 .PHONY: install run test ui bench lock clean

@@ -1,5 +1,7 @@
-"""Recognition speed: the Detach-ROCKET fit with the naive SFD beside the fast one, on the
-same data in one run, and the latency of classifying one new demonstration.
+"""Recognition speed: the straightforward Detach-ROCKET fit (sktime's MINIROCKET kernel,
+RidgeClassifierCV, a Ridge refitted at every SFD step) beside ours, on the same data in one
+run, with the same kept features required; then the latency of classifying one new
+demonstration. Goals (issue #4): the whole fit >= 4x faster, classification <= 50 ms.
 
 Data: the default plan's training set (11 skills x 2 expert templates x 100 augmentations)
 from a home where `make run` has run (SKILLBANK_HOME, default datasets/).
@@ -33,31 +35,39 @@ def main() -> None:
     print(f"training set: {len(training)} series x 3 channels x {len(training['x'].iloc[0])} samples, "
           f"{training['skill'].nunique()} skills")
 
-    from skillbank.rocket.transforms import make_transform, minirocket_features
+    from skillbank.rocket import minirocket
+    from skillbank.rocket.transforms import make_transform
 
-    warm = make_transform("minirocket", 840, 0, 2).fit(panel(training)[:20])  # numba compiled (or loaded) before timing
-    minirocket_features(panel(training)[:20], warm.parameters, 2)
-    fits = {}
-    for method in ("naive", "fast"):
-        config = RecognitionConfig()
-        walls, model = [], None
-        for _ in range(args.repeats if method == "fast" else 1):  # the naive fit is slow: once
+    X = panel(training)
+    warm = make_transform("minirocket", 840, 0, 2).fit(X[:20])  # numba compiled (or loaded), C kernel built, before timing
+    minirocket.reference_transform(X[:20], warm.parameters, 2), minirocket.transform(X[:20], warm.parameters)
+    config = RecognitionConfig()
+    fits, walls = {}, {}
+    for implementation in ("naive", "fast"):
+        walls[implementation] = []
+        for _ in range(args.repeats):
             t0 = time.perf_counter()
             model = DetachRocketClassifier(config.transform, config.num_kernels, config.drop_fraction, config.trade_off,
-                                           sfd_method=method, random_state=config.random_state, n_jobs=config.n_jobs)
-
-            model.fit(panel(training), training["skill"].to_numpy(), groups=training["template_id"].to_numpy())
-            walls.append(time.perf_counter() - t0)
-        fits[method] = model
-        t = model.timings_
-        print(f"  fit, {method:5s} SFD: {statistics.median(walls):6.2f} s  (transform {t['transform_s']:.2f} s, "
-              f"SFD {t['sfd_s']:.2f} s, refit {t['refit_s']:.2f} s; kept {model.n_kept_} of {model.sfd_.n_active[0]})")
-    naive, fast = fits["naive"], fits["fast"]
-    same = np.array_equal(naive.feature_mask_, fast.feature_mask_) and np.array_equal(naive.sfd_.accuracy, fast.sfd_.accuracy)
-    print(f"  same kept features and SFD curve: {same}; SFD speed-up {naive.timings_['sfd_s'] / fast.timings_['sfd_s']:.1f}x, "
-          f"whole fit {naive.timings_['fit_s'] / fast.timings_['fit_s']:.1f}x")
+                                           implementation=implementation, random_state=config.random_state,
+                                           n_jobs=config.n_jobs)
+            model.fit(X, training["skill"].to_numpy(), groups=training["template_id"].to_numpy())
+            walls[implementation].append(time.perf_counter() - t0)
+            fits.setdefault(implementation, []).append(model.timings_)
+        timings = {k: statistics.median(t[k] for t in fits[implementation]) for k in model.timings_}
+        print(f"  fit, {implementation:5s}: median {statistics.median(walls[implementation]):6.2f} s of {args.repeats} "
+              f"(transform {timings['transform_s']:.2f} s, alpha + SFD {timings['sfd_s']:.2f} s, refit {timings['refit_s']:.2f} s; "
+              f"kept {model.n_kept_} of {model.sfd_.n_active[0]})")
+        fits[implementation + "_model"] = model
+    naive, fast = fits["naive_model"], fits["fast_model"]
+    same = (np.array_equal(naive.feature_mask_, fast.feature_mask_) and np.array_equal(naive.sfd_.accuracy, fast.sfd_.accuracy)
+            and naive.full_alpha_ == fast.full_alpha_ and np.array_equal(naive.predict(X[::50]), fast.predict(X[::50])))
+    ratio = {k: statistics.median(n[k] for n in fits["naive"]) / statistics.median(f[k] for f in fits["fast"])
+             for k in ("transform_s", "sfd_s")}
+    print(f"  same alpha, kept features, SFD curve and predictions: {same}; transform {ratio['transform_s']:.1f}x, "
+          f"alpha + SFD {ratio['sfd_s']:.1f}x, whole fit "
+          f"{statistics.median(walls['naive']) / statistics.median(walls['fast']):.1f}x faster (goal >= 4x)")
     if not same:
-        raise SystemExit("the fast SFD did not give the naive SFD's features: a bug")
+        raise SystemExit("the fast fit did not give the naive fit's model: a bug")
 
     with tempfile.TemporaryDirectory() as tmp:
         config = RecognitionConfig()
@@ -69,13 +79,13 @@ def main() -> None:
         demo = pd.read_parquet(home.lake / "trajectories" / f"{training['template_id'].iloc[0]}.parquet")
         t, xyz = demo["t"].to_numpy(), demo[["x", "y", "z"]].to_numpy()
         recognizer.classify(t, xyz)  # warm
-        walls = []
+        latency = []
         for _ in range(20):
             t0 = time.perf_counter()
             recognizer.classify(t, xyz)
-            walls.append(time.perf_counter() - t0)
-    print(f"  classify one demonstration ({len(t)} samples at 1 kHz, preprocessing included): "
-          f"median {1e3 * statistics.median(walls):.1f} ms after a {load_s:.2f} s model load")
+            latency.append(time.perf_counter() - t0)
+    print(f"  classify one demonstration ({len(t)} samples at 1 kHz, preprocessing included, {fast.n_kept_} kept features "
+          f"computed): median {1e3 * statistics.median(latency):.1f} ms after a {load_s:.2f} s model load (goal <= 50 ms)")
 
 if __name__ == "__main__":
     main()

@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".cache" / "numba"))
+os.environ.setdefault("SKILLBANK_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".cache" / "skillbank"))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 SMALL_PLAN = """\

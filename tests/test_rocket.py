@@ -9,8 +9,10 @@ from skillbank.augment import AugmentConfig, augment_template
 from skillbank.model_store import ModelError, load_model, save_model
 from skillbank.novelty import NoveltyDetector
 from skillbank.preprocess import resample
-from skillbank.rocket.detach import DetachRocketClassifier
-from skillbank.rocket.sfd import sfd
+from skillbank.rocket import minirocket
+from skillbank.rocket.detach import ALPHAS, DetachRocketClassifier
+from skillbank.rocket.sfd import centred_gram, loocv_alpha, ridge_targets, sfd
+from skillbank.rocket.transforms import make_transform
 from skillbank.sim.skills import nominal_path
 
 SKILLS = ["line_py", "circle_ccw", "z_mirrored", "updown_y"]
@@ -58,6 +60,58 @@ def test_same_seed_same_model(fitted, dataset):
     again = DetachRocketClassifier(num_kernels=840, random_state=1).fit(X, y, groups=groups)
     np.testing.assert_array_equal(again.feature_mask_, fitted.feature_mask_)
     np.testing.assert_array_equal(again.decision_function(X_test), fitted.decision_function(X_test))
+
+
+def test_our_minirocket_kernel_gives_sktimes_features_bit_for_bit(dataset):
+    X = dataset[0][:24]
+    rng = np.random.default_rng(5)
+    panel = np.concatenate([X, rng.normal(0, 0.1, X.shape)])  # real-looking and random series
+    for channels in (1, 3):
+        parameters = make_transform("minirocket", 840, 2, 1).fit(panel[:, :channels]).parameters
+        reference = minirocket.reference_transform(panel[:, :channels], parameters)
+        np.testing.assert_array_equal(minirocket.transform(panel[:, :channels], parameters, n_jobs=2), reference)
+        wanted = rng.random(reference.shape[1]) < 0.02
+        some = minirocket.transform(panel[:, :channels], parameters, wanted)
+        np.testing.assert_array_equal(some[:, wanted], reference[:, wanted])
+        assert not some[:, ~wanted].any()
+    with pytest.raises(ValueError, match="too short for dilation"):
+        minirocket.transform(panel[:, :, :40], parameters)
+
+
+def test_without_a_compiler_sktimes_kernel_gives_the_features(dataset, tmp_path, monkeypatch):
+    monkeypatch.setenv("SKILLBANK_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("CC", "no-such-compiler")
+    minirocket._kernel.cache_clear()
+    try:
+        X = dataset[0][:6]
+        parameters = make_transform("minirocket", 840, 2, 1).fit(X).parameters
+        with pytest.warns(UserWarning, match="no C compiler"):
+            out = minirocket.transform(X, parameters)
+        np.testing.assert_array_equal(out, minirocket.reference_transform(X, parameters))
+    finally:
+        minirocket._kernel.cache_clear()
+
+
+@pytest.mark.parametrize("classes, seed", [(2, 0), (4, 1), (6, 2)])
+def test_loocv_alpha_is_scikit_learns_choice(classes, seed):
+    from sklearn.linear_model import RidgeClassifierCV
+
+    rng = np.random.default_rng(seed)
+    n, p = 90, 400
+    y = rng.integers(0, classes, n)
+    X = rng.normal(size=(n, p)) + 0.3 * seed * y[:, None] * (rng.random(p) < 0.05)
+    X = (X - X.mean(axis=0)) / X.std(axis=0)
+    expected = RidgeClassifierCV(alphas=ALPHAS).fit(X, y).alpha_
+    assert loocv_alpha(centred_gram(X), ridge_targets(y, classes), ALPHAS) == expected
+
+
+def test_fast_fit_is_the_naive_fit(fitted, dataset):
+    X, y, groups, X_test, _ = dataset
+    naive = DetachRocketClassifier(num_kernels=840, random_state=1, implementation="naive").fit(X, y, groups=groups)
+    assert naive.full_alpha_ == fitted.full_alpha_
+    np.testing.assert_array_equal(naive.feature_mask_, fitted.feature_mask_)
+    np.testing.assert_array_equal(naive.sfd_.accuracy, fitted.sfd_.accuracy)
+    np.testing.assert_allclose(naive.decision_function(X_test), fitted.decision_function(X_test), rtol=1e-12, atol=1e-12)
 
 
 def test_fast_sfd_gives_exactly_the_naive_masks(fitted, dataset):

@@ -5,7 +5,13 @@ fit:  features of the ROCKET family; a stratified validation split; a ridge clas
       Feature Detachment at that alpha; the step chosen by accuracy + trade_off * q; then
       the scaler and a RidgeClassifierCV (LOOCV alpha) refitted on every training series
       with only the kept features.
-predict / decision_function: the same features, kept columns only.
+predict / decision_function: the same features, kept columns only (for MINIROCKET only
+      those are computed).
+implementation "naive" is the straightforward Detach-ROCKET, the reference: sktime's
+MINIROCKET kernel, scikit-learn's RidgeClassifierCV for the first alpha, a Ridge refitted
+at every SFD step. "fast" (the default) gives the same features, alpha, masks and curve
+with our MINIROCKET kernel (``minirocket.py``), one Gram matrix for the alpha and the
+first SFD step, and the fast SFD (``sfd.py``).
 Series come as numpy panels (n_series, n_channels, n_samples).
 """
 
@@ -19,21 +25,35 @@ from sklearn.linear_model import RidgeClassifierCV
 from sklearn.model_selection import train_test_split
 from sklearn.utils.validation import check_is_fitted
 
-from skillbank.rocket.sfd import sfd
-from skillbank.rocket.transforms import MINIROCKET_PARAMETERS, features, make_transform, minirocket_features
+from skillbank.rocket import minirocket
+from skillbank.rocket.sfd import centred_gram, loocv_alpha, ridge_targets, sfd
+from skillbank.rocket.transforms import MINIROCKET_PARAMETERS, features, make_transform
 
 ALPHAS = np.logspace(-3, 3, 10)  # as in the ROCKET papers
 
 
+def _standardise(train: np.ndarray, val: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both scaled by the training columns' mean and standard deviation (constant: 1), in
+    place of the copies: numpy's std would make three more passes over 10,000 columns."""
+    mean = train.mean(axis=0)
+    train -= mean
+    scale = np.sqrt(np.einsum("ij,ij->j", train, train) / len(train))
+    scale[scale == 0] = 1.0
+    train /= scale
+    val -= mean
+    val /= scale
+    return train, val
+
+
 class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
     def __init__(self, transform="minirocket", num_kernels=10000, drop_fraction=0.05, trade_off=0.1,
-                 validation_size=0.2, sfd_method="fast", random_state=0, n_jobs=1):
+                 validation_size=0.2, implementation="fast", random_state=0, n_jobs=1):
         self.transform = transform
         self.num_kernels = num_kernels
         self.drop_fraction = drop_fraction
         self.trade_off = trade_off
         self.validation_size = validation_size
-        self.sfd_method = sfd_method
+        self.implementation = implementation
         self.random_state = random_state
         self.n_jobs = n_jobs
 
@@ -54,11 +74,15 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
 
         t0 = time.perf_counter()
         train, val = self._validation_split(codes, groups)
-        mean, scale = F[train].mean(axis=0), F[train].std(axis=0)
-        scale[scale == 0] = 1.0
-        Ft, Fv = (F[train] - mean) / scale, (F[val] - mean) / scale
-        self.full_alpha_ = float(RidgeClassifierCV(alphas=ALPHAS).fit(Ft, codes[train]).alpha_)
-        self.sfd_ = sfd(Ft, codes[train], Fv, codes[val], self.full_alpha_, self.drop_fraction, self.trade_off, self.sfd_method)
+        Ft, Fv = _standardise(F[train], F[val])
+        gram = None
+        if self.implementation == "fast":
+            gram = centred_gram(Ft)
+            self.full_alpha_ = loocv_alpha(gram, ridge_targets(codes[train], len(self.classes_)), ALPHAS)
+        else:
+            self.full_alpha_ = float(RidgeClassifierCV(alphas=ALPHAS).fit(Ft, codes[train]).alpha_)
+        self.sfd_ = sfd(Ft, codes[train], Fv, codes[val], self.full_alpha_, self.drop_fraction, self.trade_off,
+                        self.implementation, gram)
         self.feature_mask_ = self.sfd_.mask()
         self.timings_["sfd_s"] = time.perf_counter() - t0
 
@@ -89,16 +113,17 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
                     return index[~val], index[val]
         return tuple(train_test_split(index, test_size=self.validation_size, stratify=codes, random_state=self.random_state))
 
-    def _features(self, X) -> np.ndarray:
-        X = np.asarray(X, dtype=np.float64)
+    def _features(self, X, wanted=None) -> np.ndarray:
         if isinstance(self.transform_, tuple):
-            return minirocket_features(X, self.transform_, self.n_jobs)
-        return features(self.transform_, X)
+            if self.implementation == "naive":
+                return minirocket.reference_transform(X, self.transform_, self.n_jobs).astype(np.float64)
+            return minirocket.transform(X, self.transform_, wanted, self.n_jobs).astype(np.float64)
+        return features(self.transform_, np.asarray(X, dtype=np.float64))
 
     def kept_features(self, X) -> np.ndarray:
         """The standardised kept features (n_series, n_kept) of series X."""
         check_is_fitted(self, "coef_")
-        return (self._features(X)[:, self.feature_mask_] - self.mean_) / self.scale_
+        return (self._features(X, self.feature_mask_)[:, self.feature_mask_] - self.mean_) / self.scale_
 
     def decision_function(self, X) -> np.ndarray:
         """Ridge scores (n_series, n_classes), columns in ``classes_`` order."""

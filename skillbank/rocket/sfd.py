@@ -6,13 +6,15 @@ smallest |coefficient| (summed over classes); repeat until one feature is left. 
 kept is the argmax of accuracy(q) + trade_off * q, q the fraction of features detached.
 
 Two exact implementations of the same steps:
-  naive  a scikit-learn RidgeClassifier refit on the active features at every step;
-  fast   while there are more active features p than n/2 (n samples): the dual solution
-         with M = (X X^T + alpha I)^-1 kept up to date by the Woodbury identity as columns
-         leave, O(n^2 d) a step for d detached features instead of a new solve; below
-         that: the primal, with X^T X computed once and each step a fresh p x p Cholesky
-         solve on its rows and columns (exact: Woodbury updates drift once the system is
-         ill-conditioned, the last steps would otherwise differ).
+  naive  a scikit-learn Ridge refitted on the active features at every step;
+  fast   the same two solvers scikit-learn picks (the dual, (X X^T + alpha I) c = Y, while
+         there are more active features than samples, the primal below), but the n x n Gram
+         matrix X X^T is computed once and downdated by the detached columns, G - D D^T
+         (O(n^2 d) a step for d detached features, instead of O(n^2 p) for the p active),
+         the p x p matrix X^T X of the primal is computed once when the primal starts and
+         only indexed afterwards, and no array of features is copied at a step: detached
+         rows get a zero coefficient until they are a third of the array, then it is
+         compacted. Each step is still a fresh Cholesky solve, so nothing drifts.
 X is standardised (column means 0), y given as class indices.
 """
 
@@ -35,7 +37,7 @@ class SFDResult:
         return self.drop_step >= (self.selected if step is None else step)
 
 
-def _targets(y: np.ndarray, n_classes: int) -> np.ndarray:
+def ridge_targets(y: np.ndarray, n_classes: int) -> np.ndarray:
     """RidgeClassifier's targets: +1 for the class, -1 otherwise (one column when binary)."""
     t = -np.ones((len(y), n_classes))
     t[np.arange(len(y)), y] = 1.0
@@ -66,12 +68,17 @@ def _select(accuracy: np.ndarray, n_active: np.ndarray, trade_off: float) -> int
 
 
 def sfd(X: np.ndarray, y: np.ndarray, X_val: np.ndarray, y_val: np.ndarray, alpha: float,
-        drop_fraction: float = 0.05, trade_off: float = 0.1, method: str = "fast") -> SFDResult:
-    """Run SFD; y and y_val are class indices 0..K-1."""
+        drop_fraction: float = 0.05, trade_off: float = 0.1, method: str = "fast", gram: np.ndarray | None = None) -> SFDResult:
+    """Run SFD; y and y_val are class indices 0..K-1; ``gram``: ``centred_gram(X)`` if the
+    caller has it already (the fast method then does not compute it again)."""
     n_classes = int(max(y.max(), y_val.max())) + 1
-    targets = _targets(y, n_classes)
-    step_fn = {"fast": _steps_fast, "naive": _steps_naive}[method]
-    drop_step, n_active, accuracy = step_fn(X, targets, X_val, y_val, alpha, drop_fraction)
+    targets = ridge_targets(y, n_classes)
+    if method == "fast":
+        drop_step, n_active, accuracy = _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram)
+    elif method == "naive":
+        drop_step, n_active, accuracy = _steps_naive(X, targets, X_val, y_val, alpha, drop_fraction)
+    else:
+        raise ValueError(f"method must be 'fast' or 'naive', not {method!r}")
     return SFDResult(drop_step, n_active, accuracy, _select(accuracy, n_active, trade_off))
 
 
@@ -99,57 +106,104 @@ def _steps_naive(X, targets, X_val, y_val, alpha, drop_fraction):
     return drop_step, np.array(n_active), np.array(accuracy)
 
 
-def _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction):
-    from scipy.linalg import cho_factor, cho_solve
+def centred_gram(X: np.ndarray) -> np.ndarray:
+    """X_c X_c^T of the column-centred X: the Gram matrix of the dual ridge problem."""
+    Xc = X - X.mean(axis=0)
+    return Xc @ Xc.T
 
+
+def loocv_alpha(gram: np.ndarray, targets: np.ndarray, alphas: np.ndarray) -> float:
+    """The alpha of ``alphas`` with the smallest leave-one-out squared error of a ridge
+    fit with intercept, from one eigendecomposition of ``centred_gram``: scikit-learn's
+    RidgeClassifierCV rule (ties to the first), without building the Gram matrix again."""
+    eigenvalues, Q = np.linalg.eigh(gram)
+    Yc = targets - targets.mean(axis=0)
+    QY, Q1, Q2 = Q.T @ Yc, Q.sum(axis=0), Q**2
+    best, best_score = None, None
+    for alpha in map(float, alphas):
+        D = 1.0 / (eigenvalues + alpha)
+        residual = Q @ (D[:, None] * QY)  # (G + alpha)^-1 Y
+        diagonal = Q2 @ D - (Q @ (D * Q1)) / len(gram)  # of the hat matrix's complement, intercept unpenalised
+        score = -np.mean((residual / diagonal[:, None]) ** 2)
+        if best_score is None or score > best_score:
+            best, best_score = alpha, score
+    return best
+
+
+def _solve_spd(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A^-1 B for a symmetric positive definite A (C order, overwritten) by LAPACK's
+    Cholesky on A's transpose: the same matrix, already in Fortran order, so not copied."""
+    from scipy.linalg import LinAlgError, lapack
+
+    factor, info = lapack.dpotrf(A.T, lower=True, overwrite_a=True, clean=False)
+    if info == 0:
+        solution, info = lapack.dpotrs(factor, B, lower=True)
+    if info != 0:
+        raise LinAlgError(f"ridge system not positive definite (LAPACK info {info})")
+    return solution
+
+
+def _accuracy(VT: np.ndarray, coef_t: np.ndarray, intercept: np.ndarray, y_val: np.ndarray) -> float:
+    return float(np.mean(_predict(VT.T @ coef_t + intercept) == y_val))
+
+
+def _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram=None):
+    """Both cores, one BLAS thread each: this thread solves, ranks and detaches, a second
+    one scores every step on the validation split as soon as its coefficients exist (two
+    BLAS threads per product were measured slower here: the products are too small)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1, user_api="blas"), ThreadPoolExecutor(1) as scorer:
+        return _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, scorer)
+
+
+def _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, scorer):
     n, n_features = X.shape
     x_mean = X.mean(axis=0)
     y_mean = targets.mean(axis=0)
     Yc = targets - y_mean
-    # features as rows (contiguous reads); rows of detached features are only compacted
-    # away once they are a third of the array, not at every step
-    XT = np.ascontiguousarray((X - x_mean).T)
+    XT = np.ascontiguousarray((X - x_mean).T)  # features as rows: a feature's column is one contiguous row
     VT = np.ascontiguousarray(X_val.T)
-    rows = np.arange(n_features)  # feature of each row of XT / VT
+    rows = np.arange(n_features)  # the feature of each row of XT / VT
     live = np.ones(n_features, dtype=bool)  # per row: still active
-    gram = XT.T @ XT
-    gram[np.diag_indices(n)] += alpha
-    M = np.ascontiguousarray(cho_solve(cho_factor(gram), np.eye(n)))  # (X X^T + alpha I)^-1, C order for the in-place updates
-    dual = M @ Yc  # (n, K); coef = X^T dual
+    G = XT.T @ XT if gram is None else gram.copy()
+    primal = None  # (X^T X, X^T Y) over the rows of XT once there are no more features than samples
     drop_step = np.full(n_features, -1)
     n_active, accuracy = [], []
     step = 0
-    primal = None  # (X^T X, X^T Y) over the rows of XT once the primal is cheaper
     while True:
         idx = np.flatnonzero(live)  # active rows, in feature order
-        if primal is None and len(idx) <= n // 2:
+        if primal is None and len(idx) <= n:
             XT, VT, rows, live = XT[live], VT[live], rows[live], live[live]
             idx = np.arange(len(XT))
             primal = (XT @ XT.T, XT @ Yc)
-        if primal is not None:
-            gram_p = primal[0][np.ix_(idx, idx)]
-            gram_p[np.diag_indices(len(idx))] += alpha
-            coef_t = cho_solve(cho_factor(gram_p), primal[1][idx])
+        if primal is None:
+            A = G.copy()
+            A[np.diag_indices(n)] += alpha
+            coef_t = XT @ _solve_spd(A, Yc)  # coef = X^T c
+            coef_t[~live] = 0.0
+            active_coef = coef_t[idx]
         else:
-            coef_t = XT[idx] @ dual if len(idx) < len(XT) else XT @ dual
-        intercept = y_mean - x_mean[rows[idx]] @ coef_t
-        val = VT[idx] if len(idx) < len(VT) else VT
-        accuracy.append(np.mean(_predict(val.T @ coef_t + intercept) == y_val))
+            A = primal[0][np.ix_(idx, idx)]
+            A[np.diag_indices(len(idx))] += alpha
+            active_coef = _solve_spd(A, primal[1][idx])
+            coef_t = np.zeros((len(XT), Yc.shape[1]))
+            coef_t[idx] = active_coef
+        intercept = y_mean - x_mean[rows] @ coef_t
+        accuracy.append(scorer.submit(_accuracy, VT, coef_t, intercept, y_val))
         n_active.append(len(idx))
         if len(idx) == 1:
             break
-        order = _ranking(coef_t)
-        gone = idx[order[: _n_drop(len(idx), drop_fraction)]]
+        gone = idx[_ranking(active_coef)[: _n_drop(len(idx), drop_fraction)]]
         if primal is None:
-            D = XT[gone].T  # the detached columns leave the Gram matrix: G - D D^T (Woodbury)
-            MD = M @ D
-            S = np.linalg.solve(np.eye(len(gone)) - D.T @ MD, MD.T)
-            M += MD @ S
-            dual += MD @ (S @ Yc)  # = M' Yc, without an n^2 K product
+            D = XT[gone]
+            G -= D.T @ D
         drop_step[rows[gone]] = step
         live[gone] = False
         if primal is None and live.sum() < 2 * len(live) / 3:
             XT, VT, rows, live = XT[live], VT[live], rows[live], live[live]
         step += 1
     drop_step[drop_step < 0] = step + 1
-    return drop_step, np.array(n_active), np.array(accuracy)
+    return drop_step, np.array(n_active), np.array([a.result() for a in accuracy])

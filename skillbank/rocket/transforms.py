@@ -4,8 +4,8 @@ sktime compiles its kernels with numba on first use; keep NUMBA_CACHE_DIR on a w
 persistent path (the Makefile and tests do) so that is paid once per machine.
 
 MINIROCKET's fitted state is five arrays (channel combinations, dilations, features per
-dilation, biases); ``minirocket_features`` applies sktime's own kernel to them, so a model
-saved as arrays gives the very features it was trained on.
+dilation, biases); ``minirocket.transform`` computes the features from them (bit for bit
+sktime's), so a model saved as arrays gives the very features it was trained on.
 """
 
 from __future__ import annotations
@@ -26,20 +26,6 @@ def make_transform(kind: str, num_kernels: int, random_state: int, n_jobs: int =
     if kind == "multirocket":
         return MultiRocketMultivariate(num_kernels=num_kernels, random_state=random_state, n_jobs=n_jobs)
     raise ValueError(f"transform must be one of {KINDS}, not {kind!r}")
-
-
-def minirocket_features(panel: np.ndarray, parameters: tuple[np.ndarray, ...], n_jobs: int = 1) -> np.ndarray:
-    """sktime's MINIROCKET kernel on fitted ``parameters``: (n_series, n_features) float64."""
-    from numba import get_num_threads, set_num_threads
-    from sktime.transformations.rocket._minirocket_multi_numba import _transform_multi
-
-    previous = get_num_threads()
-    set_num_threads(max(1, min(n_jobs, previous)))
-    try:
-        out = _transform_multi(np.ascontiguousarray(panel, dtype=np.float32), tuple(parameters))
-    finally:
-        set_num_threads(previous)
-    return np.asarray(out, dtype=np.float64)
 
 
 def features(transform, panel: np.ndarray) -> np.ndarray:

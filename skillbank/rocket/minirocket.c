@@ -1,0 +1,90 @@
+/* MINIROCKET features of sktime's fitted parameters, the same float32 arithmetic in the
+ * same order as sktime's _transform_multi (so the same bits), without its temporary arrays,
+ * and optionally only for the wanted features. See minirocket.py. */
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+static int count_above(const float *restrict C, float bias, int start, int stop) {
+    int positive = 0;
+    for (int t = start; t < stop; t++) positive += C[t] > bias;
+    return positive;
+}
+
+/* C (+)= alpha + gamma0 + gamma1 + gamma2, added left to right as sktime does */
+static void add_kernel(float *restrict C, const float *restrict alpha, const float *restrict gamma0,
+                       const float *restrict gamma1, const float *restrict gamma2, int start, int stop, int first) {
+    if (first)
+        for (int t = start; t < stop; t++) C[t] = alpha[t] + gamma0[t] + gamma1[t] + gamma2[t];
+    else
+        for (int t = start; t < stop; t++) C[t] += alpha[t] + gamma0[t] + gamma1[t] + gamma2[t];
+}
+
+/* features of series [first, last) of X (n x n_channels x length) into out (n x n_features) */
+int minirocket_transform(const float *X, int64_t first, int64_t last, int n_channels, int length,
+                         const int32_t *n_channels_per_combination, const int32_t *channel_indices,
+                         const int32_t *dilations, int n_dilations, const int32_t *n_features_per_dilation,
+                         const float *biases, const uint8_t *wanted, int64_t n_features, float *out) {
+    int taps[84][3], k = 0;  /* the 84 kernels: 3 of the 9 taps, in itertools.combinations order */
+    for (int i = 0; i < 9; i++)
+        for (int j = i + 1; j < 9; j++)
+            for (int l = j + 1; l < 9; l++) { taps[k][0] = i; taps[k][1] = j; taps[k][2] = l; k++; }
+    size_t plane = (size_t)n_channels * length;
+    float *work = malloc(sizeof(float) * (12 * plane + length));
+    if (!work) return -1;
+    float *A = work, *G = A + plane, *c_alpha = G + plane, *c_gamma = c_alpha + plane, *C = c_gamma + 9 * plane;
+    for (int64_t series = first; series < last; series++) {
+        const float *x = X + series * plane;
+        float *row = out + series * n_features;
+        for (size_t i = 0; i < plane; i++) { A[i] = -x[i]; G[i] = x[i] + x[i] + x[i]; }
+        int64_t feature = 0;
+        int combination = 0, channel = 0;
+        for (int di = 0; di < n_dilations; di++) {
+            int dilation = dilations[di], padding = 4 * dilation, n_here = n_features_per_dilation[di];
+            /* shifted copies G_j(t) = G(t + (j - 4) d) and their A counterparts summed into c_alpha,
+               in sktime's order: A, then the taps before (4d .. d), then after (d .. 4d) */
+            memcpy(c_alpha, A, sizeof(float) * plane);
+            memset(c_gamma, 0, sizeof(float) * 9 * plane);
+            memcpy(c_gamma + 4 * plane, G, sizeof(float) * plane);
+            for (int j = 0; j < 4; j++) {
+                int shift = (4 - j) * dilation;
+                for (int c = 0; c < n_channels; c++) {
+                    float *ca = c_alpha + c * length, *cg = c_gamma + j * plane + c * length;
+                    const float *a = A + c * length, *g = G + c * length;
+                    for (int t = shift; t < length; t++) { ca[t] += a[t - shift]; cg[t] = g[t - shift]; }
+                }
+            }
+            for (int j = 5; j < 9; j++) {
+                int shift = (j - 4) * dilation;
+                for (int c = 0; c < n_channels; c++) {
+                    float *ca = c_alpha + c * length, *cg = c_gamma + j * plane + c * length;
+                    const float *a = A + c * length, *g = G + c * length;
+                    for (int t = 0; t < length - shift; t++) { ca[t] += a[t + shift]; cg[t] = g[t + shift]; }
+                }
+            }
+            for (int kernel = 0; kernel < 84; kernel++) {
+                int n_mine = n_channels_per_combination[combination], needed = 0;
+                for (int f = 0; f < n_here; f++) needed |= wanted[feature + f];
+                if (needed) {
+                    /* every other kernel leaves out the padding at both ends */
+                    int start = ((di % 2 + kernel) % 2 == 0) ? 0 : padding;
+                    int stop = length - start;
+                    for (int m = 0; m < n_mine; m++) {
+                        int c = channel_indices[channel + m];
+                        add_kernel(C, c_alpha + c * length, c_gamma + taps[kernel][0] * plane + c * length,
+                                   c_gamma + taps[kernel][1] * plane + c * length,
+                                   c_gamma + taps[kernel][2] * plane + c * length, start, stop, m == 0);
+                    }
+                    for (int f = 0; f < n_here; f++)
+                        if (wanted[feature + f])
+                            row[feature + f] = (float)((double)count_above(C, biases[feature + f], start, stop) / (stop - start));
+                }
+                feature += n_here;
+                combination++;
+                channel += n_mine;
+            }
+        }
+    }
+    free(work);
+    return 0;
+}

@@ -1,0 +1,122 @@
+"""MINIROCKET features from sktime's fitted parameters, with our own C kernel.
+
+sktime's ``_transform_multi`` (numba) is the reference: ``minirocket.c`` does the same
+float32 arithmetic in the same order, so the features are bit for bit the same (a test
+checks it), but without a temporary array per kernel and bias, and vectorised by the C
+compiler, which makes it ~3x faster (``benchmarks/bench_recognition.py``). It can also
+compute only some features: a fitted Detach-ROCKET keeps ~1 % of them, so at prediction
+time only the kernels and dilations that own a kept feature are run.
+
+The arithmetic, per series X (channels x samples) and dilation d: A = -X, G = 3X, shifted
+copies G_j(t) = G(t + (j - 4) d) for j = 0..8 (0 outside the series), C_alpha the sum of
+the nine shifted A. Each of the 84 kernels (3 of the 9 taps weighted 3, the others -1) is
+C = C_alpha + G_i0 + G_i1 + G_i2 summed over its channel combination, and each of its
+biases b gives the proportion of positive values, mean(C > b), over the whole series or,
+for every other kernel, without the padding at both ends.
+
+The kernel is compiled with the system C compiler on first use into SKILLBANK_CACHE_DIR
+(default ~/.cache/skillbank), keyed by its source and the CPU; without a compiler
+sktime's kernel is used instead (same features, slower) and a warning says so.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+
+SOURCE = Path(__file__).with_name("minirocket.c")
+FLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-std=c99")  # no -ffast-math: the order of additions is the result
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("SKILLBANK_CACHE_DIR") or Path.home() / ".cache" / "skillbank")
+
+
+@cache
+def _kernel():
+    """The compiled kernel, or None (with a warning) where nothing can compile it."""
+    from llvmlite.binding import get_host_cpu_features, get_host_cpu_name
+
+    compiler = shutil.which(os.environ.get("CC", "cc"))
+    cpu = f"{get_host_cpu_name()} {get_host_cpu_features().flatten()}"
+    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode() + cpu.encode()).hexdigest()[:16]
+    library = cache_dir() / f"minirocket-{digest}.so"
+    if not library.exists():
+        if compiler is None:
+            warnings.warn("no C compiler (cc): MINIROCKET features come from sktime's slower kernel", stacklevel=3)
+            return None
+        library.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
+            built = Path(tmp) / library.name
+            done = subprocess.run([compiler, *FLAGS, "-o", str(built), str(SOURCE)], capture_output=True, text=True)
+            if done.returncode != 0:
+                warnings.warn(f"{compiler} could not build {SOURCE.name}: {done.stderr.strip()[:500]}; "
+                              "MINIROCKET features come from sktime's slower kernel", stacklevel=3)
+                return None
+            os.replace(built, library)  # atomic: another process never loads half a file
+    kernel = ctypes.CDLL(str(library)).minirocket_transform
+    kernel.restype = ctypes.c_int
+    pointer = ctypes.c_void_p
+    kernel.argtypes = [pointer, ctypes.c_int64, ctypes.c_int64, ctypes.c_int, ctypes.c_int, pointer, pointer,
+                       pointer, ctypes.c_int, pointer, pointer, pointer, ctypes.c_int64, pointer]
+    return kernel
+
+
+def transform(panel: np.ndarray, parameters: tuple[np.ndarray, ...], wanted: np.ndarray | None = None,
+              n_jobs: int = 1) -> np.ndarray:
+    """Features (n_series, n_features) float32 of ``panel`` (n_series, channels, samples) for
+    sktime's fitted MINIROCKET ``parameters``; with ``wanted`` (bool per feature) only those
+    are computed, the others are 0. ``n_jobs`` threads share the series."""
+    counts, channels, dilations, per_dilation, biases = (np.ascontiguousarray(p) for p in parameters)
+    X = np.ascontiguousarray(panel, dtype=np.float32)
+    n_series, n_channels, length = X.shape
+    if 8 * int(dilations.max()) >= length:
+        raise ValueError(f"series of {length} samples are too short for dilation {int(dilations.max())}: "
+                         "transform series of the length the model was fitted on")
+    kernel = _kernel()
+    if kernel is None:
+        out = reference_transform(X, parameters, n_jobs)
+        return out if wanted is None else np.where(np.asarray(wanted, dtype=bool), out, np.float32(0))
+    wanted = np.ones(len(biases), dtype=np.uint8) if wanted is None else np.ascontiguousarray(wanted, dtype=np.uint8)
+    counts, channels, dilations, per_dilation = (a.astype(np.int32) for a in (counts, channels, dilations, per_dilation))
+    biases = biases.astype(np.float32)
+    out = np.zeros((n_series, len(biases)), dtype=np.float32)
+
+    def run(bounds: tuple[int, int]) -> int:  # ctypes lets go of the GIL: the threads run in parallel
+        return kernel(X.ctypes.data, bounds[0], bounds[1], n_channels, length, counts.ctypes.data, channels.ctypes.data,
+                      dilations.ctypes.data, len(dilations), per_dilation.ctypes.data, biases.ctypes.data,
+                      wanted.ctypes.data, len(biases), out.ctypes.data)
+
+    edges = np.linspace(0, n_series, max(1, min(n_jobs, n_series)) + 1).astype(int)
+    chunks = list(zip(edges[:-1], edges[1:]))
+    if len(chunks) == 1:
+        codes = [run(chunks[0])]
+    else:
+        with ThreadPoolExecutor(len(chunks)) as pool:
+            codes = list(pool.map(run, chunks))
+    if any(codes):
+        raise MemoryError("the MINIROCKET kernel could not allocate its work space")
+    return out
+
+
+def reference_transform(panel: np.ndarray, parameters: tuple[np.ndarray, ...], n_jobs: int = 1) -> np.ndarray:
+    """The same features from sktime's own kernel (numba, ``n_jobs`` threads)."""
+    from numba import get_num_threads, set_num_threads
+    from sktime.transformations.rocket._minirocket_multi_numba import _transform_multi
+
+    previous = get_num_threads()
+    set_num_threads(max(1, min(n_jobs, previous)))
+    try:
+        return _transform_multi(np.ascontiguousarray(panel, dtype=np.float32), tuple(parameters))
+    finally:
+        set_num_threads(previous)
