@@ -7,7 +7,7 @@ import pandas as pd
 from assets.automation import after_upstream
 from assets.partitions import all_partitions
 from assets.resources import SkillbankHome
-from skillbank.evaluate import classification, downsampling_sweep, novelty_leave_one_out
+from skillbank.evaluate import classification, downsampling_sweep, novelty_leave_one_out, rocket_variants
 from skillbank.io import atomic_write_bytes
 from skillbank.plots import confusion_figure, markdown_image
 
@@ -55,4 +55,16 @@ def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, pre
     table = novelty_leave_one_out(raw_recordings, all_partitions(context, "preprocessed", preprocessed))
     context.add_output_metadata({"dagster/row_count": len(table),
                                  "f1": dg.MetadataValue.md(table.to_markdown(index=False)) if len(table) else ""})
+    return table
+
+
+@dg.asset(key=["reports", "rocket_variants"], group_name="reports", kinds={"parquet"}, automation_condition=after_upstream,
+          pool="cpu_heavy", ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
+def rocket_variants_report(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, preprocessed) -> pd.DataFrame:
+    """ROCKET, MINIROCKET and MULTIROCKET under Detach-ROCKET on the same training set (both
+    expert recordings of each skill): features, kept features, fit time, accuracy on the
+    non-expert demonstrations."""
+    table = rocket_variants(raw_recordings, all_partitions(context, "preprocessed", preprocessed))
+    context.add_output_metadata({"dagster/row_count": len(table),
+                                 "variants": dg.MetadataValue.md(table.round(3).to_markdown(index=False)) if len(table) else ""})
     return table

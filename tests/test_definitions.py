@@ -42,6 +42,7 @@ def test_asset_graph_snapshot():
         "reports/classification": ["preprocessed", "raw_recordings", "trajectories"],
         "reports/downsampling_sweep": ["preprocessed", "raw_recordings", "trajectories"],
         "reports/novelty": ["preprocessed", "raw_recordings"],
+        "reports/rocket_variants": ["preprocessed", "raw_recordings"],
     }
     per_recording = {k.to_user_string() for k in graph.materializable_asset_keys if graph.get(k).partitions_def}
     assert per_recording == {"raw_recording", "trajectories", "preprocessed"}

@@ -61,7 +61,12 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         """``groups``: the template each series was augmented from. With groups, SFD is
         validated on whole held-out templates (one per skill that has two or more), which
         measures what matters, recognising a new demonstration, instead of recognising
-        other augmentations of demonstrations it has seen."""
+        other augmentations of demonstrations it has seen. Where no template can be held
+        out (one per skill, the thesis' protocol), the validation split is augmentations of
+        seen templates: its accuracy stays at 100 % until almost every feature is gone, so
+        any trade_off > 0 detaches to the edge of that cliff, where new demonstrations are
+        already misread (measured: S read as mirrored Z at 20 features, none at 24 or more).
+        SFD then keeps the first step of best accuracy (trade_off 0, ``trade_off_``)."""
         X = np.asarray(X, dtype=np.float64)
         y = np.asarray(y)
         self.classes_, codes = np.unique(y, return_inverse=True)
@@ -73,7 +78,8 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         self.timings_ = {"transform_s": time.perf_counter() - started}
 
         t0 = time.perf_counter()
-        train, val = self._validation_split(codes, groups)
+        train, val, self.held_out_templates_ = self._validation_split(codes, groups)
+        self.trade_off_ = self.trade_off if self.held_out_templates_ or groups is None else 0.0
         Ft, Fv = _standardise(F[train], F[val])
         gram = None
         if self.implementation == "fast":
@@ -81,7 +87,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
             self.full_alpha_ = loocv_alpha(gram, ridge_targets(codes[train], len(self.classes_)), ALPHAS)
         else:
             self.full_alpha_ = float(RidgeClassifierCV(alphas=ALPHAS).fit(Ft, codes[train]).alpha_)
-        self.sfd_ = sfd(Ft, codes[train], Fv, codes[val], self.full_alpha_, self.drop_fraction, self.trade_off,
+        self.sfd_ = sfd(Ft, codes[train], Fv, codes[val], self.full_alpha_, self.drop_fraction, self.trade_off_,
                         self.implementation, gram)
         self.feature_mask_ = self.sfd_.mask()
         self.timings_["sfd_s"] = time.perf_counter() - t0
@@ -97,7 +103,8 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         self.timings_["fit_s"] = time.perf_counter() - started
         return self
 
-    def _validation_split(self, codes: np.ndarray, groups) -> tuple[np.ndarray, np.ndarray]:
+    def _validation_split(self, codes: np.ndarray, groups) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(training rows, validation rows, whether the validation rows are held-out templates)"""
         index = np.arange(len(codes))
         if groups is not None:
             groups = np.asarray(groups)
@@ -110,8 +117,9 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
             if held:
                 val = np.isin(groups, held)
                 if len(np.unique(codes[~val])) == len(np.unique(codes)):
-                    return index[~val], index[val]
-        return tuple(train_test_split(index, test_size=self.validation_size, stratify=codes, random_state=self.random_state))
+                    return index[~val], index[val], True
+        train, val = train_test_split(index, test_size=self.validation_size, stratify=codes, random_state=self.random_state)
+        return train, val, False
 
     def _features(self, X, wanted=None) -> np.ndarray:
         if isinstance(self.transform_, tuple):
