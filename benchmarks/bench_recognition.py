@@ -55,16 +55,17 @@ def main() -> None:
             fits.setdefault(implementation, []).append(model.timings_)
         timings = {k: statistics.median(t[k] for t in fits[implementation]) for k in model.timings_}
         print(f"  fit, {implementation:5s}: median {statistics.median(walls[implementation]):6.2f} s of {args.repeats} "
-              f"(transform {timings['transform_s']:.2f} s, alpha + SFD {timings['sfd_s']:.2f} s, refit {timings['refit_s']:.2f} s; "
+              f"(transform {timings['transform_s']:.2f} s, scaling + alpha {timings['alpha_s']:.2f} s, SFD {timings['sfd_s']:.2f} s, "
+              f"refit {timings['refit_s']:.2f} s; "
               f"kept {model.n_kept_} of {model.sfd_.n_active[0]})")
         fits[implementation + "_model"] = model
     naive, fast = fits["naive_model"], fits["fast_model"]
     same = (np.array_equal(naive.feature_mask_, fast.feature_mask_) and np.array_equal(naive.sfd_.accuracy, fast.sfd_.accuracy)
             and naive.full_alpha_ == fast.full_alpha_ and np.array_equal(naive.predict(X[::50]), fast.predict(X[::50])))
     ratio = {k: statistics.median(n[k] for n in fits["naive"]) / statistics.median(f[k] for f in fits["fast"])
-             for k in ("transform_s", "sfd_s")}
+             for k in ("transform_s", "alpha_s", "sfd_s")}
     print(f"  same alpha, kept features, SFD curve and predictions: {same}; transform {ratio['transform_s']:.1f}x, "
-          f"alpha + SFD {ratio['sfd_s']:.1f}x, whole fit "
+          f"scaling + alpha {ratio['alpha_s']:.1f}x, SFD {ratio['sfd_s']:.1f}x, whole fit "
           f"{statistics.median(walls['naive']) / statistics.median(walls['fast']):.1f}x faster (goal >= 4x)")
     if not same:
         raise SystemExit("the fast fit did not give the naive fit's model: a bug")

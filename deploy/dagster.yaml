@@ -2,12 +2,12 @@
 # SQLite storage under that folder; see the README for Postgres on a cluster.
 telemetry:
   enabled: false
-run_coordinator:
-  module: dagster.core.run_coordinator
-  class: QueuedRunCoordinator
-  config:
-    max_concurrent_runs: 2  # a 2-core machine: more runs only fight for the cores
 run_monitoring:
   enabled: true
 sensors:
   use_threads: false
+concurrency:
+  runs:
+    max_concurrent_runs: 2  # a 2-core machine: more runs only fight for the cores
+  pools:
+    default_limit: 1  # one step of a pool at a time: the cpu_heavy fits use both cores each

@@ -3,7 +3,11 @@
 
 The score is the local outlier factor itself: about 1 inside a skill's cloud, larger the
 further a demonstration is from every cloud. A demonstration is new when its score is
-above ``threshold`` (default 1.5: scikit-learn's offset for contamination="auto").
+above ``threshold``. The default, 1.2, is below scikit-learn's 1.5 (its offset for
+contamination="auto"): measured on the default plan (README, "Recognition"), 1.5 misses
+most expert demonstrations of a skill left out of the library (LOF ~1.2-1.6 where known
+skills score ~1.00-1.03), while 1.2 flags 2 of 44 non-expert demonstrations of known
+skills.
 ``n_neighbors`` defaults to the number of samples of the smallest skill, so a skill's own
 cloud is the neighbourhood against which density is compared.
 """
@@ -17,7 +21,7 @@ from sklearn.utils.validation import check_is_fitted
 
 
 class NoveltyDetector(BaseEstimator):
-    def __init__(self, n_neighbors=None, threshold=1.5):
+    def __init__(self, n_neighbors=None, threshold=1.2):
         self.n_neighbors = n_neighbors
         self.threshold = threshold
 

@@ -33,7 +33,7 @@ class RecognitionConfig:
     trade_off: float = 0.1  # SFD: the step maximises accuracy + trade_off * fraction detached
     random_state: int = 0
     n_jobs: int = 2  # numba threads of the transform
-    novelty_threshold: float = 1.5  # a local outlier factor above this is new
+    novelty_threshold: float = 1.2  # a local outlier factor above this is new (see novelty.py)
     n_neighbors: int = 0  # LOF neighbours; 0: the samples of the smallest skill
 
 

@@ -1,6 +1,7 @@
 """`skillbank run` over a home: every recording registered and catalogued, re-runs stable."""
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -92,3 +93,26 @@ recordings:
     assert out["ok"] and out["recordings"] == 2
     assert (home.dagster_home / "dagster.yaml").exists()  # a persistent instance inside the home
     assert len(pd.read_parquet(out["tables"]["raw_recordings"])) == 2
+
+    # the fitted models answer `skillbank classify`: a library skill is recognised, and a
+    # skill the library does not hold (simulated into another home) is flagged as new
+    known = home.raw / "cli" / "cli-expert-line_px-01.mcap"
+    answer = subprocess.run([sys.executable, "-m", "pipelines.cli", "classify", str(known), "--json"], capture_output=True, text=True)
+    assert answer.returncode == 0, answer.stderr
+    (line,) = json.loads(answer.stdout)
+    assert line["skill"] == "line_px" and not line["novel"] and set(line["scores"]) == {"line_px", "circle_cw"}
+    other = write_plan(tmp_path, name="other.yaml", text="""\
+name: other
+seed: 2
+demonstrators: {expert: {profile: expert}}
+recordings:
+  - {demonstrators: [expert], skills: [updown_z], repeats: 1}
+""")
+    elsewhere = {**os.environ, "SKILLBANK_HOME": str(tmp_path / "elsewhere")}
+    assert subprocess.run([sys.executable, "-m", "pipelines.cli", "simulate", "--plan", str(other)], env=elsewhere,
+                          capture_output=True).returncode == 0
+    new = tmp_path / "elsewhere" / "raw" / "other" / "other-expert-updown_z-01.mcap"
+    answer = subprocess.run([sys.executable, "-m", "pipelines.cli", "classify", str(new), "--json"], capture_output=True, text=True)
+    assert answer.returncode == 0, answer.stderr
+    (updown,) = json.loads(answer.stdout)
+    assert updown["novel"] and updown["novelty_score"] > line["novelty_score"], updown

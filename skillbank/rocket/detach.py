@@ -87,6 +87,9 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
             self.full_alpha_ = loocv_alpha(gram, ridge_targets(codes[train], len(self.classes_)), ALPHAS)
         else:
             self.full_alpha_ = float(RidgeClassifierCV(alphas=ALPHAS).fit(Ft, codes[train]).alpha_)
+        self.timings_["alpha_s"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
         self.sfd_ = sfd(Ft, codes[train], Fv, codes[val], self.full_alpha_, self.drop_fraction, self.trade_off_,
                         self.implementation, gram)
         self.feature_mask_ = self.sfd_.mask()
@@ -125,7 +128,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         if isinstance(self.transform_, tuple):
             if self.implementation == "naive":
                 return minirocket.reference_transform(X, self.transform_, self.n_jobs).astype(np.float64)
-            return minirocket.transform(X, self.transform_, wanted, self.n_jobs).astype(np.float64)
+            return minirocket.transform(X, self.transform_, wanted, self.n_jobs)
         return features(self.transform_, np.asarray(X, dtype=np.float64))
 
     def kept_features(self, X) -> np.ndarray:

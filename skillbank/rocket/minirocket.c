@@ -11,6 +11,20 @@ static int count_above(const float *restrict C, float bias, int start, int stop)
     return positive;
 }
 
+/* the same for four biases in one pass over C: each value is loaded once, not four times */
+static void count_above_4(const float *restrict C, const float *restrict bias, int start, int stop, int *restrict positive) {
+    int p0 = 0, p1 = 0, p2 = 0, p3 = 0;
+    const float b0 = bias[0], b1 = bias[1], b2 = bias[2], b3 = bias[3];
+    for (int t = start; t < stop; t++) {
+        const float v = C[t];
+        p0 += v > b0; p1 += v > b1; p2 += v > b2; p3 += v > b3;
+    }
+    positive[0] = p0; positive[1] = p1; positive[2] = p2; positive[3] = p3;
+}
+
+/* as sktime: the count over the length in float64, rounded to float32 */
+static double proportion(int positive, int n) { return (float)((double)positive / n); }
+
 /* C (+)= alpha + gamma0 + gamma1 + gamma2, added left to right as sktime does */
 static void add_kernel(float *restrict C, const float *restrict alpha, const float *restrict gamma0,
                        const float *restrict gamma1, const float *restrict gamma2, int start, int stop, int first) {
@@ -20,11 +34,12 @@ static void add_kernel(float *restrict C, const float *restrict alpha, const flo
         for (int t = start; t < stop; t++) C[t] += alpha[t] + gamma0[t] + gamma1[t] + gamma2[t];
 }
 
-/* features of series [first, last) of X (n x n_channels x length) into out (n x n_features) */
+/* features of series [first, last) of X (n x n_channels x length) into out (n x n_features):
+   float32 values, as sktime computes them, stored as doubles for the float64 maths after */
 int minirocket_transform(const float *X, int64_t first, int64_t last, int n_channels, int length,
                          const int32_t *n_channels_per_combination, const int32_t *channel_indices,
                          const int32_t *dilations, int n_dilations, const int32_t *n_features_per_dilation,
-                         const float *biases, const uint8_t *wanted, int64_t n_features, float *out) {
+                         const float *biases, const uint8_t *wanted, int64_t n_features, double *out) {
     int taps[84][3], k = 0;  /* the 84 kernels: 3 of the 9 taps, in itertools.combinations order */
     for (int i = 0; i < 9; i++)
         for (int j = i + 1; j < 9; j++)
@@ -35,7 +50,7 @@ int minirocket_transform(const float *X, int64_t first, int64_t last, int n_chan
     float *A = work, *G = A + plane, *c_alpha = G + plane, *c_gamma = c_alpha + plane, *C = c_gamma + 9 * plane;
     for (int64_t series = first; series < last; series++) {
         const float *x = X + series * plane;
-        float *row = out + series * n_features;
+        double *row = out + series * n_features;
         for (size_t i = 0; i < plane; i++) { A[i] = -x[i]; G[i] = x[i] + x[i] + x[i]; }
         int64_t feature = 0;
         int combination = 0, channel = 0;
@@ -75,9 +90,17 @@ int minirocket_transform(const float *X, int64_t first, int64_t last, int n_chan
                                    c_gamma + taps[kernel][1] * plane + c * length,
                                    c_gamma + taps[kernel][2] * plane + c * length, start, stop, m == 0);
                     }
-                    for (int f = 0; f < n_here; f++)
+                    int f = 0, positive[4];
+                    for (; f + 4 <= n_here; f += 4) {
+                        if (!(wanted[feature + f] | wanted[feature + f + 1] | wanted[feature + f + 2] | wanted[feature + f + 3]))
+                            continue;
+                        count_above_4(C, biases + feature + f, start, stop, positive);
+                        for (int k = 0; k < 4; k++)
+                            if (wanted[feature + f + k]) row[feature + f + k] = proportion(positive[k], stop - start);
+                    }
+                    for (; f < n_here; f++)
                         if (wanted[feature + f])
-                            row[feature + f] = (float)((double)count_above(C, biases[feature + f], start, stop) / (stop - start));
+                            row[feature + f] = proportion(count_above(C, biases[feature + f], start, stop), stop - start);
                 }
                 feature += n_here;
                 combination++;

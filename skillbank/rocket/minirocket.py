@@ -74,9 +74,10 @@ def _kernel():
 
 def transform(panel: np.ndarray, parameters: tuple[np.ndarray, ...], wanted: np.ndarray | None = None,
               n_jobs: int = 1) -> np.ndarray:
-    """Features (n_series, n_features) float32 of ``panel`` (n_series, channels, samples) for
-    sktime's fitted MINIROCKET ``parameters``; with ``wanted`` (bool per feature) only those
-    are computed, the others are 0. ``n_jobs`` threads share the series."""
+    """Features (n_series, n_features) of ``panel`` (n_series, channels, samples) for sktime's
+    fitted MINIROCKET ``parameters``: sktime's float32 values, as float64 (what the ridge
+    maths needs, without a copy); with ``wanted`` (bool per feature) only those are
+    computed, the others are 0. ``n_jobs`` threads share the series."""
     counts, channels, dilations, per_dilation, biases = (np.ascontiguousarray(p) for p in parameters)
     X = np.ascontiguousarray(panel, dtype=np.float32)
     n_series, n_channels, length = X.shape
@@ -85,12 +86,12 @@ def transform(panel: np.ndarray, parameters: tuple[np.ndarray, ...], wanted: np.
                          "transform series of the length the model was fitted on")
     kernel = _kernel()
     if kernel is None:
-        out = reference_transform(X, parameters, n_jobs)
-        return out if wanted is None else np.where(np.asarray(wanted, dtype=bool), out, np.float32(0))
+        out = reference_transform(X, parameters, n_jobs).astype(np.float64)
+        return out if wanted is None else np.where(np.asarray(wanted, dtype=bool), out, 0.0)
     wanted = np.ones(len(biases), dtype=np.uint8) if wanted is None else np.ascontiguousarray(wanted, dtype=np.uint8)
     counts, channels, dilations, per_dilation = (a.astype(np.int32) for a in (counts, channels, dilations, per_dilation))
     biases = biases.astype(np.float32)
-    out = np.zeros((n_series, len(biases)), dtype=np.float32)
+    out = np.zeros((n_series, len(biases)), dtype=np.float64)
 
     def run(bounds: tuple[int, int]) -> int:  # ctypes lets go of the GIL: the threads run in parallel
         return kernel(X.ctypes.data, bounds[0], bounds[1], n_channels, length, counts.ctypes.data, channels.ctypes.data,

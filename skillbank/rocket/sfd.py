@@ -13,8 +13,9 @@ Two exact implementations of the same steps:
          (O(n^2 d) a step for d detached features, instead of O(n^2 p) for the p active),
          the p x p matrix X^T X of the primal is computed once when the primal starts and
          only indexed afterwards, and no array of features is copied at a step: detached
-         rows get a zero coefficient until they are a third of the array, then it is
-         compacted. Each step is still a fresh Cholesky solve, so nothing drifts.
+         columns get a zero coefficient until they are a third of the array, then it is
+         compacted. Each step is still a fresh Cholesky solve, so nothing drifts. The
+         validation split is scored on a second thread while the next step is solved.
 X is standardised (column means 0), y given as class indices.
 """
 
@@ -106,9 +107,17 @@ def _steps_naive(X, targets, X_val, y_val, alpha, drop_fraction):
     return drop_step, np.array(n_active), np.array(accuracy)
 
 
+def _centred(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(X with its column means subtracted, the means); X itself when it is centred already
+    (standardised on these rows, as the estimator passes it): a copy of X costs more than
+    the solves of several steps."""
+    mean = X.mean(axis=0)
+    return (X, mean) if np.abs(mean).max() <= 1e-12 else (X - mean, mean)
+
+
 def centred_gram(X: np.ndarray) -> np.ndarray:
     """X_c X_c^T of the column-centred X: the Gram matrix of the dual ridge problem."""
-    Xc = X - X.mean(axis=0)
+    Xc, _ = _centred(X)
     return Xc @ Xc.T
 
 
@@ -143,8 +152,8 @@ def _solve_spd(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return solution
 
 
-def _accuracy(VT: np.ndarray, coef_t: np.ndarray, intercept: np.ndarray, y_val: np.ndarray) -> float:
-    return float(np.mean(_predict(VT.T @ coef_t + intercept) == y_val))
+def _accuracy(V: np.ndarray, coef_t: np.ndarray, intercept: np.ndarray, y_val: np.ndarray) -> float:
+    return float(np.mean(_predict(V @ coef_t + intercept) == y_val))
 
 
 def _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram=None):
@@ -161,49 +170,48 @@ def _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram=None):
 
 def _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, scorer):
     n, n_features = X.shape
-    x_mean = X.mean(axis=0)
+    Xc, x_mean = _centred(X)
+    V = X_val
     y_mean = targets.mean(axis=0)
     Yc = targets - y_mean
-    XT = np.ascontiguousarray((X - x_mean).T)  # features as rows: a feature's column is one contiguous row
-    VT = np.ascontiguousarray(X_val.T)
-    rows = np.arange(n_features)  # the feature of each row of XT / VT
-    live = np.ones(n_features, dtype=bool)  # per row: still active
-    G = XT.T @ XT if gram is None else gram.copy()
-    primal = None  # (X^T X, X^T Y) over the rows of XT once there are no more features than samples
+    columns = np.arange(n_features)  # the feature of each column of Xc / V
+    live = np.ones(n_features, dtype=bool)  # per column: still active
+    G = Xc @ Xc.T if gram is None else gram.copy()
+    primal = None  # (X^T X, X^T Y) over the columns of Xc once there are no more features than samples
     drop_step = np.full(n_features, -1)
     n_active, accuracy = [], []
     step = 0
     while True:
-        idx = np.flatnonzero(live)  # active rows, in feature order
+        idx = np.flatnonzero(live)  # active columns, in feature order
         if primal is None and len(idx) <= n:
-            XT, VT, rows, live = XT[live], VT[live], rows[live], live[live]
-            idx = np.arange(len(XT))
-            primal = (XT @ XT.T, XT @ Yc)
+            Xc, V, columns, live = Xc[:, live], V[:, live], columns[live], live[live]
+            idx = np.arange(len(columns))
+            primal = (Xc.T @ Xc, Xc.T @ Yc)
         if primal is None:
             A = G.copy()
             A[np.diag_indices(n)] += alpha
-            coef_t = XT @ _solve_spd(A, Yc)  # coef = X^T c
+            coef_t = Xc.T @ _solve_spd(A, Yc)  # coef = X^T c
             coef_t[~live] = 0.0
             active_coef = coef_t[idx]
         else:
             A = primal[0][np.ix_(idx, idx)]
             A[np.diag_indices(len(idx))] += alpha
             active_coef = _solve_spd(A, primal[1][idx])
-            coef_t = np.zeros((len(XT), Yc.shape[1]))
+            coef_t = np.zeros((len(columns), Yc.shape[1]))
             coef_t[idx] = active_coef
-        intercept = y_mean - x_mean[rows] @ coef_t
-        accuracy.append(scorer.submit(_accuracy, VT, coef_t, intercept, y_val))
+        intercept = y_mean - x_mean[columns] @ coef_t
+        accuracy.append(scorer.submit(_accuracy, V, coef_t, intercept, y_val))
         n_active.append(len(idx))
         if len(idx) == 1:
             break
         gone = idx[_ranking(active_coef)[: _n_drop(len(idx), drop_fraction)]]
         if primal is None:
-            D = XT[gone]
-            G -= D.T @ D
-        drop_step[rows[gone]] = step
+            D = Xc[:, gone]
+            G -= D @ D.T
+        drop_step[columns[gone]] = step
         live[gone] = False
         if primal is None and live.sum() < 2 * len(live) / 3:
-            XT, VT, rows, live = XT[live], VT[live], rows[live], live[live]
+            Xc, V, columns, live = Xc[:, live], V[:, live], columns[live], live[live]
         step += 1
     drop_step[drop_step < 0] = step + 1
     return drop_step, np.array(n_active), np.array([a.result() for a in accuracy])
