@@ -28,7 +28,7 @@ class PreprocessParams(dg.Config):
 @dg.asset(**per_recording, group_name="preprocess", kinds={"parquet"}, check_specs=table_check_specs("preprocessed", COLUMNS))
 def preprocessed(context: dg.AssetExecutionContext, config: PreprocessParams, trajectories):
     """TCP position trimmed of the rest at both ends and resampled at 100 Hz from the
-    stamps (t from 0 s at the first moving sample)."""
+    stamps (t on the trajectory's clock: the first row is the first moving sample)."""
     settings = config.to_config()
     errors = {}
 
@@ -45,7 +45,7 @@ def preprocessed(context: dg.AssetExecutionContext, config: PreprocessParams, tr
             return empty, {"error": errors[key]}
         out = pd.DataFrame({"recording_id": key, "t": t, "x": series[:, 0], "y": series[:, 1], "z": series[:, 2]})
         kept = float(t[-1]) / max(float(table["t"].iloc[-1]), 1e-9)
-        return out, {"samples": len(out), "duration_s": float(t[-1]), "kept_fraction": round(kept, 3), "dagster/row_count": len(out)}
+        return out, {"samples": len(out), "duration_s": float(t[-1] - t[0]), "kept_fraction": round(kept, 3), "dagster/row_count": len(out)}
 
     out = for_each_recording(context, run)
     yield dg.Output(out)

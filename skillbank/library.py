@@ -62,7 +62,7 @@ def build_library(templates: list[dict], preprocessed: dict[str, pd.DataFrame], 
                 "version": version,
                 "length": length,
                 "alignment": config.alignment,
-                "duration_s": float(table["t"].iloc[-1]),
+                "duration_s": float(table["t"].iloc[-1] - table["t"].iloc[0]),
                 **{c: series[:, i] for i, c in enumerate(CHANNELS)},
             }
         )

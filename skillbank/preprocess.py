@@ -74,14 +74,15 @@ def downsample(t: np.ndarray, x: np.ndarray, rate_hz: float) -> tuple[np.ndarray
 
 
 def preprocess(t: np.ndarray, x: np.ndarray, config: PreprocessConfig = PreprocessConfig()) -> tuple[np.ndarray, np.ndarray]:
-    """Trim idle start and end, then downsample: (t from 0 s, series)."""
+    """Trim idle start and end, then downsample: (t, series), t on the input's clock (from
+    the first moving sample on), so that a time found here is a time in the recording."""
     if len(t) < 4:
         raise PreprocessError(f"only {len(t)} samples")
     keep = trim_idle(t, x, config)
     grid, series = downsample(t[keep], x[keep], config.target_rate_hz)
     if len(grid) < config.min_samples:
         raise PreprocessError(f"{len(grid)} samples after preprocessing, fewer than {config.min_samples}")
-    return grid - grid[0], series
+    return grid, series
 
 
 def resample(series: np.ndarray, length: int) -> np.ndarray:

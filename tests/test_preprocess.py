@@ -44,10 +44,11 @@ def test_downsample_uses_the_stamps_not_the_sample_count():
     assert grid[-1] <= t[-1]
 
 
-def test_preprocess_gives_100_hz_from_zero():
-    t, x = _stroke()
+def test_preprocess_gives_100_hz_on_the_recordings_clock():
+    t, x = _stroke()  # 1 s of rest, 4 s of motion, 1 s of rest
     grid, out = preprocess(t, x, PreprocessConfig())
-    assert grid[0] == 0 and np.allclose(np.diff(grid), 0.01) and out.shape == (len(grid), 3)
+    assert np.allclose(np.diff(grid), 0.01) and out.shape == (len(grid), 3)
+    assert 0.8 < grid[0] < 1.3 and 4.7 < grid[-1] < 5.2  # times in the recording, where the motion is
 
 
 def test_resample_keeps_ends_and_shape_never_pads():

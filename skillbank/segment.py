@@ -1,0 +1,212 @@
+"""Segmentation of a demonstration into skills: change points of the TCP path.
+
+Signal  the preprocessed positions, each channel standardised (zero mean, unit standard
+        deviation), so metres or millimetres, and where in the workspace, do not matter.
+Cost    the Gaussian-kernel (rbf) cost of the thesis, cost(a, b) = sum_i k_ii -
+        (1 / (b - a)) sum_ij k_ij over the samples of [a, b), with k(x, y) = exp(-gamma
+        |x - y|^2) and gamma = 1 / median |x_i - x_j|^2 (ruptures' median heuristic) on the
+        standardised signal: the kernel has no unit either.
+Penalty a segment's cost grows with its number of samples, so PELT's penalty is given per
+        sample: pen = penalty * n_samples. One value then works at any rate and length
+        (the thesis' 100-140 at ~2,000 samples are ~0.05-0.07).
+min_size in seconds (the thesis: 200 samples at 100 Hz = 2 s), so it holds at any rate.
+
+pelt     ruptures' KernelCPD (C) with that penalty; ``pelt_reference`` is ruptures' Pelt
+         (Python) for the tests and the benchmark, which check they agree.
+binseg   binary segmentation for a given number of change points: ruptures' Binseg
+         rule (split the segment whose best split gains most, until there are n), with
+         every segment cost from a 2-D prefix sum of the kernel matrix: O(n) a split
+         instead of ruptures' O(n^3); tested to give ruptures' change points.
+choose_n_changes  the automatic count: the elbow of the optimal cost against the number of
+         change points (the point furthest below the chord from 0 to ``max_changes``).
+Change points are sample indices into the signal (each starts a segment), ascending.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skillbank.errors import SkillbankError
+
+MAX_BINSEG_SAMPLES = 12_000  # the kernel's prefix sums take 8 n^2 bytes (1.2 GB here)
+
+
+class SegmentError(SkillbankError):
+    pass
+
+
+@dataclass(frozen=True)
+class SegmentConfig:
+    method: str = "pelt"  # "pelt" (penalty) or "binseg" (number of change points)
+    penalty: float | None = 0.05  # PELT, per sample; None: the count from choose_n_changes
+    n_changes: int | None = None  # binseg; None: choose_n_changes
+    min_size_s: float = 2.0  # shortest segment, s (the thesis: 200 samples at 100 Hz)
+    max_changes: int = 8  # the automatic count looks no further
+
+
+def standardise(xyz: np.ndarray) -> np.ndarray:
+    """Each channel to zero mean and unit standard deviation (a constant channel: zeros)."""
+    scale = xyz.std(axis=0)
+    return (xyz - xyz.mean(axis=0)) / np.where(scale > 0, scale, 1.0)
+
+
+def rbf_gamma(signal: np.ndarray, max_points: int = 2000) -> float:
+    """1 / the median squared distance between samples (every k-th sample of long signals)."""
+    from scipy.spatial.distance import pdist
+
+    points = signal[:: max(1, len(signal) // max_points)]
+    median = float(np.median(pdist(points, "sqeuclidean"))) if len(points) > 1 else 0.0
+    return 1.0 / median if median > 0 else 1.0
+
+
+def min_size_samples(min_size_s: float, rate_hz: float) -> int:
+    return max(2, int(round(min_size_s * rate_hz)))
+
+
+def _check(signal: np.ndarray, min_size: int) -> None:
+    if not np.all(np.isfinite(signal)):
+        raise SegmentError("the signal holds NaN or infinite samples")
+    if len(signal) < 2 * min_size:
+        raise SegmentError(f"{len(signal)} samples: too short for two segments of at least {min_size}")
+
+
+def pelt(signal: np.ndarray, penalty: float, min_size: int, gamma: float) -> list[int]:
+    """Change points by PELT (ruptures' KernelCPD, in C) at ``penalty`` per sample."""
+    import ruptures as rpt
+
+    if len(signal) < 2 * min_size:
+        return []  # too short to cut: one segment, the honest answer
+    _check(signal, min_size)
+    ends = rpt.KernelCPD(kernel="rbf", min_size=min_size, params={"gamma": gamma}).fit(signal).predict(pen=penalty * len(signal))
+    return ends[:-1]
+
+
+def pelt_reference(signal: np.ndarray, penalty: float, min_size: int, gamma: float, jump: int = 1) -> list[int]:
+    """The same with ruptures' Pelt(model="rbf") in Python: slow, the reference."""
+    import ruptures as rpt
+
+    return rpt.Pelt(model="rbf", min_size=min_size, jump=jump, params={"gamma": gamma}).fit(signal).predict(pen=penalty * len(signal))[:-1]
+
+
+def kernel_matrix(signal: np.ndarray, gamma: float) -> np.ndarray:
+    """ruptures' CostRbf Gram matrix: exp(-clip(gamma d^2, 0.01, 100)), 1 on the diagonal."""
+    from scipy.spatial.distance import pdist, squareform
+
+    scaled = np.clip(gamma * pdist(signal, "sqeuclidean"), 1e-2, 1e2)
+    return np.exp(-squareform(scaled))
+
+
+class KernelCost:
+    """cost(a, b) of any segments in O(1) from 2-D prefix sums of the kernel matrix."""
+
+    def __init__(self, signal: np.ndarray, gamma: float):
+        if len(signal) > MAX_BINSEG_SAMPLES:
+            raise SegmentError(f"{len(signal)} samples: binary segmentation holds an n x n matrix, "
+                               f"so at most {MAX_BINSEG_SAMPLES}; downsample further or use PELT")
+        K = kernel_matrix(signal, gamma)
+        self.diagonal = np.concatenate([[0.0], np.cumsum(np.diag(K))])
+        self.block = np.zeros((len(K) + 1, len(K) + 1))
+        np.cumsum(np.cumsum(K, axis=0), axis=1, out=self.block[1:, 1:])
+
+    def __call__(self, a, b):
+        """Costs of [a, b) (arrays broadcast)."""
+        B = self.block
+        inner = B[b, b] - B[a, b] - B[b, a] + B[a, a]
+        return self.diagonal[b] - self.diagonal[a] - inner / (b - a)
+
+
+def binseg(signal: np.ndarray, n_changes: int, min_size: int, gamma: float, cost: KernelCost | None = None) -> list[int]:
+    """``n_changes`` change points by binary segmentation (fewer if no segment can be split)."""
+    _check(signal, min_size)
+    cost = cost or KernelCost(signal, gamma)
+    n = len(signal)
+    changes: list[int] = []
+    best_split: dict[tuple[int, int], tuple[float, int]] = {}  # segment -> (gain, where), cached
+    while len(changes) < n_changes:
+        bounds = [0, *changes, n]
+        candidates = []
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if (a, b) not in best_split:
+                where = np.arange(a + min_size, b - min_size + 1)
+                if len(where) == 0:
+                    best_split[a, b] = (-np.inf, -1)
+                else:
+                    gains = cost(a, b) - cost(np.full_like(where, a), where) - cost(where, np.full_like(where, b))
+                    i = int(np.argmax(gains))
+                    best_split[a, b] = (float(gains[i]), int(where[i]))
+            candidates.append(best_split[a, b])
+        gain, where = max(candidates, key=lambda c: c[0])
+        if where < 0:
+            break
+        changes = sorted([*changes, where])
+    return changes
+
+
+def optimal_costs(signal: np.ndarray, max_changes: int, min_size: int, gamma: float) -> np.ndarray:
+    """The least total cost with k = 0 .. max_changes change points (ruptures' KernelCPD
+    dynamic programme, one run for every k); inf where k segments do not fit."""
+    import ruptures as rpt
+
+    cost = KernelCost(signal, gamma)
+    n = len(signal)
+    out = np.full(max_changes + 1, np.inf)
+    out[0] = float(cost(0, n))
+    fits = min(max_changes, n // min_size - 1)
+    if fits >= 1:
+        detector = rpt.KernelCPD(kernel="rbf", min_size=min_size, params={"gamma": gamma}).fit(signal)
+        detector.predict(n_bkps=fits)
+        for k in range(1, fits + 1):
+            ends = np.array(detector.segmentations_dict[k])
+            out[k] = float(np.sum(cost(np.concatenate([[0], ends[:-1]]), ends)))
+    return out
+
+
+def choose_n_changes(costs: np.ndarray) -> int:
+    """The elbow: the count whose cost lies furthest below the straight line from 0 change
+    points to the last count that fits (all costs normalised to [0, 1])."""
+    finite = np.flatnonzero(np.isfinite(costs))
+    last = int(finite.max())
+    if last == 0 or costs[0] <= costs[last]:
+        return 0
+    k = np.arange(last + 1)
+    normalised = (costs[: last + 1] - costs[last]) / (costs[0] - costs[last])
+    below_chord = (1.0 - k / last) - normalised
+    return int(np.argmax(below_chord)) if below_chord.max() > 0 else 0
+
+
+def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfig()) -> dict:
+    """Change points of one preprocessed demonstration (t s on a uniform grid, xyz (n, 3)):
+    {change_points (samples), change_points_s, method, parameters used}."""
+    if len(t) < 2:
+        raise SegmentError(f"{len(t)} samples: nothing to segment")
+    rate = 1.0 / float(np.median(np.diff(t)))
+    signal = standardise(np.asarray(xyz, dtype=np.float64))
+    min_size = min_size_samples(config.min_size_s, rate)
+    gamma = rbf_gamma(signal)
+    used = {"method": config.method, "min_size": min_size, "gamma": gamma, "rate_hz": rate}
+    if len(signal) < 2 * min_size:
+        changes = []  # shorter than two of the shortest segments: one skill
+    elif config.method == "pelt" and config.penalty is not None:
+        changes = pelt(signal, config.penalty, min_size, gamma)
+        used["penalty"] = config.penalty
+    elif config.method in ("pelt", "binseg"):
+        n_changes = config.n_changes
+        if n_changes is None:
+            n_changes = choose_n_changes(optimal_costs(signal, config.max_changes, min_size, gamma))
+            used["n_changes_chosen"] = n_changes
+        changes = binseg(signal, n_changes, min_size, gamma) if config.method == "binseg" else \
+            _optimal(signal, n_changes, min_size, gamma)
+        used["n_changes"] = n_changes
+    else:
+        raise SegmentError(f"method must be 'pelt' or 'binseg', not {config.method!r}")
+    return {"change_points": [int(c) for c in changes], "change_points_s": [float(t[c]) for c in changes], **used}
+
+
+def _optimal(signal, n_changes, min_size, gamma) -> list[int]:
+    import ruptures as rpt
+
+    if n_changes == 0:
+        return []
+    return rpt.KernelCPD(kernel="rbf", min_size=min_size, params={"gamma": gamma}).fit(signal).predict(n_bkps=n_changes)[:-1]

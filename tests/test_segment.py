@@ -1,0 +1,79 @@
+"""Segmentation building blocks on signals the tests make: our fast pieces give ruptures'
+answers, and short or idle input gets a clear answer."""
+
+import numpy as np
+import pytest
+import ruptures as rpt
+
+from skillbank.segment import (
+    KernelCost, SegmentConfig, SegmentError, binseg, choose_n_changes, kernel_matrix, optimal_costs, pelt, pelt_reference,
+    rbf_gamma, segment, standardise,
+)
+
+
+def _piecewise(seed=0, lengths=(260, 340, 300), n_channels=3):
+    """Piecewise-constant means with noise: a signal with known change points."""
+    rng = np.random.default_rng(seed)
+    means = np.array([[0, 0, 0], [3, -2, 1], [-2, 3, -1], [2, 2, 3], [-3, -1, 2]])[rng.permutation(5)[: len(lengths)], :n_channels]
+    signal = np.vstack([m + rng.normal(0, 0.5, (n, n_channels)) for m, n in zip(means, lengths)])
+    return standardise(signal), list(np.cumsum(lengths)[:-1])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_kernelcpd_pelt_gives_ruptures_pelt_change_points(seed):
+    signal, truth = _piecewise(seed, lengths=(120, 150, 130))
+    gamma = rbf_gamma(signal)
+    for penalty in (0.02, 0.05, 0.1):
+        assert pelt(signal, penalty, 40, gamma) == pelt_reference(signal, penalty, 40, gamma)
+    assert pelt(signal, 0.05, 40, gamma) == truth
+
+
+@pytest.mark.parametrize("seed, n_changes, min_size", [(0, 2, 50), (1, 3, 40), (2, 1, 100), (3, 4, 30)])
+def test_binseg_gives_ruptures_binseg_change_points(seed, n_changes, min_size):
+    signal, _ = _piecewise(seed, lengths=(150, 120, 170, 90))
+    gamma = rbf_gamma(signal)
+    expected = rpt.Binseg(model="rbf", min_size=min_size, jump=1, params={"gamma": gamma}).fit(signal).predict(n_bkps=n_changes)[:-1]
+    assert binseg(signal, n_changes, min_size, gamma) == expected
+
+
+def test_prefix_sum_costs_are_ruptures_costs():
+    signal, _ = _piecewise(4, lengths=(80, 90))
+    gamma = rbf_gamma(signal)
+    reference = rpt.costs.CostRbf(gamma=gamma).fit(signal)
+    cost = KernelCost(signal, gamma)
+    for a, b in [(0, 170), (10, 50), (79, 81), (100, 170)]:
+        assert cost(a, b) == pytest.approx(reference.error(a, b), rel=1e-9, abs=1e-9)
+    np.testing.assert_allclose(kernel_matrix(signal, gamma), reference.gram)
+
+
+def test_the_elbow_finds_the_number_of_changes():
+    signal, truth = _piecewise(5, lengths=(200, 260, 240))
+    costs = optimal_costs(signal, 6, 60, rbf_gamma(signal))
+    assert np.all(np.diff(costs[:4]) < 0)
+    assert choose_n_changes(costs) == len(truth)
+    assert choose_n_changes(np.array([10.0, 10.0, 10.0])) == 0  # nothing gained by cutting
+
+
+def test_segment_works_in_seconds_at_any_rate():
+    signal, truth = _piecewise(6, lengths=(300, 400, 300))
+    for step in (1, 5):  # 100 Hz and 20 Hz
+        t = np.arange(0, len(signal), step) / 100.0 + 3.0  # on the recording's clock
+        out = segment(t, signal[::step], SegmentConfig(method="binseg", n_changes=2, min_size_s=1.0))
+        assert out["change_points_s"] == pytest.approx([3.0 + c / 100.0 for c in truth], abs=0.06)
+        assert out["min_size"] == 100 // step
+
+
+def test_short_idle_and_broken_demonstrations_get_clear_answers():
+    t = np.arange(150) / 100.0
+    xyz = np.random.default_rng(0).normal(size=(150, 3))
+    assert segment(t, xyz)["change_points"] == []  # shorter than two 2 s segments: one skill
+    idle = np.zeros((1000, 3))
+    assert segment(np.arange(1000) / 100.0, idle)["change_points"] == []  # nothing moves: nothing to cut
+    with pytest.raises(SegmentError, match="NaN"):
+        bad = np.random.default_rng(1).normal(size=(1000, 3))
+        bad[500] = np.nan
+        segment(np.arange(1000) / 100.0, bad)
+    with pytest.raises(SegmentError, match="nothing to segment"):
+        segment(np.zeros(1), np.zeros((1, 3)))
+    with pytest.raises(SegmentError, match="method must be"):
+        segment(np.arange(1000) / 100.0, xyz.repeat(7, axis=0)[:1000], SegmentConfig(method="window"))
