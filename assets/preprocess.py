@@ -44,7 +44,7 @@ def preprocessed(context: dg.AssetExecutionContext, config: PreprocessParams, tr
             errors[key] = str(exc)
             return empty, {"error": errors[key]}
         out = pd.DataFrame({"recording_id": key, "t": t, "x": series[:, 0], "y": series[:, 1], "z": series[:, 2]})
-        kept = float(t[-1]) / max(float(table["t"].iloc[-1]), 1e-9)
+        kept = float(t[-1] - t[0]) / max(float(table["t"].iloc[-1]), 1e-9)
         return out, {"samples": len(out), "duration_s": float(t[-1] - t[0]), "kept_fraction": round(kept, 3), "dagster/row_count": len(out)}
 
     out = for_each_recording(context, run)
