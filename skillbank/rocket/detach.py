@@ -33,8 +33,9 @@ ALPHAS = np.logspace(-3, 3, 10)  # as in the ROCKET papers
 
 
 def _standardise(train: np.ndarray, val: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Both scaled by the training columns' mean and standard deviation (constant: 1), in
-    place of the copies: numpy's std would make three more passes over 10,000 columns."""
+    """Both scaled by the training columns' mean and standard deviation (a constant column:
+    1), in place (the arguments are the caller's fresh copies); numpy's std would make three
+    more passes over 10,000 columns."""
     mean = train.mean(axis=0)
     train -= mean
     scale = np.sqrt(np.einsum("ij,ij->j", train, train) / len(train))
