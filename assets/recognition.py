@@ -58,6 +58,8 @@ def skill_classifier(context: dg.AssetExecutionContext, config: RecognitionParam
             "features": int(clf.sfd_.n_active[0]),
             "detached_percent": round(float(100 * (1 - clf.n_kept_ / clf.sfd_.n_active[0])), 2),
             "validation_accuracy": float(clf.sfd_.accuracy[clf.sfd_.selected]),
+            "validated_on": "held-out templates" if clf.held_out_templates_ else "augmentations of seen templates",
+            "sfd_trade_off": clf.trade_off_,
             "full_alpha": clf.full_alpha_,
             "alpha": clf.alpha_,
             "fit_seconds": round(time.perf_counter() - started, 2),
