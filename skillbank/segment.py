@@ -6,12 +6,13 @@ Cost    the Gaussian-kernel (rbf) cost of the thesis, cost(a, b) = sum_i k_ii -
         (1 / (b - a)) sum_ij k_ij over the samples of [a, b), with k(x, y) = exp(-gamma
         |x - y|^2) and gamma = 1 / median |x_i - x_j|^2 (ruptures' median heuristic) on the
         standardised signal: the kernel has no unit either.
-Penalty a segment's cost grows with its number of samples, so PELT's penalty is given per
-        sample: pen = penalty * n_samples. One value then works at any rate and length
-        (the thesis' 100-140 at ~2,000 samples are ~0.05-0.07).
+Penalty a segment's cost is a sum over its samples, so what a cut saves grows with the
+        sampling rate: PELT's penalty is given in seconds, pen = penalty_s * rate_hz (the
+        thesis' 100 and 140 at 100 Hz are 1.0 s and 1.4 s). One value then works at any
+        rate, and, unlike a penalty per sample of the whole demonstration, at any length.
 min_size in seconds (the thesis: 200 samples at 100 Hz = 2 s), so it holds at any rate.
 
-pelt     ruptures' KernelCPD (C) with that penalty; ``pelt_reference`` is ruptures' Pelt
+pelt     ruptures' KernelCPD (C) at penalty ``pen`` (ruptures' own unit); ``pelt_reference`` is ruptures' Pelt
          (Python) for the tests and the benchmark, which check they agree.
 binseg   binary segmentation for a given number of change points: ruptures' Binseg
          rule (split the segment whose best split gains most, until there are n), with
@@ -40,7 +41,7 @@ class SegmentError(SkillbankError):
 @dataclass(frozen=True)
 class SegmentConfig:
     method: str = "pelt"  # "pelt" (penalty) or "binseg" (number of change points)
-    penalty: float | None = 0.05  # PELT, per sample; None: the count from choose_n_changes
+    penalty_s: float | None = 1.4  # PELT penalty, s (see above); None: the count from choose_n_changes
     n_changes: int | None = None  # binseg; None: choose_n_changes
     min_size_s: float = 2.0  # shortest segment, s (the thesis: 200 samples at 100 Hz)
     max_changes: int = 8  # the automatic count looks no further
@@ -72,22 +73,22 @@ def _check(signal: np.ndarray, min_size: int) -> None:
         raise SegmentError(f"{len(signal)} samples: too short for two segments of at least {min_size}")
 
 
-def pelt(signal: np.ndarray, penalty: float, min_size: int, gamma: float) -> list[int]:
-    """Change points by PELT (ruptures' KernelCPD, in C) at ``penalty`` per sample."""
+def pelt(signal: np.ndarray, pen: float, min_size: int, gamma: float) -> list[int]:
+    """Change points by PELT (ruptures' KernelCPD, in C) at penalty ``pen``."""
     import ruptures as rpt
 
     if len(signal) < 2 * min_size:
         return []  # too short to cut: one segment, the honest answer
     _check(signal, min_size)
-    ends = rpt.KernelCPD(kernel="rbf", min_size=min_size, params={"gamma": gamma}).fit(signal).predict(pen=penalty * len(signal))
+    ends = rpt.KernelCPD(kernel="rbf", min_size=min_size, params={"gamma": gamma}).fit(signal).predict(pen=pen)
     return ends[:-1]
 
 
-def pelt_reference(signal: np.ndarray, penalty: float, min_size: int, gamma: float, jump: int = 1) -> list[int]:
+def pelt_reference(signal: np.ndarray, pen: float, min_size: int, gamma: float, jump: int = 1) -> list[int]:
     """The same with ruptures' Pelt(model="rbf") in Python: slow, the reference."""
     import ruptures as rpt
 
-    return rpt.Pelt(model="rbf", min_size=min_size, jump=jump, params={"gamma": gamma}).fit(signal).predict(pen=penalty * len(signal))[:-1]
+    return rpt.Pelt(model="rbf", min_size=min_size, jump=jump, params={"gamma": gamma}).fit(signal).predict(pen=pen)[:-1]
 
 
 def kernel_matrix(signal: np.ndarray, gamma: float) -> np.ndarray:
@@ -188,9 +189,9 @@ def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfi
     used = {"method": config.method, "min_size": min_size, "gamma": gamma, "rate_hz": rate}
     if len(signal) < 2 * min_size:
         changes = []  # shorter than two of the shortest segments: one skill
-    elif config.method == "pelt" and config.penalty is not None:
-        changes = pelt(signal, config.penalty, min_size, gamma)
-        used["penalty"] = config.penalty
+    elif config.method == "pelt" and config.penalty_s is not None:
+        changes = pelt(signal, config.penalty_s * rate, min_size, gamma)
+        used["penalty_s"] = config.penalty_s
     elif config.method in ("pelt", "binseg"):
         n_changes = config.n_changes
         if n_changes is None:

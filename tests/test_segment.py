@@ -23,9 +23,9 @@ def _piecewise(seed=0, lengths=(260, 340, 300), n_channels=3):
 def test_kernelcpd_pelt_gives_ruptures_pelt_change_points(seed):
     signal, truth = _piecewise(seed, lengths=(120, 150, 130))
     gamma = rbf_gamma(signal)
-    for penalty in (0.02, 0.05, 0.1):
-        assert pelt(signal, penalty, 40, gamma) == pelt_reference(signal, penalty, 40, gamma)
-    assert pelt(signal, 0.05, 40, gamma) == truth
+    for pen in (5.0, 20.0, 40.0):
+        assert pelt(signal, pen, 40, gamma) == pelt_reference(signal, pen, 40, gamma)
+    assert pelt(signal, 20.0, 40, gamma) == truth
 
 
 @pytest.mark.parametrize("seed, n_changes, min_size", [(0, 2, 50), (1, 3, 40), (2, 1, 100), (3, 4, 30)])
@@ -54,13 +54,17 @@ def test_the_elbow_finds_the_number_of_changes():
     assert choose_n_changes(np.array([10.0, 10.0, 10.0])) == 0  # nothing gained by cutting
 
 
-def test_segment_works_in_seconds_at_any_rate():
+def test_segment_works_in_seconds_at_any_rate_and_length():
     signal, truth = _piecewise(6, lengths=(300, 400, 300))
     for step in (1, 5):  # 100 Hz and 20 Hz
         t = np.arange(0, len(signal), step) / 100.0 + 3.0  # on the recording's clock
-        out = segment(t, signal[::step], SegmentConfig(method="binseg", n_changes=2, min_size_s=1.0))
-        assert out["change_points_s"] == pytest.approx([3.0 + c / 100.0 for c in truth], abs=0.06)
-        assert out["min_size"] == 100 // step
+        expected = [3.0 + c / 100.0 for c in truth]
+        for config in (SegmentConfig(method="binseg", n_changes=2, min_size_s=1.0), SegmentConfig(min_size_s=1.0)):
+            out = segment(t, signal[::step], config)
+            assert out["change_points_s"] == pytest.approx(expected, abs=0.06)
+            assert out["min_size"] == 100 // step
+    longer, truth = _piecewise(7, lengths=(300, 400, 300, 350, 250))  # more of the same: the same penalty still cuts
+    assert segment(np.arange(len(longer)) / 100.0, longer, SegmentConfig(min_size_s=1.0))["change_points"] == truth
 
 
 def test_short_idle_and_broken_demonstrations_get_clear_answers():
