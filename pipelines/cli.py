@@ -15,6 +15,8 @@ from pathlib import Path
 from skillbank.errors import SkillbankError
 from skillbank.home import DEFAULT_PLAN, REPO_ROOT, Home
 
+SEGMENT_PENALTY_S = 1.4  # skillbank.segment.SegmentConfig's default, without importing ruptures for --help
+
 
 def _print_json(obj) -> None:
     json.dump(obj, sys.stdout, indent=2, default=str)
@@ -127,6 +129,40 @@ def cmd_classify(args) -> int:
     return 0 if answers else 1
 
 
+def cmd_segment(args) -> int:
+    from skillbank.recognition import load_recognizer
+    from skillbank.recordings.ingest import read_demonstrations
+    from skillbank.segment import SegmentConfig
+
+    home = Home.from_env()
+    recognizer = load_recognizer(home.models)
+    config = SegmentConfig(method=args.method, n_changes=args.n_changes,
+                           penalty_s=None if args.n_changes is not None else args.penalty)
+    demos, errors = read_demonstrations(args.file)
+    answers = []
+    for demo_id, t, xyz in demos:
+        try:
+            found = recognizer.segment(t, xyz, config)
+        except SkillbankError as exc:
+            errors.append(f"{args.file} [{demo_id}]: {exc}")
+            continue
+        answers.append({"demo_id": demo_id, "change_points_s": found["change_points_s"], "segments": found["segments"],
+                        "method": found["method"], "penalty_s": found.get("penalty_s"), "n_changes": found.get("n_changes")})
+    for line in errors:
+        print(f"error: {line}", file=sys.stderr)
+    if args.json:
+        _print_json(answers)
+    else:
+        for a in answers:
+            cuts = ", ".join(f"{c:.2f} s" for c in a["change_points_s"])
+            print(f"{a['demo_id']}: " + (f"change points at {cuts}" if cuts else "no change point") + f" ({a['method']})")
+            for s in a["segments"]:
+                flag = "NEW" if s["novel"] else "known"
+                print(f"  {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} novelty {s['novelty_score']:.2f}: {flag}")
+        print(f"(model {recognizer.version} in {home.models})")
+    return 0 if answers else 1
+
+
 def cmd_ui(args) -> int:
     from pipelines.environment import prepare_dagster_home
 
@@ -169,6 +205,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", type=Path, help="an MCAP recording, or a tabular file (Parquet or CSV, one or more demo_id)")
     p.add_argument("--json", action="store_true", help="one JSON list: demo_id, skill, scores, novelty_score, novel")
     p.set_defaults(func=cmd_classify)
+
+    p = sub.add_parser("segment", help="cut each demonstration in a file into skills and recognise every segment")
+    p.add_argument("file", type=Path, help="an MCAP recording, or a tabular file (Parquet or CSV, one or more demo_id)")
+    p.add_argument("--method", choices=["pelt", "binseg"], default="pelt",
+                   help="pelt: by a penalty; binseg: binary segmentation by a number of change points (default: %(default)s)")
+    count = p.add_mutually_exclusive_group()
+    count.add_argument("--penalty", type=float, default=SEGMENT_PENALTY_S,
+                       help="PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) (default: %(default)s)")
+    count.add_argument("--n-changes", type=int, help="this many change points (default for binseg: chosen by the elbow of the cost)")
+    p.add_argument("--json", action="store_true", help="one JSON list: demo_id, change_points_s, segments (start_s, end_s, skill, novelty_score, novel)")
+    p.set_defaults(func=cmd_segment)
 
     p = sub.add_parser("ui", help="the Dagster UI (dagster dev) on this home's instance")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")

@@ -21,6 +21,7 @@ from skillbank.model_store import load_model, make_current, save_model
 from skillbank.novelty import NoveltyDetector
 from skillbank.preprocess import PreprocessConfig, preprocess
 from skillbank.rocket.detach import DetachRocketClassifier
+from skillbank.segment import SegmentConfig, segment
 
 CLASSIFIER, DETECTOR = "skill_classifier", "novelty_detector"
 
@@ -107,8 +108,24 @@ class Recognizer:
     def classify(self, t: np.ndarray, xyz: np.ndarray) -> dict:
         """One demonstration at any rate: (t s, positions (n, 3) m)."""
         grid, series = preprocess(t, xyz, self.preprocess)
+        return self.classify_series([self._library_series(series)])[0]
+
+    def segment(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfig()) -> dict:
+        """One demonstration at any rate cut into skills: the change points (s, on the
+        recording's clock), how they were found, and per segment its span, skill, scores
+        and novelty."""
+        grid, series = preprocess(t, xyz, self.preprocess)
+        found = segment(grid, series, config)
+        bounds = [0, *found["change_points"], len(grid)]
+        spans = list(zip(bounds[:-1], bounds[1:]))
+        answers = self.classify_series([self._library_series(series[a:b]) for a, b in spans])
+        segments = [{"start_s": round(float(grid[a]), 6), "end_s": round(float(grid[min(b, len(grid) - 1)]), 6), **answer}
+                    for (a, b), answer in zip(spans, answers)]
+        return {**found, "segments": segments}
+
+    def _library_series(self, series: np.ndarray) -> np.ndarray:
         table = pd.DataFrame({"x": series[:, 0], "y": series[:, 1], "z": series[:, 2]})
-        return self.classify_series([to_library_series(table, self.length, self.alignment)])[0]
+        return to_library_series(table, self.length, self.alignment)
 
 
 def load_recognizer(models: Path, version: str | None = None) -> Recognizer:

@@ -77,11 +77,9 @@ def pelt(signal: np.ndarray, pen: float, min_size: int, gamma: float) -> list[in
     """Change points by PELT (ruptures' KernelCPD, in C) at penalty ``pen``."""
     import ruptures as rpt
 
-    if len(signal) < 2 * min_size:
-        return []  # too short to cut: one segment, the honest answer
     _check(signal, min_size)
     ends = rpt.KernelCPD(kernel="rbf", min_size=min_size, params={"gamma": gamma}).fit(signal).predict(pen=pen)
-    return ends[:-1]
+    return [int(e) for e in ends[:-1]]
 
 
 def pelt_reference(signal: np.ndarray, pen: float, min_size: int, gamma: float, jump: int = 1) -> list[int]:
@@ -180,8 +178,12 @@ def choose_n_changes(costs: np.ndarray) -> int:
 def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfig()) -> dict:
     """Change points of one preprocessed demonstration (t s on a uniform grid, xyz (n, 3)):
     {change_points (samples), change_points_s, method, parameters used}."""
+    if config.method not in ("pelt", "binseg"):
+        raise SegmentError(f"method must be 'pelt' or 'binseg', not {config.method!r}")
     if len(t) < 2:
         raise SegmentError(f"{len(t)} samples: nothing to segment")
+    if not np.all(np.isfinite(xyz)):
+        raise SegmentError("the signal holds NaN or infinite samples")
     rate = 1.0 / float(np.median(np.diff(t)))
     signal = standardise(np.asarray(xyz, dtype=np.float64))
     min_size = min_size_samples(config.min_size_s, rate)
@@ -192,7 +194,7 @@ def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfi
     elif config.method == "pelt" and config.penalty_s is not None:
         changes = pelt(signal, config.penalty_s * rate, min_size, gamma)
         used["penalty_s"] = config.penalty_s
-    elif config.method in ("pelt", "binseg"):
+    else:
         n_changes = config.n_changes
         if n_changes is None:
             n_changes = choose_n_changes(optimal_costs(signal, config.max_changes, min_size, gamma))
@@ -200,9 +202,7 @@ def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfi
         changes = binseg(signal, n_changes, min_size, gamma) if config.method == "binseg" else \
             _optimal(signal, n_changes, min_size, gamma)
         used["n_changes"] = n_changes
-    else:
-        raise SegmentError(f"method must be 'pelt' or 'binseg', not {config.method!r}")
-    return {"change_points": [int(c) for c in changes], "change_points_s": [float(t[c]) for c in changes], **used}
+    return {"change_points": [int(c) for c in changes], "change_points_s": [round(float(t[c]), 6) for c in changes], **used}
 
 
 def _optimal(signal, n_changes, min_size, gamma) -> list[int]:
@@ -211,3 +211,23 @@ def _optimal(signal, n_changes, min_size, gamma) -> list[int]:
     if n_changes == 0:
         return []
     return rpt.KernelCPD(kernel="rbf", min_size=min_size, params={"gamma": gamma}).fit(signal).predict(n_bkps=n_changes)[:-1]
+
+
+def score_boundaries(predicted_s, truth_s, tolerance_s: float = 1.0) -> dict:
+    """Proposed change points against the true ones (s): pairs matched one to one, nearest
+    first, within ``tolerance_s``; precision, recall, F1, the mean absolute error of the
+    matched pairs (s) and whether the count is right."""
+    from scipy.optimize import linear_sum_assignment
+
+    predicted, truth = np.asarray(predicted_s, dtype=float), np.asarray(truth_s, dtype=float)
+    matched = np.zeros(0)
+    if len(predicted) and len(truth):
+        distance = np.abs(predicted[:, None] - truth[None, :])
+        rows, cols = linear_sum_assignment(np.where(distance <= tolerance_s, distance, 1e9))
+        matched = distance[rows, cols][distance[rows, cols] <= tolerance_s]
+    precision = len(matched) / len(predicted) if len(predicted) else float(len(truth) == 0)
+    recall = len(matched) / len(truth) if len(truth) else float(len(predicted) == 0)
+    f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
+    return {"predicted": len(predicted), "true": len(truth), "matched": len(matched), "precision": precision,
+            "recall": recall, "f1": f1, "mean_abs_error_s": float(matched.mean()) if len(matched) else float("nan"),
+            "count_right": len(predicted) == len(truth)}

@@ -105,8 +105,11 @@ recordings:
 name: other
 seed: 2
 demonstrators: {expert: {profile: expert}}
+tasks:
+  two: [line_px, circle_cw]
 recordings:
   - {demonstrators: [expert], skills: [updown_z], repeats: 1}
+  - {demonstrators: [expert], tasks: [two], repeats: 1}
 """)
     elsewhere = {**os.environ, "SKILLBANK_HOME": str(tmp_path / "elsewhere")}
     assert subprocess.run([sys.executable, "-m", "pipelines.cli", "simulate", "--plan", str(other)], env=elsewhere,
@@ -116,3 +119,17 @@ recordings:
     assert answer.returncode == 0, answer.stderr
     (updown,) = json.loads(answer.stdout)
     assert updown["novel"] and updown["novelty_score"] > line["novelty_score"], updown
+
+    # and `skillbank segment` cuts a task of two library skills where the skills meet
+    from skillbank.recordings.mcap_io import read_ground_truth
+
+    task = tmp_path / "elsewhere" / "raw" / "other" / "other-expert-two-01.mcap"
+    boundary = read_ground_truth(task)["skills"][1]["start_s"]
+    answer = subprocess.run([sys.executable, "-m", "pipelines.cli", "segment", str(task), "--method", "binseg",
+                             "--n-changes", "1", "--json"], capture_output=True, text=True)
+    assert answer.returncode == 0, answer.stderr
+    (cut,) = json.loads(answer.stdout)
+    assert cut["demo_id"] == "other-expert-two-01" and len(cut["change_points_s"]) == 1
+    assert abs(cut["change_points_s"][0] - boundary) < 1.0, (cut["change_points_s"], boundary)
+    assert [s["skill"] for s in cut["segments"]] == ["line_px", "circle_cw"]
+    assert cut["segments"][0]["end_s"] == cut["segments"][1]["start_s"] == cut["change_points_s"][0]
