@@ -231,3 +231,31 @@ def score_boundaries(predicted_s, truth_s, tolerance_s: float = 1.0) -> dict:
     return {"predicted": len(predicted), "true": len(truth), "matched": len(matched), "precision": precision,
             "recall": recall, "f1": f1, "mean_abs_error_s": float(matched.mean()) if len(matched) else float("nan"),
             "count_right": len(predicted) == len(truth)}
+
+
+def online_segment(t: np.ndarray, xyz: np.ndarray, classify, min_size_s: float = 2.0, step_s: float = 0.5) -> list[int]:
+    """The growing-window method the thesis tried and set aside, kept as a baseline: grow a
+    window from the current segment's start by ``step_s``; while ``classify(window)``
+    ((skill, novel) of a (n, 3) piece) names the same known skill, the window is one skill;
+    when it names another or calls it new, cut where it last did not and start again there.
+    An early wrong cut moves every later window (errors propagate), and the last skill
+    only shows if the window before it changes its answer."""
+    rate = 1.0 / float(np.median(np.diff(t)))
+    min_size, step = min_size_samples(min_size_s, rate), max(1, int(round(step_s * rate)))
+    changes, start, n = [], 0, len(xyz)
+    while start + min_size <= n:
+        label, good_end, end = None, None, start + min_size
+        while end <= n:
+            skill, novel = classify(xyz[start:end])
+            if label is None and not novel:
+                label = skill
+            elif label is not None and (skill != label or novel):
+                break
+            if label is not None:
+                good_end = end
+            end += step
+        if end > n or good_end is None or n - good_end < min_size:
+            break  # the rest is one skill (or none the classifier knows)
+        changes.append(good_end)
+        start = good_end
+    return changes

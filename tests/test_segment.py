@@ -95,3 +95,19 @@ def test_boundaries_are_scored_one_to_one_within_the_tolerance():
     assert far["matched"] == 0 and far["f1"] == 0.0
     assert score_boundaries([], [])["f1"] == 1.0  # a single skill left uncut is right
     assert score_boundaries([3.0], [])["precision"] == 0.0
+
+
+def test_the_online_baseline_cuts_where_the_answer_changes():
+    from skillbank.segment import online_segment
+
+    lengths = (400, 500, 300)
+    xyz = np.vstack([np.full((n, 3), level, dtype=float) for level, n in zip((0.0, 1.0, 2.0), lengths)])
+    t = np.arange(len(xyz)) / 100.0
+
+    def classify(window):  # a window is a skill while it holds one level; a mix is "new"
+        levels = np.unique(window[:, 0])
+        return f"level {levels[0]:.0f}", len(levels) > 1
+
+    changes = online_segment(t, xyz, classify, min_size_s=1.0, step_s=0.5)
+    assert changes == [400, 900]  # each a whole step before the answer changed
+    assert online_segment(t[:300], xyz[:300], classify, min_size_s=1.0) == []  # one skill: no cut
