@@ -68,3 +68,50 @@ def rocket_variants_report(context: dg.AssetExecutionContext, raw_recordings: pd
     context.add_output_metadata({"dagster/row_count": len(table),
                                  "variants": dg.MetadataValue.md(table.round(3).to_markdown(index=False)) if len(table) else ""})
     return table
+
+
+@dg.multi_asset(
+    outs={
+        "segmentation_consistency": dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=after_upstream,
+                                                description="change points of every task demonstration per method (the thesis' tables)"),
+        "segmentation_downsampling": dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=after_upstream,
+                                                 description="the same change points at x10, x50, x100 downsampling"),
+        "segmentation_accuracy": dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=after_upstream,
+                                             description="each method against the simulator's true boundaries"),
+    },
+    ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in), "trajectories": dg.AssetIn(**fan_in)},
+    deps=["novelty_detector"],
+    group_name="reports",
+    can_subset=False,
+)
+def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome, raw_recordings: pd.DataFrame, preprocessed,
+                         trajectories):
+    """The thesis' segmentation tables on the task demonstrations, and every method scored
+    against the true boundaries (the online baseline with the current models, if any)."""
+    from skillbank.evaluate_segmentation import (
+        segmentation_accuracy, segmentation_consistency, segmentation_downsampling, true_boundaries,
+    )
+    from skillbank.model_store import ModelError
+    from skillbank.recognition import load_recognizer
+
+    tables = all_partitions(context, "preprocessed", preprocessed)
+    consistency = segmentation_consistency(raw_recordings, tables)
+    yield dg.Output(consistency, output_name="segmentation_consistency", metadata={"dagster/row_count": len(consistency)})
+    downsampled = segmentation_downsampling(raw_recordings, all_partitions(context, "trajectories", trajectories))
+    yield dg.Output(downsampled, output_name="segmentation_downsampling", metadata={"dagster/row_count": len(downsampled)})
+    try:
+        recognizer = load_recognizer(home.get().models)
+
+        def classify(piece):
+            answer = recognizer.classify_preprocessed(piece)
+            return answer["skill"], answer["novel"]
+    except ModelError:
+        classify = None  # no model yet: the online baseline is left out
+    accuracy = segmentation_accuracy(raw_recordings, tables, true_boundaries(raw_recordings), classify)
+    summary = ""
+    if len(accuracy):
+        by = accuracy.assign(task=accuracy["kind"] == "task").groupby(["method", "parameter", "task"])
+        summary = by.agg(demonstrations=("recording_id", "count"), count_right=("count_right", "mean"), f1=("f1", "mean"),
+                         error_s=("mean_abs_error_s", "mean")).round(3).reset_index().to_markdown(index=False)
+    yield dg.Output(accuracy, output_name="segmentation_accuracy",
+                    metadata={"dagster/row_count": len(accuracy), "summary": dg.MetadataValue.md(summary)})

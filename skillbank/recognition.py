@@ -108,6 +108,10 @@ class Recognizer:
     def classify(self, t: np.ndarray, xyz: np.ndarray) -> dict:
         """One demonstration at any rate: (t s, positions (n, 3) m)."""
         grid, series = preprocess(t, xyz, self.preprocess)
+        return self.classify_preprocessed(series)
+
+    def classify_preprocessed(self, series: np.ndarray) -> dict:
+        """A piece already preprocessed (n, 3), a segment for instance."""
         return self.classify_series([self._library_series(series)])[0]
 
     def segment(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfig()) -> dict:

@@ -43,6 +43,9 @@ def test_asset_graph_snapshot():
         "reports/downsampling_sweep": ["preprocessed", "raw_recordings", "trajectories"],
         "reports/novelty": ["preprocessed", "raw_recordings"],
         "reports/rocket_variants": ["preprocessed", "raw_recordings"],
+        "reports/segmentation_consistency": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],
+        "reports/segmentation_downsampling": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],
+        "reports/segmentation_accuracy": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],
     }
     per_recording = {k.to_user_string() for k in graph.materializable_asset_keys if graph.get(k).partitions_def}
     assert per_recording == {"raw_recording", "trajectories", "preprocessed"}

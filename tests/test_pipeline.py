@@ -51,7 +51,8 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
                 assert answers[spec.recording_id]["skill"] == spec.label and not answers[spec.recording_id]["novel"]
 
         # the reports are there for analysts
-        for report in ("classification", "downsampling_sweep", "novelty", "rocket_variants"):
+        for report in ("classification", "downsampling_sweep", "novelty", "rocket_variants", "segmentation_consistency",
+                       "segmentation_downsampling", "segmentation_accuracy"):
             assert (home.reports / f"{report}.parquet").exists(), report
         variants = pd.read_parquet(home.reports / "rocket_variants.parquet")
         assert list(variants["transform"]) == ["minirocket", "rocket", "multirocket"]
@@ -59,6 +60,8 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
         assert variants.set_index("transform")["features"].to_dict() == {"minirocket": 9996, "rocket": 20000, "multirocket": 49728}
         novelty = pd.read_parquet(home.reports / "novelty.parquet")
         assert set(novelty["test_set"]) == {"expert", "expert + non-expert"} and set(novelty["alignment"]) == {"centre", "svd"}
+        accuracy = pd.read_parquet(home.reports / "segmentation_accuracy.parquet")
+        assert set(accuracy["method"]) == {"pelt", "binseg", "online"} and len(accuracy) == 6 * len(specs)
         classified = pd.read_parquet(home.reports / "classification.parquet")
         assert set(classified.columns) >= {"recording_id", "group", "skill", "predicted", "correct", "novelty_score", "flagged_new"}
 
