@@ -15,12 +15,14 @@ and the true boundaries from the recordings' ground truth.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 
 from skillbank.library import CHANNELS
 from skillbank.preprocess import PreprocessConfig, PreprocessError, preprocess
-from skillbank.segment import SegmentConfig, SegmentError, online_segment, score_boundaries, segment
+from skillbank.segment import SegmentConfig, SegmentError, min_size_samples, online_segment, score_boundaries, segment
 
 THESIS_METHODS = {
     ("pelt", "penalty 1.0 s"): SegmentConfig(penalty_s=1.0),
@@ -50,6 +52,15 @@ def true_boundaries(catalogue: pd.DataFrame) -> dict[str, list[float]]:
     return out
 
 
+def _fitted(config: SegmentConfig, t: np.ndarray) -> SegmentConfig:
+    """A fixed number of change points capped at what fits (a short single skill has room
+    for one cut of 2 s segments, not three): scored as what the method can answer."""
+    if config.n_changes is None:
+        return config
+    rate = 1.0 / float(np.median(np.diff(t)))
+    return replace(config, n_changes=min(config.n_changes, max(0, len(t) // min_size_samples(config.min_size_s, rate) - 1)))
+
+
 def _rows(recording, t, config_name, found) -> list[dict]:
     span = float(t[-1] - t[0]) or 1.0
     method, parameter = config_name
@@ -68,7 +79,7 @@ def segmentation_consistency(catalogue: pd.DataFrame, preprocessed: dict[str, pd
             continue
         t, xyz = table["t"].to_numpy(), table[list(CHANNELS)].to_numpy()
         for name, config in THESIS_METHODS.items():
-            rows += _rows(recording, t, name, segment(t, xyz, config)["change_points_s"])
+            rows += _rows(recording, t, name, segment(t, xyz, _fitted(config, t))["change_points_s"])
     return pd.DataFrame(rows, columns=["recording_id", "task", "demonstrator", "method", "parameter", "n_changes",
                                        "change_point", "t_s", "fraction"])
 
@@ -91,7 +102,7 @@ def segmentation_downsampling(catalogue: pd.DataFrame, trajectories: dict[str, p
                 continue
             for name, config in THESIS_METHODS.items():
                 try:
-                    found = segment(t, xyz, config)["change_points_s"]
+                    found = segment(t, xyz, _fitted(config, t))["change_points_s"]
                 except SegmentError:
                     continue
                 rows += [{**r, "factor": factor, "rate_hz": rate, "samples": len(t)} for r in _rows(recording, t, name, found)]
@@ -112,7 +123,7 @@ def segmentation_accuracy(catalogue: pd.DataFrame, preprocessed: dict[str, pd.Da
             continue
         t, xyz = table["t"].to_numpy(), table[list(CHANNELS)].to_numpy()
         rate = 1.0 / float(np.median(np.diff(t)))
-        found = {name: segment(t, xyz, config)["change_points_s"] for name, config in methods.items()}
+        found = {name: segment(t, xyz, _fitted(config, t))["change_points_s"] for name, config in methods.items()}
         if classify is not None:
             found["online", "growing window"] = [float(t[c]) for c in online_segment(t, xyz, classify)]
         for (method, parameter), predicted in found.items():

@@ -177,7 +177,10 @@ def choose_n_changes(costs: np.ndarray) -> int:
 
 def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfig()) -> dict:
     """Change points of one preprocessed demonstration (t s on a uniform grid, xyz (n, 3)):
-    {change_points (samples), change_points_s, method, parameters used}."""
+    {change_points (samples), change_points_s, method, parameters used}. "pelt" with a
+    penalty: PELT; "pelt" without one: the optimal segmentation (KernelCPD's dynamic
+    programme) with ``n_changes`` change points, or the elbow's count; "binseg": binary
+    segmentation with ``n_changes``, or the elbow's count."""
     if config.method not in ("pelt", "binseg"):
         raise SegmentError(f"method must be 'pelt' or 'binseg', not {config.method!r}")
     if len(t) < 2:
@@ -195,7 +198,10 @@ def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfi
         changes = pelt(signal, config.penalty_s * rate, min_size, gamma)
         used["penalty_s"] = config.penalty_s
     else:
-        n_changes = config.n_changes
+        n_changes, fits = config.n_changes, len(signal) // min_size - 1
+        if n_changes is not None and not 0 <= n_changes <= fits:
+            raise SegmentError(f"{n_changes} change points do not fit in {len(signal)} samples "
+                               f"with segments of at least {min_size} (at most {fits})")
         if n_changes is None:
             n_changes = choose_n_changes(optimal_costs(signal, config.max_changes, min_size, gamma))
             used["n_changes_chosen"] = n_changes

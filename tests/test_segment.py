@@ -79,6 +79,8 @@ def test_short_idle_and_broken_demonstrations_get_clear_answers():
         segment(np.arange(1000) / 100.0, bad)
     with pytest.raises(SegmentError, match="nothing to segment"):
         segment(np.zeros(1), np.zeros((1, 3)))
+    with pytest.raises(SegmentError, match="9 change points do not fit in 1000 samples"):
+        segment(np.arange(1000) / 100.0, xyz.repeat(7, axis=0)[:1000], SegmentConfig(method="binseg", n_changes=9))
     with pytest.raises(SegmentError, match="method must be"):
         segment(np.arange(1000) / 100.0, xyz.repeat(7, axis=0)[:1000], SegmentConfig(method="window"))
 
