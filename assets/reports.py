@@ -15,12 +15,15 @@ fan_in = dict(metadata={"allow_missing_partitions": True})
 report = dict(key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=after_upstream)
 
 
+def report_out(description: str) -> dg.AssetOut:
+    """One Parquet report of a multi-asset, under reports/."""
+    return dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=after_upstream, description=description)
+
+
 @dg.multi_asset(
     outs={
-        "classification": dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=after_upstream,
-                                      description="one row per held-out demonstration: truth, prediction, novelty"),
-        "downsampling_sweep": dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=after_upstream,
-                                          description="accuracy as the test downsampling factor grows"),
+        "classification": report_out("one row per held-out demonstration: truth, prediction, novelty"),
+        "downsampling_sweep": report_out("accuracy as the test downsampling factor grows"),
     },
     ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in), "trajectories": dg.AssetIn(**fan_in)},
     group_name="reports",
@@ -72,12 +75,9 @@ def rocket_variants_report(context: dg.AssetExecutionContext, raw_recordings: pd
 
 @dg.multi_asset(
     outs={
-        "segmentation_consistency": dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=after_upstream,
-                                                description="change points of every task demonstration per method (the thesis' tables)"),
-        "segmentation_downsampling": dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=after_upstream,
-                                                 description="the same change points at x10, x50, x100 downsampling"),
-        "segmentation_accuracy": dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=after_upstream,
-                                             description="each method against the simulator's true boundaries"),
+        "segmentation_consistency": report_out("change points of every task demonstration per method (the thesis' tables)"),
+        "segmentation_downsampling": report_out("the same change points at x10, x50, x100 downsampling"),
+        "segmentation_accuracy": report_out("each method against the simulator's true boundaries"),
     },
     ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in), "trajectories": dg.AssetIn(**fan_in)},
     deps=["novelty_detector"],

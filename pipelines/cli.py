@@ -103,7 +103,10 @@ def cmd_import(args) -> int:
     return 0 if result.imported or not result.rejected else 1
 
 
-def cmd_classify(args) -> int:
+def _answer_each_demonstration(args, answer, show) -> int:
+    """The current model's ``answer(recognizer, t, xyz) -> dict`` for every demonstration in
+    ``args.file``: as one JSON list, or a few lines each by ``show(answer)``; a demonstration
+    that cannot be answered is an error line, the others go on."""
     from skillbank.recognition import load_recognizer
     from skillbank.recordings.ingest import read_demonstrations
 
@@ -113,7 +116,7 @@ def cmd_classify(args) -> int:
     answers = []
     for demo_id, t, xyz in demos:
         try:
-            answers.append({"demo_id": demo_id, **recognizer.classify(t, xyz)})
+            answers.append({"demo_id": demo_id, **answer(recognizer, t, xyz)})
         except SkillbankError as exc:
             errors.append(f"{args.file} [{demo_id}]: {exc}")
     for line in errors:
@@ -122,45 +125,39 @@ def cmd_classify(args) -> int:
         _print_json(answers)
     else:
         for a in answers:
-            ranked = sorted(a["scores"].items(), key=lambda kv: -kv[1])[:3]
-            flag = "NEW (in no skill of the library)" if a["novel"] else "known"
-            print(f"{a['demo_id']}: {a['skill']}  [{', '.join(f'{k} {v:+.2f}' for k, v in ranked)}]  novelty {a['novelty_score']:.2f}: {flag}")
+            show(a)
         print(f"(model {recognizer.version} in {home.models})")
     return 0 if answers else 1
+
+
+def cmd_classify(args) -> int:
+    def show(a):
+        ranked = sorted(a["scores"].items(), key=lambda kv: -kv[1])[:3]
+        flag = "NEW (in no skill of the library)" if a["novel"] else "known"
+        print(f"{a['demo_id']}: {a['skill']}  [{', '.join(f'{k} {v:+.2f}' for k, v in ranked)}]  novelty {a['novelty_score']:.2f}: {flag}")
+
+    return _answer_each_demonstration(args, lambda recognizer, t, xyz: recognizer.classify(t, xyz), show)
 
 
 def cmd_segment(args) -> int:
-    from skillbank.recognition import load_recognizer
-    from skillbank.recordings.ingest import read_demonstrations
     from skillbank.segment import SegmentConfig
 
-    home = Home.from_env()
-    recognizer = load_recognizer(home.models)
     config = SegmentConfig(method=args.method, n_changes=args.n_changes,
                            penalty_s=None if args.n_changes is not None else args.penalty)
-    demos, errors = read_demonstrations(args.file)
-    answers = []
-    for demo_id, t, xyz in demos:
-        try:
-            found = recognizer.segment(t, xyz, config)
-        except SkillbankError as exc:
-            errors.append(f"{args.file} [{demo_id}]: {exc}")
-            continue
-        answers.append({"demo_id": demo_id, "change_points_s": found["change_points_s"], "segments": found["segments"],
-                        "method": found["method"], "penalty_s": found.get("penalty_s"), "n_changes": found.get("n_changes")})
-    for line in errors:
-        print(f"error: {line}", file=sys.stderr)
-    if args.json:
-        _print_json(answers)
-    else:
-        for a in answers:
-            cuts = ", ".join(f"{c:.2f} s" for c in a["change_points_s"])
-            print(f"{a['demo_id']}: " + (f"change points at {cuts}" if cuts else "no change point") + f" ({a['method']})")
-            for s in a["segments"]:
-                flag = "NEW" if s["novel"] else "known"
-                print(f"  {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} novelty {s['novelty_score']:.2f}: {flag}")
-        print(f"(model {recognizer.version} in {home.models})")
-    return 0 if answers else 1
+
+    def answer(recognizer, t, xyz):
+        found = recognizer.segment(t, xyz, config)
+        return {"change_points_s": found["change_points_s"], "segments": found["segments"], "method": found["method"],
+                "penalty_s": found.get("penalty_s"), "n_changes": found.get("n_changes")}
+
+    def show(a):
+        cuts = ", ".join(f"{c:.2f} s" for c in a["change_points_s"])
+        print(f"{a['demo_id']}: " + (f"change points at {cuts}" if cuts else "no change point") + f" ({a['method']})")
+        for s in a["segments"]:
+            flag = "NEW" if s["novel"] else "known"
+            print(f"  {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} novelty {s['novelty_score']:.2f}: {flag}")
+
+    return _answer_each_demonstration(args, answer, show)
 
 
 def cmd_ui(args) -> int:
