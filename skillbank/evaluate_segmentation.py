@@ -8,9 +8,14 @@ consistency   change points of every task demonstration, per method and paramete
 downsampling  the same as the rate falls: x10, x50, x100 from 1 kHz
 accuracy      against the true boundaries: count right, precision / recall / F1 of the
               boundaries within a tolerance, the mean absolute error of those found (s and
-              samples), for each method, the automatic count and the online baseline
+              samples), for each method, the automatic count, skillbank's default (PELT
+              with same-skill neighbours merged, which needs a classifier) and the online
+              baseline
+segment classification  every segment of every method (and of the true boundaries)
+              recognised by the classifier, against the skill that covers most of it
 Inputs: the catalogue, preprocessed (100 Hz) or full-rate trajectory tables by recording,
-and the true boundaries from the recordings' ground truth.
+the true boundaries from the recordings' ground truth, and a ``Recognizer`` where the
+classifier takes part.
 """
 
 from __future__ import annotations
@@ -24,13 +29,17 @@ from skillbank.library import CHANNELS
 from skillbank.preprocess import PreprocessConfig, PreprocessError, preprocess
 from skillbank.segment import SegmentConfig, SegmentError, min_size_samples, online_segment, score_boundaries, segment
 
-THESIS_METHODS = {
-    ("pelt", "penalty 1.0 s"): SegmentConfig(penalty_s=1.0),
-    ("pelt", "penalty 1.4 s"): SegmentConfig(penalty_s=1.4),
-    ("binseg", "2 changes"): SegmentConfig(method="binseg", n_changes=2),
-    ("binseg", "3 changes"): SegmentConfig(method="binseg", n_changes=3),
+THESIS_METHODS = {  # the kernel cost alone, as the thesis ran it
+    ("pelt", "penalty 1.0 s"): SegmentConfig(penalty_s=1.0, merge_same_skill=False),
+    ("pelt", "penalty 1.4 s"): SegmentConfig(penalty_s=1.4, merge_same_skill=False),
+    ("binseg", "2 changes"): SegmentConfig(method="binseg", n_changes=2, merge_same_skill=False),
+    ("binseg", "3 changes"): SegmentConfig(method="binseg", n_changes=3, merge_same_skill=False),
 }
-AUTOMATIC = {("binseg", "elbow"): SegmentConfig(method="binseg", n_changes=None)}
+AUTOMATIC = {
+    ("binseg", "elbow"): SegmentConfig(method="binseg", n_changes=None, merge_same_skill=False),
+    ("pelt", f"penalty {SegmentConfig().penalty_s} s"): replace(SegmentConfig(), merge_same_skill=False),
+}
+DEFAULT = ("pelt", f"penalty {SegmentConfig().penalty_s} s, same skill merged (default)")
 TOLERANCE_S = 1.0
 
 
@@ -110,26 +119,67 @@ def segmentation_downsampling(catalogue: pd.DataFrame, trajectories: dict[str, p
                                        "change_point", "t_s", "fraction", "factor", "rate_hz", "samples"])
 
 
-def segmentation_accuracy(catalogue: pd.DataFrame, preprocessed: dict[str, pd.DataFrame], truth: dict[str, list[float]],
-                          classify=None, tolerance_s: float = TOLERANCE_S) -> pd.DataFrame:
-    """One row per demonstration with a known truth (tasks and single skills: a single skill
-    should not be cut) and method: counts, precision, recall, F1, errors. ``classify``
-    ((n, 3) piece -> (skill, novel)) adds the online baseline."""
+def segmentations(catalogue: pd.DataFrame, preprocessed: dict[str, pd.DataFrame], truth: dict[str, list[float]],
+                  recognizer=None) -> list[dict]:
+    """For every demonstration with a known truth (tasks, and single skills, which should not
+    be cut): the change points (samples) of every method; with a ``recognizer`` also
+    skillbank's default and the online baseline."""
     methods = {**THESIS_METHODS, **AUTOMATIC}
-    rows = []
+    out = []
     for recording in catalogue.sort_values("recording_id").itertuples():
         table = preprocessed.get(recording.recording_id)
         if recording.recording_id not in truth or table is None or len(table) < 2:
             continue
         t, xyz = table["t"].to_numpy(), table[list(CHANNELS)].to_numpy()
+        found = {name: segment(t, xyz, _fitted(config, t))["change_points"] for name, config in methods.items()}
+        if recognizer is not None:
+            found[DEFAULT] = recognizer.segment_preprocessed(t, xyz)["change_points"]
+            found["online", "growing window"] = online_segment(t, xyz, lambda piece: _skill_and_flag(recognizer, piece))
+        out.append({"recording": recording, "t": t, "xyz": xyz, "found": found, "truth_s": truth[recording.recording_id],
+                    "truth": np.searchsorted(t, truth[recording.recording_id]).tolist()})
+    return out
+
+
+def _skill_and_flag(recognizer, piece) -> tuple[str, bool]:
+    answer = recognizer.classify_preprocessed(piece)
+    return answer["skill"], answer["novel"]
+
+
+def segmentation_accuracy(runs: list[dict], tolerance_s: float = TOLERANCE_S) -> pd.DataFrame:
+    """One row per demonstration and method of ``segmentations``: counts, precision, recall,
+    F1, errors against the true boundaries (s)."""
+    rows = []
+    for run in runs:
+        recording, t = run["recording"], run["t"]
         rate = 1.0 / float(np.median(np.diff(t)))
-        found = {name: segment(t, xyz, _fitted(config, t))["change_points_s"] for name, config in methods.items()}
-        if classify is not None:
-            found["online", "growing window"] = [float(t[c]) for c in online_segment(t, xyz, classify)]
-        for (method, parameter), predicted in found.items():
-            score = score_boundaries(predicted, truth[recording.recording_id], tolerance_s)
+        for (method, parameter), changes in run["found"].items():
+            predicted = [float(t[c]) for c in changes]
+            score = score_boundaries(predicted, run["truth_s"], tolerance_s)
             rows.append({"recording_id": recording.recording_id, "kind": recording.kind, "label": recording.label,
                          "demonstrator": recording.demonstrator, "method": method, "parameter": parameter,
-                         "change_points_s": predicted, "true_change_points_s": truth[recording.recording_id],
+                         "change_points_s": predicted, "true_change_points_s": run["truth_s"],
                          **score, "mean_abs_error_samples": score["mean_abs_error_s"] * rate, "tolerance_s": tolerance_s})
+    return pd.DataFrame(rows)
+
+
+def segment_classification(runs: list[dict], recognizer) -> pd.DataFrame:
+    """One row per segment of every method of ``segmentations`` and of the true boundaries:
+    its span, the true skill (of the catalogue's ``skill_sequence``, the one that covers most
+    of the segment), the recognised skill and its novelty score."""
+    rows = []
+    for run in runs:
+        recording, t, xyz = run["recording"], run["t"], run["xyz"]
+        true_bounds = [0, *run["truth"], len(t)]
+        for (method, parameter), changes in {("truth", "true boundaries"): run["truth"], **run["found"]}.items():
+            bounds = [0, *changes, len(t)]
+            spans = [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b - a >= 2]  # a true skill may be trimmed away
+            answers = recognizer.classify_pieces(xyz, spans)
+            for i, ((a, b), answer) in enumerate(zip(spans, answers)):
+                overlap = [max(0, min(b, tb) - max(a, ta)) for ta, tb in zip(true_bounds[:-1], true_bounds[1:])]
+                skill = str(list(recording.skill_sequence)[int(np.argmax(overlap))])
+                rows.append({"recording_id": recording.recording_id, "kind": recording.kind, "label": recording.label,
+                             "demonstrator": recording.demonstrator, "method": method, "parameter": parameter, "segment": i,
+                             "start_s": float(t[a]), "end_s": float(t[b - 1]), "skill": skill, "predicted": answer["skill"],
+                             "correct": answer["skill"] == skill, "novelty_score": answer["novelty_score"],
+                             "flagged_new": answer["novel"]})
     return pd.DataFrame(rows)

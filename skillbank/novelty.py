@@ -10,6 +10,9 @@ skills score ~1.00-1.03), while 1.2 flags 2 of 44 non-expert demonstrations of k
 skills.
 ``n_neighbors`` defaults to the number of samples of the smallest skill, so a skill's own
 cloud is the neighbourhood against which density is compared.
+``columns`` (a mask over the features it is given) lets LOF see fewer features than the
+classifier: density estimates need few dimensions, recognising a skill in a segment cut
+from a flowing task is helped by more (see RecognitionConfig.novelty_trade_off).
 """
 
 from __future__ import annotations
@@ -21,23 +24,28 @@ from sklearn.utils.validation import check_is_fitted
 
 
 class NoveltyDetector(BaseEstimator):
-    def __init__(self, n_neighbors=None, threshold=1.2):
+    def __init__(self, n_neighbors=None, threshold=1.2, columns=None):
         self.n_neighbors = n_neighbors
         self.threshold = threshold
+        self.columns = columns
+
+    def _seen(self, features) -> np.ndarray:
+        features = np.asarray(features, dtype=np.float64)
+        return features if self.columns is None else features[:, np.asarray(self.columns, dtype=bool)]
 
     def fit(self, features, y):
-        features = np.asarray(features, dtype=np.float64)
+        self.training_features_ = np.asarray(features, dtype=np.float64)
+        features = self._seen(features)
         _, counts = np.unique(np.asarray(y), return_counts=True)
         self.n_neighbors_ = int(self.n_neighbors or counts.min())
         self.n_neighbors_ = max(1, min(self.n_neighbors_, len(features) - 1))
         self.lof_ = LocalOutlierFactor(n_neighbors=self.n_neighbors_, novelty=True, metric="euclidean").fit(features)
-        self.training_features_ = features
         return self
 
     def score(self, features) -> np.ndarray:
         """Local outlier factor of each row (~1: like the library; larger: unlike it)."""
         check_is_fitted(self, "lof_")
-        return -self.lof_.score_samples(np.asarray(features, dtype=np.float64))
+        return -self.lof_.score_samples(self._seen(features))
 
     def is_novel(self, features) -> np.ndarray:
         return self.score(features) > self.threshold

@@ -99,6 +99,35 @@ def confusion_figure(truth, predicted, title: str) -> bytes:
     return png
 
 
+def segmentation_figure(t: np.ndarray, xyz: np.ndarray, change_points_s: list[float], segments: list[dict], title: str) -> bytes:
+    """TCP position over time (x, y, z in mm about their means), the change points as dashed
+    lines, each segment's recognised skill above it (red when flagged new)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 3.0))
+    centred = 1000.0 * (np.asarray(xyz) - np.mean(xyz, axis=0))
+    for i, name in enumerate("xyz"):
+        ax.plot(t, centred[:, i], lw=1.1, label=name)
+    for c in change_points_s:
+        ax.axvline(c, color="black", ls="--", lw=1.0)
+    top = ax.get_ylim()[1]
+    for s in segments:
+        ax.text((s["start_s"] + s["end_s"]) / 2, top, s["skill"] + (" (new?)" if s["novel"] else ""), ha="center", va="bottom",
+                fontsize=8, color="crimson" if s["novel"] else "black")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("TCP position - mean [mm]")
+    ax.set_title(title, fontsize=9, pad=14)
+    ax.legend(fontsize=7, loc="lower right", ncol=3)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    png = _png(fig)
+    plt.close(fig)
+    return png
+
+
 def markdown_image(png: bytes, alt: str) -> str:
     return f"![{alt}](data:image/png;base64,{base64.b64encode(png).decode()})"
 

@@ -21,9 +21,10 @@ from skillbank.model_store import load_model, make_current, save_model
 from skillbank.novelty import NoveltyDetector
 from skillbank.preprocess import PreprocessConfig, preprocess
 from skillbank.rocket.detach import DetachRocketClassifier
-from skillbank.segment import SegmentConfig, segment
+from skillbank.segment import SegmentConfig, merge_same_skill, refine_by_score, segment
 
 CLASSIFIER, DETECTOR = "skill_classifier", "novelty_detector"
+REFINE_STEP_S = 0.1  # candidate positions of a refined change point, s apart
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,8 @@ class RecognitionConfig:
     transform: str = "minirocket"
     num_kernels: int = 10000
     drop_fraction: float = 0.05  # SFD: fraction of active features detached per step
-    trade_off: float = 0.1  # SFD: the step maximises accuracy + trade_off * fraction detached
+    trade_off: float = 0.02  # SFD: the classifier's step maximises accuracy + trade_off * fraction detached
+    novelty_trade_off: float = 0.1  # the (later) step whose features LOF sees: Detach-ROCKET's default (README: why two)
     random_state: int = 0
     n_jobs: int = 2  # numba threads of the transform
     novelty_threshold: float = 1.2  # a local outlier factor above this is new (see novelty.py)
@@ -57,8 +59,16 @@ def fit_classifier(training: pd.DataFrame, config: RecognitionConfig) -> DetachR
     return clf.fit(panel(training), training["skill"].to_numpy(), groups=training["template_id"].to_numpy())
 
 
+def novelty_columns(clf: DetachRocketClassifier, config: RecognitionConfig) -> np.ndarray:
+    """Which of the classifier's kept features LOF sees: those still active at the SFD step
+    ``novelty_trade_off`` would choose (never an earlier step than the classifier's)."""
+    trade_off = config.novelty_trade_off if clf.trade_off_ else 0.0  # as the classifier's (see DetachRocketClassifier.fit)
+    step = max(clf.sfd_.selected, clf.sfd_.step_for(trade_off))
+    return clf.sfd_.mask(step)[clf.feature_mask_]
+
+
 def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: RecognitionConfig) -> NoveltyDetector:
-    return NoveltyDetector(config.n_neighbors or None, config.novelty_threshold).fit(
+    return NoveltyDetector(config.n_neighbors or None, config.novelty_threshold, novelty_columns(clf, config)).fit(
         clf.kept_features(panel(training)), training["skill"].to_numpy()
     )
 
@@ -76,7 +86,8 @@ def load_classifier(models: Path, version: str | None = None) -> tuple[DetachRoc
 def save_novelty(models: Path, version: str, novelty: NoveltyDetector) -> Path:
     """The detector of the classifier ``version``; then both become the current models
     together, so `classify` never finds one without the other."""
-    path = save_model(models, DETECTOR, version, {"training_features": novelty.training_features_},
+    path = save_model(models, DETECTOR, version, {"training_features": novelty.training_features_,
+                                                  "columns": np.asarray(novelty.columns, dtype=bool)},
                       {"n_neighbors": novelty.n_neighbors_, "threshold": novelty.threshold}, current=False)
     make_current(models, CLASSIFIER, version)
     make_current(models, DETECTOR, version)
@@ -114,18 +125,40 @@ class Recognizer:
         """A piece already preprocessed (n, 3), a segment for instance."""
         return self.classify_series([self._library_series(series)])[0]
 
+    def classify_pieces(self, series: np.ndarray, spans) -> list[dict]:
+        """The pieces ``series[a:b]`` of one preprocessed demonstration, in one batch."""
+        return self.classify_series([self._library_series(series[a:b]) for a, b in spans])
+
     def segment(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfig()) -> dict:
         """One demonstration at any rate cut into skills: the change points (s, on the
         recording's clock), how they were found, and per segment its span, skill, scores
         and novelty."""
         grid, series = preprocess(t, xyz, self.preprocess)
-        found = segment(grid, series, config)
-        bounds = [0, *found["change_points"], len(grid)]
+        return self.segment_preprocessed(grid, series, config)
+
+    def segment_preprocessed(self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig = SegmentConfig()) -> dict:
+        """The same for a demonstration already preprocessed (t s, positions (n, 3))."""
+        found = {**segment(grid, series, config), "merged": 0}
+        changes = found["change_points"]
+        if config.merge_same_skill and changes:
+            changes = merge_same_skill(changes, len(grid), lambda a, b: self.classify_preprocessed(series[a:b])["skill"])
+            found["merged"] = len(found["change_points"]) - len(changes)
+        if config.refine_s > 0 and changes:
+            rate = found["rate_hz"]
+            changes = refine_by_score(changes, len(grid), found["min_size"], int(round(config.refine_s * rate)),
+                                      max(1, int(round(REFINE_STEP_S * rate))), lambda spans: self._best_scores(series, spans))
+        found.update(change_points=changes, change_points_s=[round(float(grid[c]), 6) for c in changes])
+        bounds = [0, *changes, len(grid)]
         spans = list(zip(bounds[:-1], bounds[1:]))
-        answers = self.classify_series([self._library_series(series[a:b]) for a, b in spans])
+        answers = self.classify_pieces(series, spans)
         segments = [{"start_s": round(float(grid[a]), 6), "end_s": round(float(grid[min(b, len(grid) - 1)]), 6), **answer}
                     for (a, b), answer in zip(spans, answers)]
         return {**found, "segments": segments}
+
+    def _best_scores(self, series: np.ndarray, spans) -> np.ndarray:
+        """The best decision score of each (a, b) piece of ``series``, in one batch."""
+        X = np.stack([self._library_series(series[a:b]).T for a, b in spans])
+        return self.classifier.decision_from_kept(self.classifier.kept_features(X)).max(axis=1)
 
     def _library_series(self, series: np.ndarray) -> np.ndarray:
         table = pd.DataFrame({"x": series[:, 0], "y": series[:, 1], "z": series[:, 2]})
@@ -136,7 +169,8 @@ def load_recognizer(models: Path, version: str | None = None) -> Recognizer:
     clf, manifest = load_classifier(models, version)
     params = manifest["params"]
     novelty_arrays, novelty_manifest = load_model(models, DETECTOR, manifest["version"])
-    novelty = NoveltyDetector(novelty_manifest["params"]["n_neighbors"], novelty_manifest["params"]["threshold"])
+    novelty = NoveltyDetector(novelty_manifest["params"]["n_neighbors"], novelty_manifest["params"]["threshold"],
+                              novelty_arrays["columns"].astype(bool))
     # LOF is refitted on the stored features: deterministic, and no estimator is unpickled
     novelty.fit(novelty_arrays["training_features"], np.zeros(len(novelty_arrays["training_features"])))
     return Recognizer(clf, novelty, int(params["length"]), params["alignment"], PreprocessConfig(), manifest["version"])

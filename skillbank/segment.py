@@ -18,6 +18,13 @@ binseg   binary segmentation for a given number of change points: ruptures' Bins
          rule (split the segment whose best split gains most, until there are n), with
          every segment cost from a 2-D prefix sum of the kernel matrix: O(n) a split
          instead of ruptures' O(n^3); tested to give ruptures' change points.
+merge_same_skill  with a classifier (``skillbank.recognition``): neighbours it names as
+         the same skill become one segment. The kernel cost cuts a long line or a circle
+         (its halves lie in different places); the classifier does not see two skills there.
+refine_by_score  then each change point moves, within ``refine_s``, to where the two
+         segments it separates are each recognised most surely (the sum of their best
+         decision scores): the kernel cost finds that a change happened, the classifier
+         knows better where one skill ends, since the motion flows from one into the next.
 choose_n_changes  the automatic count: the elbow of the optimal cost against the number of
          change points (the point furthest below the chord from 0 to ``max_changes``).
 Change points are sample indices into the signal (each starts a segment), ascending.
@@ -41,7 +48,9 @@ class SegmentError(SkillbankError):
 @dataclass(frozen=True)
 class SegmentConfig:
     method: str = "pelt"  # "pelt" (penalty) or "binseg" (number of change points)
-    penalty_s: float | None = 1.4  # PELT penalty, s (see above); None: the count from choose_n_changes
+    penalty_s: float | None = 1.8  # PELT penalty, s (see above; chosen on the default plan, README); None: choose_n_changes
+    merge_same_skill: bool = True  # where a classifier names the segments (see merge_same_skill)
+    refine_s: float = 1.0  # where a classifier names them, change points move up to this far (see refine_by_score); 0: not
     n_changes: int | None = None  # binseg; None: choose_n_changes
     min_size_s: float = 2.0  # shortest segment, s (the thesis: 200 samples at 100 Hz)
     max_changes: int = 8  # the automatic count looks no further
@@ -217,6 +226,39 @@ def _optimal(signal, n_changes, min_size, gamma) -> list[int]:
     if n_changes == 0:
         return []
     return rpt.KernelCPD(kernel="rbf", min_size=min_size, params={"gamma": gamma}).fit(signal).predict(n_bkps=n_changes)[:-1]
+
+
+def merge_same_skill(changes: list[int], n: int, skill_of) -> list[int]:
+    """Drop the change point between two neighbouring segments ``skill_of(a, b)`` names
+    alike, leftmost first, naming the merged segment afresh each time, until no two
+    neighbours share a skill."""
+    bounds = [0, *changes, n]
+    skills = [skill_of(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+    i = 0
+    while i < len(skills) - 1:
+        if skills[i] == skills[i + 1]:
+            del bounds[i + 1]
+            skills[i: i + 2] = [skill_of(bounds[i], bounds[i + 1])]
+            i = max(0, i - 1)  # the merged segment may now match its left neighbour
+        else:
+            i += 1
+    return bounds[1:-1]
+
+
+def refine_by_score(changes: list[int], n: int, min_size: int, reach: int, step: int, best_scores) -> list[int]:
+    """Each change point in turn (left to right) moved to the candidate within ``reach``
+    samples (every ``step``) that maximises the summed ``best_scores`` of its two segments,
+    the nearest of equals; ``best_scores(spans)`` gives one score per (a, b) span.
+    Segments keep ``min_size``."""
+    changes = list(changes)
+    for i, c in enumerate(changes):
+        a, b = changes[i - 1] if i else 0, changes[i + 1] if i + 1 < len(changes) else n
+        candidates = sorted((x for x in range(c - reach, c + reach + 1, step) if x - a >= min_size and b - x >= min_size),
+                            key=lambda x: abs(x - c))  # argmax takes the first of equals: the nearest
+        if candidates:
+            scores = np.asarray(best_scores([(a, x) for x in candidates] + [(x, b) for x in candidates]))
+            changes[i] = candidates[int(np.argmax(scores[: len(candidates)] + scores[len(candidates):]))]
+    return changes
 
 
 def score_boundaries(predicted_s, truth_s, tolerance_s: float = 1.0) -> dict:

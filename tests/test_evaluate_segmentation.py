@@ -5,7 +5,8 @@ import pandas as pd
 import pytest
 
 from skillbank.evaluate_segmentation import (
-    segmentation_accuracy, segmentation_consistency, segmentation_downsampling, true_boundaries,
+    DEFAULT, segment_classification, segmentation_accuracy, segmentation_consistency, segmentation_downsampling,
+    segmentations, true_boundaries,
 )
 from skillbank.preprocess import preprocess
 from skillbank.recordings.ingest import read_demonstrations
@@ -15,7 +16,8 @@ from skillbank.recordings.ingest import read_demonstrations
 def session(small_session):
     _, specs, results = small_session
     catalogue = pd.DataFrame([{"recording_id": s.recording_id, "kind": s.kind, "label": s.label, "role": s.role,
-                               "demonstrator": s.demonstrator, "path": str(r.path)} for s, r in zip(specs, results)])
+                               "demonstrator": s.demonstrator, "path": str(r.path), "skill_sequence": [name for name, _ in s.sequence]}
+                              for s, r in zip(specs, results)])
     trajectories, preprocessed = {}, {}
     for s, r in zip(specs, results):
         ((_, t, xyz),), _ = read_demonstrations(r.path)
@@ -44,19 +46,39 @@ def test_truth_and_the_thesis_tables(session):
     assert (fractions.max(axis=1) - fractions.min(axis=1)).max() < 0.1  # the cuts stay where they were
 
 
+class OneSkill:
+    """A stand-in recogniser that calls everything "one": the methods that ask it run."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def classify_preprocessed(self, piece):
+        self.calls += 1
+        return {"skill": "one", "novel": False, "novelty_score": 1.0}
+
+    def classify_pieces(self, series, spans):
+        return [self.classify_preprocessed(series[a:b]) for a, b in spans]
+
+    def segment_preprocessed(self, t, xyz):
+        return {"change_points": []}  # everything is one skill: never cut
+
+
 def test_accuracy_scores_every_method_against_the_truth(session):
     catalogue, _, preprocessed = session
     truth = true_boundaries(catalogue)
-    calls = []
-
-    def classify(window):  # a stand-in classifier: the online baseline runs and asks it
-        calls.append(len(window))
-        return "one", False
-
-    table = segmentation_accuracy(catalogue, preprocessed, truth, classify)
-    assert len(table) == len(catalogue) * 6 and calls
+    recognizer = OneSkill()
+    runs = segmentations(catalogue, preprocessed, truth, recognizer)
+    table = segmentation_accuracy(runs)
+    assert len(table) == len(catalogue) * 8 and recognizer.calls
     task = table[(table["kind"] == "task") & (table["method"] == "binseg") & (table["parameter"] == "2 changes")].iloc[0]
     assert task["count_right"] and task["matched"] >= 1 and task["mean_abs_error_s"] < 1.0
     assert np.isclose(task["mean_abs_error_samples"], 100 * task["mean_abs_error_s"])
-    online = table[table["method"] == "online"]
-    assert (online["predicted"] == 0).all()  # a classifier that always says "one" never cuts
+    for method in (("online", "growing window"), DEFAULT):  # a classifier that always says "one" never cuts
+        assert (table.loc[(table["method"] == method[0]) & (table["parameter"] == method[1]), "predicted"] == 0).all()
+
+    segments = segment_classification(runs, recognizer)
+    truth_rows = segments[segments["method"] == "truth"]
+    assert list(truth_rows.loc[truth_rows["kind"] == "task", "skill"]) == ["line_px", "updown_z", "circle_ccw"]
+    assert not segments.loc[segments["skill"] != "one", "correct"].any()
+    binseg = segments[(segments["kind"] == "task") & (segments["parameter"] == "2 changes")]
+    assert list(binseg["skill"]) == ["line_px", "updown_z", "circle_ccw"]  # each cut near a true boundary: its skill

@@ -64,7 +64,7 @@ def test_segment_works_in_seconds_at_any_rate_and_length():
             assert out["change_points_s"] == pytest.approx(expected, abs=0.06)
             assert out["min_size"] == 100 // step
     longer, truth = _piecewise(7, lengths=(300, 400, 300, 350, 250))  # more of the same: the same penalty still cuts
-    assert segment(np.arange(len(longer)) / 100.0, longer, SegmentConfig(min_size_s=1.0))["change_points"] == truth
+    assert segment(np.arange(len(longer)) / 100.0, longer, SegmentConfig(min_size_s=1.0, penalty_s=1.4))["change_points"] == truth
 
 
 def test_short_idle_and_broken_demonstrations_get_clear_answers():
@@ -113,3 +113,27 @@ def test_the_online_baseline_cuts_where_the_answer_changes():
     changes = online_segment(t, xyz, classify, min_size_s=1.0, step_s=0.5)
     assert changes == [400, 900]  # each a whole step before the answer changed
     assert online_segment(t[:300], xyz[:300], classify, min_size_s=1.0) == []  # one skill: no cut
+
+
+def test_neighbours_named_alike_become_one_segment():
+    from skillbank.segment import merge_same_skill
+
+    names = {(0, 100): "a", (100, 200): "a", (0, 200): "a", (200, 300): "b", (300, 400): "b", (200, 400): "b",
+             (400, 500): "a", (0, 400): "x"}
+    assert merge_same_skill([100, 200, 300, 400], 500, lambda a, b: names[a, b]) == [200, 400]
+    # a merged segment is named afresh: here the pair is "c", its left neighbour too, so all three join
+    names = {(0, 10): "c", (10, 20): "a", (20, 30): "a", (10, 30): "c", (0, 30): "c"}
+    assert merge_same_skill([10, 20], 30, lambda a, b: names[a, b]) == []
+    assert merge_same_skill([], 30, lambda a, b: "c") == []
+
+
+def test_refinement_moves_a_change_point_to_where_both_sides_score_best():
+    from skillbank.segment import refine_by_score
+
+    def best_scores(spans):  # a segment that crosses the true boundary (230) is recognised worse
+        return [-1.0 if a < 230 < b else 0.0 for a, b in spans]
+
+    assert refine_by_score([200], 500, 50, reach=50, step=10, best_scores=best_scores) == [230]
+    assert refine_by_score([200], 500, 50, reach=20, step=10, best_scores=best_scores) == [200]  # out of reach: stays
+    assert refine_by_score([200, 300], 500, 50, reach=50, step=10, best_scores=best_scores) == [230, 300]
+    assert refine_by_score([200, 270], 500, 50, reach=50, step=10, best_scores=best_scores) == [200, 270]  # 230 leaves < 50

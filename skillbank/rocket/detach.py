@@ -154,7 +154,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         arrays.update(
             classes=np.asarray(self.classes_).astype(str), feature_mask=self.feature_mask_, mean=self.mean_, scale=self.scale_,
             coef=self.coef_, intercept=self.intercept_, sfd_n_active=self.sfd_.n_active, sfd_accuracy=self.sfd_.accuracy,
-            sfd_drop_step=self.sfd_.drop_step, sfd_selected=np.array(self.sfd_.selected),
+            sfd_drop_step=self.sfd_.drop_step, sfd_selected=np.array(self.sfd_.selected), sfd_trade_off=np.array(self.trade_off_),
         )
         return arrays
 
@@ -169,6 +169,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         model.mean_, model.scale_ = arrays["mean"], arrays["scale"]
         model.coef_, model.intercept_ = arrays["coef"], arrays["intercept"]
         model.sfd_ = SFDResult(arrays["sfd_drop_step"], arrays["sfd_n_active"], arrays["sfd_accuracy"], int(arrays["sfd_selected"]))
+        model.trade_off_ = float(arrays["sfd_trade_off"]) if "sfd_trade_off" in arrays else model.trade_off
         return model
 
     def predict(self, X) -> np.ndarray:

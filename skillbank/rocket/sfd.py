@@ -37,6 +37,10 @@ class SFDResult:
         """The features active when ``step`` (default: the selected one) was evaluated."""
         return self.drop_step >= (self.selected if step is None else step)
 
+    def step_for(self, trade_off: float) -> int:
+        """The step another trade-off would have chosen on the same curve."""
+        return _select(self.accuracy, self.n_active, trade_off)
+
 
 def ridge_targets(y: np.ndarray, n_classes: int) -> np.ndarray:
     """RidgeClassifier's targets: +1 for the class, -1 otherwise (one column when binary)."""
