@@ -4,9 +4,10 @@ import dagster as dg
 import pandas as pd
 from pydantic import Field
 
-from assets.automation import after_upstream
+from assets.automation import retrain
 from assets.partitions import all_partitions
 from assets.resources import SkillbankHome
+from skillbank.annotations import AnnotationFolders, decided_segments
 from skillbank.augment import AugmentConfig, training_table
 from skillbank.io import atomic_write_bytes
 from skillbank.library import ALIGNMENTS, CHANNELS, LibraryConfig, build_library
@@ -41,20 +42,27 @@ def _source(row) -> str:
 
 @dg.asset(
     ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)},
+    deps=["annotation_decisions"],  # read from the decision store: most recordings have none
     group_name="library",
     kinds={"parquet"},
-    automation_condition=after_upstream,
+    automation_condition=retrain,
     check_specs=[
         dg.AssetCheckSpec("templates_finite", asset="skill_library", blocking=True, description="no NaN in any template"),
         dg.AssetCheckSpec("has_templates", asset="skill_library", blocking=True, description="at least one skill with a template"),
     ],
 )
-def skill_library(context: dg.AssetExecutionContext, config: LibraryParams, raw_recordings: pd.DataFrame, preprocessed):
+def skill_library(context: dg.AssetExecutionContext, config: LibraryParams, home: SkillbankHome, raw_recordings: pd.DataFrame,
+                  preprocessed):
     """One row per template: its skill, source and version, and its series resampled to the
-    library's length (list columns x, y, z)."""
+    library's length (list columns x, y, z). Templates are the recordings of role library
+    and every segment a person declared a new skill (source review:<reviewer>)."""
     catalogue = raw_recordings
     chosen = catalogue[(catalogue["role"] == "library") & (catalogue["kind"] == "skill") & (catalogue["label"] != "")]
     templates = [{**row, "source": _source(row)} for row in chosen.to_dict("records")]
+    for decided in decided_segments(AnnotationFolders(home.get().annotations)):
+        templates += [{"recording_id": s.recording_id, "template_id": f"{s.recording_id}#{s.segment}", "label": s.skill,
+                       "source": f"review:{s.reviewer}", "sha256": s.decision_sha256, "start_s": s.start_s, "end_s": s.end_s}
+                      for s in decided[decided["template"]].itertuples()]
     tables = all_partitions(context, "preprocessed", preprocessed)
     library = build_library(templates, tables, LibraryConfig(config.series_length, config.alignment))
     counts = library.groupby("skill").size().to_dict() if len(library) else {}
@@ -76,7 +84,7 @@ def skill_library(context: dg.AssetExecutionContext, config: LibraryParams, raw_
 @dg.asset(
     group_name="library",
     kinds={"parquet"},
-    automation_condition=after_upstream,
+    automation_condition=retrain,
     check_specs=[
         dg.AssetCheckSpec("series_finite", asset="training_set", blocking=True, description="no NaN in any augmented series"),
         dg.AssetCheckSpec("count_per_template", asset="training_set", blocking=True, description="per_template samples of every template"),

@@ -24,7 +24,7 @@ def for_each_recording(context: dg.AssetExecutionContext, fn: Callable[[str], tu
     for key in keys:
         values[key], metadata = fn(key)
         context.add_asset_metadata(metadata, partition_key=key)
-    return values if len(keys) > 1 else values[keys[0]]
+    return batch_output(context, values)
 
 
 def all_partitions(context: dg.AssetExecutionContext, input_name: str, value) -> dict:
@@ -41,3 +41,9 @@ def as_batch(context: dg.AssetExecutionContext, value) -> dict:
     """The {key: value} form of an input or output, whatever the size of the run."""
     keys = context.partition_keys
     return value if len(keys) > 1 else {keys[0]: value}
+
+
+def batch_output(context: dg.AssetExecutionContext, values: dict):
+    """What an output hands the IO manager: {key: value} for a batch, the bare value for one."""
+    keys = context.partition_keys
+    return values if len(keys) > 1 else values[keys[0]]

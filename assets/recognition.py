@@ -8,7 +8,7 @@ import dagster as dg
 import pandas as pd
 from pydantic import Field
 
-from assets.automation import after_upstream
+from assets.automation import retrain
 from assets.resources import SkillbankHome
 from skillbank.io import atomic_write_bytes
 from skillbank.plots import markdown_image, sfd_figure
@@ -30,7 +30,7 @@ class RecognitionParams(dg.Config):
     n_neighbors: int = Field(_D.n_neighbors, description="LOF neighbours; 0: the samples of the smallest skill")
 
 
-@dg.asset(group_name="recognition", kinds={"sklearn"}, automation_condition=after_upstream, pool="cpu_heavy")
+@dg.asset(group_name="recognition", kinds={"sklearn"}, automation_condition=retrain, pool="cpu_heavy")
 def skill_classifier(context: dg.AssetExecutionContext, config: RecognitionParams, home: SkillbankHome,
                      training_set: pd.DataFrame, skill_library: pd.DataFrame) -> dg.MaterializeResult:
     """Detach-ROCKET fitted on the training set, stored under models/ by the version of what
@@ -72,7 +72,7 @@ def skill_classifier(context: dg.AssetExecutionContext, config: RecognitionParam
     )
 
 
-@dg.asset(deps=["skill_classifier"], group_name="recognition", kinds={"sklearn"}, automation_condition=after_upstream)
+@dg.asset(deps=["skill_classifier"], group_name="recognition", kinds={"sklearn"}, automation_condition=retrain)
 def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParams, home: SkillbankHome,
                      training_set: pd.DataFrame) -> dg.MaterializeResult:
     """Local Outlier Factor (novelty=True) on the current classifier's kept, standardised

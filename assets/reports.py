@@ -1,10 +1,12 @@
 """Reports for analysts: Parquet under lake/reports/, figures beside them. Each refits its
-own models on the thesis' protocol (see skillbank.evaluate), never the production model."""
+own models on the thesis' protocol (see skillbank.evaluate), never the production model
+(the segmentation reports also score it). They rebuild nightly when something changed,
+with `skillbank run`, or from the UI."""
 
 import dagster as dg
 import pandas as pd
 
-from assets.automation import after_upstream
+from assets.automation import nightly
 from assets.partitions import all_partitions
 from assets.resources import SkillbankHome
 from skillbank.evaluate import classification, downsampling_sweep, novelty_leave_one_out, rocket_variants
@@ -12,12 +14,12 @@ from skillbank.io import atomic_write_bytes
 from skillbank.plots import confusion_figure, markdown_image
 
 fan_in = dict(metadata={"allow_missing_partitions": True})
-report = dict(key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=after_upstream)
+report = dict(key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=nightly)
 
 
 def report_out(description: str) -> dg.AssetOut:
     """One Parquet report of a multi-asset, under reports/."""
-    return dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=after_upstream, description=description)
+    return dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=nightly, description=description)
 
 
 @dg.multi_asset(
@@ -61,7 +63,7 @@ def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, pre
     return table
 
 
-@dg.asset(key=["reports", "rocket_variants"], group_name="reports", kinds={"parquet"}, automation_condition=after_upstream,
+@dg.asset(key=["reports", "rocket_variants"], group_name="reports", kinds={"parquet"}, automation_condition=nightly,
           pool="cpu_heavy", ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
 def rocket_variants_report(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, preprocessed) -> pd.DataFrame:
     """ROCKET, MINIROCKET and MULTIROCKET under Detach-ROCKET on the same training set (both
@@ -78,6 +80,7 @@ def rocket_variants_report(context: dg.AssetExecutionContext, raw_recordings: pd
         "segmentation_consistency": report_out("change points of every task demonstration per method (the thesis' tables)"),
         "segmentation_downsampling": report_out("the same change points at x10, x50, x100 downsampling"),
         "segmentation_accuracy": report_out("each method against the simulator's true boundaries"),
+        "segment_classification": report_out("every segment of every method (and of the true boundaries) recognised"),
     },
     ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in), "trajectories": dg.AssetIn(**fan_in)},
     deps=["novelty_detector"],
@@ -87,9 +90,11 @@ def rocket_variants_report(context: dg.AssetExecutionContext, raw_recordings: pd
 def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome, raw_recordings: pd.DataFrame, preprocessed,
                          trajectories):
     """The thesis' segmentation tables on the task demonstrations, and every method scored
-    against the true boundaries (the online baseline with the current models, if any)."""
+    against the true boundaries; skillbank's default, the online baseline and the segment
+    classification use the current models (trained on the library, as in production)."""
     from skillbank.evaluate_segmentation import (
-        segmentation_accuracy, segmentation_consistency, segmentation_downsampling, true_boundaries,
+        segment_classification, segmentation_accuracy, segmentation_consistency, segmentation_downsampling,
+        segmentations, true_boundaries,
     )
     from skillbank.model_store import ModelError
     from skillbank.recognition import load_recognizer
@@ -101,13 +106,10 @@ def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome,
     yield dg.Output(downsampled, output_name="segmentation_downsampling", metadata={"dagster/row_count": len(downsampled)})
     try:
         recognizer = load_recognizer(home.get().models)
-
-        def classify(piece):
-            answer = recognizer.classify_preprocessed(piece)
-            return answer["skill"], answer["novel"]
     except ModelError:
-        classify = None  # no model yet: the online baseline is left out
-    accuracy = segmentation_accuracy(raw_recordings, tables, true_boundaries(raw_recordings), classify)
+        recognizer = None  # no model yet: the methods that need one are left out
+    runs = segmentations(raw_recordings, tables, true_boundaries(raw_recordings), recognizer)
+    accuracy = segmentation_accuracy(runs)
     summary = ""
     if len(accuracy):
         by = accuracy.assign(task=accuracy["kind"] == "task").groupby(["method", "parameter", "task"])
@@ -115,3 +117,10 @@ def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome,
                          error_s=("mean_abs_error_s", "mean")).round(3).reset_index().to_markdown(index=False)
     yield dg.Output(accuracy, output_name="segmentation_accuracy",
                     metadata={"dagster/row_count": len(accuracy), "summary": dg.MetadataValue.md(summary)})
+    segments = segment_classification(runs, recognizer) if recognizer is not None else pd.DataFrame()
+    summary = ""
+    if len(segments):
+        by = segments.groupby(["kind", "method", "parameter"])
+        summary = by.agg(segments=("correct", "size"), accuracy=("correct", "mean")).round(3).reset_index().to_markdown(index=False)
+    yield dg.Output(segments, output_name="segment_classification",
+                    metadata={"dagster/row_count": len(segments), "accuracy": dg.MetadataValue.md(summary)})

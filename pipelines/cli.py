@@ -15,7 +15,7 @@ from pathlib import Path
 from skillbank.errors import SkillbankError
 from skillbank.home import DEFAULT_PLAN, REPO_ROOT, Home
 
-SEGMENT_PENALTY_S = 1.4  # skillbank.segment.SegmentConfig's default, without importing ruptures for --help
+SEGMENT_PENALTY_S = 1.8  # skillbank.segment.SegmentConfig's default, without importing ruptures for --help
 
 
 def _print_json(obj) -> None:
@@ -142,8 +142,10 @@ def cmd_classify(args) -> int:
 def cmd_segment(args) -> int:
     from skillbank.segment import SegmentConfig
 
+    # a count asked for is given as asked: same-skill neighbours are merged only when the count is chosen
     config = SegmentConfig(method=args.method, n_changes=args.n_changes,
-                           penalty_s=None if args.n_changes is not None else args.penalty)
+                           penalty_s=None if args.n_changes is not None else args.penalty,
+                           merge_same_skill=args.n_changes is None and not args.no_merge)
 
     def answer(recognizer, t, xyz):
         found = recognizer.segment(t, xyz, config)
@@ -158,6 +160,49 @@ def cmd_segment(args) -> int:
             print(f"  {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} novelty {s['novelty_score']:.2f}: {flag}")
 
     return _answer_each_demonstration(args, answer, show)
+
+
+def cmd_review(args) -> int:
+    from skillbank.review import Review, default_reviewer
+
+    review = Review(Home.from_env())
+    if args.action == "list":
+        queue = review.queue(everything=args.all)
+        if args.json:
+            _print_json(queue)
+        elif not queue:
+            print("nothing to review")
+        for r in [] if args.json else queue:
+            flagged = f", {r['flagged_new']} flagged new" if r["flagged_new"] else ""
+            print(f"{r['recording_id']:40s} {r['status']:13s} {' | '.join(r['skills'])}{flagged}")
+        return 0
+    if args.action == "show":
+        shown = review.show(args.id)
+        if args.json:
+            _print_json(shown)
+            return 0
+        cuts = ", ".join(f"{c:.2f}" for c in shown["change_points_s"]) or "none"
+        print(f"{shown['recording_id']} ({shown['status']}), proposal {shown['proposal_id']}, model {shown['model_version']}")
+        print(f"  {shown['start_s']:.2f} .. {shown['end_s']:.2f} s, change points at: {cuts}")
+        for s in shown["segments"]:
+            others = ", ".join(f"{o['skill']} {o['score']:+.2f}" for o in s["runners_up"])
+            flag = "  NEW?" if s["novel"] else ""
+            print(f"  #{s['segment']} {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']} {s['decision_score']:+.2f} "
+                  f"(then {others})  novelty {s['novelty_score']:.2f}{flag}")
+        print(f"  figure: {shown['figure'] or '(none)'}")
+        print(f"  library: {', '.join(shown['library'])}")
+        return 0
+    reviewer, shown = args.reviewer or default_reviewer(), args.proposal
+    if args.action == "confirm":
+        path = review.confirm(args.id, reviewer, shown)
+    elif args.action == "move":
+        path = review.move(args.id, args.change_points, reviewer, shown)
+    elif args.action == "label":
+        path = review.label(args.id, args.segment, args.skill, reviewer, shown)
+    else:
+        path = review.new_skill(args.id, args.segment, args.name, reviewer, shown)
+    print(f"decision written to {path}; the annotation sensor (or the next `skillbank run`) takes it in")
+    return 0
 
 
 def cmd_ui(args) -> int:
@@ -210,9 +255,34 @@ def build_parser() -> argparse.ArgumentParser:
     count = p.add_mutually_exclusive_group()
     count.add_argument("--penalty", type=float, default=SEGMENT_PENALTY_S,
                        help="PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) (default: %(default)s)")
-    count.add_argument("--n-changes", type=int, help="this many change points (default for binseg: chosen by the elbow of the cost)")
+    count.add_argument("--n-changes", type=int, help="exactly this many change points (default for binseg: chosen by the elbow of the cost)")
+    p.add_argument("--no-merge", action="store_true", help="keep neighbouring segments the classifier names alike apart")
     p.add_argument("--json", action="store_true", help="one JSON list: demo_id, change_points_s, segments (start_s, end_s, skill, novelty_score, novel)")
     p.set_defaults(func=cmd_segment)
+
+    p = sub.add_parser("review", help="review proposals: list, show, and decide (confirm, move, label, new-skill)")
+    actions = p.add_subparsers(dest="action", required=True)
+    a = actions.add_parser("list", help="recordings waiting for review, oldest first")
+    a.add_argument("--all", action="store_true", help="the reviewed ones too")
+    a.add_argument("--json", action="store_true")
+    a = actions.add_parser("show", help="one recording's proposal: segments, skills, scores, figure")
+    a.add_argument("id", help="recording id (see `review list`)")
+    a.add_argument("--json", action="store_true")
+    for name, text in (("confirm", "accept the proposal as it is (with the changes already decided on it)"),
+                       ("move", "set the change points"), ("label", "name a segment as another library skill"),
+                       ("new-skill", "declare a segment a new skill: it becomes its template")):
+        a = actions.add_parser(name, help=text)
+        a.add_argument("id", help="recording id")
+        if name == "move":
+            a.add_argument("--change-points", type=float, nargs="*", required=True, metavar="S",
+                           help="change points in s on the recording's clock, as `review show` prints them (none: one skill)")
+        if name in ("label", "new-skill"):
+            a.add_argument("segment", type=int, help="segment number (#0, #1, ... in `review show`)")
+            a.add_argument("skill" if name == "label" else "name", help="a library skill" if name == "label" else
+                           "the new skill's name (lower case, digits, _)")
+        a.add_argument("--reviewer", help="who decides (default: $SKILLBANK_REVIEWER or the login name)")
+        a.add_argument("--proposal", help="the proposal id `review show` printed: refused if it has been recomputed since")
+    p.set_defaults(func=cmd_review)
 
     p = sub.add_parser("ui", help="the Dagster UI (dagster dev) on this home's instance")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")
@@ -222,6 +292,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import signal
+
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `skillbank review list | head` ends quietly
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import dagster as dg
 
-from assets import ingest, library, preprocess, raw, recognition, reports
+from assets import annotations, ingest, library, preprocess, raw, recognition, reports, segmentation
 from assets.resources import SkillbankHome
 from pipelines.io_managers import LakeIOManager
-from pipelines.sensors import recordings_sensor
+from pipelines.sensors import annotations_sensor, recordings_sensor
 
 automation_sensor = dg.AutomationConditionSensorDefinition(
     "automation_sensor",
@@ -16,8 +16,18 @@ automation_sensor = dg.AutomationConditionSensorDefinition(
     minimum_interval_seconds=30,
 )
 
+weekly_full_retrain = dg.ScheduleDefinition(
+    name="weekly_full_retrain",
+    cron_schedule="0 3 * * 0",
+    target=dg.AssetSelection.assets("skill_library", "training_set", "skill_classifier", "novelty_detector"),
+    default_status=dg.DefaultScheduleStatus.STOPPED,
+    description="Sundays 03:00 UTC: rebuild the library and re-train the models whether or not anything changed "
+                "(switch it on where the on-change and nightly automation is not enough).",
+)
+
 defs = dg.Definitions(
-    assets=dg.load_assets_from_modules([raw, ingest, preprocess, library, recognition, reports]),
-    sensors=[recordings_sensor, automation_sensor],
+    assets=dg.load_assets_from_modules([raw, ingest, preprocess, library, recognition, segmentation, annotations, reports]),
+    sensors=[recordings_sensor, annotations_sensor, automation_sensor],
+    schedules=[weekly_full_retrain],
     resources={"io_manager": LakeIOManager(), "home": SkillbankHome()},
 )

@@ -2,15 +2,21 @@
 process, with the same definitions and instance the UI uses.
 
 Per-recording assets run as one run per contiguous range of partitions (their
-single-run backfill policy loops over the range), then the unpartitioned assets in one
-more run, so the cost is a few runs, not one per recording.
+single-run backfill policy loops over the range), then the unpartitioned assets (library,
+models, reports) in one more run, then the per-recording assets that need the models
+(segment proposals) in ranges again: a few runs, not one per recording. Decisions waiting
+in the annotation inbox are taken in first, as the annotation sensor would, and the
+annotation assets run for the recordings that have decisions.
 """
 
 from __future__ import annotations
 
 import dagster as dg
 
+from assets.annotations import annotation_decisions
 from assets.partitions import recordings
+from pipelines.sensors import ANNOTATIONS
+from skillbank.annotations import AnnotationFolders, intake
 from skillbank.home import Home
 from skillbank.recordings.registry import Registry
 
@@ -54,21 +60,35 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
     graph = defs.resolve_asset_graph()
     partitioned = [k for k in graph.materializable_asset_keys if graph.get(k).partitions_def is not None]
     unpartitioned = [k for k in graph.materializable_asset_keys if graph.get(k).partitions_def is None]
+    human = set(ANNOTATIONS)  # materialised for the recordings people decided on, not for all
+    after_models = [k for k in partitioned if k not in human
+                    and any(graph.get(a).partitions_def is None for a in graph.upstream_key_iterator(k))]
+    before_models = [k for k in partitioned if k not in human and k not in after_models]
 
     runs = []
     ordered = instance.get_dynamic_partitions(recordings.name)
-    for first, last in contiguous_ranges(ordered, set(found)) if partitioned else []:
-        if progress:
-            print(f"materialising {len(partitioned)} per-recording assets for {first} .. {last}", flush=True)
-        result = job.execute_in_process(
-            instance=instance,
-            asset_selection=partitioned,
-            run_config=QUIET,
-            tags={"dagster/asset_partition_range_start": first, "dagster/asset_partition_range_end": last,
-                  "skillbank/launched_by": "skillbank run"},
-            raise_on_error=False,
-        )
-        runs.append({"run_id": result.run_id, "range": [first, last], "success": result.success})
+
+    def per_recording(selection, keys):
+        for first, last in contiguous_ranges(ordered, set(keys)) if selection else []:
+            if progress:
+                print(f"materialising {len(selection)} per-recording assets for {first} .. {last}", flush=True)
+            result = job.execute_in_process(
+                instance=instance,
+                asset_selection=selection,
+                run_config=QUIET,
+                tags={"dagster/asset_partition_range_start": first, "dagster/asset_partition_range_end": last,
+                      "skillbank/launched_by": "skillbank run"},
+                raise_on_error=False,
+            )
+            runs.append({"run_id": result.run_id, "range": [first, last], "success": result.success})
+
+    per_recording(before_models, found)
+    folders = AnnotationFolders(home.annotations)
+    _, refused = intake(folders, home.lake)
+    for name, reason in refused.items():
+        print(f"decision {name} refused, moved to {folders.rejected}: {reason}", flush=True)
+    decided = sorted({p.parent.name for p in folders.kept()} & set(found))
+    per_recording([k for k in ANNOTATIONS if k == annotation_decisions.key], decided)
     if unpartitioned:
         if progress:
             print(f"materialising {len(unpartitioned)} library-wide assets", flush=True)
@@ -77,6 +97,8 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
             tags={"skillbank/launched_by": "skillbank run"},
         )
         runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in unpartitioned], "success": result.success})
+    per_recording(after_models, found)
+    per_recording([k for k in ANNOTATIONS if k != annotation_decisions.key], decided)
     tables = {k.to_user_string(): str(home.lake / k.to_user_string()) + "/" for k in partitioned}
     tables.update({k.to_user_string(): str(home.lake / f"{k.to_user_string()}.parquet") for k in unpartitioned
                    if (home.lake / f"{k.to_user_string()}.parquet").exists()})  # models live in models/
@@ -84,6 +106,7 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
         "recordings": len(found),
         "new": len(new),
         "quarantined": quarantined,
+        "decisions_refused": refused,
         "runs": runs,
         "ok": all(r["success"] for r in runs),
         "lake": str(home.lake),

@@ -1,16 +1,25 @@
-"""Sensors: recording files become partitions, and runs process them.
+"""Sensors: recording files become partitions, decision files become annotations, and runs
+process them.
 
 ``recordings_sensor`` registers new files under SKILLBANK_HOME/raw and inbox (the
 registry keeps each file's key, size, time and hash), quarantines files that cannot be
 recordings, and requests one run per batch of new recordings and one per changed file.
 Run keys carry the files' hashes, so a daemon restart or a second tick never runs a file
 twice, and a re-written file runs again.
+
+``annotations_sensor`` checks each decision file in SKILLBANK_HOME/annotations/inbox
+against the current proposal and library (skillbank.annotations.intake): a refused one is
+moved to rejected/ with its reason, a valid one is kept and its recording's annotation
+assets run, with a run key from the file's hash. Kept decisions not yet requested (a tick
+that stopped between keeping and requesting) are requested on the next tick.
 """
 
 import hashlib
+import json
 
 import dagster as dg
 
+from assets.annotations import annotation_decisions, confirmed_segments, task_programs
 from assets.ingest import trajectories
 from assets.partitions import recordings
 from assets.preprocess import preprocessed
@@ -68,3 +77,39 @@ def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
         dynamic_partitions_requests=[recordings.build_add_request(added)] if added else [],
         run_requests=recording_run_requests(added, update.changed, entries),
     )
+
+
+ANNOTATIONS = [annotation_decisions.key, confirmed_segments.key, task_programs.key]
+
+
+def decision_run_requests(kept: list, requested: set[str]) -> list[dg.RunRequest]:
+    """One run per kept decision (decisions/<recording>/<sha16>.decision.json) not yet requested."""
+    requests = []
+    for path in kept:
+        recording, sha = path.parent.name, path.name.split(".")[0]
+        if sha not in requested:
+            requests.append(dg.RunRequest(partition_key=recording, run_key=f"decision:{recording}:{sha}",
+                                          asset_selection=ANNOTATIONS, tags={"skillbank/decision": sha}))
+    return requests
+
+
+@dg.sensor(
+    name="annotations_sensor",
+    target=ANNOTATIONS,
+    minimum_interval_seconds=15,
+    default_status=dg.DefaultSensorStatus.RUNNING,
+    description="Checks the decision files in SKILLBANK_HOME/annotations/inbox and turns each valid one into annotation assets.",
+)
+def annotations_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
+    from skillbank.annotations import AnnotationFolders, intake
+
+    folders = AnnotationFolders(home.get().annotations)
+    _, refused = intake(folders, home.get().lake)
+    for name, reason in refused.items():
+        context.log.warning(f"decision {name} refused, moved to {folders.rejected}: {reason}")
+    requested = set(json.loads(context.cursor)) if context.cursor else set()
+    requests = decision_run_requests(folders.kept(), requested)
+    cursor = json.dumps(sorted(requested | {r.tags["skillbank/decision"] for r in requests}))
+    if not requests:
+        return dg.SensorResult(skip_reason=f"no new decisions ({len(refused)} refused this tick)", cursor=cursor)
+    return dg.SensorResult(run_requests=requests, cursor=cursor)

@@ -42,21 +42,33 @@ def to_library_series(table: pd.DataFrame, length: int, alignment: str) -> np.nd
     return series - series.mean(axis=0) if alignment == "centre" else series
 
 
+def template_piece(table: pd.DataFrame, template: dict) -> pd.DataFrame:
+    """The part of a preprocessed table a template is: all of it, or [start_s, end_s] of a
+    segment a person declared a skill."""
+    if template.get("start_s") is None:
+        return table
+    return table[(table["t"] >= template["start_s"]) & (table["t"] <= template["end_s"])]
+
+
 def build_library(templates: list[dict], preprocessed: dict[str, pd.DataFrame], config: LibraryConfig) -> pd.DataFrame:
     """One row per template. ``templates``: catalogue rows (recording_id, label, source,
-    sha256) of the recordings that are templates; ``preprocessed``: their tables."""
-    usable = [t for t in templates if t["recording_id"] in preprocessed and len(preprocessed[t["recording_id"]])]
+    sha256) of the recordings that are templates, or of segments (with template_id,
+    start_s, end_s); ``preprocessed``: their tables."""
+    pieces = {t.get("template_id", t["recording_id"]): template_piece(preprocessed[t["recording_id"]], t)
+              for t in templates if t["recording_id"] in preprocessed}
+    usable = [t for t in templates if len(pieces.get(t.get("template_id", t["recording_id"]), ())) >= 2]
     if not usable:
         return pd.DataFrame(columns=["template_id", "skill", "source", "version", "length", "alignment", "duration_s", *CHANNELS])
-    length = config.series_length or max(len(preprocessed[t["recording_id"]]) for t in usable)
+    length = config.series_length or max(len(pieces[t.get("template_id", t["recording_id"])]) for t in usable)
     rows = []
-    for t in sorted(usable, key=lambda r: (r["label"], r["recording_id"])):
-        table = preprocessed[t["recording_id"]]
+    for t in sorted(usable, key=lambda r: (r["label"], r.get("template_id", r["recording_id"]))):
+        template_id = t.get("template_id", t["recording_id"])
+        table = pieces[template_id]
         series = to_library_series(table, length, config.alignment)
         version = hashlib.sha256(json.dumps([t["sha256"], asdict(config), length]).encode()).hexdigest()[:12]
         rows.append(
             {
-                "template_id": t["recording_id"],
+                "template_id": template_id,
                 "skill": t["label"],
                 "source": t["source"],
                 "version": version,

@@ -35,7 +35,7 @@ def test_asset_graph_snapshot():
         "raw_recordings": ["raw_recording"],
         "trajectories": ["raw_recording"],
         "preprocessed": ["trajectories"],
-        "skill_library": ["preprocessed", "raw_recordings"],
+        "skill_library": ["annotation_decisions", "preprocessed", "raw_recordings"],
         "training_set": ["skill_library"],
         "skill_classifier": ["skill_library", "training_set"],
         "novelty_detector": ["skill_classifier", "training_set"],
@@ -46,14 +46,24 @@ def test_asset_graph_snapshot():
         "reports/segmentation_consistency": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],
         "reports/segmentation_downsampling": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],
         "reports/segmentation_accuracy": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],
+        "reports/segment_classification": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],
+        "segment_proposals": ["novelty_detector", "preprocessed"],
+        "segment_predictions": ["novelty_detector", "preprocessed"],
+        # decisions come from people (no upstream asset): proposal -> decision -> library is no cycle
+        "annotation_decisions": [],
+        "confirmed_segments": ["annotation_decisions", "segment_predictions", "segment_proposals"],
+        "task_programs": ["confirmed_segments", "preprocessed"],
     }
     per_recording = {k.to_user_string() for k in graph.materializable_asset_keys if graph.get(k).partitions_def}
-    assert per_recording == {"raw_recording", "trajectories", "preprocessed"}
+    assert per_recording == {"raw_recording", "trajectories", "preprocessed", "segment_proposals", "segment_predictions",
+                             "annotation_decisions", "confirmed_segments", "task_programs"}
     assert {graph.get(dg.AssetKey(k)).partitions_def.name for k in per_recording} == {"recordings"}
     checks = {(c.asset_key.to_user_string(), c.name) for c in graph.asset_check_keys}
     assert ("preprocessed", "no_nan") in checks and ("training_set", "count_per_template") in checks
     sensors = {s.name: s.default_status for s in defs.sensors}
-    assert sensors == {"recordings_sensor": dg.DefaultSensorStatus.RUNNING, "automation_sensor": dg.DefaultSensorStatus.RUNNING}
+    running = dg.DefaultSensorStatus.RUNNING
+    assert sensors == {"recordings_sensor": running, "annotations_sensor": running, "automation_sensor": running}
+    assert {s.name: s.default_status for s in defs.schedules} == {"weekly_full_retrain": dg.DefaultScheduleStatus.STOPPED}
 
 
 def test_dagster_packages_are_one_lock_step_set():

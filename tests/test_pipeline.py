@@ -61,7 +61,22 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
         novelty = pd.read_parquet(home.reports / "novelty.parquet")
         assert set(novelty["test_set"]) == {"expert", "expert + non-expert"} and set(novelty["alignment"]) == {"centre", "svd"}
         accuracy = pd.read_parquet(home.reports / "segmentation_accuracy.parquet")
-        assert set(accuracy["method"]) == {"pelt", "binseg", "online"} and len(accuracy) == 6 * len(specs)
+        assert set(accuracy["method"]) == {"pelt", "binseg", "online"} and len(accuracy) == 8 * len(specs)
+        segments = pd.read_parquet(home.reports / "segment_classification.parquet")
+        assert set(segments["method"]) == {"truth", "pelt", "binseg", "online"} and segments["correct"].dtype == bool
+
+        # every recording has a proposal, its segments and its figure; no single skill is cut
+        proposals = {s.recording_id: pd.read_parquet(home.lake / "segment_proposals" / f"{s.recording_id}.parquet") for s in specs}
+        predictions = {s.recording_id: pd.read_parquet(home.lake / "segment_predictions" / f"{s.recording_id}.parquet") for s in specs}
+        for spec in specs:
+            (proposal,) = proposals[spec.recording_id].itertuples()
+            assert proposal.proposal_id and proposal.model_version == recognizer.version and proposal.error == ""
+            assert len(predictions[spec.recording_id]) == len(proposal.change_points) + 1
+            assert (home.lake / "segment_predictions" / f"{spec.recording_id}.png").stat().st_size > 0
+            if spec.kind == "skill":
+                assert len(proposal.change_points) == 0, (spec.recording_id, proposal.change_points_s)
+                if spec.label in recognizer.classifier.classes_:
+                    assert predictions[spec.recording_id]["skill"].item() == spec.label
         classified = pd.read_parquet(home.reports / "classification.parquet")
         assert set(classified.columns) >= {"recording_id", "group", "skill", "predicted", "correct", "novelty_score", "flagged_new"}
 

@@ -85,3 +85,11 @@ def test_simulate_writes_nothing_for_a_bad_plan(home, tmp_path):
     assert str(path) in proc.stderr and "recordings[0]" in proc.stderr and "reach" in proc.stderr
     assert "Traceback" not in proc.stderr
     assert not home.raw.exists()
+
+
+def test_the_walkthrough_plan_brings_a_motion_the_library_lacks():
+    specs = expand(load_plan(BUNDLED_PLANS / "new_motion.yaml"))
+    assert [tuple(s for s, _ in spec.sequence) for spec in specs] == [("line_px", "figure_eight"), ("figure_eight",),
+                                                                      ("figure_eight",)]
+    thesis = {s.recording_id for s in expand(load_plan(BUNDLED_PLANS / "thesis.yaml"))}
+    assert not thesis & {s.recording_id for s in specs}  # both simulate into one home

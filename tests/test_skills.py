@@ -63,3 +63,14 @@ def test_distance_to_path():
     path = np.array([[0.0, 0, 0], [1.0, 0, 0]])
     pts = np.array([[0.5, 0.2, 0], [2.0, 0, 0], [-1.0, 0, 0.0]])
     np.testing.assert_allclose(distance_to_path(pts, path), [0.2, 1.0, 1.0])
+
+
+def test_the_figure_eight_is_one_flowing_stroke_outside_the_thesis_skills():
+    from skillbank.sim.skills import KNOWN_SKILLS
+
+    assert "figure_eight" in KNOWN_SKILLS and "figure_eight" not in SKILLS  # plans' "all" stays the eleven
+    (stroke,) = skill_strokes("figure_eight")
+    np.testing.assert_allclose(stroke[0], stroke[-1], atol=1e-9)  # it ends where it began, at the crossing
+    area = 0.5 * np.sum(stroke[:-1, 0] * stroke[1:, 1] - stroke[1:, 0] * stroke[:-1, 1])
+    assert area == pytest.approx(0.0, abs=1e-6)  # one loop each way
+    assert stroke[:, 1].max() - stroke[:, 1].min() == pytest.approx(0.24, abs=1e-4)  # 240 points a loop

@@ -26,7 +26,7 @@ from skillbank.errors import PlanError, UnreachableError
 from skillbank.recordings.registry import KEY_PATTERN
 from skillbank.sim import fr3
 from skillbank.sim.demonstrator import PROFILES, DemonstratorProfile, reach_points
-from skillbank.sim.skills import SKILLS
+from skillbank.sim.skills import KNOWN_SKILLS, SKILLS
 
 NAME = re.compile(r"^[a-z0-9][a-z0-9_]{0,23}$")
 SESSION_SPAN_S = 8 * 3600  # recordings start somewhere in an 8-hour day of the session clock
@@ -171,21 +171,21 @@ def _check_names(plan: Plan, label: str) -> None:
         except ValueError as exc:
             raise PlanError(label, f"demonstrators.{name}", str(exc)) from None
     for skill in plan.sizes_m:
-        if skill not in SKILLS:
-            raise PlanError(label, f"sizes_m.{skill}", f"unknown skill; known: {', '.join(SKILLS)}")
+        if skill not in KNOWN_SKILLS:
+            raise PlanError(label, f"sizes_m.{skill}", f"unknown skill; known: {', '.join(KNOWN_SKILLS)}")
     for task, skills in plan.tasks.items():
         if not NAME.match(task):
             raise PlanError(label, f"tasks.{task}", "names are lower-case letters, digits and _, at most 24 characters")
         for i, skill in enumerate(skills):
-            if skill not in SKILLS:
-                raise PlanError(label, f"tasks.{task}[{i}]", f"unknown skill {skill!r}; known: {', '.join(SKILLS)}")
+            if skill not in KNOWN_SKILLS:
+                raise PlanError(label, f"tasks.{task}[{i}]", f"unknown skill {skill!r}; known: {', '.join(KNOWN_SKILLS)}")
     for g, group in enumerate(plan.recordings):
         for d, who in enumerate(group.demonstrators):
             if who not in plan.demonstrators:
                 raise PlanError(label, f"recordings[{g}].demonstrators[{d}]", f"unknown demonstrator {who!r}")
         for i, skill in enumerate(group.skills if isinstance(group.skills, list) else []):
-            if skill not in SKILLS:
-                raise PlanError(label, f"recordings[{g}].skills[{i}]", f"unknown skill {skill!r}; known: {', '.join(SKILLS)}")
+            if skill not in KNOWN_SKILLS:
+                raise PlanError(label, f"recordings[{g}].skills[{i}]", f"unknown skill {skill!r}; known: {', '.join(KNOWN_SKILLS)}")
         for i, task in enumerate(group.tasks or []):
             if task not in plan.tasks:
                 raise PlanError(label, f"recordings[{g}].tasks[{i}]", f"unknown task {task!r}; define it under tasks")
@@ -195,7 +195,7 @@ def _sequences(plan: Plan, group: RecordingGroup) -> list[tuple[str, str, tuple[
     """(kind, label, sequence of (skill, size m)) for each thing the group records."""
 
     def size(skill: str) -> float:
-        return plan.sizes_m.get(skill, SKILLS[skill].default_size) * group.size_scale
+        return plan.sizes_m.get(skill, KNOWN_SKILLS[skill].default_size) * group.size_scale
 
     if group.tasks is not None:
         return [("task", t, tuple((s, size(s)) for s in plan.tasks[t])) for t in group.tasks]

@@ -1,4 +1,5 @@
-"""The eleven skills of the thesis as parametric paths, and tasks as chains of them.
+"""The eleven skills of the thesis as parametric paths, and tasks as chains of them; and
+one motion outside them (``EXTRA_SKILLS``: a figure eight) to try teaching a new skill.
 
 A skill is a list of strokes. A stroke is a polyline (k, 3) in metres, relative to the
 skill's start, that a hand draws in one movement: a person slows to a stop at the end of
@@ -93,6 +94,14 @@ def updown_z(size: float) -> list[np.ndarray]:
     return _line((0, 0, 0), (0, d, a), (0, 2 * d, 0), (0, 3 * d, a), (0, 4 * d, 0))
 
 
+def figure_eight(size: float) -> list[np.ndarray]:
+    # one flowing stroke: a counter-clockwise loop, then a clockwise one, an 8 along y
+    r = size / 4
+    first = _arc((0, r, 0), r, -np.pi / 2, 3 * np.pi / 2)
+    second = _arc((0, -r, 0), r, np.pi / 2, -3 * np.pi / 2)
+    return _relative([np.vstack([first, second[1:]])])
+
+
 @dataclass(frozen=True)
 class Skill:
     name: str
@@ -119,9 +128,14 @@ SKILLS: dict[str, Skill] = {
 }
 
 
+# not in the thesis' library: plans name it where a new motion should appear ("all" is the eleven)
+EXTRA_SKILLS: dict[str, Skill] = {"figure_eight": Skill("figure_eight", "a figure eight along y, one flowing stroke", 0.24, figure_eight)}
+KNOWN_SKILLS: dict[str, Skill] = {**SKILLS, **EXTRA_SKILLS}
+
+
 def skill_strokes(name: str, size: float | None = None) -> list[np.ndarray]:
     """Strokes of skill ``name`` at ``size`` metres (its default when None)."""
-    skill = SKILLS[name]
+    skill = KNOWN_SKILLS[name]
     return skill.strokes(skill.default_size if size is None else size)
 
 

@@ -1,0 +1,85 @@
+"""Per recording: where skillbank proposes to cut it, and what it calls each segment, for a
+person to confirm or correct. Both come from the current models, so they wait for them and
+follow every re-training."""
+
+from typing import Optional
+
+import dagster as dg
+import pandas as pd
+from pydantic import Field
+
+from assets.automation import after_upstream
+from assets.partitions import as_batch, batch_output, per_recording
+from assets.resources import SkillbankHome
+from skillbank.errors import SkillbankError
+from skillbank.io import atomic_write_bytes
+from skillbank.library import CHANNELS
+from skillbank.plots import markdown_image, segmentation_figure
+from skillbank.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
+from skillbank.segment import SegmentConfig
+
+_D = SegmentConfig()
+
+
+def column_schema(columns: dict[str, str]) -> dict:
+    """The documented columns, shown in the UI's asset catalogue."""
+    return {"dagster/column_schema": dg.TableSchema(columns=[dg.TableColumn(name, description=text) for name, text in columns.items()])}
+
+
+# after the models exist: a proposal without a classifier to name its segments is no proposal
+after_models = after_upstream & ~dg.AutomationCondition.any_deps_missing()
+
+
+class SegmentParams(dg.Config):
+    method: str = Field(_D.method, description="pelt (by a penalty) or binseg (by a number of change points)")
+    penalty_s: Optional[float] = Field(_D.penalty_s, description="PELT penalty in seconds; empty: the elbow's count")
+    n_changes: Optional[int] = Field(_D.n_changes, description="binseg: change points; empty: the elbow's count")
+    min_size_s: float = Field(_D.min_size_s, description="shortest segment, s")
+    merge_same_skill: bool = Field(_D.merge_same_skill, description="merge neighbours recognised as the same skill")
+
+
+@dg.multi_asset(
+    outs={
+        "segment_proposals": dg.AssetOut(kinds={"parquet"}, automation_condition=after_models, metadata=column_schema(PROPOSAL_COLUMNS),
+                                         description="one row per recording: the proposed change points, how they were found"),
+        "segment_predictions": dg.AssetOut(kinds={"parquet"}, automation_condition=after_models, metadata=column_schema(PREDICTION_COLUMNS),
+                                           description="one row per proposed segment: skill, scores, novelty"),
+    },
+    ins={"preprocessed": dg.AssetIn()},
+    deps=["novelty_detector"],
+    group_name="segmentation",
+    can_subset=False,
+    **per_recording,
+)
+def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home: SkillbankHome, preprocessed):
+    """Each recording cut into skills (PELT on the standardised TCP path, neighbours the
+    classifier names alike merged) and every segment recognised, with a figure of the path
+    over time beside the Parquet."""
+    from skillbank.recognition import load_recognizer
+
+    settings = SegmentConfig(**config.model_dump())
+    recognizer = load_recognizer(home.get().models)
+    figures = home.get().lake / "segment_predictions"
+    proposals, predictions = {}, {}
+    for key, table in as_batch(context, preprocessed).items():
+        metadata = {"model_version": recognizer.version}
+        try:
+            if len(table) < 2:
+                raise SkillbankError("no preprocessed data (see the preprocessed asset's error)")
+            t, xyz = table["t"].to_numpy(), table[list(CHANNELS)].to_numpy()
+            found = recognizer.segment_preprocessed(t, xyz, settings)
+            proposals[key], predictions[key] = proposal_tables(key, t, found, settings, recognizer.version)
+            png = segmentation_figure(t, xyz, found["change_points_s"], found["segments"], key)
+            path = atomic_write_bytes(figures / f"{key}.png", png)
+            metadata.update(proposal_id=proposals[key]["proposal_id"].iloc[0], change_points_s=dg.MetadataValue.json(found["change_points_s"]),
+                            skills=dg.MetadataValue.json([s["skill"] for s in found["segments"]]),
+                            flagged_new=sum(s["novel"] for s in found["segments"]), merged=found["merged"],
+                            figure=dg.MetadataValue.path(str(path)), plot=dg.MetadataValue.md(markdown_image(png, key)))
+        except SkillbankError as exc:
+            proposals[key], predictions[key] = no_proposal(key, str(exc))
+            metadata["error"] = str(exc)
+            context.log.warning(f"{key}: no proposal: {exc}")
+        context.add_asset_metadata(metadata, asset_key="segment_proposals", partition_key=key)
+        context.add_asset_metadata({"dagster/row_count": len(predictions[key])}, asset_key="segment_predictions", partition_key=key)
+    yield dg.Output(batch_output(context, proposals), output_name="segment_proposals")
+    yield dg.Output(batch_output(context, predictions), output_name="segment_predictions")

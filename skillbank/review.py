@@ -1,0 +1,162 @@
+"""Reviewing proposals: the queue, one recording's proposal, and decisions built from it.
+The command line (``skillbank review``) and the review page both use these, so a decision
+is checked the same way wherever it is made, and the annotation sensor checks it again.
+
+Status of a recording with a proposal (recordings of the library's role are not reviewed):
+waiting       no decision yet
+pending       a decision is in the inbox, not yet taken in by the sensor
+review again  decided, but a re-trained model now proposes something that disagrees
+reviewed      decided, and the current proposal agrees or is the one decided on
+"""
+
+from __future__ import annotations
+
+import getpass
+import os
+from datetime import datetime, timezone
+from pathlib import Path
+
+import pandas as pd
+
+from skillbank.annotations import (
+    AnnotationFolders, Decision, DecisionError, SegmentDecision, check_decision, confirmed_table, current_proposal,
+    decision_table, library_skills, parse_decision, predicted_over,
+)
+from skillbank.home import Home
+
+
+def default_reviewer() -> str:
+    return os.environ.get("SKILLBANK_REVIEWER") or getpass.getuser()
+
+
+class Review:
+    def __init__(self, home: Home):
+        self.home, self.lake = home, home.lake
+        self.folders = AnnotationFolders(home.annotations)
+
+    def _catalogue(self) -> pd.DataFrame:
+        path = self.lake / "raw_recordings.parquet"
+        return pd.read_parquet(path) if path.exists() else pd.DataFrame(columns=["recording_id", "role", "start_time", "kind", "label"])
+
+    def _pending(self) -> dict[str, list[tuple[Path, Decision]]]:
+        out: dict[str, list] = {}
+        for path in self.folders.waiting():
+            try:
+                decision = parse_decision(path.read_bytes(), path.name)
+            except DecisionError:
+                continue  # the sensor refuses it with a reason
+            out.setdefault(decision.recording_id, []).append((path, decision))
+        return out
+
+    def status(self, recording_id: str, pending=None) -> str:
+        pending = self._pending() if pending is None else pending
+        if recording_id in pending:
+            return "pending"
+        latest = self.folders.latest(recording_id)
+        if latest is None:
+            return "waiting"
+        decision, resolved = latest
+        proposal, _ = current_proposal(self.lake, recording_id)
+        predictions = self.predictions(recording_id)
+        table = confirmed_table(decision_table(decision, resolved), proposal, predictions)
+        return "review again" if table["review_again"].iloc[0] else "reviewed"
+
+    def queue(self, everything: bool = False) -> list[dict]:
+        """Recordings to review, oldest recording first: waiting, pending and review again
+        (with ``everything``: the reviewed too)."""
+        catalogue = self._catalogue().set_index("recording_id")
+        pending = self._pending()
+        rows = []
+        for path in sorted((self.lake / "segment_proposals").glob("*.parquet")):
+            rid = path.stem
+            info = catalogue.loc[rid] if rid in catalogue.index else None
+            if info is not None and info["role"] == "library":
+                continue
+            proposal = pd.read_parquet(path).iloc[0]
+            if proposal["error"]:
+                continue
+            status = self.status(rid, pending)
+            if status == "reviewed" and not everything:
+                continue
+            predictions = self.predictions(rid)
+            rows.append({"recording_id": rid, "status": status, "kind": "" if info is None else info["kind"],
+                         "recorded": "" if info is None else str(info["start_time"]),
+                         "segments": len(predictions), "skills": list(predictions["skill"]),
+                         "flagged_new": int(predictions["novel"].sum()), "proposal_id": proposal["proposal_id"]})
+        return sorted(rows, key=lambda r: (r["recorded"], r["recording_id"]))
+
+    def predictions(self, recording_id: str) -> pd.DataFrame:
+        return pd.read_parquet(self.lake / "segment_predictions" / f"{recording_id}.parquet").sort_values("segment")
+
+    def show(self, recording_id: str) -> dict:
+        """The proposal of a recording as a reviewer sees it."""
+        proposal, _ = current_proposal(self.lake, recording_id)
+        predictions = self.predictions(recording_id)
+        segments = [{"segment": int(s.segment), "start_s": float(s.start_s), "end_s": float(s.end_s), "skill": s.skill,
+                     "runners_up": [{"skill": k, "score": float(v)} for k, v in zip(list(s.ranked_skills)[1:3], list(s.ranked_scores)[1:3])],
+                     "decision_score": float(s.decision_score), "novelty_score": float(s.novelty_score), "novel": bool(s.novel)}
+                    for s in predictions.itertuples()]
+        figure = self.lake / "segment_predictions" / f"{recording_id}.png"
+        return {"recording_id": recording_id, "proposal_id": proposal["proposal_id"], "status": self.status(recording_id),
+                "start_s": float(proposal["start_s"]), "end_s": float(proposal["end_s"]),
+                "change_points_s": [float(c) for c in proposal["change_points_s"]], "segments": segments,
+                "model_version": proposal["model_version"], "figure": str(figure) if figure.exists() else "",
+                "library": sorted(library_skills(self.lake))}
+
+    def draft(self, recording_id: str, reviewer: str, shown: str | None = None) -> Decision:
+        """What a new decision starts from: the newest one in the inbox or kept that answers
+        the current proposal, else the proposal accepted as it is. ``shown``: the proposal
+        id the reviewer saw; a proposal recomputed since is refused."""
+        proposal, predicted = current_proposal(self.lake, recording_id)
+        if shown and shown != proposal["proposal_id"]:
+            raise DecisionError(f"{recording_id}: stale: you were shown proposal {shown}, it is now {proposal['proposal_id']} "
+                                f"(recomputed since): look at it again (`skillbank review show {recording_id}`)")
+        earlier = [d for _, d in self._pending().get(recording_id, [])] + [d for _, d in self.folders.decisions_of(recording_id)]
+        current = [d for d in earlier if d.proposal_id == proposal["proposal_id"]]
+        if current:
+            base = max(current, key=lambda d: d.decided_at)
+            return base.model_copy(update={"reviewer": reviewer, "decided_at": _now()})
+        return Decision(recording_id=recording_id, proposal_id=proposal["proposal_id"], reviewer=reviewer, decided_at=_now(),
+                        change_points_s=[float(c) for c in proposal["change_points_s"]],
+                        segments=[SegmentDecision(decision="accept") for _ in predicted])
+
+    def submit(self, decision: Decision) -> Path:
+        """Check a decision as the sensor will, then write it into the inbox (atomically)."""
+        check_decision(decision, self.lake)
+        return self.folders.submit(decision)
+
+    # the operator's commands: each writes one whole decision, built on the draft
+
+    def confirm(self, recording_id: str, reviewer: str, shown: str | None = None) -> Path:
+        return self.submit(self.draft(recording_id, reviewer, shown))
+
+    def move(self, recording_id: str, change_points_s: list[float], reviewer: str, shown: str | None = None) -> Path:
+        """New change points; with as many segments as before each keeps its decision, else
+        each new segment is named as the proposal's skill it overlaps most (relabel later)."""
+        draft = self.draft(recording_id, reviewer, shown)
+        if len(change_points_s) == len(draft.change_points_s):
+            segments = draft.segments
+        else:
+            proposal, predicted = current_proposal(self.lake, recording_id)
+            edges = [float(proposal["start_s"]), *sorted(change_points_s), float(proposal["end_s"])]
+            segments = [SegmentDecision(decision="relabel", skill=predicted_over(proposal, predicted, a, b))
+                        for a, b in zip(edges[:-1], edges[1:])]
+        return self.submit(draft.model_copy(update={"change_points_s": list(change_points_s), "segments": segments}))
+
+    def label(self, recording_id: str, segment: int, skill: str, reviewer: str, shown: str | None = None) -> Path:
+        return self._set(recording_id, segment, SegmentDecision(decision="relabel", skill=skill), reviewer, shown)
+
+    def new_skill(self, recording_id: str, segment: int, name: str, reviewer: str, shown: str | None = None) -> Path:
+        return self._set(recording_id, segment, SegmentDecision(decision="new", skill=name), reviewer, shown)
+
+    def _set(self, recording_id: str, segment: int, choice: SegmentDecision, reviewer: str, shown: str | None) -> Path:
+        draft = self.draft(recording_id, reviewer, shown)
+        if not 0 <= segment < len(draft.segments):
+            raise DecisionError(f"{recording_id}: no segment {segment} (segments 0 .. {len(draft.segments) - 1})")
+        segments = list(draft.segments)
+        segments[segment] = choice
+        return self.submit(draft.model_copy(update={"segments": segments}))
+
+
+def _now() -> datetime:
+    return datetime.now(timezone.utc)

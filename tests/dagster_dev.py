@@ -1,0 +1,73 @@
+"""Start `dagster dev` on a home as a user would, wait for things, and stop everything it
+started (shared by the tests that need the real webserver and daemon)."""
+
+import contextlib
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+
+from pipelines.environment import DAGSTER_YAML
+from skillbank.home import REPO_ROOT
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait(predicate, timeout: float, what: str, proc):
+    """Poll ``predicate`` every second until it returns something true; fail if dagster dev
+    exits or ``timeout`` s pass."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise AssertionError(f"dagster dev exited with {proc.returncode} while waiting for {what}")
+        try:
+            value = predicate()
+            if value:
+                return value
+        except Exception:
+            pass
+        time.sleep(1.0)
+    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+@contextlib.contextmanager
+def dagster_dev(home, log_path):
+    """`dagster dev` on ``home`` (its own instance with the project's dagster.yaml), the
+    webserver up; yields (process, port). Stops the whole process group afterwards and
+    checks nothing is left running."""
+    dagster_home = home.dagster_home
+    dagster_home.mkdir(parents=True, exist_ok=True)
+    if not (dagster_home / "dagster.yaml").exists():
+        shutil.copyfile(DAGSTER_YAML, dagster_home / "dagster.yaml")
+    port = free_port()
+    env = {**os.environ, "SKILLBANK_HOME": str(home.root), "DAGSTER_HOME": str(dagster_home)}
+    log = open(log_path, "w")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dagster", "dev", "-w", "workspace.yaml", "-h", "127.0.0.1", "-p", str(port)],
+        cwd=REPO_ROOT, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+        # a non-interactive shell starts children with SIGINT ignored, and dagster maps
+        # SIGTERM onto SIGINT: restore SIGINT so the test can stop what it started
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    try:
+        wait(lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200, 180,
+             "the webserver", proc)
+        yield proc, port
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGINT)
+            proc.wait(timeout=30)
+        except (subprocess.TimeoutExpired, ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+        log.close()
+    leftover = subprocess.run(["pgrep", "-f", "--", f"-p {port}"], capture_output=True, text=True).stdout.split()
+    assert not leftover, f"processes left running: {leftover}"
