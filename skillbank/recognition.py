@@ -34,6 +34,8 @@ class RecognitionConfig:
     drop_fraction: float = 0.05  # SFD: fraction of active features detached per step
     trade_off: float = 0.02  # SFD: the classifier's step maximises accuracy + trade_off * fraction detached
     novelty_trade_off: float = 0.1  # the (later) step whose features LOF sees: Detach-ROCKET's default (README: why two)
+    min_kept_fraction: float = 0.02  # SFD keeps at least this fraction of the features (README: why a floor)
+    novelty_min_kept_fraction: float = 0.005  # and LOF sees at least this fraction
     random_state: int = 0
     n_jobs: int = 2  # numba threads of the transform
     novelty_threshold: float = 1.2  # a local outlier factor above this is new (see novelty.py)
@@ -55,7 +57,7 @@ def model_version(training: pd.DataFrame, config: RecognitionConfig) -> str:
 
 def fit_classifier(training: pd.DataFrame, config: RecognitionConfig) -> DetachRocketClassifier:
     clf = DetachRocketClassifier(config.transform, config.num_kernels, config.drop_fraction, config.trade_off,
-                                 random_state=config.random_state, n_jobs=config.n_jobs)
+                                 random_state=config.random_state, n_jobs=config.n_jobs, min_kept_fraction=config.min_kept_fraction)
     return clf.fit(panel(training), training["skill"].to_numpy(), groups=training["template_id"].to_numpy())
 
 
@@ -63,7 +65,8 @@ def novelty_columns(clf: DetachRocketClassifier, config: RecognitionConfig) -> n
     """Which of the classifier's kept features LOF sees: those still active at the SFD step
     ``novelty_trade_off`` would choose (never an earlier step than the classifier's)."""
     trade_off = config.novelty_trade_off if clf.trade_off_ else 0.0  # as the classifier's (see DetachRocketClassifier.fit)
-    step = max(clf.sfd_.selected, clf.sfd_.step_for(trade_off))
+    floor = int(np.ceil(config.novelty_min_kept_fraction * clf.sfd_.n_active[0]))
+    step = max(clf.sfd_.selected, clf.sfd_.step_for(trade_off, floor))
     return clf.sfd_.mask(step)[clf.feature_mask_]
 
 

@@ -201,3 +201,20 @@ def test_a_pickle_in_the_arrays_is_never_loaded(tmp_path):
         load_model(tmp_path, "m")
     with pytest.raises(ModelError, match="is not a model version"):
         load_model(tmp_path, "m", "../../etc")
+
+
+def test_sfd_never_keeps_fewer_features_than_its_floor():
+    rng = np.random.default_rng(7)
+    n, p = 200, 400
+    y = rng.integers(0, 3, n)
+    X = rng.normal(size=(n, p))
+    X[:, :5] += 10 * y[:, None]  # five features separate the classes: accuracy stays at its best to the end
+    X = (X - X.mean(axis=0)) / X.std(axis=0)
+    val = rng.random(n) < 0.3
+    free = sfd(X[~val], y[~val], X[val], y[val], alpha=1.0, trade_off=0.1)
+    floored = sfd(X[~val], y[~val], X[val], y[val], alpha=1.0, trade_off=0.1, min_active=100)
+    assert free.n_active[free.selected] < 100 <= floored.n_active[floored.selected]
+    q = 1 - floored.n_active / floored.n_active[0]
+    eligible = np.flatnonzero(floored.n_active >= 100)
+    assert floored.selected == eligible[np.argmax((floored.accuracy + 0.1 * q)[eligible])]  # the best step above the floor
+    assert floored.step_for(0.1, 100) == floored.selected and floored.step_for(0.1) == free.selected

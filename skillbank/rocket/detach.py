@@ -48,7 +48,7 @@ def _standardise(train: np.ndarray, val: np.ndarray) -> tuple[np.ndarray, np.nda
 
 class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
     def __init__(self, transform="minirocket", num_kernels=10000, drop_fraction=0.05, trade_off=0.1,
-                 validation_size=0.2, implementation="fast", random_state=0, n_jobs=1):
+                 validation_size=0.2, implementation="fast", random_state=0, n_jobs=1, min_kept_fraction=0.0):
         self.transform = transform
         self.num_kernels = num_kernels
         self.drop_fraction = drop_fraction
@@ -57,6 +57,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         self.implementation = implementation
         self.random_state = random_state
         self.n_jobs = n_jobs
+        self.min_kept_fraction = min_kept_fraction
 
     def fit(self, X, y, groups=None):
         """``groups``: the template each series was augmented from. With groups, SFD is
@@ -67,7 +68,9 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         seen templates: its accuracy stays at 100 % until almost every feature is gone, so
         any trade_off > 0 detaches to the edge of that cliff, where new demonstrations are
         already misread (measured: S read as mirrored Z at 20 features, none at 24 or more).
-        SFD then keeps the first step of best accuracy (trade_off 0, ``trade_off_``)."""
+        SFD then keeps the first step of best accuracy (trade_off 0, ``trade_off_``).
+        Held-out templates saturate too (a few templates, each validated through its
+        augmentations): ``min_kept_fraction`` is a floor under the features kept."""
         X = np.asarray(X, dtype=np.float64)
         y = np.asarray(y)
         self.classes_, codes = np.unique(y, return_inverse=True)
@@ -92,7 +95,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
 
         t0 = time.perf_counter()
         self.sfd_ = sfd(Ft, codes[train], Fv, codes[val], self.full_alpha_, self.drop_fraction, self.trade_off_,
-                        self.implementation, gram)
+                        self.implementation, gram, min_active=int(np.ceil(self.min_kept_fraction * F.shape[1])))
         self.feature_mask_ = self.sfd_.mask()
         self.timings_["sfd_s"] = time.perf_counter() - t0
 

@@ -37,9 +37,9 @@ class SFDResult:
         """The features active when ``step`` (default: the selected one) was evaluated."""
         return self.drop_step >= (self.selected if step is None else step)
 
-    def step_for(self, trade_off: float) -> int:
-        """The step another trade-off would have chosen on the same curve."""
-        return _select(self.accuracy, self.n_active, trade_off)
+    def step_for(self, trade_off: float, min_active: int = 1) -> int:
+        """The step another trade-off (and floor) would have chosen on the same curve."""
+        return _select(self.accuracy, self.n_active, trade_off, min_active)
 
 
 def ridge_targets(y: np.ndarray, n_classes: int) -> np.ndarray:
@@ -67,15 +67,20 @@ def _n_drop(n_active: int, fraction: float) -> int:
     return min(max(1, int(fraction * n_active)), n_active - 1)
 
 
-def _select(accuracy: np.ndarray, n_active: np.ndarray, trade_off: float) -> int:
+def _select(accuracy: np.ndarray, n_active: np.ndarray, trade_off: float, min_active: int = 1) -> int:
+    """The step of most accuracy + trade_off * fraction detached, among those that keep at
+    least ``min_active`` features (the first step if none does)."""
     q = 1.0 - n_active / n_active[0]
-    return int(np.argmax(accuracy + trade_off * q))
+    score = np.where(n_active >= min_active, accuracy + trade_off * q, -np.inf)
+    return int(np.argmax(score)) if np.isfinite(score).any() else 0
 
 
 def sfd(X: np.ndarray, y: np.ndarray, X_val: np.ndarray, y_val: np.ndarray, alpha: float,
-        drop_fraction: float = 0.05, trade_off: float = 0.1, method: str = "fast", gram: np.ndarray | None = None) -> SFDResult:
+        drop_fraction: float = 0.05, trade_off: float = 0.1, method: str = "fast", gram: np.ndarray | None = None,
+        min_active: int = 1) -> SFDResult:
     """Run SFD; y and y_val are class indices 0..K-1; ``gram``: ``centred_gram(X)`` if the
-    caller has it already (the fast method then does not compute it again)."""
+    caller has it already (the fast method then does not compute it again); the step
+    chosen keeps at least ``min_active`` features."""
     n_classes = int(max(y.max(), y_val.max())) + 1
     targets = ridge_targets(y, n_classes)
     if method == "fast":
@@ -84,7 +89,7 @@ def sfd(X: np.ndarray, y: np.ndarray, X_val: np.ndarray, y_val: np.ndarray, alph
         drop_step, n_active, accuracy = _steps_naive(X, targets, X_val, y_val, alpha, drop_fraction)
     else:
         raise ValueError(f"method must be 'fast' or 'naive', not {method!r}")
-    return SFDResult(drop_step, n_active, accuracy, _select(accuracy, n_active, trade_off))
+    return SFDResult(drop_step, n_active, accuracy, _select(accuracy, n_active, trade_off, min_active))
 
 
 def _steps_naive(X, targets, X_val, y_val, alpha, drop_fraction):
