@@ -30,7 +30,7 @@ run: install  ## simulate the default plan, materialise every asset, print where
 test: install  ## the whole test suite
 	$(BIN)/python -m pytest
 
-ui: install  ## the Dagster UI on the same data (http://127.0.0.1:3000)
+ui: install  ## the Dagster UI (http://127.0.0.1:3000) and the review page (http://127.0.0.1:8080) on the same data
 	$(BIN)/skillbank ui
 
 bench: install  ## speed measurements, side by side with their baselines

@@ -165,6 +165,12 @@ def cmd_segment(args) -> int:
 def cmd_review(args) -> int:
     from skillbank.review import Review, default_reviewer
 
+    if args.action == "serve":
+        from pipelines.review_app import serve
+
+        print(f"review page on http://{args.host}:{args.port} (home {Home.from_env().root}); Ctrl-C stops it", flush=True)
+        serve(Home.from_env(), args.host, args.port)
+        return 0
     review = Review(Home.from_env())
     if args.action == "list":
         queue = review.queue(everything=args.all)
@@ -206,15 +212,28 @@ def cmd_review(args) -> int:
 
 
 def cmd_ui(args) -> int:
+    """`dagster dev` on this home's instance, and the review page beside it."""
+    import signal
+    import subprocess
+
     from pipelines.environment import prepare_dagster_home
 
     home = Home.from_env()
     prepare_dagster_home(home)
-    command = [sys.executable, "-m", "dagster", "dev", "-w", str(REPO_ROOT / "workspace.yaml"),
-               "-h", args.host, "-p", str(args.port)]
-    print(f"Dagster UI on http://{args.host}:{args.port} (instance {os.environ['DAGSTER_HOME']})", flush=True)
-    os.chdir(REPO_ROOT)
-    os.execv(sys.executable, command)
+    # started from a script, children inherit SIGINT ignored, and Ctrl-C would not stop dagster dev
+    interruptible = dict(cwd=REPO_ROOT, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    page = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "review", "serve", "--host", args.host,
+                             "--port", str(args.review_port)], **interruptible)
+    print(f"Dagster UI on http://{args.host}:{args.port} (instance {os.environ['DAGSTER_HOME']}); "
+          f"review page on http://{args.host}:{args.review_port}", flush=True)
+    try:
+        return subprocess.call([sys.executable, "-m", "dagster", "dev", "-w", str(REPO_ROOT / "workspace.yaml"),
+                                "-h", args.host, "-p", str(args.port)], **interruptible)
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        page.terminate()
+        page.wait(timeout=10)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -265,6 +284,9 @@ def build_parser() -> argparse.ArgumentParser:
     a = actions.add_parser("list", help="recordings waiting for review, oldest first")
     a.add_argument("--all", action="store_true", help="the reviewed ones too")
     a.add_argument("--json", action="store_true")
+    a = actions.add_parser("serve", help="the review page for operators, in a browser")
+    a.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")
+    a.add_argument("--port", type=int, default=8080)
     a = actions.add_parser("show", help="one recording's proposal: segments, skills, scores, figure")
     a.add_argument("id", help="recording id (see `review list`)")
     a.add_argument("--json", action="store_true")
@@ -287,6 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("ui", help="the Dagster UI (dagster dev) on this home's instance")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")
     p.add_argument("--port", type=int, default=3000)
+    p.add_argument("--review-port", type=int, default=8080, help="port of the review page (default: %(default)s)")
     p.set_defaults(func=cmd_ui)
     return parser
 

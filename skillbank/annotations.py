@@ -128,8 +128,8 @@ def resolve(decision: Decision, proposal: dict, predicted_skills: list[str], lib
             skill = s.skill
         else:
             if not s.skill or not SKILL_NAME.match(s.skill):
-                raise DecisionError(f"{decision.recording_id}: segment {i}: a new skill's name must match {SKILL_NAME.pattern}, "
-                                    f"not {s.skill!r}")
+                raise DecisionError(f"{decision.recording_id}: segment {i}: a new skill's name is 2 to 40 lower-case letters, "
+                                    f"digits or _, starting with a letter: not {s.skill!r}")
             if library.get(s.skill, "review") != "review":
                 raise DecisionError(f"{decision.recording_id}: segment {i}: {s.skill!r} is a library skill already: relabel to it")
             skill = s.skill

@@ -128,6 +128,31 @@ def segmentation_figure(t: np.ndarray, xyz: np.ndarray, change_points_s: list[fl
     return png
 
 
+def template_figure(series: np.ndarray, skill: str) -> bytes:
+    """A template (length, 3) seen from above (y against x, as facing the robot) and from
+    the side (z over the samples): small, to compare a segment against."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (top, side) = plt.subplots(1, 2, figsize=(3.2, 1.6), gridspec_kw={"width_ratios": [1, 1.3]})
+    top.plot(series[:, 1], series[:, 0], lw=1.4)
+    top.plot(series[0, 1], series[0, 0], "o", ms=3, color="crimson")  # where it starts
+    top.invert_xaxis()
+    top.set_aspect("equal", adjustable="datalim")
+    side.plot(series[:, 2], lw=1.2, color="tab:green")
+    for ax in (top, side):
+        ax.set_xticks([])
+        ax.set_yticks([])
+    top.set_title(skill, fontsize=8)
+    side.set_title("z over time", fontsize=7)
+    fig.tight_layout()
+    png = _png(fig)
+    plt.close(fig)
+    return png
+
+
 def markdown_image(png: bytes, alt: str) -> str:
     return f"![{alt}](data:image/png;base64,{base64.b64encode(png).decode()})"
 

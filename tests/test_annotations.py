@@ -99,7 +99,7 @@ def test_decisions_that_cannot_be_right_are_refused(lake):
     refused("unknown skill 'jump'", segments=[SegmentDecision(decision="accept"), SegmentDecision(decision="relabel", skill="jump")])
     refused("'accept' needs the proposal's 2 segments", change_points_s=[102.0, 106.0],
             segments=[SegmentDecision(decision="accept")] * 3)
-    refused("must match", segments=[SegmentDecision(decision="accept"), SegmentDecision(decision="new", skill="Stir It!")])
+    refused("lower-case letters, digits or _", segments=[SegmentDecision(decision="accept"), SegmentDecision(decision="new", skill="Stir It!")])
     refused("is a library skill already", segments=[SegmentDecision(decision="accept"), SegmentDecision(decision="new", skill="updown_z")])
     # a skill a person declared earlier takes more templates through "new"
     resolved, _ = check_decision(decision(proposal, segments=[SegmentDecision(decision="accept"),

@@ -1,0 +1,161 @@
+"""The review page in a real browser (Debian's headless chromium through Selenium): open the
+queue, open a recording, drag a cut, relabel a segment, name a new skill, see a refusal
+keep what was entered, save, and the annotation sensor turns the file into an asset."""
+
+import shutil
+import socket
+import threading
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from test_annotations import REC, write_proposal
+
+CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
+pytestmark = pytest.mark.skipif(
+    not (CHROMIUM and DRIVER),
+    reason="needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)",
+)
+
+
+@pytest.fixture
+def home(tmp_path):
+    """A small lake: one task recording with a proposal, its preprocessed table, a library."""
+    from skillbank.home import Home
+
+    home = Home(tmp_path / "home")
+    home.lake.mkdir(parents=True)
+    write_proposal(home.lake)
+    t = np.round(np.arange(0, 1000) / 100.0 + 100.0, 6)
+    xyz = np.column_stack([0.5 + 0.1 * np.sin(t), 0.1 * np.cos(t), 0.25 + 0.02 * np.sin(3 * t)])
+    (home.lake / "preprocessed").mkdir()
+    pd.DataFrame({"recording_id": REC, "t": t, "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]}).to_parquet(
+        home.lake / "preprocessed" / f"{REC}.parquet")
+    u = np.linspace(0, 2 * np.pi, 200)
+    shapes = {"line_px": (u / 20, 0 * u, 0 * u), "circle_cw": (0.1 * np.cos(u), -0.1 * np.sin(u), 0 * u),
+              "updown_z": (0 * u, u / 30, 0.05 * np.abs(np.sin(2 * u)))}
+    pd.DataFrame([{"template_id": f"expert-{s}-01", "skill": s, "source": "simulated:p/expert", "duration_s": 5.0,
+                   "x": x, "y": y, "z": z} for s, (x, y, z) in shapes.items()]).to_parquet(home.lake / "skill_library.parquet")
+    pd.DataFrame({"recording_id": [REC], "role": ["demo"], "kind": ["task"], "label": ["t"],
+                  "start_time": ["2026-01-05T09:00:00Z"]}).to_parquet(home.lake / "raw_recordings.parquet")
+    return home
+
+
+@pytest.fixture
+def server(home):
+    import uvicorn
+
+    from pipelines.review_app import create_app
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    config = uvicorn.Config(create_app(home), host="127.0.0.1", port=port, log_level="warning")
+    running = uvicorn.Server(config)
+    thread = threading.Thread(target=running.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 20
+    while not running.started and time.monotonic() < deadline:
+        time.sleep(0.1)
+    yield f"http://127.0.0.1:{port}"
+    running.should_exit = True
+    thread.join(timeout=10)
+
+
+@pytest.fixture
+def browser():
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1300,1400"):
+        options.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(DRIVER), options=options)
+    yield driver
+    driver.quit()
+
+
+def test_an_operator_decides_with_the_mouse(home, server, browser, tmp_path):
+    import dagster as dg
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import Select, WebDriverWait
+
+    from assets.annotations import annotation_decisions
+    from assets.resources import SkillbankHome
+    from pipelines.io_managers import LakeIOManager
+    from pipelines.sensors import annotations_sensor
+    from skillbank.annotations import AnnotationFolders, parse_decision
+
+    wait = WebDriverWait(browser, 20)
+    browser.get(server + "/")
+    assert "Waiting for review (1)" in browser.find_element(By.ID, "title").text
+    browser.save_screenshot(str(tmp_path / "queue.png"))
+    browser.find_element(By.LINK_TEXT, REC).click()
+
+    wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, "#segments tbody tr")) == 2)
+    rows = browser.find_elements(By.CSS_SELECTOR, "#segments tbody tr")
+    assert "line_px" in rows[0].text and "new?" in rows[1].text  # the proposal, its novelty flag
+    before = rows[0].find_element(By.CLASS_NAME, "to").text
+    ActionChains(browser).click_and_hold(browser.find_element(By.CSS_SELECTOR, "#cut-0 rect")).move_by_offset(120, 0).release().perform()
+    after = browser.find_elements(By.CSS_SELECTOR, "#segments tbody tr")[0].find_element(By.CLASS_NAME, "to").text
+    assert float(after.split()[0]) > float(before.split()[0]) + 1.0, (before, after)  # the cut moved later
+
+    Select(rows[0].find_element(By.CLASS_NAME, "choice")).select_by_value("skill:updown_z")
+    Select(rows[1].find_element(By.CLASS_NAME, "choice")).select_by_value("new")
+    name = rows[1].find_element(By.CLASS_NAME, "new-name")
+    name.send_keys("Stir It!")  # not a valid name: refused, with the reason, and nothing is lost
+    browser.find_element(By.ID, "reviewer").clear()
+    browser.find_element(By.ID, "reviewer").send_keys("anna")
+    browser.find_element(By.ID, "save").click()
+    message = wait.until(lambda d: d.find_element(By.CSS_SELECTOR, "#message.error"))
+    assert "lower-case letters" in message.text and name.get_attribute("value") == "Stir It!"
+    assert not list((home.annotations / "inbox").glob("*.json")) if (home.annotations / "inbox").exists() else True
+    browser.save_screenshot(str(tmp_path / "refused.png"))
+
+    name.clear()
+    name.send_keys("stir")
+    browser.find_element(By.ID, "save").click()
+    wait.until(lambda d: d.find_element(By.CSS_SELECTOR, "#message.ok"))
+    (written,) = (home.annotations / "inbox").glob("*.json")
+    decision = parse_decision(written.read_bytes())
+    assert decision.reviewer == "anna" and decision.change_points_s[0] == pytest.approx(float(after.split()[0]), abs=0.01)
+    assert [(s.decision, s.skill) for s in decision.segments] == [("relabel", "updown_z"), ("new", "stir")]
+    wait.until(lambda d: "waits in the inbox" in d.find_element(By.ID, "progress").text)
+    browser.save_screenshot(str(tmp_path / "recording.png"))
+
+    # the annotation sensor takes it in and its run makes the annotation asset
+    with dg.instance_for_test() as instance:
+        instance.add_dynamic_partitions("recordings", [REC])
+        resources = {"home": SkillbankHome(root=str(home.root)), "io_manager": LakeIOManager(base_path=str(home.lake))}
+        tick = annotations_sensor(dg.build_sensor_context(instance=instance, resources={"home": resources["home"]}))
+        (request,) = tick.run_requests
+        result = dg.materialize([annotation_decisions], partition_key=request.partition_key, instance=instance, resources=resources)
+        assert result.success
+    table = pd.read_parquet(home.lake / "annotation_decisions" / f"{REC}.parquet")
+    assert list(table["skill"]) == ["updown_z", "stir"] and list(table["template"]) == [False, True]
+    assert AnnotationFolders(home.annotations).latest(REC)[0].reviewer == "anna"
+    wait.until(lambda d: "Taken in by the annotation sensor" in d.find_element(By.ID, "progress").text)
+
+    browser.get(server + "/library")
+    assert len(browser.find_elements(By.CSS_SELECTOR, "#library tbody tr")) == 3
+    assert all(img.get_attribute("naturalWidth") != "0" for img in browser.find_elements(By.CSS_SELECTOR, "#library img"))
+    browser.save_screenshot(str(tmp_path / "library.png"))
+    print("screenshots in", tmp_path)
+
+
+def test_a_bad_recording_id_is_refused_not_a_path(home, server):
+    import json
+    import urllib.error
+    import urllib.request
+
+    for bad, code in (("a%7Cb", 400), ("nobody-01", 404)):  # "a|b" is no recording id; nobody-01 has no proposal
+        with pytest.raises(urllib.error.HTTPError) as caught:
+            urllib.request.urlopen(f"{server}/api/recording/{bad}", timeout=10)
+        assert caught.value.code == code and "error" in json.loads(caught.value.read())
+    with pytest.raises(urllib.error.HTTPError) as caught:  # a path through the id goes nowhere
+        urllib.request.urlopen(f"{server}/api/recording/..%2F..%2Fraw_recordings", timeout=10)
+    assert caught.value.code == 404
