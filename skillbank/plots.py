@@ -142,6 +142,8 @@ def template_figure(series: np.ndarray, skill: str) -> bytes:
     top.invert_xaxis()
     top.set_aspect("equal", adjustable="datalim")
     side.plot(series[:, 2], lw=1.2, color="tab:green")
+    mid = float(np.mean(series[:, 2]))  # at least +-2 cm shown: a flat skill looks flat
+    side.set_ylim(min(series[:, 2].min(), mid - 0.02), max(series[:, 2].max(), mid + 0.02))
     for ax in (top, side):
         ax.set_xticks([])
         ax.set_yticks([])

@@ -146,10 +146,15 @@ function updateSpans() {
   });
 }
 
+function range(values) { return Math.max(...values) - Math.min(...values); }
+
 function redraw(rows) {
   drawChannels();
   drawPath("top", "y", "x", true);
-  drawPath("side", "x", "z", false);
+  // the side view along whichever horizontal axis the motion spans more
+  const along = range(data.x) >= range(data.y) ? "x" : "y";
+  document.getElementById("side-title").textContent = `Seen from the side (${along} and height z)`;
+  drawPath("side", along, "z", along === "y");
   if (rows) segmentRows(); else updateSpans();
 }
 
