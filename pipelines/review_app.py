@@ -30,7 +30,7 @@ from starlette.requests import Request
 from starlette.responses import HTMLResponse, JSONResponse, Response
 from starlette.routing import Route
 
-from skillbank.annotations import Decision, DecisionError, SegmentDecision
+from skillbank.annotations import Decision, DecisionError, SegmentDecision, UnknownRecording
 from skillbank.home import Home
 from skillbank.library import CHANNELS
 from skillbank.model_store import ModelError, current_version
@@ -80,10 +80,7 @@ def create_app(home: Home) -> Starlette:
 
     async def recording_data(request: Request):
         rid = _known(request.path_params["id"])
-        try:
-            shown = review.show(rid)
-        except DecisionError as exc:
-            return JSONResponse({"error": str(exc)}, status_code=404)
+        shown = review.show(rid)
         table = pd.read_parquet(home.lake / "preprocessed" / f"{rid}.parquet")
         step = max(1, len(table) // MAX_POINTS)
         sampled = table.iloc[::step]
@@ -107,10 +104,7 @@ def create_app(home: Home) -> Starlette:
 
     async def status(request: Request):
         rid = _known(request.path_params["id"])
-        try:
-            now = review.status(rid)
-        except DecisionError as exc:
-            return JSONResponse({"error": str(exc)}, status_code=404)
+        now = review.status(rid)
         latest = review.folders.latest(rid)
         return JSONResponse({"status": now, "model_now": model_version(),
                              "kept": latest[1]["sha256"][:16] if latest else "",
@@ -147,7 +141,7 @@ def create_app(home: Home) -> Starlette:
         return Response((PAGES / name).read_text(), media_type=media)
 
     async def refused(request: Request, exc: DecisionError):
-        return JSONResponse({"error": str(exc)}, status_code=400)
+        return JSONResponse({"error": str(exc)}, status_code=404 if isinstance(exc, UnknownRecording) else 400)
 
     return Starlette(exception_handlers={DecisionError: refused}, routes=[
         Route("/", queue), Route("/recording/{id}", recording), Route("/library", library),

@@ -52,6 +52,10 @@ class DecisionError(SkillbankError):
     """A decision that cannot be right: the message says why."""
 
 
+class UnknownRecording(DecisionError):
+    """A decision or a lookup names a recording that has no proposal."""
+
+
 class SegmentDecision(BaseModel):
     model_config = ConfigDict(extra="forbid")
     decision: Literal["accept", "relabel", "new"]
@@ -212,7 +216,7 @@ def current_proposal(lake: Path, recording_id: str) -> tuple[dict, list[str]]:
 
     path = Path(lake) / "segment_proposals" / f"{recording_id}.parquet"
     if not path.exists():
-        raise DecisionError(f"{recording_id}: unknown recording (no proposal in {path.parent})")
+        raise UnknownRecording(f"{recording_id}: unknown recording (no proposal in {path.parent})")
     proposal = pd.read_parquet(path).iloc[0].to_dict()
     predictions = pd.read_parquet(Path(lake) / "segment_predictions" / f"{recording_id}.parquet").sort_values("segment")
     return proposal, [str(s) for s in predictions["skill"]]
