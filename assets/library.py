@@ -9,7 +9,7 @@ from assets.partitions import all_partitions
 from assets.resources import SkillbankHome
 from skillbank.annotations import AnnotationFolders, decided_segments
 from skillbank.augment import AugmentConfig, training_table
-from skillbank.io import atomic_write_bytes
+from skillbank.io import write_lake_bytes
 from skillbank.library import ALIGNMENTS, CHANNELS, LibraryConfig, build_library
 from skillbank.plots import augmentation_figure, finite_series, markdown_image
 
@@ -98,7 +98,7 @@ def training_set(context: dg.AssetExecutionContext, config: AugmentParams, home:
     metadata = {"dagster/row_count": len(table), "templates": len(skill_library)}
     if len(table):
         png = augmentation_figure(skill_library, table)
-        figure = atomic_write_bytes(home.get().lake / "training_set.png", png)
+        figure = write_lake_bytes(home.get().lake / "training_set.png", png)
         metadata.update(figure=dg.MetadataValue.path(str(figure)), augmentations=dg.MetadataValue.md(markdown_image(png, "templates and augmentations")))
     yield dg.Output(table, metadata=metadata)
     per_template = table.groupby("template_id").size() if len(table) else pd.Series(dtype=int)

@@ -10,7 +10,7 @@ from assets.automation import nightly
 from assets.partitions import all_partitions
 from assets.resources import SkillbankHome
 from skillbank.evaluate import classification, downsampling_sweep, novelty_leave_one_out, rocket_variants
-from skillbank.io import atomic_write_bytes
+from skillbank.io import write_lake_bytes
 from skillbank.plots import confusion_figure, markdown_image
 
 fan_in = dict(metadata={"allow_missing_partitions": True})
@@ -43,7 +43,7 @@ def classification_reports(context: dg.AssetExecutionContext, home: SkillbankHom
     if len(table):
         accuracy = table.groupby("group")["correct"].mean().to_dict()
         png = confusion_figure(table["skill"], table["predicted"], "held-out and non-expert demonstrations")
-        path = atomic_write_bytes(home.get().reports / "classification_confusion.png", png)
+        path = write_lake_bytes(home.get().reports / "classification_confusion.png", png)
         metadata.update(accuracy=dg.MetadataValue.json({k: float(v) for k, v in accuracy.items()}),
                         kept_features=model["kept_features"], confusion=dg.MetadataValue.md(markdown_image(png, "confusion")),
                         figure=dg.MetadataValue.path(str(path)))

@@ -12,7 +12,7 @@ from assets.automation import after_upstream
 from assets.partitions import as_batch, batch_output, per_recording
 from assets.resources import SkillbankHome
 from skillbank.errors import SkillbankError
-from skillbank.io import atomic_write_bytes
+from skillbank.io import write_lake_bytes
 from skillbank.library import CHANNELS
 from skillbank.plots import markdown_image, segmentation_figure
 from skillbank.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
@@ -70,7 +70,7 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
             found = recognizer.segment_preprocessed(t, xyz, settings)
             proposals[key], predictions[key] = proposal_tables(key, t, found, settings, recognizer.version)
             png = segmentation_figure(t, xyz, found["change_points_s"], found["segments"], key)
-            path = atomic_write_bytes(figures / f"{key}.png", png)
+            path = write_lake_bytes(figures / f"{key}.png", png)
             metadata.update(proposal_id=proposals[key]["proposal_id"].iloc[0], change_points_s=dg.MetadataValue.json(found["change_points_s"]),
                             skills=dg.MetadataValue.json([s["skill"] for s in found["segments"]]),
                             flagged_new=sum(s["novel"] for s in found["segments"]), merged=found["merged"],

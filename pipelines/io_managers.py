@@ -1,17 +1,17 @@
 """Parquet in the lake: ``<lake>/<asset>/<recording>.parquet`` per partition,
-``<lake>/<asset>.parquet`` otherwise, written atomically."""
+``<lake>/<asset>.parquet`` otherwise; the lake is a local folder (written atomically) or
+object storage (``SKILLBANK_LAKE=s3://bucket/lake``, whole-object puts)."""
 
 from __future__ import annotations
 
 import io
-from pathlib import Path
 
 import dagster as dg
 import pandas as pd
 from upath import UPath
 
 from skillbank.home import Home
-from skillbank.io import atomic_write_bytes
+from skillbank.io import read_table, write_lake_bytes
 
 
 class LakeParquetIOManager(dg.UPathIOManager):
@@ -30,19 +30,16 @@ class LakeParquetIOManager(dg.UPathIOManager):
     def dump_to_path(self, context: dg.OutputContext, obj: pd.DataFrame, path: UPath) -> None:
         buffer = io.BytesIO()
         obj.to_parquet(buffer, index=False, compression="zstd")
-        if path.protocol in ("", "file"):
-            atomic_write_bytes(Path(path.path), buffer.getvalue())  # readers see the old table or the new one
-        else:
-            path.write_bytes(buffer.getvalue())  # object stores replace whole objects anyway
+        write_lake_bytes(path, buffer.getvalue())  # readers see the old table or the new one
 
     def load_from_path(self, context: dg.InputContext, path: UPath) -> pd.DataFrame:
-        return pd.read_parquet(path)
+        return read_table(path)
 
 
 class LakeIOManager(dg.ConfigurableIOManagerFactory):
-    """The lake under SKILLBANK_HOME (or ``base_path`` when given)."""
+    """The lake of the home (SKILLBANK_LAKE, else lake/ under SKILLBANK_HOME), or ``base_path`` when given."""
 
     base_path: str = ""
 
     def create_io_manager(self, context) -> LakeParquetIOManager:
-        return LakeParquetIOManager(base_path=UPath(self.base_path or Home.from_env().lake))
+        return LakeParquetIOManager(base_path=UPath(self.base_path) if self.base_path else Home.from_env().lake)

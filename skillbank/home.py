@@ -1,4 +1,6 @@
-"""SKILLBANK_HOME: the one data root. Everything the pipeline reads or writes lives under it.
+"""SKILLBANK_HOME: the one data root. Everything the pipeline reads or writes lives under it,
+except the lake when SKILLBANK_LAKE puts it elsewhere (another folder, or object storage
+such as ``s3://bucket/lake``; the rest of the home stays on a POSIX filesystem).
 
 Default: the repository's ``datasets/``. Two homes never share a file, so tests and
 benchmarks point it at a temporary folder.
@@ -9,6 +11,10 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from upath import UPath
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_HOME = REPO_ROOT / "datasets"
@@ -19,10 +25,12 @@ DEFAULT_PLAN = "thesis"
 @dataclass(frozen=True)
 class Home:
     root: Path
+    lake_uri: str = ""  # empty: lake/ inside the home
 
     @classmethod
     def from_env(cls) -> "Home":
-        return cls(Path(os.environ.get("SKILLBANK_HOME") or DEFAULT_HOME).expanduser().resolve())
+        return cls(Path(os.environ.get("SKILLBANK_HOME") or DEFAULT_HOME).expanduser().resolve(),
+                   os.environ.get("SKILLBANK_LAKE", ""))
 
     @property
     def plans(self) -> Path:
@@ -48,12 +56,23 @@ class Home:
         return self.root / "annotations"
 
     @property
-    def lake(self) -> Path:
-        """Parquet tables, one folder per asset."""
-        return self.root / "lake"
+    def lake(self) -> UPath:
+        """Parquet tables, one folder per asset, and their figures: a local folder (a UPath that
+        is also a pathlib.Path) or an object-store path. Write into it with
+        skillbank.io.write_lake_bytes, read its tables with skillbank.io.read_table."""
+        from upath import UPath  # here, not at import: fsspec costs 0.1 s, and most commands need no lake
+
+        if not self.lake_uri:
+            return UPath(self.root / "lake")
+        lake = UPath(self.lake_uri)
+        if lake.protocol == "":
+            return UPath(Path(lake.path).expanduser().resolve())
+        # other processes (run pods, the sensors) write the lake while the review page reads
+        # it: never answer from a cached listing, which fsspec would keep for ever
+        return UPath(self.lake_uri, use_listings_cache=False)
 
     @property
-    def reports(self) -> Path:
+    def reports(self) -> UPath:
         return self.lake / "reports"
 
     @property

@@ -1,11 +1,15 @@
-"""Atomic file writes: a reader sees the old file or the new one, never half of one."""
+"""Writing files so a reader sees the old file or the new one, never half of one; and the
+two ways into the lake, which may be a local folder or an object store (``SKILLBANK_LAKE``)."""
 
 from __future__ import annotations
 
 import os
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+if TYPE_CHECKING:
+    from upath import UPath  # imported where used: fsspec costs 0.1 s per process, and most need none of it
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
@@ -28,3 +32,29 @@ def atomic_write_bytes(path: Path, data: bytes) -> Path:
         raise
     return path
 
+
+def is_local(path: UPath) -> bool:
+    return getattr(path, "protocol", "") in ("", "file", "local")
+
+
+def write_lake_bytes(path: UPath | Path | str, data: bytes) -> UPath:
+    """Write a file of the lake (a table, a figure): atomically on a local filesystem; as one
+    whole-object put in an object store, which readers never see half-written either."""
+    from upath import UPath
+
+    path = UPath(path)
+    if is_local(path):
+        return UPath(atomic_write_bytes(Path(path.path), data))
+    path.write_bytes(data)
+    return path
+
+
+def read_table(path: UPath | Path | str, columns: list[str] | None = None):
+    """A lake table: one ``.parquet`` file, or a folder of them (every partition of an asset)."""
+    import pandas as pd
+    from upath import UPath
+
+    path = UPath(path)
+    if is_local(path):
+        return pd.read_parquet(Path(path.path), columns=columns)
+    return pd.read_parquet(path.path, filesystem=path.fs, columns=columns)  # pyarrow cannot take a UPath itself

@@ -23,6 +23,7 @@ from skillbank.annotations import (
     decision_table, library_skills, parse_decision, predicted_over,
 )
 from skillbank.home import Home
+from skillbank.io import read_table
 
 
 def default_reviewer() -> str:
@@ -36,7 +37,7 @@ class Review:
 
     def _catalogue(self) -> pd.DataFrame:
         path = self.lake / "raw_recordings.parquet"
-        return pd.read_parquet(path) if path.exists() else pd.DataFrame(columns=["recording_id", "role", "start_time", "kind", "label"])
+        return read_table(path) if path.exists() else pd.DataFrame(columns=["recording_id", "role", "start_time", "kind", "label"])
 
     def _pending(self) -> dict[str, list[tuple[Path, Decision]]]:
         out: dict[str, list] = {}
@@ -72,7 +73,7 @@ class Review:
             info = catalogue.loc[rid] if rid in catalogue.index else None
             if info is not None and info["role"] == "library":
                 continue
-            proposal = pd.read_parquet(path).iloc[0]
+            proposal = read_table(path).iloc[0]
             if proposal["error"]:
                 continue
             status = self.status(rid, pending)
@@ -86,7 +87,7 @@ class Review:
         return sorted(rows, key=lambda r: (r["recorded"], r["recording_id"]))
 
     def predictions(self, recording_id: str) -> pd.DataFrame:
-        return pd.read_parquet(self.lake / "segment_predictions" / f"{recording_id}.parquet").sort_values("segment")
+        return read_table(self.lake / "segment_predictions" / f"{recording_id}.parquet").sort_values("segment")
 
     def show(self, recording_id: str) -> dict:
         """The proposal of a recording as a reviewer sees it."""
