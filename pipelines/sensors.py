@@ -28,6 +28,11 @@ from assets.resources import SkillbankHome
 
 BATCH = 200  # recordings per run: one run's start-up is paid per batch, not per file
 SETTLE_S = 5.0  # a file written to in the last seconds may still be being copied in
+# A tick reads (checks and hashes) at most this much of new files, the rest waits for the next
+# tick: 1,000 recordings dropped at once must not make a tick run into Dagster's 60 s sensor
+# timeout, which would lose the whole tick's work again and again (benchmarks/bench_load.py:
+# ~2.5 s a GiB from the page cache; ~7 s a GiB at a 150 MB/s disk).
+MAX_BYTES_PER_TICK = 2 * 1024**3
 PER_RECORDING = [raw_recording.key, trajectories.key, preprocessed.key]
 
 
@@ -63,7 +68,9 @@ def recording_run_requests(added: list[str], changed: dict[str, str], sha_of: di
 )
 def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
     registry = home.registry(settle_s=SETTLE_S)
-    update = registry.update()
+    update = registry.update(max_bytes=MAX_BYTES_PER_TICK)
+    if update.waiting:
+        context.log.info(f"{len(update.waiting)} files wait for the next tick (at most {MAX_BYTES_PER_TICK / 2**30:.0f} GiB read a tick)")
     for rel, reason in update.quarantined.items():
         context.log.warning(f"{rel}: {reason} (moved to {home.get().quarantine})")
     known = set(context.instance.get_dynamic_partitions(recordings.name))
@@ -72,6 +79,7 @@ def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
     added = update.added + sorted(k for k in entries if k not in known and k not in update.added)
     if not added and not update.changed:
         waiting = f", {len(update.unsettled)} still being written" if update.unsettled else ""
+        waiting += f", {len(update.waiting)} waiting for the next tick" if update.waiting else ""
         return dg.SkipReason(f"no new or changed recordings ({len(entries)} registered, {len(update.quarantined)} quarantined{waiting})")
     return dg.SensorResult(
         dynamic_partitions_requests=[recordings.build_add_request(added)] if added else [],

@@ -50,6 +50,9 @@ def speed(t: np.ndarray, x: np.ndarray, smoothing_s: float) -> np.ndarray:
 
 def trim_idle(t: np.ndarray, x: np.ndarray, config: PreprocessConfig = PreprocessConfig()) -> slice:
     """The samples from the first to the last moment of motion."""
+    # constant up to rounding (a stuck publisher): smoothing would turn it into tiny speeds
+    if np.ptp(x, axis=0).max() <= 1e-9 * max(1.0, float(np.abs(x).max())):
+        raise PreprocessError("the demonstration never moves (the position is constant)")
     v = speed(t, x, config.idle_smoothing_s)
     peak = np.percentile(v, 99)  # robust to a single spike
     if not np.isfinite(peak) or peak <= 0:
@@ -60,7 +63,8 @@ def trim_idle(t: np.ndarray, x: np.ndarray, config: PreprocessConfig = Preproces
     sustained = np.convolve(fast.astype(float), np.ones(run), mode="valid") >= run - 0.5
     starts = np.flatnonzero(sustained)
     if len(starts) == 0:
-        raise PreprocessError("the demonstration never moves for long enough")
+        raise PreprocessError(f"the demonstration never moves for {config.min_motion_s:g} s on end "
+                              f"({float(t[-1] - t[0]):.2f} s recorded)")
     return slice(int(starts[0]), int(starts[-1]) + run)
 
 

@@ -1,6 +1,10 @@
 """Shared fixtures: a temporary SKILLBANK_HOME and a small simulated session, made once."""
 
+import contextlib
 import os
+import socket
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -31,6 +35,36 @@ def write_plan(folder: Path, text: str = SMALL_PLAN, name: str = "small.yaml") -
     return path
 
 
+def another_take(src: Path, dst: Path, later_s: int = 1) -> Path:
+    """The recording ``src`` as if recorded again ``later_s`` seconds later: the same motion
+    and ground truth, other bytes (the registry refuses a second file of the same content)."""
+    from skillbank.recordings.mcap_io import read_ground_truth, read_recording, write_recording
+
+    rec = read_recording(src)
+    return write_recording(dst, rec.state, int(rec.stamp_ns[0]) + later_s * 10**9, read_ground_truth(src))
+
+
+@contextlib.contextmanager
+def serving(app):
+    """An ASGI app served by uvicorn on a free localhost port in a thread; yields its URL."""
+    import uvicorn
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 20
+    while not server.started and time.monotonic() < deadline:
+        time.sleep(0.1)
+    try:
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        server.should_exit = True
+        thread.join(timeout=10)
+
+
 @pytest.fixture
 def home(tmp_path, monkeypatch):
     """An empty SKILLBANK_HOME of this test's own."""
@@ -38,6 +72,7 @@ def home(tmp_path, monkeypatch):
     root.mkdir()
     monkeypatch.setenv("SKILLBANK_HOME", str(root))
     monkeypatch.delenv("DAGSTER_HOME", raising=False)
+    monkeypatch.delenv("SKILLBANK_LAKE", raising=False)  # a developer's own lake must not get the tests' tables
     from skillbank.home import Home
 
     return Home(root)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import dagster as dg
 
+from conftest import another_take
 from skillbank.home import REPO_ROOT
 
 ROOT = Path(REPO_ROOT)
@@ -103,7 +104,7 @@ def test_sensor_picks_a_dropped_file_up_exactly_once(small_session, home):
 
         home.inbox.mkdir()
         dropped = home.inbox / "dropped file.mcap"
-        dropped.write_bytes(results[0].path.read_bytes())
+        another_take(results[0].path, dropped)
         assert isinstance(recordings_sensor(context), dg.SkipReason)  # just written: maybe still being copied
         settled(dropped)
         second = recordings_sensor(context)

@@ -37,3 +37,13 @@ def test_every_column_of_the_proposal_decision_and_program_tables_is_documented(
     for columns in (PROPOSAL_COLUMNS, PREDICTION_COLUMNS, DECISION_COLUMNS, PROGRAM_COLUMNS):
         for column in columns:
             assert f"`{column}`" in README or column.startswith(("start_", "end_")), column
+
+
+def test_every_case_of_the_damaged_input_corpus_is_listed_with_its_outcome():
+    from damaged_corpus import CASES, LONG
+
+    for case in CASES:
+        if case.name != LONG:
+            shown = f"`{case.name}`".replace("|", "\\|")
+            (row,) = [line for line in README.splitlines() if line.startswith("| ") and shown in line.split(" | ")[0]]
+            assert f"| {case.outcome} |" in row, case.name

@@ -3,6 +3,7 @@
 import json
 import os
 
+from conftest import another_take
 from skillbank.home import Home
 from skillbank.recordings.registry import KEY_PATTERN, Registry
 
@@ -18,9 +19,9 @@ def test_keys_are_safe_distinct_and_kept(small_session, tmp_path):
     home = Home(tmp_path)
     good = results[0].path
     names = ["plain-01.mcap", "with space.mcap", "ünïcode.mcap", "a..b.mcap", "pipe|x.mcap", "_lead.mcap", "x" * 120 + ".mcap"]
-    for name in names:
-        _copy(good, home.inbox / name)
-    _copy(good, home.raw / "b" / "plain-01.mcap")  # the same name in another folder
+    for i, name in enumerate(names):
+        another_take(good, home.inbox / name, i + 1)
+    another_take(good, home.raw / "b" / "plain-01.mcap", 99)  # the same name in another folder
     update = Registry(home).update()
     assert len(update.added) == len(names) + 1 and not update.quarantined
     assert len(set(update.added)) == len(update.added)  # distinct
@@ -29,7 +30,7 @@ def test_keys_are_safe_distinct_and_kept(small_session, tmp_path):
     assert keys["plain-01"] == home.inbox / "plain-01.mcap"  # sorted paths: inbox/ before raw/
     assert keys["plain-01"] != keys[[k for k in keys if k.startswith("plain-01-")][0]]
     before = dict(keys)
-    _copy(good, home.raw / "a" / "plain-01.mcap")  # sorts first, but the key stays taken
+    another_take(good, home.raw / "a" / "plain-01.mcap", 100)  # sorts first, but the key stays taken
     again = Registry(home).update()
     assert len(again.added) == 1 and again.added[0] != "plain-01"
     assert all(Registry(home).recordings()[k] == p for k, p in before.items())

@@ -1,8 +1,9 @@
 """A recording (MCAP or imported tabular) as one trajectory table: the lake's ``trajectories``.
 
 One row per sample at the recording's own rate, SI units, base frame ``fr3_link0``. A
-sample with a non-finite value, or a stamp already seen, is dropped and counted: a
-recorder glitch must not poison every later stage, nor fail the checks of a whole batch.
+sample with a non-finite value, a TCP farther from the base than any arm reaches, or a
+stamp already seen, is dropped and counted: a recorder glitch must not poison every later
+stage, nor fail the checks of a whole batch.
 """
 
 from __future__ import annotations
@@ -13,6 +14,9 @@ import numpy as np
 import pandas as pd
 
 REQUIRED_COLUMNS = ("recording_id", "t", "x", "y", "z")
+# The FR3 reaches 0.855 m; 10 m leaves room for any base offset and tool, and is still far
+# below the garbage a broken recorder writes (1e30, uninitialised memory).
+MAX_TCP_DISTANCE_M = 10.0
 
 
 def read_demonstrations(path: Path) -> tuple[list[tuple[str, np.ndarray, np.ndarray]], list[str]]:
@@ -69,6 +73,8 @@ def load_trajectory(key: str, path: Path) -> tuple[pd.DataFrame, dict]:
     numeric = table.select_dtypes(include="number").drop(columns=["stamp_ns"], errors="ignore")
     finite = np.isfinite(numeric.to_numpy(dtype=float)).all(axis=1)
     table = table[finite]
+    reachable = np.linalg.norm(table[["x", "y", "z"]].to_numpy(dtype=float), axis=1) <= MAX_TCP_DISTANCE_M
+    table = table[reachable]
     repeated = table["t"].duplicated().to_numpy()  # a stamp sent twice: the first one counts
     table = table[~repeated].reset_index(drop=True)
     if len(table):
@@ -78,6 +84,7 @@ def load_trajectory(key: str, path: Path) -> tuple[pd.DataFrame, dict]:
     info.update(
         samples=len(table),
         dropped_non_finite=int((~finite).sum()),
+        dropped_out_of_reach=int((~reachable).sum()),
         dropped_repeated_stamps=int(repeated.sum()),
         duration_s=float(table["t"].iloc[-1]) if len(table) else 0.0,
         rate_hz=float(1.0 / np.median(dt)) if len(dt) else 0.0,

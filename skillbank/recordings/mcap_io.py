@@ -138,9 +138,11 @@ def _decode_generic(msgtype: str, decoded: list) -> dict[str, np.ndarray]:
     elif msgtype == "geometry_msgs/msg/PoseStamped":
         out["position"] = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in decoded])
         out["orientation"] = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w] for m in decoded])
-    else:
+    elif msgtype == "geometry_msgs/msg/WrenchStamped":
         out["force"] = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z] for m in decoded])
         out["torque"] = np.array([[m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z] for m in decoded])
+    else:
+        raise ValueError(f"no decoder for {msgtype}")
     return out
 
 
@@ -158,6 +160,10 @@ def decode_topic(messages: TopicMessages) -> tuple[dict[str, np.ndarray], bool]:
         if layout is not None and layout.size == messages.payloads.shape[1] and layout.matches(messages.payloads):
             return layout.decode(messages.payloads), True
     return _decode_generic(messages.schema_name, [decode(m) for m in messages.as_list()]), False
+
+
+def type_problem(topic: str, msgtype: str, want: str) -> str:
+    return f"topic {topic} has type {msgtype}, not {ros2.TOPIC_TYPES[want]}"
 
 
 def read_recording(path: Path) -> Recording:
@@ -179,6 +185,11 @@ def read_recording(path: Path) -> Recording:
     for want, topic in found.items():
         if topic is None:
             continue
+        msgtype = raw.topics[topic].schema_name
+        if msgtype != ros2.TOPIC_TYPES[want]:
+            if want == ros2.CURRENT_POSE:
+                raise RecordingError(path, type_problem(topic, msgtype, want))
+            continue  # an optional topic of another type is left out
         try:
             tables[want], fixed = decode_topic(raw.topics[topic])
         except Exception as exc:

@@ -55,6 +55,7 @@ class RawRecording:
     problem: str = ""  # what was damaged, for a truncated file
     start_ns: int = 0  # log time of the first and last message
     end_ns: int = 0
+    types: dict[str, str] = field(default_factory=dict)  # every topic of the file -> its schema name
 
 
 def _gather(data: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
@@ -183,7 +184,8 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
     for topic, messages in topics.items():
         counts[topic] = len(messages) if counts[topic] < 0 else counts[topic]  # no statistics record
     start, end = (stats.message_start_time, stats.message_end_time) if stats else (0, 0)
-    return RawRecording(path, topics, counts, metadata, bool(problem), method, problem, start, end)
+    types = {c.topic: _schema_name(summary.schemas, c) for c in channels.values()}
+    return RawRecording(path, topics, counts, metadata, bool(problem), method, problem, start, end, types)
 
 
 def _salvage(path: Path, f, wanted, problem: str) -> RawRecording:
@@ -213,7 +215,13 @@ def _salvage(path: Path, f, wanted, problem: str) -> RawRecording:
     except Exception as exc:  # the damage: everything in whole chunks before it is kept
         problem = f"{problem}; stopped at {type(exc).__name__}: {exc}".rstrip(": ")
     if not seen_any or not channels:
-        raise RecordingError(path, f"not a readable MCAP file ({problem})")
+        raise RecordingError(path, f"not a readable MCAP file ({problem.split('; stopped at ')[-1]})")
     topics = {c.topic: collector.topic(c, schemas.get(c.schema_id)) for cid, c in channels.items() if wanted(c.topic)}
     topics = {t: m for t, m in topics.items() if len(m)}
-    return RawRecording(path, topics, counts, metadata, True, "salvage", problem, first or 0, last or 0)
+    types = {c.topic: _schema_name(schemas, c) for c in channels.values()}
+    return RawRecording(path, topics, counts, metadata, True, "salvage", problem, first or 0, last or 0, types)
+
+
+def _schema_name(schemas: dict, channel) -> str:
+    schema = schemas.get(channel.schema_id)
+    return schema.name if schema is not None else ""

@@ -29,6 +29,7 @@ from skillbank.io import atomic_write_bytes
 
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 RECORDING_SUFFIXES = (".mcap", ".parquet")
+ROSBAG2_METADATA = "metadata.yaml"  # beside the .mcap of a rosbag2 bag folder: part of the bag, left in place
 
 
 def sha256_of(path: Path) -> str:
@@ -49,8 +50,14 @@ def safe_key(stem: str, relpath: str, taken: set[str]) -> str:
 def recording_problem(path: Path) -> str | None:
     """Why ``path`` cannot be registered as a recording, or None when it can."""
     from skillbank.recordings import ros2
+    from skillbank.recordings.mcap_io import type_problem
     from skillbank.recordings.mcap_reader import read_topics
 
+    if path.suffix not in RECORDING_SUFFIXES:
+        return (f"not a recording (only {' and '.join(RECORDING_SUFFIXES)} files are taken in; "
+                "tabular demonstrations (CSV, Parquet) go through `skillbank import`)")
+    if path.stat().st_size == 0:
+        return "empty file (0 bytes)"
     if path.suffix == ".parquet":
         from skillbank.recordings.tabular import check_tabular_recording
 
@@ -66,7 +73,14 @@ def recording_problem(path: Path) -> str | None:
         return f"required topic {ros2.CURRENT_POSE} is missing (topics: {', '.join(sorted(raw.all_topics)) or 'none'})"
     if raw.all_topics.get(pose, 0) == 0 and not raw.truncated:
         return f"required topic {pose} has no messages"
+    if raw.types.get(pose, "") != ros2.TOPIC_TYPES[ros2.CURRENT_POSE]:
+        return type_problem(pose, raw.types.get(pose) or "(no schema)", ros2.CURRENT_POSE)
     return None
+
+
+def _inside_home(rel: str) -> bool:
+    parts = Path(rel).parts
+    return not Path(rel).is_absolute() and ".." not in parts and len(parts) > 1 and parts[0] in ("raw", "inbox")
 
 
 @dataclass
@@ -75,6 +89,7 @@ class Registration:
     changed: dict[str, str] = field(default_factory=dict)  # key -> new sha256 of a re-written file
     quarantined: dict[str, str] = field(default_factory=dict)  # original relative path -> reason
     unsettled: list[str] = field(default_factory=list)  # still being written: looked at next time
+    waiting: list[str] = field(default_factory=list)  # over this look's max_bytes: looked at next time
 
 
 class Registry:
@@ -94,22 +109,32 @@ class Registry:
             return {}
 
     def recordings(self) -> dict[str, Path]:
-        """Partition key -> file, for every registered recording."""
-        return {entry["key"]: self.home.root / rel for rel, entry in self.load().items()}
+        """Partition key -> file, for every registered recording. An entry that points
+        outside raw/ or inbox/ (a hand-edited registry.json) is not followed."""
+        return {entry["key"]: self.home.root / rel for rel, entry in self.load().items()
+                if _inside_home(rel) and KEY_PATTERN.match(entry["key"])}
 
     def files(self) -> list[Path]:
+        """Recording files under raw/ and every file dropped into the inbox (one that is no
+        recording is quarantined there, so it is not silently ignored). Hidden files are
+        copies still in progress (rsync, editors) and are left alone."""
         out = []
-        for folder in (self.home.raw, self.home.inbox):
+        for folder, everything in ((self.home.raw, False), (self.home.inbox, True)):
             if folder.is_dir():
-                out += [p for p in folder.rglob("*") if p.suffix in RECORDING_SUFFIXES and p.is_file() and not p.name.startswith(".")]
+                out += [p for p in folder.rglob("*") if p.is_file() and not p.name.startswith(".")
+                        and (p.suffix in RECORDING_SUFFIXES or (everything and p.name != ROSBAG2_METADATA))]
         return sorted(out)
 
-    def update(self) -> Registration:
+    def update(self, max_bytes: float = float("inf")) -> Registration:
         """Register new files, notice changed ones, quarantine the ones that cannot be
-        recordings. Deterministic: new files are taken in sorted path order."""
+        recordings. Deterministic: new files are taken in sorted path order.
+        ``max_bytes``: read (check and hash) at most this much of new or changed files, at
+        least one file; the later ones are left ``waiting`` for the next look, so a sensor
+        tick stays short however many files were dropped in at once."""
         entries = self.load()
         taken = {e["key"] for e in entries.values()}
-        result, dirty = Registration(), False
+        by_sha = {e["sha256"]: rel for rel, e in entries.items()}
+        result, dirty, spent = Registration(), False, 0
         now = time.time()
         for path in self.files():
             rel = path.relative_to(self.home.root).as_posix()
@@ -120,14 +145,25 @@ class Registry:
             entry = entries.get(rel)
             if entry and entry["size"] == stat.st_size and entry["mtime_ns"] == stat.st_mtime_ns:
                 continue
+            if result.waiting or (spent and spent + stat.st_size > max_bytes):  # over budget: the rest waits, in order
+                result.waiting.append(rel)
+                continue
+            spent += stat.st_size
             problem = recording_problem(path)
             if problem is not None:
                 if entry is None:  # a registered file that went bad keeps its partition
                     result.quarantined[rel] = problem
                     self.quarantine(path, problem)
                     continue
-            sha, dirty = sha256_of(path), True
+            sha = sha256_of(path)
+            if entry is None and sha in by_sha:  # the same recording twice would count twice in training
+                reason = f"same content as {by_sha[sha]} (recording {entries[by_sha[sha]]['key']})"
+                result.quarantined[rel] = reason
+                self.quarantine(path, reason)
+                continue
+            dirty = True
             if entry is None:
+                by_sha[sha] = rel
                 key = safe_key(path.stem, rel, taken)
                 while key in taken:  # a hashed key can collide too
                     key = safe_key(f"{key}_", rel + key, taken)

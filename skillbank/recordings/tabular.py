@@ -138,13 +138,16 @@ def tabular_meta(path: Path) -> dict:
 
 def check_tabular_recording(path: Path) -> str | None:
     """Why an imported recording cannot be used, or None."""
+    import pyarrow.parquet as pq
+
     try:
         meta = tabular_meta(path)
-        columns = set(pd.read_parquet(path, columns=["t", "x", "y", "z"]).columns)
+        columns = set(pq.read_schema(path).names)
     except Exception as exc:
-        return f"not a readable tabular recording ({type(exc).__name__}: {exc})"
+        return f"not a readable Parquet file ({type(exc).__name__}: {exc})"
     if meta.get("schema") != SCHEMA:
         return "Parquet without skillbank metadata: import it with `skillbank import` first"
-    if not {"t", "x", "y", "z"} <= columns:
-        return "missing one of the columns t, x, y, z"
+    missing = [c for c in ("t", "x", "y", "z") if c not in columns]
+    if missing:
+        return f"missing one of the columns t, x, y, z ({', '.join(missing)})"
     return None
