@@ -74,7 +74,13 @@ def cmd_run(args) -> int:
         _print_json(summary)
     else:
         print(f"{summary['recordings']} recordings registered ({summary['new']} new); "
-              f"{len(summary['runs'])} runs, all {'succeeded' if summary['ok'] else 'NOT successful'}")
+              f"{len(summary['runs'])} runs, all {'succeeded' if summary['ok'] else 'NOT successful'}; "
+              f"{summary['seconds'] / 60:.1f} min")
+        slow = summary["slow_variant_fits_s"]
+        if slow:
+            fits = ", ".join(f"{name} {s:.0f} s" for name, s in slow.items())
+            print(f"  of which the variants report's fits: {fits}; "
+                  f"everything else {(summary['seconds'] - sum(slow.values())) / 60:.1f} min")
         for rel, reason in summary["quarantined"].items():
             print(f"  quarantined {rel}: {reason}")
         print(f"Parquet lake: {summary['lake']}")

@@ -32,6 +32,7 @@ from starlette.routing import Route
 
 from skillbank.annotations import Decision, DecisionError, SegmentDecision, UnknownRecording
 from skillbank.home import Home
+from skillbank.io import read_table
 from skillbank.library import CHANNELS
 from skillbank.model_store import ModelError, current_version
 from skillbank.recordings.registry import KEY_PATTERN
@@ -54,7 +55,24 @@ def _known(recording_id: str) -> str:
     return recording_id
 
 
-def create_app(home: Home) -> Starlette:
+def _cross_site(request: Request) -> str:
+    """Why a POST may come from another site's page, or "". A JSON content type makes a
+    browser ask first (CORS preflight), which this app never grants; an Origin other than
+    the page's own is refused outright."""
+    if request.headers.get("content-type", "").split(";")[0].strip() != "application/json":
+        return "decisions are posted as application/json"
+    origin = request.headers.get("origin")
+    if origin and origin.split("://", 1)[-1] != request.headers.get("host", ""):
+        return f"a decision from another site ({origin}) is refused"
+    return ""
+
+
+LOOPBACK_NAMES = ["127.0.0.1", "localhost", "::1", "[::1]"]
+
+
+def create_app(home: Home, allowed_hosts: list[str] | None = None) -> Starlette:
+    """``allowed_hosts``: Host headers answered (a page on localhost refuses other names, so
+    a web site that rebinds its DNS name to 127.0.0.1 cannot read it); None answers all."""
     review = Review(home)
 
     def model_version() -> str:
@@ -81,7 +99,7 @@ def create_app(home: Home) -> Starlette:
     async def recording_data(request: Request):
         rid = _known(request.path_params["id"])
         shown = review.show(rid)
-        table = pd.read_parquet(home.lake / "preprocessed" / f"{rid}.parquet")
+        table = read_table(home.lake / "preprocessed" / f"{rid}.parquet")
         step = max(1, len(table) // MAX_POINTS)
         sampled = table.iloc[::step]
         shown.update(t=sampled["t"].round(3).tolist(), **{c: (1000 * sampled[c]).round(1).tolist() for c in CHANNELS},
@@ -89,6 +107,9 @@ def create_app(home: Home) -> Starlette:
         return JSONResponse(shown)
 
     async def decide(request: Request):
+        refusal = _cross_site(request)
+        if refusal:
+            return JSONResponse({"error": refusal}, status_code=403)
         try:
             body = await request.json()
             decision = Decision(recording_id=_known(str(body.get("recording_id", ""))), proposal_id=str(body.get("proposal_id", "")),
@@ -143,7 +164,11 @@ def create_app(home: Home) -> Starlette:
     async def refused(request: Request, exc: DecisionError):
         return JSONResponse({"error": str(exc)}, status_code=404 if isinstance(exc, UnknownRecording) else 400)
 
-    return Starlette(exception_handlers={DecisionError: refused}, routes=[
+    from starlette.middleware import Middleware
+    from starlette.middleware.trustedhost import TrustedHostMiddleware
+
+    middleware = [Middleware(TrustedHostMiddleware, allowed_hosts=allowed_hosts)] if allowed_hosts else []
+    return Starlette(middleware=middleware, exception_handlers={DecisionError: refused}, routes=[
         Route("/", queue), Route("/recording/{id}", recording), Route("/library", library),
         Route("/api/recording/{id}", recording_data), Route("/api/decision", decide, methods=["POST"]),
         Route("/api/status/{id}", status), Route("/template/{id}.png", template_png), Route("/static/{name}", static),
@@ -152,7 +177,7 @@ def create_app(home: Home) -> Starlette:
 
 def _library_table(home: Home) -> pd.DataFrame:
     path = home.lake / "skill_library.parquet"
-    return pd.read_parquet(path) if path.exists() else pd.DataFrame(columns=["template_id", "skill", "source", *CHANNELS])
+    return read_table(path) if path.exists() else pd.DataFrame(columns=["template_id", "skill", "source", *CHANNELS])
 
 
 def _template_ids(home: Home) -> dict[str, str]:
@@ -166,11 +191,12 @@ def _recognised_counts(home: Home) -> dict[str, int]:
     files = sorted((home.lake / "segment_predictions").glob("*.parquet"))
     if not files:
         return {}
-    skills = pd.concat([pd.read_parquet(f, columns=["skill"]) for f in files])["skill"]
+    skills = pd.concat([read_table(f, columns=["skill"]) for f in files])["skill"]
     return {str(k): int(v) for k, v in skills.value_counts().items()}
 
 
 def serve(home: Home, host: str = "127.0.0.1", port: int = 8080) -> None:
     import uvicorn
 
-    uvicorn.run(create_app(home), host=host, port=port, log_level="warning")
+    allowed = LOOPBACK_NAMES if host in LOOPBACK_NAMES else None  # bound elsewhere on purpose: the operator's call
+    uvicorn.run(create_app(home, allowed), host=host, port=port, log_level="warning")

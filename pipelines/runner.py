@@ -11,6 +11,9 @@ annotation assets run for the recordings that have decisions.
 
 from __future__ import annotations
 
+import os
+import time
+
 import dagster as dg
 
 from assets.annotations import annotation_decisions
@@ -48,13 +51,55 @@ def register(instance: dg.DagsterInstance, home: Home) -> tuple[dict, list[str],
     return found, new, update.quarantined
 
 
+def slow_variant_fits(home: Home) -> dict[str, float]:
+    """Fit seconds of ROCKET and MULTIROCKET in reports/rocket_variants (a comparison the
+    thesis made; the production model is MINIROCKET), timed apart from the rest of a run."""
+    from skillbank.io import read_table
+
+    path = home.reports / "rocket_variants.parquet"
+    if not path.exists():
+        return {}
+    table = read_table(path)
+    return {str(r.transform): round(float(r.fit_s), 1) for r in table.itertuples() if r.transform in ("rocket", "multirocket")}
+
+
 QUIET = {"loggers": {"console": {"config": {"log_level": "WARNING"}}}}
+LAUNCHED_BY = {"skillbank/launched_by": "skillbank run"}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def fail_abandoned_runs(instance: dg.DagsterInstance) -> list[str]:
+    """Mark as failed the runs of an earlier `skillbank run` whose process is gone (killed,
+    machine rebooted): an in-process run has no run worker for the daemon's run monitoring
+    to watch, so without this it would show as started for ever. Returns their run ids."""
+    abandoned = []
+    running = [dg.DagsterRunStatus.STARTED, dg.DagsterRunStatus.STARTING, dg.DagsterRunStatus.NOT_STARTED]
+    for run in instance.get_runs(filters=dg.RunsFilter(statuses=running, tags=LAUNCHED_BY)):
+        pid = int(run.tags.get("skillbank/pid", "0"))
+        if pid != os.getpid() and not (pid and _alive(pid)):
+            instance.report_run_failed(run, f"the `skillbank run` process (pid {pid}) ended before the run did")
+            abandoned.append(run.run_id)
+    return abandoned
 
 
 def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | None = None) -> dict:
     from pipelines.definitions import defs
 
+    started = time.monotonic()
     instance = instance or dg.DagsterInstance.get()
+    abandoned = fail_abandoned_runs(instance)
+    if abandoned and progress:
+        print(f"{len(abandoned)} runs of an earlier `skillbank run` that was stopped are marked failed", flush=True)
+    tags = {**LAUNCHED_BY, "skillbank/pid": str(os.getpid())}
     found, new, quarantined = register(instance, home)
     job = defs.resolve_implicit_global_asset_job_def()
     graph = defs.resolve_asset_graph()
@@ -76,8 +121,7 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
                 instance=instance,
                 asset_selection=selection,
                 run_config=QUIET,
-                tags={"dagster/asset_partition_range_start": first, "dagster/asset_partition_range_end": last,
-                      "skillbank/launched_by": "skillbank run"},
+                tags={"dagster/asset_partition_range_start": first, "dagster/asset_partition_range_end": last, **tags},
                 raise_on_error=False,
             )
             runs.append({"run_id": result.run_id, "range": [first, last], "success": result.success})
@@ -94,7 +138,7 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
             print(f"materialising {len(unpartitioned)} library-wide assets", flush=True)
         result = job.execute_in_process(
             instance=instance, asset_selection=unpartitioned, raise_on_error=False, run_config=QUIET,
-            tags={"skillbank/launched_by": "skillbank run"},
+            tags=tags,
         )
         runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in unpartitioned], "success": result.success})
     per_recording(after_models, found)
@@ -103,6 +147,9 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
     tables.update({k.to_user_string(): str(home.lake / f"{k.to_user_string()}.parquet") for k in unpartitioned
                    if (home.lake / f"{k.to_user_string()}.parquet").exists()})  # models live in models/
     return {
+        "seconds": round(time.monotonic() - started, 1),
+        "slow_variant_fits_s": slow_variant_fits(home),
+        "abandoned_runs_failed": abandoned,
         "recordings": len(found),
         "new": len(new),
         "quarantined": quarantined,

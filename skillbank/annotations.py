@@ -33,18 +33,21 @@ import json
 import re
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Literal, Optional
+from typing import TYPE_CHECKING, Literal, Optional
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from skillbank.errors import SkillbankError
-from skillbank.io import atomic_write_bytes
+from skillbank.io import atomic_write_bytes, read_table
 from skillbank.recordings.registry import KEY_PATTERN
+
+if TYPE_CHECKING:
+    from upath import UPath
 
 FORMAT = "skillbank.decision/1"
 SKILL_NAME = re.compile(r"^[a-z][a-z0-9_]{1,39}$")
-REVIEWER = r"^[\w .@-]{1,64}$"
+REVIEWER = r"^[\w.@-][\w .@-]{0,63}$"  # a name, not blank
 SCHEMA_FILE = Path(__file__).with_name("decision.schema.json")
 
 
@@ -210,31 +213,31 @@ class AnnotationFolders:
         return decision, json.loads(path.with_name(path.name.replace(".decision.json", ".resolved.json")).read_text())
 
 
-def current_proposal(lake: Path, recording_id: str) -> tuple[dict, list[str]]:
+def current_proposal(lake: UPath, recording_id: str) -> tuple[dict, list[str]]:
     """The proposal row of a recording and its predicted skill per segment, from the lake."""
-    import pandas as pd
+    from upath import UPath
 
-    path = Path(lake) / "segment_proposals" / f"{recording_id}.parquet"
+    path = UPath(lake) / "segment_proposals" / f"{recording_id}.parquet"
     if not path.exists():
         raise UnknownRecording(f"{recording_id}: unknown recording (no proposal in {path.parent})")
-    proposal = pd.read_parquet(path).iloc[0].to_dict()
-    predictions = pd.read_parquet(Path(lake) / "segment_predictions" / f"{recording_id}.parquet").sort_values("segment")
+    proposal = read_table(path).iloc[0].to_dict()
+    predictions = read_table(UPath(lake) / "segment_predictions" / f"{recording_id}.parquet").sort_values("segment")
     return proposal, [str(s) for s in predictions["skill"]]
 
 
-def library_skills(lake: Path) -> dict[str, str]:
+def library_skills(lake: UPath) -> dict[str, str]:
     """Skill -> "review" if every template of it comes from a person's decision, else "library"."""
-    import pandas as pd
+    from upath import UPath
 
-    path = Path(lake) / "skill_library.parquet"
+    path = UPath(lake) / "skill_library.parquet"
     if not path.exists():
         return {}
-    table = pd.read_parquet(path, columns=["skill", "source"])
+    table = read_table(path, columns=["skill", "source"])
     reviewed = table["source"].str.startswith("review:").groupby(table["skill"]).all()
     return {str(skill): "review" if by_review else "library" for skill, by_review in reviewed.items()}
 
 
-def check_decision(decision: Decision, lake: Path) -> tuple[list[dict], list[str]]:
+def check_decision(decision: Decision, lake: UPath) -> tuple[list[dict], list[str]]:
     """``resolve`` against what the lake holds now: (the resolved segments, the skills the
     proposal predicted per segment)."""
     proposal, predicted = current_proposal(lake, decision.recording_id)
@@ -296,7 +299,7 @@ def _most_overlap(predictions: "pd.DataFrame", a: float, b: float) -> str:
     return str(predictions["skill"].iloc[int(overlap.to_numpy().argmax())])
 
 
-def intake(folders: AnnotationFolders, lake: Path) -> tuple[list[Path], dict[str, str]]:
+def intake(folders: AnnotationFolders, lake: UPath) -> tuple[list[Path], dict[str, str]]:
     """Check every inbox file, oldest first, against the lake: a valid one is kept (with its
     resolved segments), a refused one moved to rejected/ with its reason. Returns the kept
     paths and {file name: reason} of the refused."""

@@ -1,6 +1,7 @@
 """The real thing: `dagster dev` with its daemon registers recordings through the sensor,
 in one batched run; declarative automation builds the catalogue, the skill library and
-the training set, and rebuilds the catalogue when a file arrives."""
+the training set; the daemon is stopped, a file arrives meanwhile, and after the restart
+the sensor takes in exactly that file: no run twice, no file missed."""
 
 import shutil
 
@@ -8,6 +9,7 @@ import dagster as dg
 import pandas as pd
 import pytest
 
+from conftest import another_take
 from dagster_dev import dagster_dev, wait
 
 
@@ -27,15 +29,17 @@ def test_sensor_and_automation_under_dagster_dev(small_session, home, tmp_path):
         wait(lambda: (home.lake / "training_set.parquet").exists(), 240, "the training set", proc)
         assert len(pd.read_parquet(home.lake / "skill_library.parquet")) == 3
 
-        # a lab drops a new recording (an awkward file name) into the inbox
-        home.inbox.mkdir()
-        shutil.copyfile(home.raw / "small" / f"{specs[0].recording_id}.mcap", home.inbox / "new session 1.mcap")
+    # while the daemon is down a lab drops a new recording (an awkward file name) into the inbox
+    home.inbox.mkdir()
+    another_take(home.raw / "small" / f"{specs[0].recording_id}.mcap", home.inbox / "new session 1.mcap")
+    with dagster_dev(home, tmp_path / "dagster_dev_restarted.log") as (proc, port):
         ids = wait(lambda: (lambda i: i if len(i) == len(expected) + 1 else None)(_catalogue_ids(home)), 240, "the catalogue to grow", proc)
         (new,) = set(ids) - set(expected)
         assert new.startswith("new_session_1-")
 
-        with dg.DagsterInstance.from_config(str(dagster_home)) as instance:
-            assert sorted(instance.get_dynamic_partitions("recordings")) == sorted(ids)
-            sensor_runs = instance.get_runs(filters=dg.RunsFilter(tags={"dagster/sensor_name": "recordings_sensor"}))
-            assert len(sensor_runs) == 2  # one batch for the first files, one for the new file
-            assert all(r.status == dg.DagsterRunStatus.SUCCESS for r in sensor_runs)
+    with dg.DagsterInstance.from_config(str(dagster_home)) as instance:
+        assert sorted(instance.get_dynamic_partitions("recordings")) == sorted(ids)
+        sensor_runs = instance.get_runs(filters=dg.RunsFilter(tags={"dagster/sensor_name": "recordings_sensor"}))
+        assert len(sensor_runs) == 2  # one batch for the first files, one for the new file: none twice
+        assert len({r.tags["dagster/run_key"] for r in sensor_runs}) == 2
+        assert all(r.status == dg.DagsterRunStatus.SUCCESS for r in sensor_runs)

@@ -3,13 +3,17 @@
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 
 import dagster as dg
 import pandas as pd
+import pyarrow.parquet as pq
 
 from conftest import write_plan
+from skillbank.model_store import load_model
 from skillbank.recordings.catalog import CATALOGUE_COLUMNS
 
 
@@ -105,10 +109,28 @@ recordings:
     assert summary["recordings"] == 2 and summary["simulated"] == 2
     assert sorted(p.name for p in (home.raw / "cli").iterdir()) == ["cli-expert-circle_cw-01.mcap", "cli-expert-line_px-01.mcap"]
 
+    # a first `skillbank run` killed while the library-wide run writes: no table or model is
+    # half-visible, and the next run completes and marks the killed runs failed
+    killed = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "run"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while not (home.lake / "training_set.parquet").exists() and killed.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    killed.send_signal(signal.SIGKILL)
+    killed.wait()
+    assert killed.returncode == -signal.SIGKILL  # killed, not finished
+    for table in home.lake.rglob("*.parquet"):
+        pq.read_table(table)  # each visible table whole (temporary files are hidden dot files)
+    for manifest in home.models.glob("*/current.json") if home.models.exists() else []:
+        load_model(home.models, manifest.parent.name)  # hash checked: whole, or not there
+
     run = subprocess.run([sys.executable, "-m", "pipelines.cli", "run", "--json"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
     assert out["ok"] and out["recordings"] == 2
+    assert out["abandoned_runs_failed"]
+    with dg.DagsterInstance.from_config(str(home.dagster_home)) as instance:
+        statuses = {instance.get_run_by_id(r).status for r in out["abandoned_runs_failed"]}
+        assert statuses == {dg.DagsterRunStatus.FAILURE}
     assert (home.dagster_home / "dagster.yaml").exists()  # a persistent instance inside the home
     assert len(pd.read_parquet(out["tables"]["raw_recordings"])) == 2
 

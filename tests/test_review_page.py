@@ -3,14 +3,12 @@ queue, open a recording, drag a cut, relabel a segment, name a new skill, see a 
 keep what was entered, save, and the annotation sensor turns the file into an asset."""
 
 import shutil
-import socket
-import threading
-import time
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from conftest import serving
 from test_annotations import REC, write_proposal
 
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
@@ -45,23 +43,10 @@ def home(tmp_path):
 
 @pytest.fixture
 def server(home):
-    import uvicorn
-
     from pipelines.review_app import create_app
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    config = uvicorn.Config(create_app(home), host="127.0.0.1", port=port, log_level="warning")
-    running = uvicorn.Server(config)
-    thread = threading.Thread(target=running.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 20
-    while not running.started and time.monotonic() < deadline:
-        time.sleep(0.1)
-    yield f"http://127.0.0.1:{port}"
-    running.should_exit = True
-    thread.join(timeout=10)
+    with serving(create_app(home)) as url:
+        yield url
 
 
 @pytest.fixture
