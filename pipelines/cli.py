@@ -79,8 +79,9 @@ def cmd_run(args) -> int:
         slow = summary["slow_variant_fits_s"]
         if slow:
             fits = ", ".join(f"{name} {s:.0f} s" for name, s in slow.items())
-            print(f"  of which the variants report's fits: {fits}; "
-                  f"everything else {(summary['seconds'] - sum(slow.values())) / 60:.1f} min")
+            print(f"  everything but the ROCKET variants report: {summary['seconds_before_variants_report'] / 60:.1f} min; "
+                  f"that report {(summary['seconds'] - summary['seconds_before_variants_report']) / 60:.1f} min "
+                  f"(fits: {fits}; excluding them: {(summary['seconds'] - sum(slow.values())) / 60:.1f} min in all)")
         for rel, reason in summary["quarantined"].items():
             print(f"  quarantined {rel}: {reason}")
         print(f"Parquet lake: {summary['lake']}")

@@ -6,7 +6,9 @@ single-run backfill policy loops over the range), then the unpartitioned assets 
 models, reports) in one more run, then the per-recording assets that need the models
 (segment proposals) in ranges again: a few runs, not one per recording. Decisions waiting
 in the annotation inbox are taken in first, as the annotation sensor would, and the
-annotation assets run for the recordings that have decisions.
+annotation assets run for the recordings that have decisions. The comparison of ROCKET
+variants (minutes of fits the production model does not need) runs last and alone, so
+everything else is ready sooner and its time is measured apart.
 """
 
 from __future__ import annotations
@@ -49,6 +51,9 @@ def register(instance: dg.DagsterInstance, home: Home) -> tuple[dict, list[str],
     if new:
         instance.add_dynamic_partitions(recordings.name, new)
     return found, new, update.quarantined
+
+
+VARIANTS_REPORT = dg.AssetKey(["reports", "rocket_variants"])
 
 
 def slow_variant_fits(home: Home) -> dict[str, float]:
@@ -133,21 +138,27 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
         print(f"decision {name} refused, moved to {folders.rejected}: {reason}", flush=True)
     decided = sorted({p.parent.name for p in folders.kept()} & set(found))
     per_recording([k for k in ANNOTATIONS if k == annotation_decisions.key], decided)
-    if unpartitioned:
+    def library_wide(selection, what):
         if progress:
-            print(f"materialising {len(unpartitioned)} library-wide assets", flush=True)
-        result = job.execute_in_process(
-            instance=instance, asset_selection=unpartitioned, raise_on_error=False, run_config=QUIET,
-            tags=tags,
-        )
-        runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in unpartitioned], "success": result.success})
+            print(f"materialising {len(selection)} library-wide {what}", flush=True)
+        result = job.execute_in_process(instance=instance, asset_selection=selection, raise_on_error=False,
+                                        run_config=QUIET, tags=tags)
+        runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in selection], "success": result.success})
+
+    last = [k for k in unpartitioned if k == VARIANTS_REPORT]
+    if unpartitioned:
+        library_wide([k for k in unpartitioned if k not in last], "assets")
     per_recording(after_models, found)
     per_recording([k for k in ANNOTATIONS if k != annotation_decisions.key], decided)
+    before_variants = time.monotonic() - started
+    if last:
+        library_wide(last, "asset (the ROCKET variants report, last: it only compares)")
     tables = {k.to_user_string(): str(home.lake / k.to_user_string()) + "/" for k in partitioned}
     tables.update({k.to_user_string(): str(home.lake / f"{k.to_user_string()}.parquet") for k in unpartitioned
                    if (home.lake / f"{k.to_user_string()}.parquet").exists()})  # models live in models/
     return {
         "seconds": round(time.monotonic() - started, 1),
+        "seconds_before_variants_report": round(before_variants, 1),
         "slow_variant_fits_s": slow_variant_fits(home),
         "abandoned_runs_failed": abandoned,
         "recordings": len(found),
