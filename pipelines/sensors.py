@@ -3,7 +3,8 @@ process them.
 
 ``recordings_sensor`` registers new files under SKILLBANK_HOME/raw and inbox (the
 registry keeps each file's key, size, time and hash), quarantines files that cannot be
-recordings, and requests one run per batch of new recordings and one per changed file.
+recordings, and requests one run per batch of new recordings and one per changed file. A
+tick reads at most MAX_BYTES_PER_TICK of new files; the rest wait for the next tick.
 Run keys carry the files' hashes, so a daemon restart or a second tick never runs a file
 twice, and a re-written file runs again.
 
@@ -28,10 +29,10 @@ from assets.resources import SkillbankHome
 
 BATCH = 200  # recordings per run: one run's start-up is paid per batch, not per file
 SETTLE_S = 5.0  # a file written to in the last seconds may still be being copied in
-# A tick reads (checks and hashes) at most this much of new files, the rest waits for the next
-# tick: 1,000 recordings dropped at once must not make a tick run into Dagster's 60 s sensor
-# timeout, which would lose the whole tick's work again and again (benchmarks/bench_load.py:
-# ~2.5 s a GiB from the page cache; ~7 s a GiB at a 150 MB/s disk).
+# A tick reads (checks and hashes) at most this much of new files, the rest wait for the next
+# tick: thousands of recordings dropped at once must not make a tick run into Dagster's 60 s
+# sensor timeout (a tick that times out fails, its partitions and runs are not requested).
+# benchmarks/bench_load.py: ~1.1 s a GiB from the page cache, ~7 s a GiB from a 150 MB/s disk.
 MAX_BYTES_PER_TICK = 2 * 1024**3
 PER_RECORDING = [raw_recording.key, trajectories.key, preprocessed.key]
 

@@ -74,6 +74,19 @@ def test_files_that_cannot_be_recordings_are_quarantined_with_a_reason(small_ses
     assert reason["file"] == "inbox/no_pose.mcap" and "current_pose" in reason["reason"]
 
 
+def test_a_look_reads_at_most_max_bytes_and_the_rest_waits_in_order(small_session, tmp_path):
+    home = Home(tmp_path)
+    paths = [another_take(small_session[2][0].path, home.inbox / f"r{i}.mcap", i + 1) for i in range(5)]
+    budget = 2 * max(p.stat().st_size for p in paths)  # two files, not three
+    first = Registry(home).update(max_bytes=budget)
+    assert first.added == ["r0", "r1"] and first.waiting == ["inbox/r2.mcap", "inbox/r3.mcap", "inbox/r4.mcap"]
+    assert Registry(home).update(max_bytes=1).added == ["r2"]  # at least one file a look, however small the budget
+    rest = Registry(home).update(max_bytes=budget)
+    assert rest.added == ["r3", "r4"] and not rest.waiting
+    assert Registry(home).update(max_bytes=1).added == []  # registered files are not read again
+    assert sorted(Registry(home).recordings()) == [f"r{i}" for i in range(5)]
+
+
 def test_table_checks_name_the_failing_recordings():
     import numpy as np
     import pandas as pd

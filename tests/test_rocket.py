@@ -11,7 +11,7 @@ from skillbank.novelty import NoveltyDetector
 from skillbank.preprocess import resample
 from skillbank.rocket import minirocket
 from skillbank.rocket.detach import ALPHAS, DetachRocketClassifier
-from skillbank.rocket.sfd import centred_gram, loocv_alpha, ridge_targets, sfd
+from skillbank.rocket.sfd import centred_covariance, centred_gram, loocv_alpha, loocv_alpha_primal, ridge_targets, sfd
 from skillbank.rocket.transforms import make_transform
 from skillbank.sim.skills import nominal_path
 
@@ -103,6 +103,38 @@ def test_loocv_alpha_is_scikit_learns_choice(classes, seed):
     X = (X - X.mean(axis=0)) / X.std(axis=0)
     expected = RidgeClassifierCV(alphas=ALPHAS).fit(X, y).alpha_
     assert loocv_alpha(centred_gram(X), ridge_targets(y, classes), ALPHAS) == expected
+
+
+@pytest.mark.parametrize("classes, seed", [(2, 0), (4, 1), (6, 2)])
+def test_loocv_alpha_from_the_covariance_is_scikit_learns_choice_for_more_samples_than_features(classes, seed):
+    from sklearn.linear_model import RidgeClassifierCV
+
+    rng = np.random.default_rng(seed)
+    n, p = 400, 60
+    y = rng.integers(0, classes, n)
+    X = rng.normal(size=(n, p)) + 0.3 * (seed + 1) * y[:, None] * (rng.random(p) < 0.2)
+    X = (X - X.mean(axis=0)) / X.std(axis=0)
+    expected = RidgeClassifierCV(alphas=ALPHAS).fit(X, y).alpha_
+    targets = ridge_targets(y, classes)
+    assert loocv_alpha_primal(X, centred_covariance(X), targets, ALPHAS, block=64) == expected
+    assert loocv_alpha(centred_gram(X), targets, ALPHAS) == expected
+
+
+def test_fast_fit_is_the_naive_fit_with_more_series_than_features(dataset):
+    rng = np.random.default_rng(1)
+    X, y, groups = [], [], []
+    for skill in SKILLS:
+        for template in range(2):
+            for _, series in augment_template(_demonstration(skill, rng), f"{skill}-{template}", AugmentConfig(per_template=40)):
+                X.append(series.T), y.append(skill), groups.append(f"{skill}-{template}")
+    X, y, X_test = np.array(X), np.array(y), dataset[3]
+    fits = [DetachRocketClassifier(num_kernels=84, random_state=1, implementation=implementation).fit(X, y, groups=groups)
+            for implementation in ("naive", "fast")]
+    assert fits[0].sfd_.n_active[0] < len(X) // 2  # fewer features than training series: the primal at once
+    assert fits[0].full_alpha_ == fits[1].full_alpha_
+    np.testing.assert_array_equal(fits[0].feature_mask_, fits[1].feature_mask_)
+    np.testing.assert_array_equal(fits[0].sfd_.accuracy, fits[1].sfd_.accuracy)
+    np.testing.assert_allclose(fits[0].decision_function(X_test), fits[1].decision_function(X_test), rtol=1e-12, atol=1e-12)
 
 
 def test_fast_fit_is_the_naive_fit(fitted, dataset):

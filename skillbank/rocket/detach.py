@@ -26,7 +26,7 @@ from sklearn.model_selection import train_test_split
 from sklearn.utils.validation import check_is_fitted
 
 from skillbank.rocket import minirocket
-from skillbank.rocket.sfd import centred_gram, loocv_alpha, ridge_targets, sfd
+from skillbank.rocket.sfd import centred_covariance, centred_gram, loocv_alpha, loocv_alpha_primal, ridge_targets, sfd
 from skillbank.rocket.transforms import MINIROCKET_PARAMETERS, features, make_transform
 
 ALPHAS = np.logspace(-3, 3, 10)  # as in the ROCKET papers
@@ -85,17 +85,23 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         train, val, self.held_out_templates_ = self._validation_split(codes, groups)
         self.trade_off_ = self.trade_off if self.held_out_templates_ or groups is None else 0.0
         Ft, Fv = _standardise(F[train], F[val])
-        gram = None
+        gram = covariance = None
         if self.implementation == "fast":
-            gram = centred_gram(Ft)
-            self.full_alpha_ = loocv_alpha(gram, ridge_targets(codes[train], len(self.classes_)), ALPHAS)
+            targets = ridge_targets(codes[train], len(self.classes_))
+            if Ft.shape[1] > Ft.shape[0]:  # more features than series: the n x n Gram matrix (the dual)
+                gram = centred_gram(Ft)
+                self.full_alpha_ = loocv_alpha(gram, targets, ALPHAS)
+            else:  # more series than features: the p x p matrix (40,000 series: 0.8 GB, not 13 GB)
+                covariance = centred_covariance(Ft)
+                self.full_alpha_ = loocv_alpha_primal(Ft, covariance, targets, ALPHAS)
         else:
             self.full_alpha_ = float(RidgeClassifierCV(alphas=ALPHAS).fit(Ft, codes[train]).alpha_)
         self.timings_["alpha_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
         self.sfd_ = sfd(Ft, codes[train], Fv, codes[val], self.full_alpha_, self.drop_fraction, self.trade_off_,
-                        self.implementation, gram, min_active=int(np.ceil(self.min_kept_fraction * F.shape[1])))
+                        self.implementation, gram, min_active=int(np.ceil(self.min_kept_fraction * F.shape[1])),
+                        covariance=covariance)
         self.feature_mask_ = self.sfd_.mask()
         self.timings_["sfd_s"] = time.perf_counter() - t0
 

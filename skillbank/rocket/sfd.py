@@ -77,14 +77,15 @@ def _select(accuracy: np.ndarray, n_active: np.ndarray, trade_off: float, min_ac
 
 def sfd(X: np.ndarray, y: np.ndarray, X_val: np.ndarray, y_val: np.ndarray, alpha: float,
         drop_fraction: float = 0.05, trade_off: float = 0.1, method: str = "fast", gram: np.ndarray | None = None,
-        min_active: int = 1) -> SFDResult:
-    """Run SFD; y and y_val are class indices 0..K-1; ``gram``: ``centred_gram(X)`` if the
-    caller has it already (the fast method then does not compute it again); the step
-    chosen keeps at least ``min_active`` features."""
+        min_active: int = 1, covariance: np.ndarray | None = None) -> SFDResult:
+    """Run SFD; y and y_val are class indices 0..K-1; ``gram``: ``centred_gram(X)``, and
+    ``covariance``: ``centred_covariance(X)``, if the caller has them already (the fast
+    method then does not compute them again); the step chosen keeps at least
+    ``min_active`` features."""
     n_classes = int(max(y.max(), y_val.max())) + 1
     targets = ridge_targets(y, n_classes)
     if method == "fast":
-        drop_step, n_active, accuracy = _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram)
+        drop_step, n_active, accuracy = _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram, covariance)
     elif method == "naive":
         drop_step, n_active, accuracy = _steps_naive(X, targets, X_val, y_val, alpha, drop_fraction)
     else:
@@ -119,15 +120,23 @@ def _steps_naive(X, targets, X_val, y_val, alpha, drop_fraction):
 def _centred(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(X with its column means subtracted, the means); X itself when it is centred already
     (standardised on these rows, as the estimator passes it): a copy of X costs more than
-    the solves of several steps."""
+    the solves of several steps. Centred means zero up to the rounding of standardisation,
+    which grows with the rows: ~1e-13 for 1,100 series, ~4e-12 for 12,000 (a bound of
+    1e-12 copied 3 GB twice for 40,000); a mean of 1e-9 changes X X^T by ~1e-18 relatively."""
     mean = X.mean(axis=0)
-    return (X, mean) if np.abs(mean).max() <= 1e-12 else (X - mean, mean)
+    return (X, mean) if np.abs(mean).max() <= 1e-9 else (X - mean, mean)
 
 
 def centred_gram(X: np.ndarray) -> np.ndarray:
     """X_c X_c^T of the column-centred X: the Gram matrix of the dual ridge problem."""
     Xc, _ = _centred(X)
     return Xc @ Xc.T
+
+
+def centred_covariance(X: np.ndarray) -> np.ndarray:
+    """X_c^T X_c of the column-centred X: the matrix of the primal ridge problem."""
+    Xc, _ = _centred(X)
+    return Xc.T @ Xc
 
 
 def loocv_alpha(gram: np.ndarray, targets: np.ndarray, alphas: np.ndarray) -> float:
@@ -148,6 +157,29 @@ def loocv_alpha(gram: np.ndarray, targets: np.ndarray, alphas: np.ndarray) -> fl
     return best
 
 
+def loocv_alpha_primal(X: np.ndarray, covariance: np.ndarray, targets: np.ndarray, alphas: np.ndarray,
+                       block: int = 4096) -> float:
+    """``loocv_alpha``'s choice for more samples than features, from the p x p
+    ``centred_covariance(X)`` instead of the n x n Gram matrix (which for 40,000 samples
+    would be 13 GB, and its eigendecomposition as much again): the leave-one-out residuals
+    (y_i - yhat_i) / (1 - h_ii), h_ii = 1/n + x_i^T (X^T X + alpha)^-1 x_i, from one
+    eigendecomposition X^T X = V diag(l) V^T, a block of rows at a time."""
+    Xc, _ = _centred(X)
+    n = len(Xc)
+    eigenvalues, V = np.linalg.eigh(covariance)
+    Yc = targets - targets.mean(axis=0)
+    VB = V.T @ (Xc.T @ Yc)
+    D = 1.0 / (eigenvalues[None, :] + np.asarray(alphas, dtype=float)[:, None])  # (n_alphas, p)
+    squared = np.zeros(len(D))
+    for start in range(0, n, block):
+        P = Xc[start : start + block] @ V  # the rows in the eigenbasis
+        complement = 1.0 - 1.0 / n - (P**2) @ D.T  # 1 - h_ii, (rows, n_alphas)
+        for a, d in enumerate(D):
+            residual = Yc[start : start + block] - P @ (d[:, None] * VB)
+            squared[a] += np.sum((residual / complement[:, a : a + 1]) ** 2)
+    return float(alphas[int(np.argmin(squared))])  # the first of equal scores, as scikit-learn
+
+
 def _solve_spd(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """A^-1 B for a symmetric positive definite A (C order, overwritten) by LAPACK's
     Cholesky on A's transpose: the same matrix, already in Fortran order, so not copied."""
@@ -165,7 +197,7 @@ def _accuracy(V: np.ndarray, coef_t: np.ndarray, intercept: np.ndarray, y_val: n
     return float(np.mean(_predict(V @ coef_t + intercept) == y_val))
 
 
-def _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram=None):
+def _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram=None, covariance=None):
     """Both cores, one BLAS thread each: this thread solves, ranks and detaches, a second
     one scores every step on the validation split as soon as its coefficients exist (two
     BLAS threads per product were measured slower here: the products are too small)."""
@@ -174,10 +206,10 @@ def _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram=None):
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1, user_api="blas"), ThreadPoolExecutor(1) as scorer:
-        return _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, scorer)
+        return _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, covariance, scorer)
 
 
-def _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, scorer):
+def _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, covariance, scorer):
     n, n_features = X.shape
     Xc, x_mean = _centred(X)
     V = X_val
@@ -185,7 +217,9 @@ def _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, scorer):
     Yc = targets - y_mean
     columns = np.arange(n_features)  # the feature of each column of Xc / V
     live = np.ones(n_features, dtype=bool)  # per column: still active
-    G = Xc @ Xc.T if gram is None else gram.copy()
+    # the n x n Gram matrix only while features outnumber samples (the dual): with more
+    # samples than features the primal starts at once (and 40,000 series would need 13 GB)
+    G = None if n_features <= n else Xc @ Xc.T if gram is None else gram.copy()
     primal = None  # (X^T X, X^T Y) over the columns of Xc once there are no more features than samples
     drop_step = np.full(n_features, -1)
     n_active, accuracy = [], []
@@ -193,9 +227,11 @@ def _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, scorer):
     while True:
         idx = np.flatnonzero(live)  # active columns, in feature order
         if primal is None and len(idx) <= n:
-            Xc, V, columns, live = Xc[:, live], V[:, live], columns[live], live[live]
+            if not live.all():  # compacted (not copied when nothing is detached yet: the primal from the start)
+                Xc, V, columns, live = Xc[:, live], V[:, live], columns[live], live[live]
+                covariance = None
             idx = np.arange(len(columns))
-            primal = (Xc.T @ Xc, Xc.T @ Yc)
+            primal = (Xc.T @ Xc if covariance is None else covariance, Xc.T @ Yc)
         if primal is None:
             A = G.copy()
             A[np.diag_indices(n)] += alpha
