@@ -26,6 +26,8 @@ import numpy as np
 import pandas as pd
 from pydantic import ValidationError
 from starlette.applications import Starlette
+from starlette.middleware import Middleware
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
 from starlette.responses import HTMLResponse, JSONResponse, Response
 from starlette.routing import Route
@@ -163,9 +165,6 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> Starlette:
 
     async def refused(request: Request, exc: DecisionError):
         return JSONResponse({"error": str(exc)}, status_code=404 if isinstance(exc, UnknownRecording) else 400)
-
-    from starlette.middleware import Middleware
-    from starlette.middleware.trustedhost import TrustedHostMiddleware
 
     middleware = [Middleware(TrustedHostMiddleware, allowed_hosts=allowed_hosts)] if allowed_hosts else []
     return Starlette(middleware=middleware, exception_handlers={DecisionError: refused}, routes=[
