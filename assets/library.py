@@ -10,7 +10,7 @@ from assets.resources import SkillbankHome
 from skillbank.annotations import AnnotationFolders, decided_segments
 from skillbank.augment import AugmentConfig, training_table
 from skillbank.io import write_lake_bytes
-from skillbank.library import ALIGNMENTS, CHANNELS, LibraryConfig, build_library
+from skillbank.library import ALIGNMENTS, CHANNELS, LibraryConfig, build_library, refused_templates
 from skillbank.plots import augmentation_figure, finite_series, markdown_image
 
 _A = AugmentConfig()
@@ -64,6 +64,9 @@ def skill_library(context: dg.AssetExecutionContext, config: LibraryParams, home
                        "source": f"review:{s.reviewer}", "sha256": s.decision_sha256, "start_s": s.start_s, "end_s": s.end_s}
                       for s in decided[decided["template"]].itertuples()]
     tables = all_partitions(context, "preprocessed", preprocessed)
+    refused = refused_templates(templates, tables)
+    for template_id, problem in refused.items():
+        context.log.warning(f"template {template_id} refused: {problem}")
     library = build_library(templates, tables, LibraryConfig(config.series_length, config.alignment))
     counts = library.groupby("skill").size().to_dict() if len(library) else {}
     yield dg.Output(
@@ -74,6 +77,7 @@ def skill_library(context: dg.AssetExecutionContext, config: LibraryParams, home
             "templates_per_skill": dg.MetadataValue.json(counts),
             "length": int(library["length"].iloc[0]) if len(library) else 0,
             "alignment": config.alignment,
+            "refused_templates": dg.MetadataValue.json(refused),
             "templates": dg.MetadataValue.md(library.drop(columns=list(CHANNELS)).to_markdown(index=False)) if len(library) else "",
         },
     )

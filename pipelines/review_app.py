@@ -10,17 +10,24 @@ stored exactly as one made with ``skillbank review``; the annotation sensor take
                       choice of skill per segment, the library's templates, save
 /library              the skills, their templates, how many segments were recognised as each
 /api/recording/{id}   what the recording page draws (JSON)
-/api/decision         POST a decision (JSON): 200 with the file written, or 400 with the reason
+/api/decision         POST a decision (JSON): 200 with the file written, or 4xx with the reason
 /api/status/{id}      the review status, and whether the model was re-trained since
-/template/{id}.png    a template seen from above and from the side
+/template/{id}.png    a template seen from above and from the side (the id URL-encoded: it may hold "#")
+
+Labels in the lake are data, never markup: a skill name may come from a table written before
+names were checked. The server-rendered pages escape every value in one place (``_html``),
+recording.js writes text only (textContent), and every answer carries a Content-Security-
+Policy without inline script or style, so markup that slipped through would still not run.
 """
 
 from __future__ import annotations
 
 import html
-import io
+import json
+import re
 from datetime import datetime, timezone
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 import pandas as pd
@@ -32,7 +39,7 @@ from starlette.requests import Request
 from starlette.responses import HTMLResponse, JSONResponse, Response
 from starlette.routing import Route
 
-from skillbank.annotations import Decision, DecisionError, SegmentDecision, UnknownRecording
+from skillbank.annotations import Decision, DecisionError, UnknownRecording
 from skillbank.home import Home
 from skillbank.io import read_table
 from skillbank.library import CHANNELS
@@ -42,19 +49,95 @@ from skillbank.review import Review, default_reviewer
 
 PAGES = Path(__file__).with_name("review_page")
 MAX_POINTS = 600  # samples drawn per channel: enough for the eye, light for the browser
+MAX_BODY_BYTES = 2**20  # a decision is a few kB; a body larger than this is refused unread (413)
+SECURITY_HEADERS = [
+    (b"content-security-policy", b"default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
+                                 b"object-src 'none'; base-uri 'none'; frame-ancestors 'none'; form-action 'self'"),
+    (b"x-content-type-options", b"nosniff"),
+]
+
+
+class Markup(str):
+    """HTML made by ``_tag``: its text and attribute values are escaped already."""
+
+
+def _html(value) -> Markup:
+    """The one place a value becomes HTML: markup made by ``_tag`` stays, anything else is escaped."""
+    return value if isinstance(value, Markup) else Markup(html.escape(str(value), quote=True))
+
+
+VOID = {"img", "input", "br"}
+
+
+def _tag(name: str, *children, **attrs) -> Markup:
+    """An element; ``class_`` gives class. Children and attribute values are escaped by ``_html``."""
+    attributes = "".join(f' {k.rstrip("_")}="{_html(v)}"' for k, v in attrs.items())
+    inner = "" if name in VOID else "".join(_html(c) for c in children) + f"</{name}>"
+    return Markup(f"<{name}{attributes}>{inner}")
+
+
+def _url(*parts: str) -> str:
+    """A path of this app with each part URL-encoded (template ids hold "#")."""
+    return "/" + "/".join(quote(p, safe="") for p in parts)
 
 
 def _page(name: str, **values) -> HTMLResponse:
+    """A page of review_page/ with each {{key}} replaced, in one pass (a value holding "{{...}}"
+    stays as it is)."""
     text = (PAGES / name).read_text()
-    for key, value in values.items():
-        text = text.replace("{{" + key + "}}", value)
-    return HTMLResponse(text)
+    return HTMLResponse(re.sub(r"\{\{(\w+)\}\}", lambda m: _html(values[m.group(1)]), text))
+
+
+def _error(message: str, status: int) -> JSONResponse:
+    return JSONResponse({"error": message}, status_code=status)
 
 
 def _known(recording_id: str) -> str:
     if not KEY_PATTERN.match(recording_id) or ".." in recording_id:
         raise DecisionError(f"{recording_id!r} is not a recording id")
     return recording_id
+
+
+class BodyTooLarge(Exception):
+    pass
+
+
+async def _body(request: Request) -> bytes:
+    """The request body, read as it arrives: one announced or growing past MAX_BODY_BYTES is
+    refused before it fills the memory."""
+    announced = request.headers.get("content-length", "")
+    if announced.isdigit() and int(announced) > MAX_BODY_BYTES:
+        raise BodyTooLarge
+    body = bytearray()
+    async for chunk in request.stream():
+        body += chunk
+        if len(body) > MAX_BODY_BYTES:
+            raise BodyTooLarge
+    return bytes(body)
+
+
+JSON_KINDS = {list: "a list", str: "a string", int: "a number", float: "a number", bool: "true or false", type(None): "null"}
+
+
+def _decision_of(raw: bytes) -> Decision:
+    """A Decision from a posted body (the server sets decided_at); DecisionError says what is wrong."""
+    try:
+        body = json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise DecisionError("the decision is not UTF-8 text") from None
+    except json.JSONDecodeError as exc:
+        raise DecisionError(f"the decision is not JSON ({exc})") from None
+    if not isinstance(body, dict):
+        raise DecisionError(f"a decision is a JSON object, not {JSON_KINDS.get(type(body), type(body).__name__)}")
+    fields = {"recording_id": _known(str(body.get("recording_id", ""))), "proposal_id": str(body.get("proposal_id", "")),
+              "reviewer": str(body.get("reviewer", "")).strip(), "decided_at": datetime.now(timezone.utc),
+              "change_points_s": body.get("change_points_s", []), "segments": body.get("segments", []),
+              "note": str(body.get("note", ""))}
+    try:
+        return Decision.model_validate(fields)
+    except ValidationError as exc:
+        problems = "; ".join(f"{'.'.join(map(str, e['loc'])) or 'decision'}: {e['msg']}" for e in exc.errors())
+        raise DecisionError(f"the decision is not complete: {problems}") from None
 
 
 def _cross_site(request: Request) -> str:
@@ -72,38 +155,58 @@ def _cross_site(request: Request) -> str:
 LOOPBACK_NAMES = ["127.0.0.1", "localhost", "::1", "[::1]"]
 
 
-def create_app(home: Home, allowed_hosts: list[str] | None = None) -> Starlette:
+class SecurityHeaders:
+    """Adds SECURITY_HEADERS to every answer, errors included (it wraps the whole app)."""
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        async def send_with_headers(message):
+            if message["type"] == "http.response.start":
+                message = {**message, "headers": [*message.get("headers", []), *SECURITY_HEADERS]}
+            await send(message)
+
+        await self.app(scope, receive, send_with_headers if scope["type"] == "http" else send)
+
+
+def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHeaders:
     """``allowed_hosts``: Host headers answered (a page on localhost refuses other names, so
     a web site that rebinds its DNS name to 127.0.0.1 cannot read it); None answers all."""
     review = Review(home)
 
     def model_version() -> str:
+        """The current classifier's version, or "" (unknown) when none is stored or its
+        pointer is broken: the page works without it."""
         try:
-            return current_version(home.models, "skill_classifier")
-        except ModelError:
+            return str(current_version(home.models, "skill_classifier"))
+        except (ModelError, OSError, ValueError, KeyError, TypeError):
             return ""
 
     async def queue(request: Request):
         rows = review.queue(everything=request.query_params.get("all") == "1")
-        body = "".join(
-            f'<tr><td><a href="/recording/{html.escape(r["recording_id"])}">{html.escape(r["recording_id"])}</a></td>'
-            f'<td class="status {r["status"].replace(" ", "-")}">{html.escape(r["status"])}</td>'
-            f'<td>{html.escape(" | ".join(r["skills"]))}</td>'
-            f'<td>{"&#9888; " + str(r["flagged_new"]) if r["flagged_new"] else ""}</td>'
-            f'<td>{html.escape(r["recorded"][:19])}</td></tr>' for r in rows)
-        empty = '<p class="empty">Nothing to review.</p>' if not rows else ""
-        return _page("queue.html", rows=body, empty=empty, count=str(len(rows)))
+        body = [_tag("tr", _tag("td", _tag("a", r["recording_id"], href=_url("recording", r["recording_id"]))),
+                     _tag("td", r["status"], class_="status " + r["status"].replace(" ", "-")),
+                     _tag("td", " | ".join(map(str, r["skills"]))),
+                     _tag("td", f"\u26a0 {r['flagged_new']}" if r["flagged_new"] else ""),
+                     _tag("td", r["recorded"][:19])) for r in rows]
+        empty = _tag("p", "Nothing to review.", class_="empty") if not rows else ""
+        return _page("queue.html", rows=Markup("".join(body)), empty=empty, count=len(rows))
 
     async def recording(request: Request):
         rid = _known(request.path_params["id"])
-        return _page("recording.html", recording_id=html.escape(rid), reviewer=html.escape(default_reviewer()))
+        return _page("recording.html", recording_id=rid, reviewer=default_reviewer())
 
     async def recording_data(request: Request):
         rid = _known(request.path_params["id"])
         shown = review.show(rid)
-        table = read_table(home.lake / "preprocessed" / f"{rid}.parquet")
+        preprocessed = home.lake / "preprocessed" / f"{rid}.parquet"
+        if not preprocessed.exists():
+            raise UnknownRecording(f"{rid}: no preprocessed table for recording {rid}")
+        table = read_table(preprocessed)
         step = max(1, len(table) // MAX_POINTS)
         sampled = table.iloc[::step]
+        shown.pop("figure", None)  # a path in the home: the page does not need it
         shown.update(t=sampled["t"].round(3).tolist(), **{c: (1000 * sampled[c]).round(1).tolist() for c in CHANNELS},
                      templates=_template_ids(home), model_now=model_version())
         return JSONResponse(shown)
@@ -111,19 +214,14 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> Starlette:
     async def decide(request: Request):
         refusal = _cross_site(request)
         if refusal:
-            return JSONResponse({"error": refusal}, status_code=403)
+            return _error(refusal, 403)
         try:
-            body = await request.json()
-            decision = Decision(recording_id=_known(str(body.get("recording_id", ""))), proposal_id=str(body.get("proposal_id", "")),
-                                reviewer=str(body.get("reviewer", "")).strip(), decided_at=datetime.now(timezone.utc),
-                                change_points_s=[float(c) for c in body.get("change_points_s", [])],
-                                segments=[SegmentDecision(**s) for s in body.get("segments", [])], note=str(body.get("note", "")))
-            path = review.submit(decision)
-        except DecisionError as exc:
-            return JSONResponse({"error": str(exc)}, status_code=400)
-        except (ValidationError, ValueError, TypeError) as exc:
-            return JSONResponse({"error": f"the decision is not complete: {exc}"}, status_code=400)
-        return JSONResponse({"written": str(path), "status": review.status(decision.recording_id)})
+            decision = _decision_of(await _body(request))
+        except BodyTooLarge:
+            return _error(f"a decision is at most {MAX_BODY_BYTES} bytes", 413)
+        path = review.submit(decision)  # a DecisionError goes to ``refused``
+        # the file's place in the home, never the home's own path (the page may be seen by others)
+        return JSONResponse({"written": path.relative_to(home.root).as_posix(), "status": review.status(decision.recording_id)})
 
     async def status(request: Request):
         rid = _known(request.path_params["id"])
@@ -138,21 +236,20 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> Starlette:
         recognised = _recognised_counts(home)
         rows = []
         for skill, group in lib.groupby("skill", sort=True):
-            pictures = "".join(f'<img src="/template/{html.escape(t)}.png" alt="{html.escape(t)}" title="{html.escape(t)}">'
-                               for t in group["template_id"])
-            sources = ", ".join(sorted(set(group["source"])))
-            rows.append(f'<tr><td class="skill">{html.escape(skill)}</td><td>{len(group)}</td><td>{recognised.get(skill, 0)}</td>'
-                        f'<td>{html.escape(sources)}</td><td class="pictures">{pictures}</td></tr>')
-        return _page("library.html", rows="".join(rows), count=str(lib["skill"].nunique() if len(lib) else 0))
+            pictures = [_tag("img", src=_url("template", f"{t}.png"), alt=t, title=t) for t in map(str, group["template_id"])]
+            sources = ", ".join(sorted(set(map(str, group["source"]))))
+            rows.append(_tag("tr", _tag("td", skill, class_="skill"), _tag("td", len(group)), _tag("td", recognised.get(skill, 0)),
+                             _tag("td", sources), _tag("td", *pictures, class_="pictures")))
+        return _page("library.html", rows=Markup("".join(rows)), count=lib["skill"].nunique() if len(lib) else 0)
 
     async def template_png(request: Request):
         from skillbank.plots import template_figure
 
-        template_id = request.path_params["id"]
+        template_id = request.path_params["id"]  # decoded from the URL by the server
         lib = _library_table(home)
         row = lib[lib["template_id"] == template_id]
         if row.empty:
-            return Response(status_code=404)
+            return _error("no such template", 404)
         row = row.iloc[0]
         return Response(template_figure(np.column_stack([row[c] for c in CHANNELS]), row["skill"]), media_type="image/png")
 
@@ -164,14 +261,14 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> Starlette:
         return Response((PAGES / name).read_text(), media_type=media)
 
     async def refused(request: Request, exc: DecisionError):
-        return JSONResponse({"error": str(exc)}, status_code=404 if isinstance(exc, UnknownRecording) else 400)
+        return _error(str(exc), 404 if isinstance(exc, UnknownRecording) else 400)
 
     middleware = [Middleware(TrustedHostMiddleware, allowed_hosts=allowed_hosts)] if allowed_hosts else []
-    return Starlette(middleware=middleware, exception_handlers={DecisionError: refused}, routes=[
+    return SecurityHeaders(Starlette(middleware=middleware, exception_handlers={DecisionError: refused}, routes=[
         Route("/", queue), Route("/recording/{id}", recording), Route("/library", library),
         Route("/api/recording/{id}", recording_data), Route("/api/decision", decide, methods=["POST"]),
-        Route("/api/status/{id}", status), Route("/template/{id}.png", template_png), Route("/static/{name}", static),
-    ])
+        Route("/api/status/{id}", status), Route("/template/{id:path}.png", template_png), Route("/static/{name}", static),
+    ]))
 
 
 def _library_table(home: Home) -> pd.DataFrame:

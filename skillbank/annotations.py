@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal, Optional
@@ -40,13 +39,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from skillbank.errors import SkillbankError
 from skillbank.io import atomic_write_bytes, read_table
+from skillbank.names import as_text, skill_name_problem
 from skillbank.recordings.registry import KEY_PATTERN
 
 if TYPE_CHECKING:
     from upath import UPath
 
 FORMAT = "skillbank.decision/1"
-SKILL_NAME = re.compile(r"^[a-z][a-z0-9_]{1,39}$")
 REVIEWER = r"^[\w.@-][\w .@-]{0,63}$"  # a name, not blank
 SCHEMA_FILE = Path(__file__).with_name("decision.schema.json")
 
@@ -62,7 +61,8 @@ class UnknownRecording(DecisionError):
 class SegmentDecision(BaseModel):
     model_config = ConfigDict(extra="forbid")
     decision: Literal["accept", "relabel", "new"]
-    skill: Optional[str] = Field(None, description="relabel: a library skill; new: the new skill's name")
+    skill: Optional[str] = Field(None, description="relabel: a library skill; new: the new skill's name (either way a "
+                                                  "letter, then lower-case letters, digits or _, at most 64 characters)")
 
 
 class Decision(BaseModel):
@@ -114,15 +114,19 @@ def resolve(decision: Decision, proposal: dict, predicted_skills: list[str], lib
         raise DecisionError(f"{decision.recording_id}: a change point is not a number")
     outside = [c for c in cps if not start < c < end]
     if outside:
-        raise DecisionError(f"{decision.recording_id}: change points {outside} lie outside the recording ({start:.2f} .. {end:.2f} s)")
+        raise DecisionError(f"{decision.recording_id}: change points {_numbers(outside)} lie outside the recording "
+                            f"({start:.2f} .. {end:.2f} s)")
     if np.any(np.diff(cps) <= 0):
-        raise DecisionError(f"{decision.recording_id}: change points {list(cps)} are not in increasing order")
+        raise DecisionError(f"{decision.recording_id}: change points {_numbers(cps)} are not in increasing order")
     if len(decision.segments) != len(cps) + 1:
         raise DecisionError(f"{decision.recording_id}: {len(cps)} change points make {len(cps) + 1} segments, "
                             f"the decision names {len(decision.segments)}")
     bounds = [start, *cps.tolist(), end]
     out = []
     for i, s in enumerate(decision.segments):
+        problem = skill_name_problem(s.skill) if s.decision != "accept" else None
+        if problem:  # checked before the library: a table written before names were checked may hold any label
+            raise DecisionError(f"{decision.recording_id}: segment {i}: {problem}")
         if s.decision == "accept":
             if len(decision.segments) != len(predicted_skills):
                 raise DecisionError(f"{decision.recording_id}: segment {i}: 'accept' needs the proposal's {len(predicted_skills)} "
@@ -134,15 +138,17 @@ def resolve(decision: Decision, proposal: dict, predicted_skills: list[str], lib
                                     f"(library: {', '.join(sorted(library))}); a new one is declared with 'new'")
             skill = s.skill
         else:
-            if not s.skill or not SKILL_NAME.match(s.skill):
-                raise DecisionError(f"{decision.recording_id}: segment {i}: a new skill's name is 2 to 40 lower-case letters, "
-                                    f"digits or _, starting with a letter: not {s.skill!r}")
             if library.get(s.skill, "review") != "review":
                 raise DecisionError(f"{decision.recording_id}: segment {i}: {s.skill!r} is a library skill already: relabel to it")
             skill = s.skill
         out.append({"segment": i, "start_s": bounds[i], "end_s": bounds[i + 1], "skill": skill, "decision": s.decision,
                     "template": s.decision == "new", "predicted": predicted_over(proposal, predicted_skills, bounds[i], bounds[i + 1])})
     return out
+
+
+def _numbers(values) -> str:
+    """Numbers as a person writes them ("30.0, 31.5"), not numpy's reprs."""
+    return ", ".join(str(float(v)) for v in values)
 
 
 def predicted_over(proposal: dict, predicted_skills: list[str], a: float, b: float) -> str:
@@ -171,8 +177,14 @@ class AnnotationFolders:
 
     def waiting(self) -> list[Path]:
         """Inbox files, oldest first (temporary files of writes in progress left out)."""
-        files = [p for p in self.inbox.glob("*.json") if p.is_file() and not p.name.startswith(".")]
-        return sorted(files, key=lambda p: (p.stat().st_mtime, p.name))
+        dated = []
+        for p in self.inbox.glob("*.json"):
+            try:
+                if p.is_file() and not p.name.startswith("."):
+                    dated.append((p.stat().st_mtime, p.name, p))
+            except OSError:  # taken away while listed
+                continue
+        return [p for _, _, p in sorted(dated)]
 
     def keep(self, path: Path, decision: Decision, sha: str, resolved: list[dict], predicted: list[str]) -> Path:
         """Move a valid inbox file to decisions/<recording>/<sha>.decision.json, its resolved
@@ -191,7 +203,7 @@ class AnnotationFolders:
         while target.exists():
             target, n = self.rejected / f"{path.stem}.{n}{path.suffix}", n + 1
         path.replace(target)
-        note = f"{path.name} was refused at {datetime.now(timezone.utc).isoformat()}:\n{reason}\n"
+        note = f"{as_text(path.name)} was refused at {datetime.now(timezone.utc).isoformat()}:\n{reason}\n"
         atomic_write_bytes(target.with_name(target.name + ".reason.txt"), note.encode())
         return target
 
@@ -219,7 +231,8 @@ def current_proposal(lake: UPath, recording_id: str) -> tuple[dict, list[str]]:
 
     path = UPath(lake) / "segment_proposals" / f"{recording_id}.parquet"
     if not path.exists():
-        raise UnknownRecording(f"{recording_id}: unknown recording (no proposal in {path.parent})")
+        # no path in the message: it is shown on the review page
+        raise UnknownRecording(f"{recording_id}: unknown recording (no proposal for recording {recording_id})")
     proposal = read_table(path).iloc[0].to_dict()
     predictions = read_table(UPath(lake) / "segment_predictions" / f"{recording_id}.parquet").sort_values("segment")
     return proposal, [str(s) for s in predictions["skill"]]
@@ -305,13 +318,18 @@ def intake(folders: AnnotationFolders, lake: UPath) -> tuple[list[Path], dict[st
     paths and {file name: reason} of the refused."""
     kept, refused = [], {}
     for path in folders.waiting():
-        data = path.read_bytes()
+        name = as_text(path.name)
         try:
-            decision = parse_decision(data, path.name)
+            data = path.read_bytes()
+            decision = parse_decision(data, name)
             resolved, predicted = check_decision(decision, lake)
-        except DecisionError as exc:
-            refused[path.name] = str(exc)
-            folders.reject(path, str(exc))
+            kept.append(folders.keep(path, decision, sha_of(data), resolved, predicted))
+        except FileNotFoundError:  # taken by another intake (the sensor and `skillbank run` at once)
             continue
-        kept.append(folders.keep(path, decision, sha_of(data), resolved, predicted))
+        except Exception as exc:  # one file fails only itself: a DecisionError, or whatever else it does to the checks
+            refused[name] = str(exc) if isinstance(exc, DecisionError) else f"{name}: could not be checked ({type(exc).__name__}: {exc})"
+            try:
+                folders.reject(path, refused[name])
+            except OSError as moved:  # cannot be moved: left in the inbox, said, and the others go on
+                refused[name] += f"; could not be moved to {folders.rejected} ({moved})"
     return kept, refused

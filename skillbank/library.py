@@ -16,10 +16,15 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
+from skillbank.names import skill_name_problem
 from skillbank.preprocess import align_svd, resample
 
 CHANNELS = ("x", "y", "z")
 ALIGNMENTS = ("none", "centre", "svd")
+# A template is one skill, seconds long; every series of the library is resampled to the
+# longest template, so one template minutes long (a recording in ms read as s, a whole
+# session labelled as a skill) would make every series of the training set that long.
+MAX_TEMPLATE_S = 120.0
 
 
 @dataclass(frozen=True)
@@ -50,10 +55,31 @@ def template_piece(table: pd.DataFrame, template: dict) -> pd.DataFrame:
     return table[(table["t"] >= template["start_s"]) & (table["t"] <= template["end_s"])]
 
 
+def refused_templates(templates: list[dict], preprocessed: dict[str, pd.DataFrame]) -> dict[str, str]:
+    """{template id: why it cannot enter the library} of the templates whose name is no skill
+    name or that are longer than a skill (a template without data is left out, not refused:
+    the preprocessed asset says why)."""
+    refused = {}
+    for t in templates:
+        template_id = t.get("template_id", t["recording_id"])
+        problem = skill_name_problem(t["label"])
+        if problem is None and t["recording_id"] in preprocessed:
+            piece = template_piece(preprocessed[t["recording_id"]], t)
+            duration = float(piece["t"].iloc[-1] - piece["t"].iloc[0]) if len(piece) >= 2 else 0.0
+            if duration > MAX_TEMPLATE_S:
+                problem = f"{duration:.6g} s long: a template is one skill, at most {MAX_TEMPLATE_S:g} s"
+        if problem:
+            refused[template_id] = problem
+    return refused
+
+
 def build_library(templates: list[dict], preprocessed: dict[str, pd.DataFrame], config: LibraryConfig) -> pd.DataFrame:
     """One row per template. ``templates``: catalogue rows (recording_id, label, source,
     sha256) of the recordings that are templates, or of segments (with template_id,
-    start_s, end_s); ``preprocessed``: their tables."""
+    start_s, end_s); ``preprocessed``: their tables. Refused templates (refused_templates)
+    are left out."""
+    refused = refused_templates(templates, preprocessed)
+    templates = [t for t in templates if t.get("template_id", t["recording_id"]) not in refused]
     pieces = {t.get("template_id", t["recording_id"]): template_piece(preprocessed[t["recording_id"]], t)
               for t in templates if t["recording_id"] in preprocessed}
     usable = [t for t in templates if len(pieces.get(t.get("template_id", t["recording_id"]), ())) >= 2]

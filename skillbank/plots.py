@@ -9,6 +9,18 @@ import numpy as np
 import pandas as pd
 
 
+def _pyplot():
+    """pyplot on the Agg backend, drawing every text as it is: skill names and recording ids
+    are data, and a ``$`` in one must not be read as mathtext (which can fail to parse)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    matplotlib.rcParams["text.parse_math"] = False
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 def _png(fig) -> bytes:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=72, bbox_inches="tight")
@@ -18,10 +30,7 @@ def _png(fig) -> bytes:
 def augmentation_figure(library: pd.DataFrame, training: pd.DataFrame, skills: int = 4, per_skill: int = 5) -> bytes:
     """For a few skills: the template (black) and some of its augmentations, x and y
     over the samples and the path seen from above."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     shown = library.drop_duplicates("skill").head(skills)
     fig, axes = plt.subplots(2, max(1, len(shown)), figsize=(3.2 * max(1, len(shown)), 5.4), squeeze=False)
@@ -48,10 +57,7 @@ def augmentation_figure(library: pd.DataFrame, training: pd.DataFrame, skills: i
 
 def sfd_figure(n_active: np.ndarray, accuracy: np.ndarray, selected: int) -> bytes:
     """Validation accuracy as features are detached (log scale), the chosen step marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     fig, ax = plt.subplots(figsize=(5.0, 3.2))
     ax.plot(n_active, accuracy, "-", lw=1.2)
@@ -71,10 +77,7 @@ def sfd_figure(n_active: np.ndarray, accuracy: np.ndarray, selected: int) -> byt
 
 def confusion_figure(truth, predicted, title: str) -> bytes:
     """Confusion matrix (rows: true skill, columns: predicted), counts in the cells."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     labels = sorted(set(truth) | set(predicted))
     index = {l: i for i, l in enumerate(labels)}
@@ -102,10 +105,7 @@ def confusion_figure(truth, predicted, title: str) -> bytes:
 def segmentation_figure(t: np.ndarray, xyz: np.ndarray, change_points_s: list[float], segments: list[dict], title: str) -> bytes:
     """TCP position over time (x, y, z in mm about their means), the change points as dashed
     lines, each segment's recognised skill above it (red when flagged new)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     fig, ax = plt.subplots(figsize=(7.5, 3.0))
     centred = 1000.0 * (np.asarray(xyz) - np.mean(xyz, axis=0))
@@ -131,10 +131,7 @@ def segmentation_figure(t: np.ndarray, xyz: np.ndarray, change_points_s: list[fl
 def template_figure(series: np.ndarray, skill: str) -> bytes:
     """A template (length, 3) seen from above (y against x, as facing the robot) and from
     the side (z over the samples): small, to compare a segment against."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     fig, (top, side) = plt.subplots(1, 2, figsize=(3.2, 1.6), gridspec_kw={"width_ratios": [1, 1.3]})
     top.plot(series[:, 1], series[:, 0], lw=1.4)

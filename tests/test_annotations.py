@@ -109,6 +109,34 @@ def test_decisions_that_cannot_be_right_are_refused(lake):
         check_decision(decision(proposal, recording_id="nobody-01"), lake.lake)
 
 
+@pytest.mark.parametrize("name", ["Wipe Table", "<b>x</b>", "", "a" * 65])
+def test_a_skill_name_outside_the_one_rule_is_refused_quoting_it(lake, name):
+    from skillbank.annotations import check_decision
+
+    proposal = pd.read_parquet(lake.lake / "segment_proposals" / f"{REC}.parquet").iloc[0].to_dict()
+    for choice in ("new", "relabel"):
+        segments = [SegmentDecision(decision="accept"), SegmentDecision(decision=choice, skill=name)]
+        with pytest.raises(DecisionError) as caught:
+            check_decision(decision(proposal, segments=segments), lake.lake)
+        assert f"segment 1: {name!r} is not a skill name (a letter, then lower-case letters" in str(caught.value)
+
+
+def test_refusals_show_plain_numbers_and_no_paths(lake):
+    from skillbank.annotations import check_decision
+
+    proposal = pd.read_parquet(lake.lake / "segment_proposals" / f"{REC}.parquet").iloc[0].to_dict()
+    with pytest.raises(DecisionError) as caught:
+        check_decision(decision(proposal, change_points_s=[30.0, 31.5], segments=[SegmentDecision(decision="accept")] * 3), lake.lake)
+    assert "change points 30.0, 31.5 lie outside" in str(caught.value) and "np." not in str(caught.value)
+    with pytest.raises(DecisionError) as caught:
+        check_decision(decision(proposal, change_points_s=[106.0, 103.0],
+                                segments=[SegmentDecision(decision="relabel", skill="line_px")] * 3), lake.lake)
+    assert "change points 106.0, 103.0 are not in increasing order" in str(caught.value)
+    with pytest.raises(DecisionError) as caught:
+        check_decision(decision(proposal, recording_id="nobody-01"), lake.lake)
+    assert str(caught.value) == "nobody-01: unknown recording (no proposal for recording nobody-01)"
+
+
 def test_intake_keeps_the_valid_and_moves_the_refused_aside_with_a_reason(lake):
     proposal = pd.read_parquet(lake.lake / "segment_proposals" / f"{REC}.parquet").iloc[0].to_dict()
     folders = AnnotationFolders(lake.annotations)

@@ -18,12 +18,11 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-@pytest.fixture
-def home(tmp_path):
+def make_home(root):
     """A small lake: one task recording with a proposal, its preprocessed table, a library."""
     from skillbank.home import Home
 
-    home = Home(tmp_path / "home")
+    home = Home(root)
     home.lake.mkdir(parents=True)
     write_proposal(home.lake)
     t = np.round(np.arange(0, 1000) / 100.0 + 100.0, 6)
@@ -39,6 +38,11 @@ def home(tmp_path):
     pd.DataFrame({"recording_id": [REC], "role": ["demo"], "kind": ["task"], "label": ["t"],
                   "start_time": ["2026-01-05T09:00:00Z"]}).to_parquet(home.lake / "raw_recordings.parquet")
     return home
+
+
+@pytest.fixture
+def home(tmp_path):
+    return make_home(tmp_path / "home")
 
 
 @pytest.fixture

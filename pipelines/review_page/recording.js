@@ -1,5 +1,7 @@
 // The recording page: draws the proposal, lets the operator move, add and remove cuts and
 // choose each segment's skill, and saves the decision. Plain SVG, no library.
+// What comes from the lake (skill names above all) is written as text only, never as HTML:
+// a label may be any string.
 "use strict";
 
 const recordingId = document.querySelector("main").dataset.recording;
@@ -14,6 +16,14 @@ function el(name, attrs, parent) {
   const e = document.createElementNS(svgNS, name);
   for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
   if (parent) parent.appendChild(e);
+  return e;
+}
+
+// an HTML element holding text (never parsed as markup), with a class name if given
+function html(name, text, className) {
+  const e = document.createElement(name);
+  if (text !== undefined) e.textContent = text;
+  if (className) e.className = className;
   return e;
 }
 
@@ -37,7 +47,7 @@ function segmentOf(t) {
 
 function drawPath(svgId, hIndex, vIndex, flipH) {
   const svg = document.getElementById(svgId);
-  svg.innerHTML = "";
+  svg.replaceChildren();
   const h = data[hIndex], v = data[vIndex];
   const span = Math.max(Math.max(...h) - Math.min(...h), Math.max(...v) - Math.min(...v), 1);
   const cx = (Math.max(...h) + Math.min(...h)) / 2, cy = (Math.max(...v) + Math.min(...v)) / 2;
@@ -56,7 +66,7 @@ function drawPath(svgId, hIndex, vIndex, flipH) {
 
 function drawChannels() {
   const svg = document.getElementById("channels");
-  svg.innerHTML = "";
+  svg.replaceChildren();
   const W = 900, H = 260, left = 50, right = 880, top = 24, bottom = 230;
   const tx = t => left + (t - data.start_s) / (data.end_s - data.start_s) * (right - left);
   const centred = ["x", "y", "z"].map(c => { const m = data[c].reduce((a, b) => a + b, 0) / data[c].length; return data[c].map(v => v - m); });
@@ -112,7 +122,7 @@ function changedCount() {
 
 function segmentRows() {
   const body = document.querySelector("#segments tbody");
-  body.innerHTML = "";
+  body.replaceChildren();
   const b = bounds();
   for (let i = 0; i + 1 < b.length; i++) {
     const p = predictedOver(b[i], b[i + 1]);
@@ -120,9 +130,11 @@ function segmentRows() {
     tr.id = `segment-${i}`;
     const then = p.runners_up.map(r => `${r.skill} ${r.score.toFixed(2)}`).join(", ");
     const novelty = `${p.novelty_score.toFixed(2)}${p.novel ? " new?" : ""}`;
-    tr.innerHTML = `<td style="color:${COLOURS[i % COLOURS.length]}">#${i}</td><td class="from">${b[i].toFixed(2)} s</td>` +
-      `<td class="to">${b[i + 1].toFixed(2)} s</td><td>${p.skill} ${p.decision_score.toFixed(2)}</td><td>${then}</td>` +
-      `<td class="${p.novel ? "novel" : ""}">${novelty}</td><td></td>`;
+    const number = html("td", `#${i}`);
+    number.style.color = COLOURS[i % COLOURS.length];
+    tr.append(number, html("td", `${b[i].toFixed(2)} s`, "from"), html("td", `${b[i + 1].toFixed(2)} s`, "to"),
+              html("td", `${p.skill} ${p.decision_score.toFixed(2)}`), html("td", then),
+              html("td", novelty, p.novel ? "novel" : ""), html("td"));
     const select = document.createElement("select");
     select.className = "choice";
     const options = [["accept", `${p.skill} (as recognised)`], ...data.library.map(s => [`skill:${s}`, s]), ["new", "a new skill..."]];
@@ -186,13 +198,13 @@ async function save(body) {
 async function follow() {
   const progress = document.getElementById("progress");
   const tick = async () => {
-    const s = await (await fetch(`/api/status/${recordingId}`)).json();
+    const s = await (await fetch(`/api/status/${encodeURIComponent(recordingId)}`)).json();
     const lines = [];
     if (s.status === "pending") lines.push("The decision waits in the inbox for the annotation sensor.");
     else lines.push(`Taken in by the annotation sensor (decision ${s.kept}): ${s.status}.`);
     if (s.model_now && s.model_now !== data.model_now) lines.push(`The re-trained model is ready (${s.model_now}).`);
     else if (s.status !== "pending") lines.push("The models re-train if the library changed.");
-    progress.innerHTML = lines.map(l => `<p class="progress-line">${l}</p>`).join("");
+    progress.replaceChildren(...lines.map(l => html("p", l, "progress-line")));
     progress.dataset.status = s.status;
     if (!(s.model_now && s.model_now !== data.model_now)) setTimeout(tick, 2000);
   };
@@ -200,7 +212,7 @@ async function follow() {
 }
 
 async function load() {
-  const answer = await fetch(`/api/recording/${recordingId}`);
+  const answer = await fetch(`/api/recording/${encodeURIComponent(recordingId)}`);
   data = await answer.json();
   if (!answer.ok) { say(data.error, "error"); return; }
   cuts = data.change_points_s.slice();
@@ -210,8 +222,11 @@ async function load() {
     ` (proposal ${data.proposal_id}, model ${data.model_version})`;
   const templates = document.getElementById("templates");
   for (const [skill, id] of Object.entries(data.templates)) {
-    const f = document.createElement("figure");
-    f.innerHTML = `<img src="/template/${encodeURIComponent(id)}.png" alt="${skill}"><figcaption>${skill}</figcaption>`;
+    const picture = html("img");
+    picture.src = `/template/${encodeURIComponent(id)}.png`;
+    picture.alt = skill;
+    const f = html("figure");
+    f.append(picture, html("figcaption", skill));
     templates.appendChild(f);
   }
   redraw(true);
