@@ -76,3 +76,23 @@ def test_readers_see_the_old_table_or_the_new_one_never_a_mix(tmp_path):
         writer.join(timeout=60)
     assert writer.exitcode == 0
     assert seen == {50_000, 80_000} and datasets > 5  # both versions were read while the writer ran
+
+
+def test_an_exclusive_write_never_replaces_a_file_even_when_two_writers_race(tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from skillbank.io import atomic_write_bytes
+
+    target = tmp_path / "one.parquet"
+
+    def write(i):
+        try:
+            atomic_write_bytes(target, f"writer {i}".encode() * 1000, exclusive=True)
+            return i
+        except FileExistsError:
+            return None
+
+    with ThreadPoolExecutor(8) as pool:
+        won = [i for i in pool.map(write, range(32)) if i is not None]
+    assert len(won) == 1 and target.read_bytes() == f"writer {won[0]}".encode() * 1000
+    assert [p.name for p in tmp_path.iterdir()] == ["one.parquet"]  # no temporary file left behind
