@@ -6,6 +6,7 @@ from assets.checks import empty_table, table_check_specs, table_checks
 from assets.partitions import as_batch, for_each_recording, per_recording
 from assets.raw import raw_recording
 from assets.resources import SkillbankHome
+from skillbank.errors import SkillbankError
 from skillbank.recordings.ingest import REQUIRED_COLUMNS, load_trajectory
 
 
@@ -20,14 +21,11 @@ def trajectories(context: dg.AssetExecutionContext, home: SkillbankHome):
     """TCP position (and orientation, joints, torques, wrench where recorded) at the
     recording's own rate, on header.stamp; damaged files salvaged chunk by chunk."""
     found = home.recordings()
-    errors = {}
 
     def load(key: str):
-        try:
-            table, info = load_trajectory(key, found[key])
-        except Exception as exc:  # this recording only: the batch goes on
-            errors[key] = f"{key}: not registered" if isinstance(exc, KeyError) else f"{type(exc).__name__}: {exc}"
-            return empty_table(REQUIRED_COLUMNS), {"error": errors[key]}
+        if key not in found:
+            raise SkillbankError(f"{key}: not registered")
+        table, info = load_trajectory(key, found[key])
         return table, {
             "samples": info["samples"], "duration_s": info["duration_s"], "rate_hz": round(info["rate_hz"], 3),
             "decoder": info["decoder"], "truncated": info["truncated"], "dropped_non_finite": info["dropped_non_finite"],
@@ -36,6 +34,6 @@ def trajectories(context: dg.AssetExecutionContext, home: SkillbankHome):
             "dagster/row_count": info["samples"],
         }
 
-    out = for_each_recording(context, load)
+    out, errors = for_each_recording(context, load, lambda key, problem: empty_table(REQUIRED_COLUMNS))
     yield dg.Output(out)
     yield from table_checks(as_batch(context, out), REQUIRED_COLUMNS, errors)

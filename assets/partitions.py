@@ -15,16 +15,31 @@ recordings = dg.DynamicPartitionsDefinition(name="recordings")
 per_recording = dict(partitions_def=recordings, backfill_policy=dg.BackfillPolicy.single_run())
 
 
-def for_each_recording(context: dg.AssetExecutionContext, fn: Callable[[str], tuple[Any, dict]]):
-    """``fn(key) -> (value, metadata)`` for every partition of the run. Returns one value,
-    or {key: value} for a batch (as the IO manager expects); each partition's metadata goes
-    to its own materialisation."""
-    keys = context.partition_keys
-    values = {}
-    for key in keys:
-        values[key], metadata = fn(key)
+def for_each_recording(context: dg.AssetExecutionContext, fn: Callable[[str], tuple[Any, dict]],
+                       failed: Callable[[str, str], Any]) -> tuple[Any, dict[str, str]]:
+    """``fn(key) -> (value, metadata)`` for every partition of the run; each partition's
+    metadata goes to its own materialisation. A recording fails only itself: when ``fn``
+    raises, whatever the error, its value is ``failed(key, problem)``, the problem is logged
+    and kept in its metadata as ``error``, and the batch goes on. Returns (one value, or
+    {key: value} for a batch as the IO manager expects; {key: problem} of the failed ones)."""
+    values, errors = {}, {}
+    for key in context.partition_keys:
+        try:
+            values[key], metadata = fn(key)
+        except Exception as exc:  # bad input of one recording (or a bug it alone meets): never the batch's failure
+            errors[key] = problem_of(exc)
+            values[key], metadata = failed(key, errors[key]), {"error": errors[key]}
+            context.log.warning(f"{key}: {errors[key]}")
         context.add_asset_metadata(metadata, partition_key=key)
-    return batch_output(context, values)
+    return batch_output(context, values), errors
+
+
+def problem_of(exc: Exception) -> str:
+    """One line saying what went wrong: our own errors say it themselves, others by type."""
+    from skillbank.errors import SkillbankError
+
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return text if isinstance(exc, SkillbankError) else f"{type(exc).__name__}: {text}".rstrip(": ")
 
 
 def all_partitions(context: dg.AssetExecutionContext, input_name: str, value) -> dict:

@@ -20,6 +20,7 @@ class PreprocessParams(dg.Config):
     min_motion_s: float = Field(_D.min_motion_s, description="motion must last this long to count, s")
     target_rate_hz: float = Field(_D.target_rate_hz, description="rate after downsampling, Hz (x10 at 1 kHz)")
     min_samples: int = Field(_D.min_samples, description="fewer samples than this after preprocessing is refused")
+    max_duration_s: float = Field(_D.max_duration_s, description="a demonstration longer than this is refused, s (bounds memory)")
 
     def to_config(self) -> PreprocessConfig:
         return PreprocessConfig(**self.model_dump())
@@ -30,23 +31,16 @@ def preprocessed(context: dg.AssetExecutionContext, config: PreprocessParams, tr
     """TCP position trimmed of the rest at both ends and resampled at 100 Hz from the
     stamps (t on the trajectory's clock: the first row is the first moving sample)."""
     settings = config.to_config()
-    errors = {}
 
     def run(key: str):
         table = as_batch(context, trajectories)[key]
-        empty = empty_table(COLUMNS)
         if len(table) == 0:
-            errors[key] = "no trajectory"
-            return empty, {"error": errors[key]}
-        try:
-            t, series = preprocess(table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy(), settings)
-        except PreprocessError as exc:
-            errors[key] = str(exc)
-            return empty, {"error": errors[key]}
+            raise PreprocessError("no trajectory")
+        t, series = preprocess(table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy(), settings)
         out = pd.DataFrame({"recording_id": key, "t": t, "x": series[:, 0], "y": series[:, 1], "z": series[:, 2]})
         kept = float(t[-1] - t[0]) / max(float(table["t"].iloc[-1]), 1e-9)
         return out, {"samples": len(out), "duration_s": float(t[-1] - t[0]), "kept_fraction": round(kept, 3), "dagster/row_count": len(out)}
 
-    out = for_each_recording(context, run)
+    out, errors = for_each_recording(context, run, lambda key, problem: empty_table(COLUMNS))
     yield dg.Output(out)
     yield from table_checks(as_batch(context, out), COLUMNS, errors)

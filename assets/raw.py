@@ -6,6 +6,8 @@ import pandas as pd
 from assets.automation import after_upstream
 from assets.partitions import all_partitions, for_each_recording, per_recording
 from assets.resources import SkillbankHome
+from skillbank.errors import SkillbankError
+from skillbank.names import as_text
 from skillbank.recordings.catalog import CATALOGUE_COLUMNS, describe
 
 _PREVIEW = ["recording_id", "kind", "label", "demonstrator", "role", "duration_s", "n_messages", "truncated"]
@@ -19,12 +21,15 @@ def raw_recording(context: dg.AssetExecutionContext, home: SkillbankHome):
     found = registry.recordings()
     sha_of = {e["key"]: e["sha256"] for e in registry.load().values()}
 
+    def unreadable(key: str, problem: str) -> pd.DataFrame:
+        r = {c: None for c in CATALOGUE_COLUMNS} | {"recording_id": key, "truncated": True, "n_messages": 0,
+             "duration_s": 0.0, "error": problem, "path": as_text(str(found.get(key) or ""))}
+        return pd.DataFrame([r])
+
     def row(key: str):
         path = found.get(key)
-        if path is None or not path.exists():  # this recording only: the batch goes on
-            r = {c: None for c in CATALOGUE_COLUMNS} | {"recording_id": key, "truncated": True, "n_messages": 0,
-                 "duration_s": 0.0, "error": f"file {path or '(not registered)'} is gone", "path": str(path or "")}
-            return pd.DataFrame([r]), {"error": r["error"]}
+        if path is None or not path.exists():
+            raise SkillbankError(f"file {as_text(str(path or '(not registered)'))} is gone")
         r = describe(key, path, sha_of.get(key))
         return pd.DataFrame([r]), {
             "file": dg.MetadataValue.path(r["path"]),
@@ -38,7 +43,8 @@ def raw_recording(context: dg.AssetExecutionContext, home: SkillbankHome):
             "error": r["error"],
         }
 
-    return for_each_recording(context, row)
+    out, _ = for_each_recording(context, row, unreadable)
+    return out
 
 
 @dg.asset(

@@ -9,7 +9,7 @@ import pandas as pd
 from pydantic import Field
 
 from assets.automation import after_upstream
-from assets.partitions import as_batch, batch_output, per_recording
+from assets.partitions import as_batch, batch_output, per_recording, problem_of
 from assets.resources import SkillbankHome
 from skillbank.errors import SkillbankError
 from skillbank.io import write_lake_bytes
@@ -75,10 +75,10 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
                             skills=dg.MetadataValue.json([s["skill"] for s in found["segments"]]),
                             flagged_new=sum(s["novel"] for s in found["segments"]), merged=found["merged"],
                             figure=dg.MetadataValue.path(str(path)), plot=dg.MetadataValue.md(markdown_image(png, key)))
-        except SkillbankError as exc:
-            proposals[key], predictions[key] = no_proposal(key, str(exc))
-            metadata["error"] = str(exc)
-            context.log.warning(f"{key}: no proposal: {exc}")
+        except Exception as exc:  # this recording only: the batch goes on
+            proposals[key], predictions[key] = no_proposal(key, problem_of(exc))
+            metadata["error"] = problem_of(exc)
+            context.log.warning(f"{key}: no proposal: {metadata['error']}")
         context.add_asset_metadata(metadata, asset_key="segment_proposals", partition_key=key)
         context.add_asset_metadata({"dagster/row_count": len(predictions[key])}, asset_key="segment_predictions", partition_key=key)
     yield dg.Output(batch_output(context, proposals), output_name="segment_proposals")

@@ -31,6 +31,9 @@ class PreprocessConfig:
     min_motion_s: float = 0.15  # motion must last this long to count (a twitch at rest does not)
     target_rate_hz: float = 100.0  # x10 downsampling of 1 kHz recordings
     min_samples: int = 20  # a demonstration shorter than this after preprocessing is refused
+    # Longer is refused before anything is allocated: teaching takes seconds to minutes, and a
+    # time column in ms read as s would otherwise ask for 1000x the memory (10 min at 100 Hz: 60,000 samples).
+    max_duration_s: float = 600.0
 
 
 def _moving_average(x: np.ndarray, window: int) -> np.ndarray:
@@ -82,6 +85,10 @@ def preprocess(t: np.ndarray, x: np.ndarray, config: PreprocessConfig = Preproce
     the first moving sample on), so that a time found here is a time in the recording."""
     if len(t) < 4:
         raise PreprocessError(f"only {len(t)} samples")
+    duration = float(t[-1] - t[0])
+    if not duration <= config.max_duration_s:  # also NaN
+        raise PreprocessError(f"{duration:.6g} s long, longer than the {config.max_duration_s:g} s a demonstration may last "
+                              "(time stamps in ms or us read as seconds make it 1,000 or 10^6 times too long)")
     keep = trim_idle(t, x, config)
     grid, series = downsample(t[keep], x[keep], config.target_rate_hz)
     if len(grid) < config.min_samples:

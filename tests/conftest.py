@@ -44,6 +44,18 @@ def another_take(src: Path, dst: Path, later_s: int = 1) -> Path:
     return write_recording(dst, rec.state, int(rec.stamp_ns[0]) + later_s * 10**9, read_ground_truth(src))
 
 
+def run_request(instance, request):
+    """A sensor's run request executed in process, as the daemon would launch it."""
+    from pipelines.definitions import defs
+
+    job = defs.resolve_implicit_global_asset_job_def()
+    tags = dict(request.tags)
+    if request.partition_key:
+        tags["dagster/partition"] = request.partition_key
+    return job.execute_in_process(instance=instance, asset_selection=list(request.asset_selection), tags=tags,
+                                  raise_on_error=False, run_config={"loggers": {"console": {"config": {"log_level": "ERROR"}}}})
+
+
 @contextlib.contextmanager
 def serving(app):
     """An ASGI app served by uvicorn on a free localhost port in a thread; yields its URL."""

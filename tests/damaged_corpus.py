@@ -7,11 +7,13 @@ Outcomes:
 - ``refused``: registered (the file stays where it is), but its trajectory or preprocessed
   table is empty and the asset check names the recording with ``message``.
 - ``processed``: registered and preprocessed; ``message`` (if any) is what the
-  trajectory's metadata says was wrong (truncated, samples dropped).
+  trajectory's metadata says was wrong: ``flag`` (true), ``count=N``, or ``field:text``
+  (the field contains the text).
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -136,8 +138,39 @@ def _parquet(table: pd.DataFrame, meta: bool):
     return make
 
 
+def _bomb(good: Path, path: Path) -> None:
+    """12 KB of MCAP whose one zstd chunk honestly declares and holds 512 MiB of zeros: what
+    a reader decompresses without looking first (a compression bomb)."""
+    import zstandard
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import Channel, Chunk, Header, Schema
+
+    squeeze = zstandard.ZstdCompressor(level=19).compressobj()
+    block = bytes(1 << 20)
+    data = b"".join(squeeze.compress(block) for _ in range(512)) + squeeze.flush()
+    out = RecordBuilder()
+    schema = ros2.TOPIC_TYPES[ros2.CURRENT_POSE]
+    for record in (Header(profile="ros2", library="bomb"), Schema(id=1, name=schema, encoding="ros2msg", data=ros2.SCHEMAS[schema]),
+                   Channel(id=1, schema_id=1, topic=ros2.CURRENT_POSE, message_encoding="cdr", metadata={}),
+                   Chunk(message_start_time=0, message_end_time=0, uncompressed_size=512 << 20, uncompressed_crc=0,
+                         compression="zstd", data=data)):
+        record.write(out)
+    path.write_bytes(b"\x89MCAP0\r\n" + out.end())
+
+
+def _damaged_metadata(good: Path, path: Path) -> None:
+    """The good recording with one byte of its ground-truth metadata record made invalid
+    UTF-8 (the MCAP library raises on it): the messages are all there."""
+    data = bytearray(good.read_bytes())
+    data[data.index(b"demonstrator")] = 0xFF  # a key of the skillbank metadata record
+    path.write_bytes(bytes(data))
+
+
+LATIN1 = os.fsdecode("Müller-Aufnahme.mcap".encode("latin-1"))  # from a Windows share: not UTF-8
+
 _T = np.arange(300) * 0.01
 _PLANAR = pd.DataFrame({"t": _T, "x": 0.3 + 0.1 * np.sin(_T), "y": 0.1 * np.cos(_T)})  # no z
+_NS = pd.DataFrame({"t": _T * 1e9, "x": 0.3 + 0.1 * np.sin(_T), "y": 0.1 * np.cos(_T), "z": 0.1})  # t in ns, read as s
 
 LONG = "a" * 200 + ".mcap"
 
@@ -162,6 +195,11 @@ CASES: list[Case] = [
     Case("planar.parquet", "a tabular recording without z", "quarantined", "missing one of the columns t, x, y, z", _parquet(_PLANAR, meta=True)),
     Case("foreign.parquet", "Parquet not written by `skillbank import`", "quarantined", "import it with `skillbank import`", _parquet(_PLANAR, meta=False)),
     Case("demos.csv", "a CSV dropped into the inbox", "quarantined", "skillbank import", _bytes(b"demo_id,t,x,y\n")),
+    Case(LATIN1, "a Latin-1 file name (not UTF-8)", "processed", "", _shifted(6)),
+    Case("bad_metadata.mcap", "one byte of the metadata record not UTF-8", "processed", "problem:metadata: UnicodeDecodeError", _damaged_metadata),
+    Case("ns_time.parquet", "a tabular recording (made by a tool, not `skillbank import`) with t in ns", "refused",
+         "longer than the 600 s a demonstration may last", _parquet(_NS, meta=True)),
+    Case("bomb.mcap", "12 KB whose zstd chunk expands to 512 MiB", "quarantined", "compression bomb", _bomb),
 ]
 
 

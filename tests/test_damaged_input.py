@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from assets.resources import SkillbankHome
-from conftest import another_take
+from conftest import another_take, run_request
 from damaged_corpus import CASES, LONG, write_corpus
 from pipelines.definitions import defs
 from pipelines.sensors import annotations_sensor, recordings_sensor
@@ -33,16 +33,6 @@ def _sha(path):
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _run(instance, request):
-    """A sensor's run request executed in process, as the daemon would launch it."""
-    job = defs.resolve_implicit_global_asset_job_def()
-    tags = dict(request.tags)
-    if request.partition_key:
-        tags["dagster/partition"] = request.partition_key
-    return job.execute_in_process(instance=instance, asset_selection=list(request.asset_selection), tags=tags,
-                                  raise_on_error=False, run_config={"loggers": {"console": {"config": {"log_level": "ERROR"}}}})
-
-
 @pytest.mark.slow
 def test_every_damaged_input_ends_as_its_case_says(small_session, home):
     good = small_session[2][0].path
@@ -56,7 +46,7 @@ def test_every_damaged_input_ends_as_its_case_says(small_session, home):
         tick = recordings_sensor(context)
         (added,) = tick.dynamic_partitions_requests
         instance.add_dynamic_partitions("recordings", list(added.partition_keys))
-        results = [_run(instance, r) for r in tick.run_requests]
+        results = [run_request(instance, r) for r in tick.run_requests]
         assert all(r.success for r in results)  # a bad recording fails its check, not the run
 
         keys = {Registry(home).recordings()[k].name: k for k in added.partition_keys}
@@ -83,7 +73,10 @@ def test_every_damaged_input_ends_as_its_case_says(small_session, home):
                 assert len(table) > 100 and table[["x", "y", "z"]].abs().max().max() < 2.0, case.name
                 meta = {k: v.value for k, v in trajectory_meta[key].items()}
                 flag, _, number = case.message.partition("=")
-                if number:
+                name, _, fragment = flag.partition(":")
+                if fragment:
+                    assert fragment in meta[name], (case.name, meta)
+                elif number:
                     assert meta[flag] == int(number), (case.name, meta)
                 elif flag:
                     assert meta[flag] is True, (case.name, meta)

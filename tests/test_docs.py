@@ -42,8 +42,10 @@ def test_every_column_of_the_proposal_decision_and_program_tables_is_documented(
 def test_every_case_of_the_damaged_input_corpus_is_listed_with_its_outcome():
     from damaged_corpus import CASES, LONG
 
+    from skillbank.names import as_text
+
     for case in CASES:
         if case.name != LONG:
-            shown = f"`{case.name}`".replace("|", "\\|")
+            shown = f"`{as_text(case.name)}`".replace("|", "\\|")
             (row,) = [line for line in README.splitlines() if line.startswith("| ") and shown in line.split(" | ")[0]]
             assert f"| {case.outcome} |" in row, case.name

@@ -6,6 +6,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from skillbank.errors import RecordingError
+from skillbank.names import as_text
 from skillbank.recordings import ros2
 from skillbank.recordings.mcap_reader import read_topics
 from skillbank.recordings.registry import sha256_of
@@ -18,8 +19,8 @@ def describe(key: str, path: Path, sha256: str | None = None) -> dict:
     path = Path(path)
     row = {
         "recording_id": key,
-        "file_name": path.name,
-        "path": str(path),
+        "file_name": as_text(path.name),
+        "path": as_text(str(path)),
         "sha256": sha256 or sha256_of(path),
         "size_bytes": path.stat().st_size,
         "truncated": False,
@@ -33,30 +34,50 @@ def describe(key: str, path: Path, sha256: str | None = None) -> dict:
         truth = parse_ground_truth(raw.metadata.get(GROUND_TRUTH, {}))
         if raw.truncated:
             row["truncated"], row["error"] = True, f"damaged, salvaged whole chunks ({raw.problem})"
+        elif raw.problem:
+            row["error"] = raw.problem
     except Exception as exc:  # unreadable: the row says so, the catalogue goes on
         counts, start, end, truth = {}, 0, 0, {}
         problem = exc.problem if isinstance(exc, RecordingError) else f"{type(exc).__name__}: {exc}"
         row["truncated"], row["error"] = True, f"no readable messages ({problem})"
     topics = sorted(counts)
-    skills = truth.get("skills", [])
+    skills = truth.get("skills") if isinstance(truth.get("skills"), list) else []
+
+    def text(name: str) -> str:  # a file's metadata may hold any JSON: only text is text
+        return as_text(truth[name]) if isinstance(truth.get(name), str) else ""
+
     row.update(
         {
-            "start_time": datetime.fromtimestamp(start / 1e9, tz=timezone.utc) if start else None,
+            "start_time": _utc(start),
             "duration_s": (end - start) / 1e9 if end > start else 0.0,
             "topics": topics,
             "message_counts": [counts[t] for t in topics],
             "n_messages": int(sum(counts.values())),
             "has_pose": ros2.match_topic(topics, ros2.CURRENT_POSE) is not None,
-            "plan": truth.get("plan", ""),
-            "demonstrator": truth.get("demonstrator", ""),
-            "role": truth.get("role", ""),
-            "kind": truth.get("kind", ""),
-            "label": truth.get("label", ""),
-            "skill_sequence": [s["skill"] for s in skills],
-            "joint_limit_violations": int(truth.get("joint_limit_violations", 0)),
+            "plan": text("plan"),
+            "demonstrator": text("demonstrator"),
+            "role": text("role"),
+            "kind": text("kind"),
+            "label": text("label"),
+            "skill_sequence": [as_text(str(s.get("skill", ""))) for s in skills if isinstance(s, dict)],
+            "joint_limit_violations": _count(truth.get("joint_limit_violations", 0)),
         }
     )
     return row
+
+
+def _utc(stamp_ns: int) -> datetime | None:
+    try:
+        return datetime.fromtimestamp(stamp_ns / 1e9, tz=timezone.utc) if stamp_ns else None
+    except (OverflowError, OSError, ValueError):  # a damaged statistics record: no time, not no row
+        return None
+
+
+def _count(value) -> int:
+    try:
+        return int(value)
+    except (TypeError, ValueError, OverflowError):
+        return 0
 
 
 def _describe_tabular(path: Path) -> dict:

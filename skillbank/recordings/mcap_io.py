@@ -107,14 +107,12 @@ def parse_ground_truth(record: dict[str, str]) -> dict:
 
 
 def read_ground_truth(path: Path) -> dict:
-    """The ``skillbank`` metadata record of a recording ({} for a real bag)."""
-    from mcap.reader import make_reader
+    """The ``skillbank`` metadata record of a recording ({} for a real bag, or when the
+    metadata is damaged)."""
+    from skillbank.recordings.mcap_reader import read_metadata
 
     with open(path, "rb") as f:
-        for record in make_reader(f).iter_metadata():
-            if record.name == GROUND_TRUTH:
-                return parse_ground_truth(record.metadata)
-    return {}
+        return parse_ground_truth(read_metadata(f)[0].get(GROUND_TRUTH, {}))
 
 
 def _layout_for(msgtype: str, first) -> cdr.Layout | None:

@@ -12,6 +12,7 @@ The file is only ever opened for reading.
 
 from __future__ import annotations
 
+import os
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +24,18 @@ from skillbank.errors import RecordingError
 
 _CHUNK_HEADER = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompressed size, crc
 _INDEX_HEADER = struct.Struct("<BQHI")  # opcode, length, channel id, records length
+_RECORD_HEADER = struct.Struct("<BQ")  # opcode, length
+_CHUNK_SIZES = struct.Struct("<QQQI")  # start, end, uncompressed size, crc (after the record header)
+_MAGIC = b"\x89MCAP0\r\n"
+_CHUNK, _FOOTER = 0x06, 0x02
+# Bounds on what a file's chunks may decode to, checked from their headers before anything
+# is decompressed, so a small file cannot expand to gigabytes in memory (a zstd bomb).
+# Recorders write chunks of about 1 MiB (rosbag2: 768 KiB) that compress 2-10x; a chunk
+# larger than MAX_CHUNK_BYTES, or a file decoding to more than MAX_EXPANSION times its size
+# (and more than MIN_DECODE_BUDGET), is no recording of an arm.
+MAX_CHUNK_BYTES = 256 * 2**20
+MAX_EXPANSION = 50
+MIN_DECODE_BUDGET = 64 * 2**20
 
 
 @dataclass
@@ -74,6 +87,7 @@ def _payloads(data: np.ndarray, offsets: np.ndarray):
 
 
 def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    """A chunk's records, never more than the ``size`` its header claims (checked bounded)."""
     if compression == "":
         return data
     if compression == "zstd":
@@ -83,8 +97,38 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     if compression == "lz4":
         import lz4.frame
 
-        return lz4.frame.decompress(data)
+        out = lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=size)
+        if len(out) > size:
+            raise ValueError(f"lz4 chunk decodes to more than the {size} bytes its header says")
+        return out
     raise ValueError(f"unsupported chunk compression {compression!r}")
+
+
+def decode_size_problem(f, file_size: int) -> str | None:
+    """Why the chunks of an MCAP file would decode to more than a recording may, from their
+    headers alone (nothing is decompressed), or None. The walk stops quietly at damage: what
+    lies beyond it is never decoded by the salvage either."""
+    f.seek(0)
+    if f.read(len(_MAGIC)) != _MAGIC:
+        return None  # not MCAP: the reader says so
+    at, total = len(_MAGIC), 0
+    budget = max(MIN_DECODE_BUDGET, MAX_EXPANSION * file_size)
+    while at + _RECORD_HEADER.size <= file_size:
+        f.seek(at)
+        opcode, length = _RECORD_HEADER.unpack(f.read(_RECORD_HEADER.size))
+        if opcode == _FOOTER or at + _RECORD_HEADER.size + length > file_size:
+            break
+        if opcode == _CHUNK and length >= _CHUNK_SIZES.size:
+            _, _, size, _ = _CHUNK_SIZES.unpack(f.read(_CHUNK_SIZES.size))
+            if size > MAX_CHUNK_BYTES:
+                return (f"chunk at byte {at} would decode to {size:,} bytes, more than the {MAX_CHUNK_BYTES:,} "
+                        "a recording's chunk may (a compression bomb, or a damaged header)")
+            total += size
+            if total > budget:
+                return (f"its chunks would decode to more than {total:,} bytes, over {MAX_EXPANSION} times "
+                        f"the file's {file_size:,} (a compression bomb, or damaged headers)")
+        at += _RECORD_HEADER.size + length
+    return None
 
 
 class _Collector:
@@ -152,6 +196,10 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
 
     path = Path(path)
     with open(path, "rb") as f:
+        too_big = decode_size_problem(f, os.fstat(f.fileno()).st_size)
+        if too_big:
+            raise RecordingError(path, too_big)
+        f.seek(0)
         summary, summary_problem = None, ""
         try:
             summary = make_reader(f).get_summary()
@@ -177,15 +225,31 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
             except McapError as exc:
                 problem = f"{type(exc).__name__}: {exc}"
             method = "records"
-        f.seek(0)
-        metadata = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+        truncated = bool(problem)  # messages lost; a damaged metadata record loses none
+        metadata, metadata_problem = read_metadata(f)
+        problem = "; ".join(p for p in (problem, metadata_problem) if p)
     topics = {channels[i].topic: collector.topic(channels[i], summary.schemas.get(channels[i].schema_id)) for i in ids}
     topics = {t: m for t, m in topics.items() if len(m)}
     for topic, messages in topics.items():
         counts[topic] = len(messages) if counts[topic] < 0 else counts[topic]  # no statistics record
     start, end = (stats.message_start_time, stats.message_end_time) if stats else (0, 0)
     types = {c.topic: _schema_name(summary.schemas, c) for c in channels.values()}
-    return RawRecording(path, topics, counts, metadata, bool(problem), method, problem, start, end, types)
+    return RawRecording(path, topics, counts, metadata, truncated, method, problem, start, end, types)
+
+
+def read_metadata(f) -> tuple[dict[str, dict[str, str]], str]:
+    """The metadata records by name, and what was wrong with them: a damaged record costs
+    only the metadata (the ground truth of a simulated session), never the messages."""
+    from mcap.reader import make_reader
+
+    f.seek(0)
+    metadata = {}
+    try:
+        for m in make_reader(f).iter_metadata():
+            metadata[m.name] = dict(m.metadata)
+    except Exception as exc:  # McapError, EndOfFile, UnicodeDecodeError, struct.error: all damage
+        return metadata, f"metadata: {type(exc).__name__}: {exc}"
+    return metadata, ""
 
 
 def _salvage(path: Path, f, wanted, problem: str) -> RawRecording:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
 import shutil
 import time
@@ -26,9 +27,11 @@ from pathlib import Path
 from skillbank.errors import RecordingError
 from skillbank.home import Home
 from skillbank.io import atomic_write_bytes
+from skillbank.names import as_text
 
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 RECORDING_SUFFIXES = (".mcap", ".parquet")
+UNSETTLED = "still being written"  # a file that changed while it was looked at
 ROSBAG2_METADATA = "metadata.yaml"  # beside the .mcap of a rosbag2 bag folder: part of the bag, left in place
 
 
@@ -44,7 +47,7 @@ def safe_key(stem: str, relpath: str, taken: set[str]) -> str:
     if KEY_PATTERN.match(stem) and ".." not in stem and stem not in taken:
         return stem
     clean = re.sub(r"[^A-Za-z0-9_.-]+", "_", stem).replace("..", "_").strip("_.-") or "recording"
-    return f"{clean[:55]}-{hashlib.sha1(relpath.encode()).hexdigest()[:8]}"
+    return f"{clean[:55]}-{hashlib.sha1(os.fsencode(relpath)).hexdigest()[:8]}"  # fsencode: names need not be UTF-8
 
 
 def recording_problem(path: Path) -> str | None:
@@ -130,7 +133,8 @@ class Registry:
         recordings. Deterministic: new files are taken in sorted path order.
         ``max_bytes``: read (check and hash) at most this much of new or changed files, at
         least one file; the later ones are left ``waiting`` for the next look, so a sensor
-        tick stays short however many files were dropped in at once."""
+        tick stays short however many files were dropped in at once. Whatever one file is or
+        does, it fails only itself: the others are registered all the same."""
         entries = self.load()
         taken = {e["key"] for e in entries.values()}
         by_sha = {e["sha256"]: rel for rel, e in entries.items()}
@@ -138,7 +142,10 @@ class Registry:
         now = time.time()
         for path in self.files():
             rel = path.relative_to(self.home.root).as_posix()
-            stat = path.stat()
+            try:
+                stat = path.stat()
+            except OSError:  # gone since it was listed (moved away, renamed by the copier)
+                continue
             if now - stat.st_mtime < self.settle_s:
                 result.unsettled.append(rel)
                 continue
@@ -149,17 +156,20 @@ class Registry:
                 result.waiting.append(rel)
                 continue
             spent += stat.st_size
-            problem = recording_problem(path)
-            if problem is not None:
-                if entry is None:  # a registered file that went bad keeps its partition
-                    result.quarantined[rel] = problem
-                    self.quarantine(path, problem)
-                    continue
-            sha = sha256_of(path)
+            try:
+                problem, sha = self._look(path, stat)
+            except Exception as exc:  # a file that breaks the checks themselves is bad input, not a bug to stop for
+                problem, sha = f"could not be checked ({type(exc).__name__}: {exc})", None
+            if problem == UNSETTLED:
+                result.unsettled.append(rel)
+                continue
+            if problem is not None and entry is None:  # a registered file that went bad keeps its partition
+                self._set_aside(path, problem, result)
+                continue
+            if sha is None:  # a registered file that can no longer be read: looked at again next time
+                continue
             if entry is None and sha in by_sha:  # the same recording twice would count twice in training
-                reason = f"same content as {by_sha[sha]} (recording {entries[by_sha[sha]]['key']})"
-                result.quarantined[rel] = reason
-                self.quarantine(path, reason)
+                self._set_aside(path, f"same content as {by_sha[sha]} (recording {entries[by_sha[sha]]['key']})", result)
                 continue
             dirty = True
             if entry is None:
@@ -178,6 +188,24 @@ class Registry:
             atomic_write_bytes(self.path, json.dumps(entries, indent=1, sort_keys=True).encode())
         return result
 
+    def _look(self, path: Path, stat: os.stat_result) -> tuple[str | None, str | None]:
+        """(why the file cannot be a recording or None, its SHA-256). UNSETTLED when the
+        file changed while it was read: the size, time and hash kept are of the same bytes."""
+        problem = recording_problem(path)
+        sha = sha256_of(path)
+        after = path.stat()
+        if (after.st_size, after.st_mtime_ns) != (stat.st_size, stat.st_mtime_ns):
+            return UNSETTLED, None
+        return problem, sha
+
+    def _set_aside(self, path: Path, reason: str, result: Registration) -> None:
+        rel, reason = path.relative_to(self.home.root).as_posix(), as_text(reason)
+        try:
+            self.quarantine(path, reason)
+        except OSError as exc:  # cannot be moved (permissions): left in place, said, and the rest goes on
+            reason = f"{reason}; could not be moved to quarantine ({exc})"
+        result.quarantined[as_text(rel)] = reason
+
     def quarantine(self, path: Path, reason: str) -> Path:
         """Move a bad input aside, with a reason file next to it; never delete it."""
         rel = path.relative_to(self.home.root)
@@ -186,6 +214,6 @@ class Registry:
         if target.exists():
             target = target.with_name(f"{target.stem}.{datetime.now(timezone.utc):%Y%m%dT%H%M%S%f}{target.suffix}")
         shutil.move(str(path), target)
-        note = {"file": str(rel), "reason": reason, "quarantined_at": datetime.now(timezone.utc).isoformat()}
+        note = {"file": as_text(str(rel)), "reason": reason, "quarantined_at": datetime.now(timezone.utc).isoformat()}
         atomic_write_bytes(target.with_name(target.name + ".reason.json"), json.dumps(note, indent=1).encode())
         return target
