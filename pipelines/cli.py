@@ -7,11 +7,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import signal
 import sys
 import time
 from pathlib import Path
 
+from skillbank import __version__
 from skillbank.errors import SkillbankError
 from skillbank.home import DEFAULT_PLAN, REPO_ROOT, Home
 
@@ -19,8 +22,37 @@ SEGMENT_PENALTY_S = 1.8  # skillbank.segment.SegmentConfig's default, without im
 
 
 def _print_json(obj) -> None:
-    json.dump(obj, sys.stdout, indent=2, default=str)
+    json.dump(obj, sys.stdout, indent=2, default=_plain)
     sys.stdout.write("\n")
+
+
+def _plain(value):
+    """What json cannot write by itself: numpy numbers and arrays as plain numbers and
+    lists, anything else (paths, times) as text."""
+    import numpy as np
+
+    if isinstance(value, (np.generic, np.ndarray)):
+        return value.tolist()
+    return str(value)
+
+
+def _number(kind, wanted: str, ok):
+    """An argparse type: ``kind(text)`` if ``ok`` of it, else an error saying what is wanted."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        if value is None or not ok(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {wanted}")
+        return value
+    return parse
+
+
+SECONDS = _number(float, "a number of seconds > 0", lambda v: math.isfinite(v) and v > 0)
+COUNT = _number(int, "a whole number >= 0", lambda v: v >= 0)
+WORKERS = _number(int, "a number of workers >= 1", lambda v: v >= 1)
+PORT = _number(int, "a port number (1 .. 65535)", lambda v: 1 <= v <= 65535)
 
 
 def cmd_simulate(args) -> int:
@@ -64,12 +96,19 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_run(args) -> int:
+    from pipelines import runner
     from pipelines.environment import prepare_dagster_home
-    from pipelines.runner import run_all
 
     home = Home.from_env()
     prepare_dagster_home(home)
-    summary = run_all(home, progress=not args.json)
+    with runner.SignalStop() as stop:
+        try:
+            summary = runner.run_all(home, progress=not args.json, stop=stop)
+        except KeyboardInterrupt:
+            signum = stop.signum or signal.SIGINT
+            print(f"skillbank run: stopped by {signal.Signals(signum).name}: no further run started, the one it "
+                  "interrupted (if any) is marked failed; `skillbank run` again goes on from there", file=sys.stderr)
+            return 128 + signum
     if args.json:
         _print_json(summary)
     else:
@@ -84,6 +123,8 @@ def cmd_run(args) -> int:
                   f"(fits: {fits}; excluding them: {(summary['seconds'] - sum(slow.values())) / 60:.1f} min in all)")
         for rel, reason in summary["quarantined"].items():
             print(f"  quarantined {rel}: {reason}")
+        for rel in summary["unsettled"]:
+            print(f"  left for the next run: {rel} (still being written after {runner.SETTLE_WAIT_MAX_S:g} s)")
         print(f"Parquet lake: {summary['lake']}")
         for name, path in summary["tables"].items():
             print(f"  {name}: {path}")
@@ -94,47 +135,54 @@ def cmd_run(args) -> int:
 
 
 def cmd_import(args) -> int:
+    from skillbank.names import shown
     from skillbank.recordings.tabular import import_tabular
 
     home = Home.from_env()
-    result = import_tabular(args.files, home.raw, role=args.role)
+    result = import_tabular(args.files, home.raw, role=args.role, time_unit=args.time_unit, position_unit=args.position_unit)
     if args.json:
-        _print_json({"imported": result.imported, "rejected": result.rejected})
-    else:
+        _print_json({"imported": result.imported, "already": result.already, "rejected": result.rejected})
+    else:  # names and ids come from the files: shown quoted when not plain text (tabular.shown)
         for item in result.imported:
-            print(f"imported {item['file']} [{item['demo_id']}] {item['skill'] or '(no skill)'}: {item['samples']} samples -> {item['path']}")
+            print(f"imported {item['file']} [{shown(item['demo_id'])}] {item['skill'] or '(no skill)'}: {item['samples']} samples -> {item['path']}")
+        for item in result.already:
+            print(f"already imported {item['file']} [{shown(item['demo_id'])}] -> {item['path']}")
         for item in result.rejected:
-            where = f"{item['file']} [{item['demo_id']}]" if item["demo_id"] else item["file"]
+            where = f"{item['file']} [{shown(item['demo_id'])}]" if item["demo_id"] else item["file"]
             print(f"error: {where}: {item['reason']}", file=sys.stderr)
-        print(f"{len(result.imported)} demonstrations imported, {len(result.rejected)} refused; `skillbank run` processes them")
-    return 0 if result.imported or not result.rejected else 1
+        already = f", {len(result.already)} already imported" if result.already else ""
+        print(f"{len(result.imported)} demonstrations imported{already}, {len(result.rejected)} refused; `skillbank run` processes them")
+    return 0 if result.imported or result.already or not result.rejected else 1
 
 
 def _answer_each_demonstration(args, answer, show) -> int:
     """The current model's ``answer(recognizer, t, xyz) -> dict`` for every demonstration in
     ``args.file``: as one JSON list, or a few lines each by ``show(answer)``; a demonstration
-    that cannot be answered is an error line, the others go on."""
+    that cannot be answered is an error line, the others go on (none answered: status 2)."""
     from skillbank.recognition import load_recognizer
     from skillbank.recordings.ingest import read_demonstrations
+    from skillbank.names import shown
 
     home = Home.from_env()
+    demos, errors = read_demonstrations(args.file)  # the file first: what is wrong with it is the news
     recognizer = load_recognizer(home.models)
-    demos, errors = read_demonstrations(args.file)
     answers = []
     for demo_id, t, xyz in demos:
         try:
             answers.append({"demo_id": demo_id, **answer(recognizer, t, xyz)})
         except SkillbankError as exc:
-            errors.append(f"{args.file} [{demo_id}]: {exc}")
+            errors.append(f"{args.file} [{shown(demo_id)}]: {exc}")
     for line in errors:
-        print(f"error: {line}", file=sys.stderr)
+        print(f"skillbank {args.command}: error: {line}", file=sys.stderr)
+    if not answers:
+        return 2
     if args.json:
         _print_json(answers)
     else:
         for a in answers:
             show(a)
         print(f"(model {recognizer.version} in {home.models})")
-    return 0 if answers else 1
+    return 0
 
 
 def cmd_classify(args) -> int:
@@ -146,13 +194,26 @@ def cmd_classify(args) -> int:
     return _answer_each_demonstration(args, lambda recognizer, t, xyz: recognizer.classify(t, xyz), show)
 
 
-def cmd_segment(args) -> int:
+def segment_config(args):
     from skillbank.segment import SegmentConfig
 
-    # a count asked for is given as asked: same-skill neighbours are merged only when the count is chosen
-    config = SegmentConfig(method=args.method, n_changes=args.n_changes,
-                           penalty_s=None if args.n_changes is not None else args.penalty,
-                           merge_same_skill=args.n_changes is None and not args.no_merge)
+    # PELT cuts by the penalty (its default unless given); with a count, or binseg, there is none.
+    # A count asked for is given as asked: same-skill neighbours are merged only when the count is chosen
+    by_penalty = args.method == "pelt" and args.n_changes is None
+    return SegmentConfig(method=args.method, n_changes=args.n_changes,
+                         penalty_s=(SEGMENT_PENALTY_S if args.penalty is None else args.penalty) if by_penalty else None,
+                         merge_same_skill=args.n_changes is None and not args.no_merge)
+
+
+def _segment_conflict(args) -> str | None:
+    if args.method == "binseg" and args.penalty is not None:
+        return ("--penalty applies to --method pelt only: binseg cuts at a number of change points "
+                "(--n-changes, or the elbow's count without it)")
+    return None
+
+
+def cmd_segment(args) -> int:
+    config = segment_config(args)
 
     def answer(recognizer, t, xyz):
         found = recognizer.segment(t, xyz, config)
@@ -218,9 +279,14 @@ def cmd_review(args) -> int:
     return 0
 
 
+def _ui_conflict(args) -> str | None:
+    if args.port == args.review_port:
+        return f"--review-port must differ from --port (both {args.port}): the review page and the Dagster UI each need their own"
+    return None
+
+
 def cmd_ui(args) -> int:
     """`dagster dev` on this home's instance, and the review page beside it."""
-    import signal
     import subprocess
 
     from pipelines.environment import prepare_dagster_home
@@ -250,12 +316,13 @@ def build_parser() -> argparse.ArgumentParser:
         "sessions, turn recordings into Parquet and models, review the results. "
         "Data lives under SKILLBANK_HOME (default: the repository's datasets/).",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("simulate", help="simulate a session plan into SKILLBANK_HOME/raw/<plan>/")
     p.add_argument("--plan", default=DEFAULT_PLAN, help="plan name (in plans/) or path to a plan YAML (default: %(default)s)")
-    p.add_argument("--seed", type=int, help="override the plan's seed")
-    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--seed", type=COUNT, help="override the plan's seed (>= 0)")
+    p.add_argument("--workers", type=WORKERS, help="worker processes (default: one per core)")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     p.set_defaults(func=cmd_simulate)
 
@@ -266,7 +333,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("import", help="import tabular demonstrations (Parquet or CSV) as recordings of their own")
     p.add_argument("files", nargs="+", type=Path, help="Parquet or CSV files: columns demo_id, skill, t, x, y[, z], extra channels")
     p.add_argument("--role", choices=["library", "demo"], default="demo", help="library: templates of the skill library (default: %(default)s)")
-    p.add_argument("--json", action="store_true", help="print what was imported and refused as JSON")
+    p.add_argument("--time-unit", choices=["s", "ms", "us", "ns", "timestamp"], default="s",
+                   help="unit of column t; timestamp: date-times or durations, counted from the first (default: %(default)s)")
+    p.add_argument("--position-unit", choices=["m", "mm"], default="m", help="unit of columns x, y, z (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print what was imported, already there and refused as JSON")
     p.set_defaults(func=cmd_import)
 
     p = sub.add_parser("classify", help="recognise the skill of each demonstration in a file, and flag new ones")
@@ -279,12 +349,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=["pelt", "binseg"], default="pelt",
                    help="pelt: by a penalty; binseg: binary segmentation by a number of change points (default: %(default)s)")
     count = p.add_mutually_exclusive_group()
-    count.add_argument("--penalty", type=float, default=SEGMENT_PENALTY_S,
-                       help="PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) (default: %(default)s)")
-    count.add_argument("--n-changes", type=int, help="exactly this many change points (default for binseg: chosen by the elbow of the cost)")
+    count.add_argument("--penalty", type=SECONDS,  # None when not given: only --method pelt takes one
+                       help=f"PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) (default: {SEGMENT_PENALTY_S})")
+    count.add_argument("--n-changes", type=COUNT, help="exactly this many change points (default for binseg: chosen by the elbow of the cost)")
     p.add_argument("--no-merge", action="store_true", help="keep neighbouring segments the classifier names alike apart")
     p.add_argument("--json", action="store_true", help="one JSON list: demo_id, change_points_s, segments (start_s, end_s, skill, novelty_score, novel)")
-    p.set_defaults(func=cmd_segment)
+    p.set_defaults(func=cmd_segment, conflict=(p, _segment_conflict))
 
     p = sub.add_parser("review", help="review proposals: list, show, and decide (confirm, move, label, new-skill)")
     actions = p.add_subparsers(dest="action", required=True)
@@ -293,7 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--json", action="store_true")
     a = actions.add_parser("serve", help="the review page for operators, in a browser")
     a.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")
-    a.add_argument("--port", type=int, default=8080)
+    a.add_argument("--port", type=PORT, default=8080)
     a = actions.add_parser("show", help="one recording's proposal: segments, skills, scores, figure")
     a.add_argument("id", help="recording id (see `review list`)")
     a.add_argument("--json", action="store_true")
@@ -315,21 +385,30 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("ui", help="the Dagster UI (dagster dev) on this home's instance")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")
-    p.add_argument("--port", type=int, default=3000)
-    p.add_argument("--review-port", type=int, default=8080, help="port of the review page (default: %(default)s)")
-    p.set_defaults(func=cmd_ui)
+    p.add_argument("--port", type=PORT, default=3000)
+    p.add_argument("--review-port", type=PORT, default=8080, help="port of the review page (default: %(default)s)")
+    p.set_defaults(func=cmd_ui, conflict=(p, _ui_conflict))
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    import signal
-
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `skillbank review list | head` ends quietly
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    # options argparse takes one by one but not together: refused by the command's parser
+    command_parser, conflict = getattr(args, "conflict", (parser, lambda args: None))
+    problem = conflict(args)
+    if problem:
+        command_parser.error(problem)
     try:
         return args.func(args)
-    except SkillbankError as exc:
+    except SkillbankError as exc:  # bad input, named by the message; anything else is a bug, shown whole
         print(f"skillbank {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # about a path given or the home (missing, not a folder, no permission)
+        if exc.filename is None:  # no path to blame: shown whole
+            raise
+        print(f"skillbank {args.command}: error: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
         return 2
 
 

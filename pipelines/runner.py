@@ -8,19 +8,23 @@ models, reports) in one more run, then the per-recording assets that need the mo
 in the annotation inbox are taken in first, as the annotation sensor would, and the
 annotation assets run for the recordings that have decisions. The comparison of ROCKET
 variants (minutes of fits the production model does not need) runs last and alone, so
-everything else is ready sooner and its time is measured apart.
+everything else is ready sooner and its time is measured apart. Files still being written
+are waited for before anything runs (``register``); SIGINT and SIGTERM stop it, within a run
+or between runs (``SignalStop``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import time
 
 import dagster as dg
 
 from assets.annotations import annotation_decisions
 from assets.partitions import recordings
-from pipelines.sensors import ANNOTATIONS
+from pipelines.sensors import ANNOTATIONS, SETTLE_S
 from skillbank.annotations import AnnotationFolders, intake
 from skillbank.home import Home
 from skillbank.recordings.registry import Registry
@@ -41,16 +45,103 @@ def contiguous_ranges(ordered: list[str], wanted: set[str]) -> list[tuple[str, s
     return ranges
 
 
-def register(instance: dg.DagsterInstance, home: Home) -> tuple[dict, list[str], dict]:
-    """Update the registry and add its keys to the instance: (key -> file, new keys, quarantined)."""
-    registry = Registry(home)
-    update = registry.update()
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class SignalStop:
+    """SIGINT (Ctrl-C) and SIGTERM stop `skillbank run` alike: the run in progress is
+    interrupted (Dagster marks it failed) and no further run starts; ``signum`` says which
+    came. The handler only notes the signal, and ``check`` (before and after each run) raises
+    KeyboardInterrupt: raised wherever the signal lands, it could break off a write to the
+    instance's database. While a run executes, Dagster takes both signals over and only fails
+    that run, so they are also read from the wakeup fd, where Python writes the number of
+    every signal whichever handler takes it. Not entered, it never stops."""
+
+    signum: int | None = None
+    _read: int | None = None
+    _handlers: dict = {}
+    _at_once = False
+
+    def __enter__(self) -> "SignalStop":
+        self._read, self._write = os.pipe()
+        for fd in (self._read, self._write):
+            os.set_blocking(fd, False)
+        self._wakeup = signal.set_wakeup_fd(self._write)
+        # a signal ignored on purpose (a shell's background job ignores SIGINT) stays ignored
+        self._handlers = {s: signal.signal(s, self._note) for s in STOP_SIGNALS
+                          if signal.getsignal(s) is not signal.SIG_IGN}
+        return self
+
+    def _note(self, signum, frame) -> None:
+        self.signum = self.signum or signum
+        if self._at_once:
+            raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def at_once(self):
+        """Within: a signal stops it where it lands (work on files only, each written whole)."""
+        self.check()
+        self._at_once = True
+        try:
+            yield
+        finally:
+            self._at_once = False
+
+    def check(self) -> None:
+        """KeyboardInterrupt if a stop signal has come."""
+        if self._read is not None:
+            try:
+                received = os.read(self._read, 1024)
+            except BlockingIOError:
+                received = b""
+            for signum in received:
+                if signum in self._handlers:
+                    self.signum = self.signum or signum
+        if self.signum:
+            raise KeyboardInterrupt
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self._handlers.items():
+            signal.signal(s, handler)
+        signal.set_wakeup_fd(self._wakeup)
+        os.close(self._read)
+        os.close(self._write)
+
+
+# `make run` simulates just before `skillbank run`: files that changed in the last SETTLE_S
+# (perhaps still being copied in, as the sensor sees them) are waited for, this long at most;
+# one still changing then is left for the next run.
+SETTLE_WAIT_MAX_S = 60.0
+
+
+def register(instance: dg.DagsterInstance, home: Home, progress: bool = True,
+             stop: SignalStop | None = None) -> tuple[dict, list[str], dict, list[str]]:
+    """Update the registry, once every file has settled (see SETTLE_WAIT_MAX_S), and add its
+    keys to the instance: (key -> file, new keys, quarantined, still unsettled)."""
+    stop = stop or SignalStop()
+    registry = Registry(home, settle_s=SETTLE_S)
+    deadline = time.monotonic() + SETTLE_WAIT_MAX_S
+    quarantined, told = {}, set()
+    while True:
+        with stop.at_once():
+            update = registry.update()
+        quarantined.update(update.quarantined)
+        if not update.unsettled or time.monotonic() >= deadline:
+            break
+        fresh = [rel for rel in update.unsettled if rel not in told]
+        if progress and fresh:
+            more = f" and {len(fresh) - 3} more" if len(fresh) > 3 else ""
+            print(f"waiting for {', '.join(fresh[:3])}{more} to settle (changed in the last {SETTLE_S:g} s: "
+                  f"perhaps still being copied in)", flush=True)
+        told.update(fresh)
+        time.sleep(1.0)
+        stop.check()
     found = registry.recordings()
     known = set(instance.get_dynamic_partitions(recordings.name))
     new = [k for k in found if k not in known]
     if new:
         instance.add_dynamic_partitions(recordings.name, new)
-    return found, new, update.quarantined
+    return found, new, quarantined, update.unsettled
 
 
 VARIANTS_REPORT = dg.AssetKey(["reports", "rocket_variants"])
@@ -96,16 +187,20 @@ def fail_abandoned_runs(instance: dg.DagsterInstance) -> list[str]:
     return abandoned
 
 
-def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | None = None) -> dict:
+def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | None = None,
+            stop: SignalStop | None = None) -> dict:
+    """Register and materialise everything (see the module's docstring); the summary. With
+    ``stop`` entered, a signal ends it with KeyboardInterrupt and no further run starts."""
     from pipelines.definitions import defs
 
+    stop = stop or SignalStop()
     started = time.monotonic()
     instance = instance or dg.DagsterInstance.get()
     abandoned = fail_abandoned_runs(instance)
     if abandoned and progress:
         print(f"{len(abandoned)} runs of an earlier `skillbank run` that was stopped are marked failed", flush=True)
     tags = {**LAUNCHED_BY, "skillbank/pid": str(os.getpid())}
-    found, new, quarantined = register(instance, home)
+    found, new, quarantined, unsettled = register(instance, home, progress, stop)
     job = defs.resolve_implicit_global_asset_job_def()
     graph = defs.resolve_asset_graph()
     partitioned = [k for k in graph.materializable_asset_keys if graph.get(k).partitions_def is not None]
@@ -120,6 +215,7 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
 
     def per_recording(selection, keys):
         for first, last in contiguous_ranges(ordered, set(keys)) if selection else []:
+            stop.check()
             if progress:
                 print(f"materialising {len(selection)} per-recording assets for {first} .. {last}", flush=True)
             result = job.execute_in_process(
@@ -129,6 +225,7 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
                 tags={"dagster/asset_partition_range_start": first, "dagster/asset_partition_range_end": last, **tags},
                 raise_on_error=False,
             )
+            stop.check()  # a signal Dagster took during the run: no further run
             runs.append({"run_id": result.run_id, "range": [first, last], "success": result.success})
 
     per_recording(before_models, found)
@@ -139,10 +236,12 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
     decided = sorted({p.parent.name for p in folders.kept()} & set(found))
     per_recording([k for k in ANNOTATIONS if k == annotation_decisions.key], decided)
     def library_wide(selection, what):
+        stop.check()
         if progress:
             print(f"materialising {len(selection)} library-wide {what}", flush=True)
         result = job.execute_in_process(instance=instance, asset_selection=selection, raise_on_error=False,
                                         run_config=QUIET, tags=tags)
+        stop.check()
         runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in selection], "success": result.success})
 
     last = [k for k in unpartitioned if k == VARIANTS_REPORT]
@@ -164,6 +263,7 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
         "recordings": len(found),
         "new": len(new),
         "quarantined": quarantined,
+        "unsettled": unsettled,  # left for the next run
         "decisions_refused": refused,
         "runs": runs,
         "ok": all(r["success"] for r in runs),

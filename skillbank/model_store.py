@@ -74,9 +74,15 @@ def make_current(folder: Path, name: str, version: str) -> None:
 def current_version(folder: Path, name: str) -> str:
     pointer = Path(folder) / name / "current.json"
     try:
-        return json.loads(pointer.read_text())["version"]
+        version = json.loads(pointer.read_bytes())["version"]
     except FileNotFoundError:
         raise ModelError(f"no {name} model in {Path(folder)}: train one first (`skillbank run`)") from None
+    except (ValueError, TypeError, KeyError, IndexError) as exc:  # not JSON, not an object, no version
+        raise ModelError(f"{pointer}: damaged pointer to the current {name} ({type(exc).__name__}): "
+                         "re-train (`skillbank run`) or restore the file") from None
+    if not isinstance(version, str):
+        raise ModelError(f"{pointer}: damaged pointer to the current {name} (version is not text)")
+    return version
 
 
 def load_model(folder: Path, name: str, version: str | None = None) -> tuple[dict[str, np.ndarray], dict]:

@@ -8,37 +8,73 @@ stage, nor fail the checks of a whole batch.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from skillbank.errors import RecordingError
+
 REQUIRED_COLUMNS = ("recording_id", "t", "x", "y", "z")
+DEMONSTRATION_SUFFIXES = (".mcap", ".parquet", ".csv")
 # The FR3 reaches 0.855 m; 10 m leaves room for any base offset and tool, and is still far
 # below the garbage a broken recorder writes (1e30, uninitialised memory).
 MAX_TCP_DISTANCE_M = 10.0
 
 
+def demonstration_file_problem(path: Path) -> str | None:
+    """Why ``path`` cannot be a file of demonstrations, or None: looked at before reading,
+    so the message says what is wrong with the file, not what failed inside a reader."""
+    if not path.exists():
+        return "no such file"
+    if path.is_dir():
+        return "a folder, not a file: give one recording or table"
+    if not path.is_file():
+        return "not a regular file"
+    if path.suffix.lower() not in DEMONSTRATION_SUFFIXES:
+        return f"not a recording or table ({path.suffix or 'no suffix'}): .mcap, .parquet or .csv files are read"
+    if not os.access(path, os.R_OK):
+        return "not readable (permission denied)"
+    if path.stat().st_size == 0:
+        return "empty file (0 bytes)"
+    return None
+
+
 def read_demonstrations(path: Path) -> tuple[list[tuple[str, np.ndarray, np.ndarray]], list[str]]:
     """(demo_id, t s, positions (n, 3) m) of each demonstration in a file: one for a
     recording (MCAP, or one imported by ``skillbank import``), one per demo_id of a tabular
-    file; and an error line per demonstration that cannot be used."""
+    file; and an error line per demonstration that cannot be used. A file that cannot be
+    read at all raises RecordingError naming it."""
+    import pyarrow as pa
+
+    from skillbank.names import shown
     from skillbank.recordings.tabular import demonstration_problem, read_table, tabular_meta
 
     path = Path(path)
-    if path.suffix == ".mcap" or (path.suffix == ".parquet" and tabular_meta(path)):
+    problem = demonstration_file_problem(path)
+    if problem:
+        raise RecordingError(path, problem)
+    suffix = path.suffix.lower()
+    try:  # only the readers of pandas and pyarrow: what they raise on a damaged table
+        recording = suffix == ".mcap" or (suffix == ".parquet" and bool(tabular_meta(path)))
+        table = None if recording else read_table(path)
+    except (ValueError, OSError, pa.ArrowException) as exc:
+        raise RecordingError(path, f"not a readable {'CSV' if suffix == '.csv' else 'Parquet'} file: {exc}") from None
+    if recording:
         table, _ = load_trajectory(path.stem, path)
         return [(path.stem, table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy())], []
-    table = read_table(path)
     missing = [c for c in ("demo_id", "t", "x", "y") if c not in table.columns]
     if missing:
-        return [], [f"{path}: missing columns: {', '.join(missing)}"]
+        raise RecordingError(path, f"missing columns: {', '.join(missing)}")
+    if table.empty:
+        raise RecordingError(path, "no rows: no demonstration in it")
     demos, errors = [], []
     position = ["x", "y", "z"] if "z" in table.columns else ["x", "y"]
     for demo_id, demo in table.groupby(table["demo_id"].astype(str), sort=False):
         problem = demonstration_problem(demo, position)
         if problem:
-            errors.append(f"{path} [{demo_id}]: {problem}")
+            errors.append(f"{path} [{shown(demo_id)}]: {problem}")  # ids come from the file
             continue
         xyz = demo[position].to_numpy(dtype=float)
         if xyz.shape[1] == 2:
@@ -50,7 +86,7 @@ def read_demonstrations(path: Path) -> tuple[list[tuple[str, np.ndarray, np.ndar
 def load_trajectory(key: str, path: Path) -> tuple[pd.DataFrame, dict]:
     """The trajectory table of one recording and what was learnt reading it."""
     path = Path(path)
-    if path.suffix == ".parquet":
+    if path.suffix.lower() == ".parquet":
         from skillbank.recordings.tabular import tabular_meta
 
         table = pd.read_parquet(path)
