@@ -109,11 +109,13 @@ def test_a_bad_file_is_one_line_naming_it(home, tmp_path, small_session, capsys,
         assert line.startswith(f"skillbank {command}: error: {path}: ") and says in line, (name, line)
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root reads every file")
-def test_an_unreadable_file_is_one_line(home, tmp_path, small_session, capsys):
+def test_an_unreadable_file_is_one_line(home, tmp_path, small_session, capsys, monkeypatch):
     locked = tmp_path / "locked.mcap"
     shutil.copy(a_recording(small_session), locked)
     locked.chmod(0)
+    if os.geteuid() == 0:  # root reads every file: the permission the kernel would refuse anyone else is refused here
+        real = os.access
+        monkeypatch.setattr(os, "access", lambda path, mode, **kw: False if Path(path) == locked else real(path, mode, **kw))
     assert cli.main(["classify", str(locked)]) == 2
     assert "not readable" in one_error_line(capsys, "classify")
 

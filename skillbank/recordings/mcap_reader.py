@@ -104,30 +104,36 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     raise ValueError(f"unsupported chunk compression {compression!r}")
 
 
-def decode_size_problem(f, file_size: int) -> str | None:
-    """Why the chunks of an MCAP file would decode to more than a recording may, from their
-    headers alone (nothing is decompressed), or None. The walk stops quietly at damage: what
-    lies beyond it is never decoded by the salvage either."""
+def _chunk_sizes(f, file_size: int):
+    """(offset, decoded size) of every chunk, from the chunk records' headers alone (nothing
+    is decompressed), for a file without a usable summary. The walk stops quietly at damage:
+    what lies beyond it is never decoded by the salvage either."""
     f.seek(0)
     if f.read(len(_MAGIC)) != _MAGIC:
-        return None  # not MCAP: the reader says so
-    at, total = len(_MAGIC), 0
-    budget = max(MIN_DECODE_BUDGET, MAX_EXPANSION * file_size)
+        return  # not MCAP: the reader says so
+    at = len(_MAGIC)
     while at + _RECORD_HEADER.size <= file_size:
         f.seek(at)
         opcode, length = _RECORD_HEADER.unpack(f.read(_RECORD_HEADER.size))
         if opcode == _FOOTER or at + _RECORD_HEADER.size + length > file_size:
-            break
+            return
         if opcode == _CHUNK and length >= _CHUNK_SIZES.size:
-            _, _, size, _ = _CHUNK_SIZES.unpack(f.read(_CHUNK_SIZES.size))
-            if size > MAX_CHUNK_BYTES:
-                return (f"chunk at byte {at} would decode to {size:,} bytes, more than the {MAX_CHUNK_BYTES:,} "
-                        "a recording's chunk may (a compression bomb, or a damaged header)")
-            total += size
-            if total > budget:
-                return (f"its chunks would decode to more than {total:,} bytes, over {MAX_EXPANSION} times "
-                        f"the file's {file_size:,} (a compression bomb, or damaged headers)")
+            yield at, _CHUNK_SIZES.unpack(f.read(_CHUNK_SIZES.size))[2]
         at += _RECORD_HEADER.size + length
+
+
+def decode_size_problem(chunks, file_size: int) -> str | None:
+    """Why chunks, given as (offset, decoded size), would decode to more than a recording
+    may, or None."""
+    total, budget = 0, max(MIN_DECODE_BUDGET, MAX_EXPANSION * file_size)
+    for at, size in chunks:
+        if size > MAX_CHUNK_BYTES:
+            return (f"chunk at byte {at} would decode to {size:,} bytes, more than the {MAX_CHUNK_BYTES:,} "
+                    "a recording's chunk may (a compression bomb, or a damaged header)")
+        total += size
+        if total > budget:
+            return (f"its chunks would decode to more than {total:,} bytes, over {MAX_EXPANSION} times "
+                    f"the file's {file_size:,} (a compression bomb, or damaged headers)")
     return None
 
 
@@ -167,6 +173,8 @@ def _read_indexed(f, summary, channel_ids: set[int], collector: _Collector) -> s
         raw = f.read(ci.chunk_length + ci.message_index_length)
         try:
             _, _, _, _, size, _ = _CHUNK_HEADER.unpack_from(raw, 0)
+            if size > max(ci.uncompressed_size, 0) or size > MAX_CHUNK_BYTES:  # a header that claims more than its index
+                raise ValueError(f"the chunk's header claims {size:,} decoded bytes, its index {ci.uncompressed_size:,}")
             p = _CHUNK_HEADER.size
             (n,) = struct.unpack_from("<I", raw, p)
             compression = raw[p + 4 : p + 4 + n].decode()
@@ -196,15 +204,21 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
 
     path = Path(path)
     with open(path, "rb") as f:
-        too_big = decode_size_problem(f, os.fstat(f.fileno()).st_size)
-        if too_big:
-            raise RecordingError(path, too_big)
-        f.seek(0)
+        file_size = os.fstat(f.fileno()).st_size
         summary, summary_problem = None, ""
         try:
             summary = make_reader(f).get_summary()
         except Exception as exc:
             summary_problem = f"{type(exc).__name__}: {exc}"
+        # decoded sizes bounded before anything is decompressed: from the summary's chunk
+        # indexes when we decode the chunks ourselves (each chunk's own header is checked
+        # against its index before it is decoded, _read_indexed), else from the chunk records
+        # (the mcap library decodes what their headers claim)
+        indexed = summary is not None and bool(summary.chunk_indexes) and all(ci.message_index_offsets for ci in summary.chunk_indexes)
+        chunks = [(ci.chunk_start_offset, ci.uncompressed_size) for ci in summary.chunk_indexes] if indexed else _chunk_sizes(f, file_size)
+        too_big = decode_size_problem(chunks, file_size)
+        if too_big:
+            raise RecordingError(path, too_big)
         if summary is None:
             return _salvage(path, f, wanted, summary_problem or "no summary section")
         channels = {cid: c for cid, c in summary.channels.items()}
@@ -212,7 +226,6 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
         counts = {c.topic: int(stats.channel_message_counts.get(cid, 0)) if stats else -1 for cid, c in channels.items()}
         ids = {cid for cid, c in channels.items() if wanted(c.topic)}
         collector = _Collector()
-        indexed = bool(summary.chunk_indexes) and all(ci.message_index_offsets for ci in summary.chunk_indexes)
         problem = ""
         if indexed:
             problem = _read_indexed(f, summary, ids, collector)
