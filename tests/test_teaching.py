@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from skillbank.sim.demonstrator import PROFILES, hand_motion
-from skillbank.sim.skills import SKILLS, distance_to_path, nominal_path
+from skillbank.sim.demonstrator import PROFILES, drawn_shape, hand_motion
+from skillbank.sim.skills import SKILLS, distance_to_path
 from skillbank.sim.teaching import teach
 
 CENTRE = np.array([0.52, 0.0, 0.25])
@@ -24,8 +24,9 @@ def _demonstrate(skill: str, profile: str, seed: int):
 
 
 def _deviation_mm(skill, motion, log) -> np.ndarray:
-    """Distance of every TCP sample from the skill's nominal shape at its placement."""
-    return 1e3 * distance_to_path(log.tcp_position, nominal_path(skill) + motion.origin)
+    """Distance of every TCP sample from the shape the person meant to draw (the skill at
+    its drawn size and rotation) at its placement."""
+    return 1e3 * distance_to_path(log.tcp_position, drawn_shape(motion.skills[0]) + motion.origin)
 
 
 @pytest.fixture(scope="module")
@@ -56,9 +57,9 @@ def test_novices_are_measurably_less_precise(deviations):
 
 def test_single_skill_lasts_like_the_thesis_with_rest_at_both_ends():
     motion, log = _demonstrate("line_py", "expert", seed=1)
-    assert 7.5 <= motion.duration_s <= 9.5
     speed = smooth_speed(log.tcp_position)
     start, end = motion.skills[0]["start_s"], motion.skills[0]["end_s"]
+    assert 2.0 <= end - start <= 4.5  # a 0.3 m line: a few seconds, as the thesis' lines
     assert 0.8 <= start <= 1.3 and 0.8 <= motion.duration_s - end <= 1.3
     assert speed[: int(0.7e3 * start)].max() < 0.01  # at rest: tremor only
     assert speed.max() > 0.05
@@ -70,18 +71,20 @@ def test_expert_stops_at_corners_but_tasks_flow_through_skill_boundaries():
         return smooth_speed(log.tcp_position)[i - 100 : i + 100].min()
 
     seq = [("line_px", 0.18), ("updown_z", 0.15), ("circle_ccw", 0.13)]
-    motion = hand_motion(seq, CENTRE, PROFILES["novice"], np.random.default_rng(5))
+    flowing = PROFILES["novice"].with_overrides(pause_probability=0.0)  # pauses: tests/test_people.py
+    motion = hand_motion(seq, CENTRE, flowing, np.random.default_rng(5))
     log = teach(motion.target)
     assert [s["skill"] for s in motion.skills] == ["line_px", "updown_z", "circle_ccw"]
     assert all(a["end_s"] == b["start_s"] for a, b in zip(motion.skills, motion.skills[1:]))
-    peak = smooth_speed(log.tcp_position).max()
+    speed = smooth_speed(log.tcp_position)
+    moving = np.median(speed[int(motion.skills[0]["start_s"] * 1e3) : int(motion.skills[-1]["end_s"] * 1e3)])
     for boundary in motion.boundaries_s:
-        assert speed_near(motion, log, boundary) > 0.1 * peak  # no stop between skills
+        assert speed_near(motion, log, boundary) > 0.2 * moving  # no stop between skills
 
     # an expert's Z: strokes are placed back to back, the hand comes to rest at each corner
     z = hand_motion([("z_mirrored", None)], CENTRE, PROFILES["expert"], np.random.default_rng(2))
     path = z.target - z.origin
-    corner = np.array([0.0, 0.2, 0.0])
+    corner = drawn_shape(z.skills[0])[1]  # the first corner, where the expert meant it
     at_corner = np.argmin(np.linalg.norm(path - corner, axis=1))
     speed = smooth_speed(z.target)
     assert speed[at_corner - 150 : at_corner + 150].min() < 0.03 * speed.max()

@@ -13,7 +13,7 @@ import hashlib
 import json
 import re
 import zlib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Literal
@@ -25,7 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationErro
 from skillbank.errors import PlanError, UnreachableError
 from skillbank.recordings.registry import KEY_PATTERN
 from skillbank.sim import fr3
-from skillbank.sim.demonstrator import PROFILES, DemonstratorProfile, reach_points
+from skillbank.sim.demonstrator import PROFILES, DemonstratorProfile, draw_person, reach_points
 from skillbank.sim.skills import KNOWN_SKILLS, SKILLS
 
 NAME = re.compile(r"^[a-z0-9][a-z0-9_]{0,23}$")
@@ -37,24 +37,62 @@ class _Strict(BaseModel):
 
 
 class Demonstrator(_Strict):
-    model_config = ConfigDict(extra="allow")  # the rest are profile overrides
-    profile: str
+    """One person: a profile's typical person (``profile``) or one drawn from the
+    profile's population (``draw``); any other field overrides a profile parameter."""
 
-    @field_validator("profile")
+    model_config = ConfigDict(extra="allow")  # the rest are profile overrides
+    profile: str | None = None
+    draw: str | None = None
+
+    @field_validator("profile", "draw")
+    @classmethod
+    def _known(cls, v):
+        if v is not None and v not in PROFILES:
+            raise ValueError(f"unknown profile {v!r}; known: {', '.join(PROFILES)}")
+        return v
+
+    @model_validator(mode="after")
+    def _one_kind(self):
+        if (self.profile is None) == (self.draw is None):
+            raise ValueError("give either profile (its typical person) or draw (a person drawn from its population)")
+        return self
+
+    def resolve(self, name: str, seed: int) -> DemonstratorProfile:
+        """The person's parameters; a drawn person's come from ``seed`` and ``name`` only."""
+        overrides = dict(self.model_extra or {})
+        if "name" in overrides:
+            raise ValueError("'name' is the demonstrator's key, not a profile parameter")
+        if self.profile is not None:
+            person = replace(PROFILES[self.profile], name=name)
+        else:
+            person = draw_person(PROFILES[self.draw], name, seed)
+        try:
+            return person.with_overrides(**overrides)  # the plan's overrides win over the draw
+        except KeyError as exc:
+            raise ValueError(f"unknown profile parameter(s): {exc.args[0]}") from None
+
+
+class People(_Strict):
+    """``count`` people drawn from one profile, named ``<prefix>_<first>`` onwards; any
+    other field overrides a profile parameter for all of them."""
+
+    model_config = ConfigDict(extra="allow")
+    draw: str
+    count: int = Field(ge=1, le=100)
+    first: int = Field(default=1, ge=0)
+
+    @field_validator("draw")
     @classmethod
     def _known(cls, v):
         if v not in PROFILES:
             raise ValueError(f"unknown profile {v!r}; known: {', '.join(PROFILES)}")
         return v
 
-    def resolve(self, name: str) -> DemonstratorProfile:
-        overrides = dict(self.model_extra or {})
-        if "name" in overrides:
-            raise ValueError("'name' is the demonstrator's key, not a profile parameter")
-        try:
-            return PROFILES[self.profile].with_overrides(name=name, **overrides)
-        except KeyError as exc:
-            raise ValueError(f"unknown profile parameter(s): {exc.args[0]}") from None
+    @model_validator(mode="after")
+    def _drawn(self):
+        if "profile" in (self.model_extra or {}):
+            raise ValueError("a population is drawn: give draw, not profile")
+        return self
 
 
 class RecordingGroup(_Strict):
@@ -63,7 +101,8 @@ class RecordingGroup(_Strict):
     tasks: list[str] | None = None
     repeats: int = Field(ge=1, le=1000)
     role: Literal["library", "demo"] = "demo"
-    size_scale: float = Field(default=1.0, gt=0)
+    size_scale: float = Field(default=1.0, gt=0)  # centre of each skill's drawn size, times the plan's size
+    speed_scale: float = Field(default=1.0, gt=0)  # times every person's speeds (speed_gain, top_speed_m_s)
 
     @model_validator(mode="after")
     def _one_kind(self):
@@ -76,10 +115,12 @@ class Plan(_Strict):
     name: str
     description: str = ""
     seed: int = Field(ge=0)
+    people_seed: int | None = Field(default=None, ge=0)  # seed of the drawn people (default: seed)
     start_time: datetime = datetime(2026, 1, 5, 9, 0, tzinfo=timezone.utc)
     workspace_centre_m: tuple[float, float, float] = (0.52, 0.0, 0.25)
     sizes_m: dict[str, PositiveFloat] = {}
-    demonstrators: dict[str, Demonstrator] = Field(min_length=1)
+    demonstrators: dict[str, Demonstrator] = {}
+    population: dict[str, People] = {}  # name prefix -> people drawn from one profile
     tasks: dict[str, list[str]] = {}
     recordings: list[RecordingGroup] = Field(min_length=1)
 
@@ -94,6 +135,29 @@ class Plan(_Strict):
     @classmethod
     def _utc(cls, v: datetime):
         return v if v.tzinfo else v.replace(tzinfo=timezone.utc)  # a session clock without a zone is UTC
+
+    @model_validator(mode="after")
+    def _someone(self):
+        if not self.demonstrators and not self.population:
+            raise ValueError("give demonstrators or a population: nobody would demonstrate")
+        return self
+
+    def people(self) -> dict[str, Demonstrator]:
+        """Every demonstrator by name: those named under ``demonstrators``, then those of
+        ``population``; ValueError(prefix, problem) if a name comes twice."""
+        people = dict(self.demonstrators)
+        for prefix, group in self.population.items():
+            for n in range(group.first, group.first + group.count):
+                name = f"{prefix}_{n}"
+                if name in people:
+                    raise ValueError(prefix, f"{name!r} is named twice (under demonstrators, or by another population)")
+                people[name] = Demonstrator(draw=group.draw, **(group.model_extra or {}))
+        return people
+
+    def person(self, name: str) -> DemonstratorProfile:
+        """The parameters of demonstrator ``name``."""
+        seed = self.seed if self.people_seed is None else self.people_seed
+        return self.people()[name].resolve(name, seed)
 
 
 @dataclass(frozen=True)
@@ -163,13 +227,22 @@ def load_plan(path: Path) -> Plan:
 
 
 def _check_names(plan: Plan, label: str) -> None:
-    for name, demo in plan.demonstrators.items():
+    for prefix in plan.population:
+        if not NAME.match(prefix):
+            raise PlanError(label, f"population.{prefix}", "prefixes are lower-case letters, digits and _, at most 24 characters")
+    try:
+        people = plan.people()
+    except ValueError as exc:
+        prefix, problem = exc.args
+        raise PlanError(label, f"population.{prefix}", problem) from None
+    for name in people:
+        where = f"demonstrators.{name}" if name in plan.demonstrators else f"population.{name.rpartition('_')[0]}"
         if not NAME.match(name):
-            raise PlanError(label, f"demonstrators.{name}", "names are lower-case letters, digits and _, at most 24 characters")
+            raise PlanError(label, where, f"{name!r}: names are lower-case letters, digits and _, at most 24 characters")
         try:
-            demo.resolve(name)
+            plan.person(name)
         except ValueError as exc:
-            raise PlanError(label, f"demonstrators.{name}", str(exc)) from None
+            raise PlanError(label, where, str(exc)) from None
     for skill in plan.sizes_m:
         if skill not in KNOWN_SKILLS:
             raise PlanError(label, f"sizes_m.{skill}", f"unknown skill; known: {', '.join(KNOWN_SKILLS)}")
@@ -181,7 +254,7 @@ def _check_names(plan: Plan, label: str) -> None:
                 raise PlanError(label, f"tasks.{task}[{i}]", f"unknown skill {skill!r}; known: {', '.join(KNOWN_SKILLS)}")
     for g, group in enumerate(plan.recordings):
         for d, who in enumerate(group.demonstrators):
-            if who not in plan.demonstrators:
+            if who not in people:
                 raise PlanError(label, f"recordings[{g}].demonstrators[{d}]", f"unknown demonstrator {who!r}")
         for i, skill in enumerate(group.skills if isinstance(group.skills, list) else []):
             if skill not in KNOWN_SKILLS:
@@ -203,30 +276,31 @@ def _sequences(plan: Plan, group: RecordingGroup) -> list[tuple[str, str, tuple[
     return [("skill", s, ((s, size(s)),)) for s in names]
 
 
+def _profile(plan: Plan, group: RecordingGroup, who: str) -> DemonstratorProfile:
+    person = plan.person(who)
+    if group.speed_scale == 1.0:
+        return person
+    return replace(person, speed_gain=person.speed_gain * group.speed_scale, top_speed_m_s=person.top_speed_m_s * group.speed_scale)
+
+
 def _check_reach(plan: Plan, label: str) -> None:
-    centre = np.array(plan.workspace_centre_m)
-    checked = set()
-    for g, group in enumerate(plan.recordings):
-        for who in group.demonstrators:
-            profile = plan.demonstrators[who].resolve(who)
-            for kind, name, seq in _sequences(plan, group):
-                key = (seq, profile)
-                if key in checked:
-                    continue
-                checked.add(key)
-                q = fr3.Q_HOME
-                for point in centre + reach_points(list(seq), profile):
-                    try:
-                        q = fr3.inverse_kinematics(point, q_start=q)
-                    except UnreachableError:
-                        sizes = ", ".join(f"{s} {v:.2f} m" for s, v in seq)
-                        raise PlanError(
-                            label,
-                            f"recordings[{g}]",
-                            f"{kind} {name!r} ({sizes}) by {who} goes out of the FR3's reach around "
-                            f"workspace_centre_m {list(plan.workspace_centre_m)}: no joint configuration "
-                            f"puts the TCP at {np.round(point, 3).tolist()} m",
-                        ) from None
+    """Every planned demonstration, as it will be drawn (its seed gives its sizes, rotations
+    and placement), stays where inverse kinematics finds joints within the limits."""
+    for g, spec in _specs(plan):
+        q = fr3.Q_HOME
+        rng = np.random.default_rng(spec.seed)
+        for point in reach_points(list(spec.sequence), np.array(spec.centre), spec.profile, rng):
+            try:
+                q = fr3.inverse_kinematics(point, q_start=q)
+            except UnreachableError:
+                sizes = ", ".join(f"{s} {v:.2f} m" for s, v in spec.sequence)
+                raise PlanError(
+                    label,
+                    f"recordings[{g}]",
+                    f"{spec.kind} {spec.label!r} ({sizes}) by {spec.demonstrator} goes out of the FR3's reach around "
+                    f"workspace_centre_m {list(plan.workspace_centre_m)}: no joint configuration "
+                    f"puts the TCP at {np.round(point, 3).tolist()} m (in {spec.recording_id})",
+                ) from None
 
 
 def _start_offset_ns(recording_id: str) -> int:
@@ -236,26 +310,28 @@ def _start_offset_ns(recording_id: str) -> int:
 
 def expand(plan: Plan) -> list[RecordingSpec]:
     """One spec per recording, in plan order; ids are ``plan-demonstrator-label-NN``."""
-    specs: list[RecordingSpec] = []
+    return [spec for _, spec in _specs(plan)]
+
+
+def _specs(plan: Plan):
+    """(index of the recording group, spec) for every recording, in plan order."""
     start_ns = int(round(plan.start_time.timestamp() * 1e6)) * 1000
-    for group in plan.recordings:
+    for g, group in enumerate(plan.recordings):
         for who in group.demonstrators:
-            profile = plan.demonstrators[who].resolve(who)
+            profile = _profile(plan, group, who)
             for kind, name, seq in _sequences(plan, group):
                 for rep in range(1, group.repeats + 1):
-                    specs.append(
-                        RecordingSpec(
-                            recording_id=f"{plan.name}-{who}-{name}-{rep:02d}",
-                            plan=plan.name,
-                            plan_seed=plan.seed,
-                            demonstrator=who,
-                            profile=profile,
-                            role=group.role,
-                            kind=kind,
-                            label=name,
-                            sequence=seq,
-                            centre=tuple(plan.workspace_centre_m),
-                            start_ns=start_ns + _start_offset_ns(f"{plan.name}-{who}-{name}-{rep:02d}"),
-                        )
+                    recording_id = f"{plan.name}-{who}-{name}-{rep:02d}"
+                    yield g, RecordingSpec(
+                        recording_id=recording_id,
+                        plan=plan.name,
+                        plan_seed=plan.seed,
+                        demonstrator=who,
+                        profile=profile,
+                        role=group.role,
+                        kind=kind,
+                        label=name,
+                        sequence=seq,
+                        centre=tuple(plan.workspace_centre_m),
+                        start_ns=start_ns + _start_offset_ns(recording_id),
                     )
-    return specs
