@@ -23,8 +23,9 @@ $(STAMP): pyproject.toml requirements.lock
 	@rm -f $(VENV)/.installed-*
 	@touch $@
 
-run: install  ## simulate the default plan, materialise every asset, print where the reports are
+run: install  ## simulate the default and the held-out plan, materialise every asset, print where the reports are
 	$(BIN)/skillbank simulate
+	$(BIN)/skillbank simulate --plan heldout
 	$(BIN)/skillbank run
 
 test: install  ## the whole test suite

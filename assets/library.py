@@ -55,9 +55,11 @@ def skill_library(context: dg.AssetExecutionContext, config: LibraryParams, home
                   preprocessed):
     """One row per template: its skill, source and version, and its series resampled to the
     library's length (list columns x, y, z). Templates are the recordings of role library
-    and every segment a person declared a new skill (source review:<reviewer>)."""
+    (not of a held-out plan) and every segment a person declared a new skill (source
+    review:<reviewer>)."""
     catalogue = raw_recordings
-    chosen = catalogue[(catalogue["role"] == "library") & (catalogue["kind"] == "skill") & (catalogue["label"] != "")]
+    chosen = catalogue[(catalogue["role"] == "library") & (catalogue["kind"] == "skill") & (catalogue["label"] != "")
+                       & (catalogue["split"] != "heldout")]  # held-out recordings are only ever tested on
     templates = [{**row, "source": _source(row)} for row in chosen.to_dict("records")]
     for decided in decided_segments(AnnotationFolders(home.get().annotations)):
         templates += [{"recording_id": s.recording_id, "template_id": f"{s.recording_id}#{s.segment}", "label": s.skill,

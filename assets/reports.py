@@ -10,16 +10,19 @@ from assets.automation import nightly
 from assets.partitions import all_partitions
 from assets.resources import SkillbankHome
 from skillbank.evaluate import classification, downsampling_sweep, novelty_leave_one_out, rocket_variants
+from skillbank.headline import HEADLINE_COLUMNS, headline_figures
 from skillbank.io import write_lake_bytes
 from skillbank.plots import confusion_figure, markdown_image
 
 fan_in = dict(metadata={"allow_missing_partitions": True})
-report = dict(key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=nightly)
+# shown with every report in the UI: which split its parameters were chosen on
+TUNED = {"tuned_on": "every parameter chosen on the dev split (the default plan); rows of split heldout never looked at"}
+report = dict(key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=nightly, metadata=TUNED)
 
 
 def report_out(description: str) -> dg.AssetOut:
     """One Parquet report of a multi-asset, under reports/."""
-    return dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=nightly, description=description)
+    return dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=nightly, description=description, metadata=TUNED)
 
 
 @dg.multi_asset(
@@ -64,7 +67,7 @@ def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, pre
 
 
 @dg.asset(key=["reports", "rocket_variants"], group_name="reports", kinds={"parquet"}, automation_condition=nightly,
-          pool="cpu_heavy", ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
+          pool="cpu_heavy", metadata=TUNED, ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
 def rocket_variants_report(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, preprocessed) -> pd.DataFrame:
     """ROCKET, MINIROCKET and MULTIROCKET under Detach-ROCKET on the same training set (both
     expert recordings of each skill): features, kept features, fit time, accuracy on the
@@ -124,3 +127,16 @@ def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome,
         summary = by.agg(segments=("correct", "size"), accuracy=("correct", "mean")).round(3).reset_index().to_markdown(index=False)
     yield dg.Output(segments, output_name="segment_classification",
                     metadata={"dagster/row_count": len(segments), "accuracy": dg.MetadataValue.md(summary)})
+
+
+@dg.asset(**report, ins={name: dg.AssetIn(key=["reports", name]) for name in
+                         ("classification", "novelty", "segmentation_accuracy", "segment_classification")})
+def headline(context: dg.AssetExecutionContext, classification: pd.DataFrame, novelty: pd.DataFrame,
+             segmentation_accuracy: pd.DataFrame, segment_classification: pd.DataFrame) -> pd.DataFrame:
+    """The headline figures of the reports per split (dev: the default plan, where every
+    parameter is chosen; heldout: never looked at), each with its bootstrap 95 % interval."""
+    table = headline_figures(classification, novelty, segmentation_accuracy, segment_classification)
+    context.add_output_metadata({"dagster/row_count": len(table), "tuned_on": "every parameter on the dev split (default plan)",
+                                 "figures": dg.MetadataValue.md(table.round(3).to_markdown(index=False)) if len(table) else "",
+                                 "dagster/column_schema": dg.TableSchema(columns=[dg.TableColumn(n, description=d) for n, d in HEADLINE_COLUMNS.items()])})
+    return table

@@ -12,7 +12,9 @@ novelty          one category left out of the library at a time; is each held-ou
                  demonstration flagged as new? (the thesis' F1: lines 1.00, circle shapes
                  0.50, S-Z shapes 0.67, up-down 1.00), with and without SVD alignment
 Inputs are the catalogue and the preprocessed tables; every model here is fitted for the
-evaluation, never the production model.
+evaluation, never the production model. Templates always come from the dev split (the
+default plan); every test set is scored on both splits, each row saying which (``split``),
+so the held-out figures are of recordings no choice looked at.
 """
 
 from __future__ import annotations
@@ -38,12 +40,36 @@ MULTIROCKET_KERNELS = 6250  # sktime's default: ~50,000 features (4 pooling oper
 THESIS_NOVELTY_F1 = {"lines": 1.00, "circle shapes": 0.50, "S-Z shapes": 0.67, "up-down": 1.00}
 
 
-def split(catalogue: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """(templates: the expert's first recordings, expert held-out: the second ones, non-expert single skills)."""
+def _split_of(catalogue: pd.DataFrame) -> pd.Series:
+    return catalogue["split"] if "split" in catalogue else pd.Series("dev", index=catalogue.index)
+
+
+def protocol(catalogue: pd.DataFrame) -> tuple[pd.DataFrame, list[tuple[str, str, pd.DataFrame]]]:
+    """The thesis' protocol on both splits: (templates: the dev expert's first recording of
+    each skill; test sets [(split, group, recordings)]: on dev the expert's second recordings
+    and the non-experts' single skills; on the held-out plan its expert's and its
+    non-experts' single skills, none of which any choice looked at)."""
     singles = catalogue[(catalogue["kind"] == "skill") & (catalogue["label"] != "")]
-    library = singles[singles["role"] == "library"].sort_values("recording_id")
+    split = _split_of(singles)
+    library = singles[(singles["role"] == "library") & (split == "dev")].sort_values("recording_id")
     first = library.groupby("label").head(1)
-    return first, library.drop(first.index), singles[singles["role"] == "demo"]
+    held = singles[split == "heldout"]
+    tests = [("dev", "expert held-out", library.drop(first.index)), ("dev", "non-expert", singles[(singles["role"] == "demo") & (split == "dev")]),
+             ("heldout", "expert held-out", held[held["role"] == "library"]), ("heldout", "non-expert", held[held["role"] == "demo"])]
+    return first, [(sp, group, test) for sp, group, test in tests if len(test)]
+
+
+def bootstrap_interval(values, statistic=np.mean, level: float = 0.95, resamples: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """The percentile bootstrap interval of ``statistic`` over ``values`` (one per test
+    demonstration or boundary): resampled with replacement, seeded, so a report is the same
+    every time. (nan, nan) for no values."""
+    values = np.asarray(values, dtype=float)
+    if len(values) == 0:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    stats = np.array([statistic(values[rng.integers(0, len(values), len(values))]) for _ in range(resamples)])
+    tail = (1 - level) / 2 * 100
+    return float(np.percentile(stats, tail)), float(np.percentile(stats, 100 - tail))
 
 
 def fit_evaluation_models(templates, preprocessed, library_config, augment, recognition):
@@ -61,13 +87,14 @@ def _series(tables, ids, length, alignment):
 def classification(catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(),
                    library_config=LibraryConfig()) -> tuple[pd.DataFrame, dict]:
     """One row per test demonstration: truth, prediction, novelty; and the fitted model."""
-    templates, expert_test, novice_test = split(catalogue)
+    templates, tests = protocol(catalogue)
     if templates["label"].nunique() < 2:
-        return pd.DataFrame(columns=["recording_id", "group", "demonstrator", "skill", "predicted", "correct", "novelty_score", "flagged_new"]), None
+        return pd.DataFrame(columns=["recording_id", "split", "group", "demonstrator", "skill", "predicted", "correct", "novelty_score",
+                                     "flagged_new"]), None
     library, clf, novelty = fit_evaluation_models(templates, preprocessed, library_config, augment, recognition)
     length, alignment = int(library["length"].iloc[0]), library_config.alignment
     rows = []
-    for group, test in (("expert held-out", expert_test), ("non-expert", novice_test)):
+    for split, group, test in tests:
         ids = [i for i in test["recording_id"] if i in preprocessed and len(preprocessed[i])]
         if not ids:
             continue
@@ -76,7 +103,7 @@ def classification(catalogue, preprocessed, recognition=RecognitionConfig(), aug
         scores = novelty.score(kept)
         truth = test.set_index("recording_id").loc[ids]
         for i, p, n in zip(ids, predicted, scores):
-            rows.append({"recording_id": i, "group": group, "demonstrator": truth.loc[i, "demonstrator"],
+            rows.append({"recording_id": i, "split": split, "group": group, "demonstrator": truth.loc[i, "demonstrator"],
                          "skill": truth.loc[i, "label"], "predicted": str(p), "correct": truth.loc[i, "label"] == p,
                          "novelty_score": float(n), "flagged_new": bool(n > novelty.threshold)})
     model = {"classifier": clf, "novelty": novelty, "length": length, "kept_features": clf.n_kept_,
@@ -88,34 +115,40 @@ def rocket_variants(catalogue, preprocessed, kinds=KINDS, recognition=Recognitio
                     library_config=LibraryConfig()) -> pd.DataFrame:
     """One row per transform: features, kept features, fit times, accuracy on non-experts."""
     singles = catalogue[(catalogue["kind"] == "skill") & (catalogue["label"] != "")]
-    templates, test = singles[singles["role"] == "library"], singles[singles["role"] == "demo"]
-    test = test[test["recording_id"].isin([k for k, v in preprocessed.items() if len(v)])]
-    if templates["label"].nunique() < 2 or test.empty:
-        return pd.DataFrame(columns=["transform", "features", "kept_features", "fit_s", "non_expert_accuracy"])
+    split = _split_of(singles)
+    templates = singles[(singles["role"] == "library") & (split == "dev")]
+    tests = [(name, test[test["recording_id"].isin([k for k, v in preprocessed.items() if len(v)])])
+             for name, test in (("dev", singles[(singles["role"] == "demo") & (split == "dev")]),
+                                ("heldout", singles[(singles["role"] == "demo") & (split == "heldout")]))]
+    tests = [(name, test) for name, test in tests if len(test)]
+    if templates["label"].nunique() < 2 or not tests:
+        return pd.DataFrame(columns=["transform", "split", "features", "kept_features", "fit_s", "non_expert_accuracy"])
     library = build_library([{**r, "source": "evaluation"} for r in templates.to_dict("records")], preprocessed, library_config)
     training = training_table(library, augment)
-    series = _series(preprocessed, list(test["recording_id"]), int(library["length"].iloc[0]), library_config.alignment)
+    length = int(library["length"].iloc[0])
+    series = {name: _series(preprocessed, list(test["recording_id"]), length, library_config.alignment) for name, test in tests}
     rows = []
     for kind in kinds:
         kernels = MULTIROCKET_KERNELS if kind == "multirocket" else recognition.num_kernels
         clf = fit_classifier(training, replace(recognition, transform=kind, num_kernels=kernels))
-        correct = clf.predict(series) == test["label"].to_numpy()
-        rows.append({"transform": kind, "kernels": kernels,
-                     "features": int(clf.sfd_.n_active[0]), "kept_features": clf.n_kept_,
-                     "validation_accuracy": float(clf.sfd_.accuracy[clf.sfd_.selected]),
-                     "fit_s": clf.timings_["fit_s"], "transform_s": clf.timings_["transform_s"], "sfd_s": clf.timings_["sfd_s"],
-                     "test_demonstrations": len(test), "non_expert_accuracy": float(correct.mean())})
+        for name, test in tests:  # one fit, scored on each split
+            correct = clf.predict(series[name]) == test["label"].to_numpy()
+            rows.append({"transform": kind, "split": name, "kernels": kernels,
+                         "features": int(clf.sfd_.n_active[0]), "kept_features": clf.n_kept_,
+                         "validation_accuracy": float(clf.sfd_.accuracy[clf.sfd_.selected]),
+                         "fit_s": clf.timings_["fit_s"], "transform_s": clf.timings_["transform_s"], "sfd_s": clf.timings_["sfd_s"],
+                         "test_demonstrations": len(test), "non_expert_accuracy": float(correct.mean())})
     return pd.DataFrame(rows)
 
 
 def downsampling_sweep(catalogue, trajectories, model, factors=(10, 20, 50, 100, 200), alignment="centre") -> pd.DataFrame:
     """Accuracy on the expert's held-out recordings preprocessed at 1 kHz / factor."""
-    _, expert_test, _ = split(catalogue)
+    experts = [(split, test) for split, group, test in protocol(catalogue)[1] if group == "expert held-out"]
     if model is None:
-        return pd.DataFrame(columns=["factor", "rate_hz", "samples", "recording_id", "skill", "predicted", "correct"])
+        return pd.DataFrame(columns=["factor", "rate_hz", "samples", "recording_id", "split", "skill", "predicted", "correct"])
     clf, rows = model["classifier"], []
-    for factor in factors:
-        for _, r in expert_test.iterrows():
+    for factor, (split, test) in ((f, e) for f in factors for e in experts):
+        for _, r in test.iterrows():
             table = trajectories.get(r["recording_id"])
             if table is None or not len(table):
                 continue
@@ -123,9 +156,17 @@ def downsampling_sweep(catalogue, trajectories, model, factors=(10, 20, 50, 100,
             t, xyz = preprocess(table["t"].to_numpy(), table[list(CHANNELS)].to_numpy(), PreprocessConfig(target_rate_hz=rate, min_samples=4))
             series = to_library_series(pd.DataFrame(xyz, columns=list(CHANNELS)), model["length"], alignment)
             predicted = str(clf.predict(series.T[None])[0])
-            rows.append({"factor": factor, "rate_hz": rate, "samples": len(t), "recording_id": r["recording_id"],
+            rows.append({"factor": factor, "rate_hz": rate, "samples": len(t), "recording_id": r["recording_id"], "split": split,
                          "skill": r["label"], "predicted": predicted, "correct": predicted == r["label"]})
     return pd.DataFrame(rows)
+
+
+def flag_scores(flagged: np.ndarray, truth: np.ndarray) -> tuple[float, float, float]:
+    """(precision, recall, F1) of flagging the ``truth`` items (0 where undefined)."""
+    tp, fp, fn = int((flagged & truth).sum()), int((flagged & ~truth).sum()), int((~flagged & truth).sum())
+    precision = tp / (tp + fp) if tp + fp else 0.0
+    recall = tp / (tp + fn) if tp + fn else 0.0
+    return precision, recall, 2 * precision * recall / (precision + recall) if precision + recall else 0.0
 
 
 def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(),
@@ -133,30 +174,35 @@ def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig
     """Per category left out, alignment and test set (the expert's held-out recordings, as
     in the thesis, and those with the non-expert demonstrations): precision, recall, F1 of
     flagging the left-out category's demonstrations as new."""
-    templates, expert_test, novice_test = split(catalogue)
-    test = pd.concat([expert_test, novice_test])
-    test = test[test["recording_id"].isin([k for k, v in preprocessed.items() if len(v)])]
-    expert_only = test["recording_id"].isin(expert_test["recording_id"]).to_numpy()
+    templates, tests = protocol(catalogue)
+    usable = [k for k, v in preprocessed.items() if len(v)]
+    test = pd.concat([t.assign(split=sp, group=g) for sp, g, t in tests]) if tests else pd.DataFrame(columns=["recording_id"])
+    test = test[test["recording_id"].isin(usable)].reset_index(drop=True)
     rows = []
     for alignment in alignments:
         for category, skills in CATEGORIES.items():
             kept_templates = templates[~templates["label"].isin(skills)]
-            if kept_templates["label"].nunique() < 2 or not templates["label"].isin(skills).any():
+            if kept_templates["label"].nunique() < 2 or not templates["label"].isin(skills).any() or test.empty:
                 continue  # nothing to leave out, or too little left to classify
             library, clf, novelty = fit_evaluation_models(kept_templates, preprocessed, LibraryConfig(alignment=alignment), augment, recognition)
             series = _series(preprocessed, list(test["recording_id"]), int(library["length"].iloc[0]), alignment)
-            scores = novelty.score(clf.kept_features(series))
-            for test_set, rows_in in (("expert", expert_only), ("expert + non-expert", np.ones(len(test), dtype=bool))):
-                flagged, truth = scores[rows_in] > novelty.threshold, test["label"].isin(skills).to_numpy()[rows_in]
-                tp, fp, fn = int((flagged & truth).sum()), int((flagged & ~truth).sum()), int((~flagged & truth).sum())
-                precision = tp / (tp + fp) if tp + fp else 0.0
-                recall = tp / (tp + fn) if tp + fn else 0.0
-                f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
-                rows.append({"alignment": alignment, "held_out": category, "held_out_skills": ", ".join(skills),
-                             "test_set": test_set, "test_demonstrations": int(rows_in.sum()),
-                             "held_out_demonstrations": int(truth.sum()), "flagged": int(flagged.sum()),
-                             "precision": precision, "recall": recall, "f1": f1, "thesis_f1": THESIS_NOVELTY_F1[category],
-                             "kept_features": clf.n_kept_,
-                             "median_score_held_out": float(np.median(scores[rows_in][truth])) if truth.any() else float("nan"),
-                             "median_score_known": float(np.median(scores[rows_in][~truth])) if (~truth).any() else float("nan")})
-    return pd.DataFrame(rows, columns=None if rows else ["alignment", "held_out", "test_set", "precision", "recall", "f1", "thesis_f1"])
+            all_scores = novelty.score(clf.kept_features(series))
+            for split in ("dev", "heldout"):
+                in_split = (test["split"] == split).to_numpy()
+                expert_only = in_split & (test["group"] == "expert held-out").to_numpy()
+                for test_set, rows_in in (("expert", expert_only), ("expert + non-expert", in_split)):
+                    if not rows_in.any():
+                        continue
+                    scores = all_scores[rows_in]
+                    flagged, truth = scores > novelty.threshold, test["label"].isin(skills).to_numpy()[rows_in]
+                    precision, recall, f1 = flag_scores(flagged, truth)
+                    f1_low, f1_high = bootstrap_interval(np.arange(len(truth)), lambda i: flag_scores(flagged[i.astype(int)], truth[i.astype(int)])[2])
+                    rows.append({"alignment": alignment, "held_out": category, "held_out_skills": ", ".join(skills), "split": split,
+                                 "test_set": test_set, "test_demonstrations": int(rows_in.sum()),
+                                 "held_out_demonstrations": int(truth.sum()), "flagged": int(flagged.sum()),
+                                 "precision": precision, "recall": recall, "f1": f1, "f1_ci_low": f1_low, "f1_ci_high": f1_high,
+                                 "thesis_f1": THESIS_NOVELTY_F1[category],
+                                 "kept_features": clf.n_kept_,
+                                 "median_score_held_out": float(np.median(scores[truth])) if truth.any() else float("nan"),
+                                 "median_score_known": float(np.median(scores[~truth])) if (~truth).any() else float("nan")})
+    return pd.DataFrame(rows, columns=None if rows else ["alignment", "held_out", "split", "test_set", "precision", "recall", "f1", "thesis_f1"])

@@ -73,7 +73,7 @@ def _fitted(config: SegmentConfig, t: np.ndarray) -> SegmentConfig:
 def _rows(recording, t, config_name, found) -> list[dict]:
     span = float(t[-1] - t[0]) or 1.0
     method, parameter = config_name
-    return [{"recording_id": recording.recording_id, "task": recording.label, "demonstrator": recording.demonstrator,
+    return [{"recording_id": recording.recording_id, "split": getattr(recording, "split", "dev"), "task": recording.label, "demonstrator": recording.demonstrator,
              "method": method, "parameter": parameter, "n_changes": len(found), "change_point": i, "t_s": c,
              "fraction": (c - float(t[0])) / span} for i, c in enumerate(found)]
 
@@ -155,7 +155,7 @@ def segmentation_accuracy(runs: list[dict], tolerance_s: float = TOLERANCE_S) ->
         for (method, parameter), changes in run["found"].items():
             predicted = [float(t[c]) for c in changes]
             score = score_boundaries(predicted, run["truth_s"], tolerance_s)
-            rows.append({"recording_id": recording.recording_id, "kind": recording.kind, "label": recording.label,
+            rows.append({"recording_id": recording.recording_id, "split": getattr(recording, "split", "dev"), "kind": recording.kind, "label": recording.label,
                          "demonstrator": recording.demonstrator, "method": method, "parameter": parameter,
                          "change_points_s": predicted, "true_change_points_s": run["truth_s"],
                          **score, "mean_abs_error_samples": score["mean_abs_error_s"] * rate, "tolerance_s": tolerance_s})
@@ -177,7 +177,7 @@ def segment_classification(runs: list[dict], recognizer) -> pd.DataFrame:
             for i, ((a, b), answer) in enumerate(zip(spans, answers)):
                 overlap = [max(0, min(b, tb) - max(a, ta)) for ta, tb in zip(true_bounds[:-1], true_bounds[1:])]
                 skill = str(list(recording.skill_sequence)[int(np.argmax(overlap))])
-                rows.append({"recording_id": recording.recording_id, "kind": recording.kind, "label": recording.label,
+                rows.append({"recording_id": recording.recording_id, "split": getattr(recording, "split", "dev"), "kind": recording.kind, "label": recording.label,
                              "demonstrator": recording.demonstrator, "method": method, "parameter": parameter, "segment": i,
                              "start_s": float(t[a]), "end_s": float(t[b - 1]), "skill": skill, "predicted": answer["skill"],
                              "correct": answer["skill"] == skill, "novelty_score": answer["novelty_score"],

@@ -44,6 +44,8 @@ def test_asset_graph_snapshot():
         "reports/downsampling_sweep": ["preprocessed", "raw_recordings", "trajectories"],
         "reports/novelty": ["preprocessed", "raw_recordings"],
         "reports/rocket_variants": ["preprocessed", "raw_recordings"],
+        "reports/headline": ["reports/classification", "reports/novelty", "reports/segment_classification",
+                             "reports/segmentation_accuracy"],
         "reports/segmentation_consistency": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],
         "reports/segmentation_downsampling": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],
         "reports/segmentation_accuracy": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],

@@ -1,9 +1,10 @@
 """The evaluation protocol on a small home: splits as the thesis did, reports per demonstration."""
 
+import numpy as np
 import pandas as pd
 
 from skillbank.augment import AugmentConfig
-from skillbank.evaluate import CATEGORIES, classification, split
+from skillbank.evaluate import CATEGORIES, bootstrap_interval, classification, protocol
 from skillbank.recognition import RecognitionConfig
 from skillbank.sim.skills import SKILLS
 
@@ -19,10 +20,16 @@ def test_split_and_classification_on_a_small_catalogue():
         for s in ("line_py", "circle_ccw", "z_mirrored") for i in (1, 2)
     ] + [{"recording_id": "x-novice-circle_ccw-01", "kind": "skill", "label": "circle_ccw", "role": "demo", "demonstrator": "novice", "sha256": "n"},
          {"recording_id": "x-novice-task-01", "kind": "task", "label": "t", "role": "demo", "demonstrator": "novice", "sha256": "t"}])
-    first, held_out, novices = split(catalogue)
+    catalogue = pd.concat([catalogue, pd.DataFrame([  # another plan's expert and non-expert: only ever tested on
+        {"recording_id": "h-expert_2-line_py-01", "kind": "skill", "label": "line_py", "role": "library", "demonstrator": "expert_2", "sha256": "h1"},
+        {"recording_id": "h-operator_4-z_mirrored-01", "kind": "skill", "label": "z_mirrored", "role": "demo", "demonstrator": "operator_4", "sha256": "h2"},
+    ]).assign(split="heldout")], ignore_index=True).fillna({"split": "dev"})
+    first, tests = protocol(catalogue)
     assert sorted(first["recording_id"]) == [f"x-expert-{s}-01" for s in ("circle_ccw", "line_py", "z_mirrored")]
-    assert sorted(held_out["recording_id"]) == [f"x-expert-{s}-02" for s in ("circle_ccw", "line_py", "z_mirrored")]
-    assert list(novices["recording_id"]) == ["x-novice-circle_ccw-01"]
+    sets = {(sp, group): sorted(t["recording_id"]) for sp, group, t in tests}
+    assert sets == {("dev", "expert held-out"): [f"x-expert-{s}-02" for s in ("circle_ccw", "line_py", "z_mirrored")],
+                    ("dev", "non-expert"): ["x-novice-circle_ccw-01"],
+                    ("heldout", "expert held-out"): ["h-expert_2-line_py-01"], ("heldout", "non-expert"): ["h-operator_4-z_mirrored-01"]}
 
     import numpy as np
 
@@ -36,5 +43,16 @@ def test_split_and_classification_on_a_small_catalogue():
             path = resample(np.vstack([nominal_path(skill)[:1], nominal_path(skill)]), 300) + rng.normal(0, 0.002, (300, 3))
             tables[rid] = pd.DataFrame({"t": np.arange(300) / 100, "x": path[:, 0], "y": path[:, 1], "z": path[:, 2]})
     report, model = classification(catalogue, tables, RecognitionConfig(num_kernels=840), AugmentConfig(per_template=20))
-    assert set(report["group"]) == {"expert held-out", "non-expert"} and len(report) == 4
+    assert set(zip(report["split"], report["group"])) == set(sets) and len(report) == 6
     assert report[report["group"] == "expert held-out"]["correct"].all()
+
+
+def test_bootstrap_interval_holds_the_figure_and_narrows_with_more_data():
+    rng = np.random.default_rng(1)
+    small, large = rng.random(20) < 0.8, rng.random(2000) < 0.8
+    lo, hi = bootstrap_interval(small)
+    assert lo <= small.mean() <= hi and 0 <= lo < hi <= 1
+    lo_large, hi_large = bootstrap_interval(large)
+    assert hi_large - lo_large < (hi - lo) / 4 and lo_large <= 0.8 <= hi_large
+    assert bootstrap_interval(small) == (lo, hi)  # seeded: a report is the same every time
+    assert all(np.isnan(bootstrap_interval([])))

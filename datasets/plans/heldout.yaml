@@ -1,15 +1,17 @@
 # The held-out plan: the thesis' data set once more, by other people from the same
 # population, at other sizes and speeds, with another seed. No default, threshold or
-# choice is ever made looking at it (DESIGN.md, "How results are earned"); it is a whole
-# session of its own (its own expert library), simulated into its own SKILLBANK_HOME.
-# - every one of the 11 skills twice by another expert (that session's library templates),
-#   a little bigger and slower than in the default plan;
+# choice is ever made looking at it (DESIGN.md, "How results are earned"). `make run`
+# simulates it into the same home as the default plan; `split: heldout` keeps its
+# recordings out of the library: the models are the default plan's, tested here.
+# - every one of the 11 skills twice by another expert (tested as the thesis tested the
+#   expert's second recordings), a little bigger and slower than in the default plan;
 # - each skill twice by two other non-experts, smaller and faster;
 # - the same two tasks 5 times each by three other operators, each skill drawn around 0.7
 #   (not 0.8) of its size, a little slower.
 name: heldout
 description: Held-out data set - the thesis' skills and tasks by other people, at other sizes and speeds
 seed: 20260302
+split: heldout                    # its recordings are test recordings only: never templates of the library
 start_time: "2026-03-02T09:00:00Z"
 workspace_centre_m: [0.52, 0.0, 0.25]
 

@@ -115,6 +115,9 @@ class Plan(_Strict):
     name: str
     description: str = ""
     seed: int = Field(ge=0)
+    # dev: every parameter may be chosen on it; heldout: only ever tested on (its recordings
+    # never become templates), so the figures on it are earned (DESIGN.md, "How results are earned")
+    split: Literal["dev", "heldout"] = "dev"
     people_seed: int | None = Field(default=None, ge=0)  # seed of the drawn people (default: seed)
     start_time: datetime = datetime(2026, 1, 5, 9, 0, tzinfo=timezone.utc)
     workspace_centre_m: tuple[float, float, float] = (0.52, 0.0, 0.25)
@@ -175,6 +178,7 @@ class RecordingSpec:
     sequence: tuple[tuple[str, float], ...]
     centre: tuple[float, float, float]
     start_ns: int
+    split: str = "dev"  # "heldout": a test recording only, never a template, never looked at for a choice
 
     @property
     def seed(self) -> np.random.SeedSequence:
@@ -334,4 +338,5 @@ def _specs(plan: Plan):
                         sequence=seq,
                         centre=tuple(plan.workspace_centre_m),
                         start_ns=start_ns + _start_offset_ns(recording_id),
+                        split=plan.split,
                     )

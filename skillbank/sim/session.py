@@ -63,6 +63,7 @@ def ground_truth(spec: RecordingSpec, motion, violations: int) -> dict:
         "schema": GROUND_TRUTH_SCHEMA,
         "recording_id": spec.recording_id,
         "plan": spec.plan,
+        "split": spec.split,
         "plan_seed": spec.plan_seed,
         "spec_sha256": fingerprint(spec),
         "demonstrator": spec.demonstrator,
