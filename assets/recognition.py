@@ -29,7 +29,8 @@ class RecognitionParams(dg.Config):
     novelty_min_kept_fraction: float = Field(_D.novelty_min_kept_fraction, description="LOF sees at least this fraction")
     random_state: int = Field(_D.random_state)
     n_jobs: int = Field(_D.n_jobs, description="numba threads of the transform")
-    novelty_threshold: float = Field(_D.novelty_threshold, description="a local outlier factor above this is new")
+    novelty_false_alarm_rate: float = Field(_D.novelty_false_alarm_rate, description="the novelty threshold, calibrated from the library, "
+                                            "flags this fraction of unseen demonstrations of known skills")
     n_neighbors: int = Field(_D.n_neighbors, description="LOF neighbours; 0: the samples of the smallest skill")
 
 
@@ -91,8 +92,9 @@ def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParam
         metadata={
             "version": manifest["version"],
             "n_neighbors": novelty.n_neighbors_,
-            "threshold": novelty.threshold,
+            "threshold": novelty.threshold_,
+            "calibration": dg.MetadataValue.json(novelty.calibration_),
             "training_score_median": float(pd.Series(scores).median()),
-            "training_flagged_fraction": float((scores > novelty.threshold).mean()),
+            "training_flagged_fraction": float((scores > novelty.threshold_).mean()),
         },
     )

@@ -105,7 +105,7 @@ def classification(catalogue, preprocessed, recognition=RecognitionConfig(), aug
         for i, p, n in zip(ids, predicted, scores):
             rows.append({"recording_id": i, "split": split, "group": group, "demonstrator": truth.loc[i, "demonstrator"],
                          "skill": truth.loc[i, "label"], "predicted": str(p), "correct": truth.loc[i, "label"] == p,
-                         "novelty_score": float(n), "flagged_new": bool(n > novelty.threshold)})
+                         "novelty_score": float(n), "flagged_new": bool(n > novelty.threshold_)})
     model = {"classifier": clf, "novelty": novelty, "length": length, "kept_features": clf.n_kept_,
              "features": int(clf.sfd_.n_active[0]), "fit_s": clf.timings_["fit_s"]}
     return pd.DataFrame(rows), model
@@ -194,7 +194,7 @@ def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig
                     if not rows_in.any():
                         continue
                     scores = all_scores[rows_in]
-                    flagged, truth = scores > novelty.threshold, test["label"].isin(skills).to_numpy()[rows_in]
+                    flagged, truth = scores > novelty.threshold_, test["label"].isin(skills).to_numpy()[rows_in]
                     precision, recall, f1 = flag_scores(flagged, truth)
                     f1_low, f1_high = bootstrap_interval(np.arange(len(truth)), lambda i: flag_scores(flagged[i.astype(int)], truth[i.astype(int)])[2])
                     rows.append({"alignment": alignment, "held_out": category, "held_out_skills": ", ".join(skills), "split": split,

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +21,9 @@ from skillbank.model_store import load_model, make_current, save_model
 from skillbank.novelty import NoveltyDetector
 from skillbank.preprocess import PreprocessConfig, preprocess
 from skillbank.rocket.detach import DetachRocketClassifier
-from skillbank.segment import SegmentConfig, merge_same_skill, refine_by_score, segment
+from skillbank.segment import (
+    SegmentConfig, SegmentError, merge_same_skill, min_size_samples, refine_by_score, segment, segment_by_scores,
+)
 
 CLASSIFIER, DETECTOR = "skill_classifier", "novelty_detector"
 REFINE_STEP_S = 0.1  # candidate positions of a refined change point, s apart
@@ -38,7 +40,7 @@ class RecognitionConfig:
     novelty_min_kept_fraction: float = 0.005  # and LOF sees at least this fraction
     random_state: int = 0
     n_jobs: int = 2  # numba threads of the transform
-    novelty_threshold: float = 1.2  # a local outlier factor above this is new (see novelty.py)
+    novelty_false_alarm_rate: float = 0.05  # the novelty threshold flags this fraction of unseen demonstrations of known skills (novelty.py)
     n_neighbors: int = 0  # LOF neighbours; 0: the samples of the smallest skill
 
 
@@ -71,9 +73,8 @@ def novelty_columns(clf: DetachRocketClassifier, config: RecognitionConfig) -> n
 
 
 def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: RecognitionConfig) -> NoveltyDetector:
-    return NoveltyDetector(config.n_neighbors or None, config.novelty_threshold, novelty_columns(clf, config)).fit(
-        clf.kept_features(panel(training)), training["skill"].to_numpy()
-    )
+    detector = NoveltyDetector(config.n_neighbors or None, None, novelty_columns(clf, config), config.novelty_false_alarm_rate)
+    return detector.fit(clf.kept_features(panel(training)), training["skill"].to_numpy(), training["template_id"].to_numpy())
 
 
 def save_classifier(models: Path, version: str, clf: DetachRocketClassifier, config: RecognitionConfig, library: dict) -> Path:
@@ -91,7 +92,8 @@ def save_novelty(models: Path, version: str, novelty: NoveltyDetector) -> Path:
     together, so `classify` never finds one without the other."""
     path = save_model(models, DETECTOR, version, {"training_features": novelty.training_features_,
                                                   "columns": np.asarray(novelty.columns, dtype=bool)},
-                      {"n_neighbors": novelty.n_neighbors_, "threshold": novelty.threshold}, current=False)
+                      {"n_neighbors": novelty.n_neighbors_, "threshold": novelty.threshold_, "calibration": novelty.calibration_},
+                      current=False)
     make_current(models, CLASSIFIER, version)
     make_current(models, DETECTOR, version)
     return path
@@ -105,6 +107,7 @@ class Recognizer:
     alignment: str
     preprocess: PreprocessConfig
     version: str
+    segmentation: SegmentConfig | None = None  # calibrated from the library (skillbank.calibration); segment's default
 
     def classify_series(self, series: list[np.ndarray]) -> list[dict]:
         """For library series (length, 3): skill, scores per skill, novelty score and flag."""
@@ -115,7 +118,7 @@ class Recognizer:
         classes = [str(c) for c in self.classifier.classes_]
         return [
             {"skill": classes[int(np.argmax(s))], "scores": dict(zip(classes, map(float, s))),
-             "novelty_score": float(n), "novel": bool(n > self.novelty.threshold)}
+             "novelty_score": float(n), "novel": bool(n > self.novelty.threshold_)}
             for s, n in zip(scores, novelty)
         ]
 
@@ -132,18 +135,24 @@ class Recognizer:
         """The pieces ``series[a:b]`` of one preprocessed demonstration, in one batch."""
         return self.classify_series([self._library_series(series[a:b]) for a, b in spans])
 
-    def segment(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfig()) -> dict:
+    def segment(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig | None = None) -> dict:
         """One demonstration at any rate cut into skills: the change points (s, on the
         recording's clock), how they were found, and per segment its span, skill, scores
-        and novelty."""
+        and novelty. Without a ``config``: the calibrated ``segmentation``, else SegmentConfig()."""
         grid, series = preprocess(t, xyz, self.preprocess)
         return self.segment_preprocessed(grid, series, config)
 
-    def segment_preprocessed(self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig = SegmentConfig()) -> dict:
+    def segment_preprocessed(self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig | None = None) -> dict:
         """The same for a demonstration already preprocessed (t s, positions (n, 3))."""
-        found = {**segment(grid, series, config), "merged": 0}
+        config = config or self.segmentation or SegmentConfig()
+        if config.method == "score":
+            found = self._segment_by_scores(grid, series, config)
+        else:
+            found = {**segment(grid, series, config), "merged": 0}
+            if config.method == "binseg" and config.n_changes:
+                found = self._choose_among_binseg(grid, series, config, found)
         changes = found["change_points"]
-        if config.merge_same_skill and changes:
+        if config.method != "score" and config.merge_same_skill and changes:
             changes = merge_same_skill(changes, len(grid), lambda a, b: self.classify_preprocessed(series[a:b])["skill"])
             found["merged"] = len(found["change_points"]) - len(changes)
         if config.refine_s > 0 and changes:
@@ -157,6 +166,39 @@ class Recognizer:
         segments = [{"start_s": round(float(grid[a]), 6), "end_s": round(float(grid[min(b, len(grid) - 1)]), 6), **answer}
                     for (a, b), answer in zip(spans, answers)]
         return {**found, "segments": segments}
+
+    def _segment_by_scores(self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig) -> dict:
+        """``segment_by_scores`` with this classifier's decision scores (one batch)."""
+        if len(grid) < 2 or not np.all(np.isfinite(series)):
+            raise SegmentError("nothing to segment" if len(grid) < 2 else "the signal holds NaN or infinite samples")
+        rate = 1.0 / float(np.median(np.diff(grid)))
+        changes, _ = segment_by_scores(len(grid), rate, config, lambda spans: self._scores(series, spans))
+        return {"change_points": changes, "change_points_s": [round(float(grid[c]), 6) for c in changes], "method": "score",
+                "min_size": min_size_samples(config.min_size_s, rate), "rate_hz": rate, "merged": 0,
+                "grid_s": config.grid_s, "max_size_s": config.max_size_s, "segment_penalty": config.segment_penalty}
+
+    def _choose_among_binseg(self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig, found: dict) -> dict:
+        """A count asked of binseg: the kernel cost proposes more cuts (binseg with up to
+        ``max_changes``), the classifier keeps the ``n_changes`` whose segments it
+        recognises most surely (``segment_by_scores`` with exactly that count). The kernel
+        alone splits a long circle before it finds a short line's end."""
+        fits = len(grid) // found["min_size"] - 1
+        wider = min(max(config.max_changes, config.n_changes), fits)
+        if wider <= config.n_changes:
+            return found
+        candidates = segment(grid, series, replace(config, n_changes=wider))["change_points"]
+        changes, _ = segment_by_scores(len(grid), found["rate_hz"], config, lambda spans: self._scores(series, spans),
+                                       points=candidates, n_changes=config.n_changes)
+        return {**found, "change_points": changes, "change_points_s": [round(float(grid[c]), 6) for c in changes],
+                "binseg_candidates": len(candidates)}
+
+    def _scores(self, series: np.ndarray, spans, batch: int = 256) -> np.ndarray:
+        """The decision scores of each (a, b) piece of ``series`` (n_spans, n_skills)."""
+        out = []
+        for i in range(0, len(spans), batch):
+            X = np.stack([self._library_series(series[a:b]).T for a, b in spans[i: i + batch]])
+            out.append(self.classifier.decision_from_kept(self.classifier.kept_features(X)))
+        return np.concatenate(out) if out else np.zeros((0, len(self.classifier.classes_)))
 
     def _best_scores(self, series: np.ndarray, spans) -> np.ndarray:
         """The best decision score of each (a, b) piece of ``series``, in one batch."""

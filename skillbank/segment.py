@@ -54,6 +54,12 @@ class SegmentConfig:
     n_changes: int | None = None  # binseg; None: choose_n_changes
     min_size_s: float = 2.0  # shortest segment, s (the thesis: 200 samples at 100 Hz)
     max_changes: int = 8  # the automatic count looks no further
+    # method "score" (with a classifier, see segment_by_scores): candidate cuts every grid_s,
+    # segments of min_size_s .. max_size_s (None: any), each worth its duration times its
+    # classification margin less segment_penalty (margin x s); calibrate_segmentation sets them
+    grid_s: float = 0.5
+    max_size_s: float | None = None
+    segment_penalty: float = 2.0
 
 
 def standardise(xyz: np.ndarray) -> np.ndarray:
@@ -191,7 +197,8 @@ def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfi
     programme) with ``n_changes`` change points, or the elbow's count; "binseg": binary
     segmentation with ``n_changes``, or the elbow's count."""
     if config.method not in ("pelt", "binseg"):
-        raise SegmentError(f"method must be 'pelt' or 'binseg', not {config.method!r}")
+        raise SegmentError(f"method must be 'pelt' or 'binseg', not {config.method!r}"
+                           + (" ('score' needs a classifier: Recognizer.segment)" if config.method == "score" else ""))
     if len(t) < 2:
         raise SegmentError(f"{len(t)} samples: nothing to segment")
     if not np.all(np.isfinite(xyz)):
@@ -226,6 +233,89 @@ def _optimal(signal, n_changes, min_size, gamma) -> list[int]:
     if n_changes == 0:
         return []
     return rpt.KernelCPD(kernel="rbf", min_size=min_size, params={"gamma": gamma}).fit(signal).predict(n_bkps=n_changes)[:-1]
+
+
+def score_grid(n: int, rate: float, config: SegmentConfig) -> tuple[list[int], list[tuple[int, int]]]:
+    """The candidate cuts of ``segment_by_scores`` (0 and n included) and every span between
+    two of them that a segment may take (the whole demonstration always may)."""
+    step = max(1, int(round(config.grid_s * rate)))
+    points = [*range(0, n - step // 2, step), n] if n > step else [0, n]
+    shortest = min_size_samples(config.min_size_s, rate)
+    longest = np.inf if config.max_size_s is None else config.max_size_s * rate
+    spans = [(a, b) for i, a in enumerate(points) for b in points[i + 1:]
+             if shortest <= b - a <= longest or (a, b) == (0, n)]
+    return points, spans
+
+
+def segment_by_scores(n: int, rate: float, config: SegmentConfig, scores_of, points: list[int] | None = None,
+                      n_changes: int | None = None) -> tuple[list[int], list[int]]:
+    """Cut a demonstration of ``n`` samples into the segments a classifier recognises most
+    surely: dynamic programming over the cuts of ``score_grid``, maximising the sum over
+    segments of (duration s x margin) - segment_penalty, the margin being the best decision
+    score less the second best (how surely the segment is one skill rather than another),
+    with no two neighbours of the same skill. ``scores_of(spans)`` gives the decision scores,
+    (n_spans, n_skills). ``points``: other candidate cuts than the grid's (a kernel
+    segmentation's, say); ``n_changes``: exactly that many cuts (as many as fit), neighbours
+    then free to share a skill. Returns the change points and each segment's skill index."""
+    if points is None:
+        points, spans = score_grid(n, rate, config)
+    else:
+        points = sorted({0, n, *(int(p) for p in points if 0 < p < n)})
+        spans = [(a, b) for i, a in enumerate(points) for b in points[i + 1:]]
+    if n_changes is not None:
+        return _exactly(n, rate, config, scores_of, points, spans, min(n_changes, len(points) - 2))
+    scores = np.asarray(scores_of(spans), dtype=float)
+    ranked = np.sort(scores, axis=1)
+    margin = ranked[:, -1] - (ranked[:, -2] if scores.shape[1] > 1 else 0.0)
+    skill = scores.argmax(axis=1)
+    where = {p: i for i, p in enumerate(points)}
+    m, k = len(points), scores.shape[1]
+    best = np.full((m, k), -np.inf)
+    back: dict[tuple[int, int], tuple[int, int, int]] = {}
+    for s, (a, b) in sorted(enumerate(spans), key=lambda item: item[1][1]):
+        i, j, l = where[a], where[b], int(skill[s])
+        value = (b - a) / rate * margin[s] - config.segment_penalty
+        if i == 0:
+            previous, before = 0.0, -1
+        else:
+            row = best[i].copy()
+            row[l] = -np.inf  # neighbours are different skills
+            before = int(np.argmax(row))
+            previous = row[before]
+        if previous + value > best[j, l]:
+            best[j, l] = previous + value
+            back[j, l] = (i, before, s)
+    j, l = m - 1, int(np.argmax(best[m - 1]))
+    changes, skills = [], []
+    while j > 0:
+        i, before, s = back[j, l]
+        changes.append(points[i])
+        skills.append(int(skill[s]))
+        j, l = i, before
+    return [c for c in changes[::-1] if c > 0], skills[::-1]
+
+
+def _exactly(n, rate, config, scores_of, points, spans, n_changes) -> tuple[list[int], list[int]]:
+    """``segment_by_scores`` with exactly ``n_changes`` cuts among ``points``."""
+    scores = np.asarray(scores_of(spans), dtype=float)
+    ranked = np.sort(scores, axis=1)
+    margin = ranked[:, -1] - (ranked[:, -2] if scores.shape[1] > 1 else 0.0)
+    value = {span: (span[1] - span[0]) / rate * margin[s] for s, span in enumerate(spans)}
+    skill = {span: int(scores[s].argmax()) for s, span in enumerate(spans)}
+    best = {(0, 0): (0.0, None)}  # (point, segments so far) -> (worth, previous point)
+    for b in points[1:]:
+        for k in range(1, n_changes + 2):
+            options = [(best[a, k - 1][0] + value[a, b], a) for a in points if a < b and (a, k - 1) in best and (a, b) in value]
+            if options:
+                best[b, k] = max(options)
+    if (n, n_changes + 1) not in best:
+        return [], [skill[0, n]]
+    bounds, k = [n], n_changes + 1
+    while k > 0:
+        bounds.append(best[bounds[-1], k][1])
+        k -= 1
+    bounds = bounds[::-1]
+    return bounds[1:-1], [skill[a, b] for a, b in zip(bounds[:-1], bounds[1:])]
 
 
 def merge_same_skill(changes: list[int], n: int, skill_of) -> list[int]:

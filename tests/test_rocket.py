@@ -182,10 +182,10 @@ def test_novelty_detector_scores_far_from_every_skill_as_new():
     known = np.vstack([c + rng.normal(0, 0.3, (30 + 5 * i, 6)) for i, c in enumerate(centres)])
     labels = np.repeat(np.arange(4), [30, 35, 40, 45])
     detector = NoveltyDetector().fit(known, labels)
-    assert detector.n_neighbors_ == 30  # the samples of the smallest skill
+    assert detector.n_neighbors_ == 15  # half the samples of the smallest template (here each skill is one)
     inside = centres + rng.normal(0, 0.3, centres.shape)
     outside = rng.normal(0, 5, (20, 6)) + 30.0
-    assert np.all(detector.score(inside) < 1.3) and not detector.is_novel(inside).any()
+    assert np.all(detector.score(inside) < 1.3) and detector.is_novel(inside).sum() <= 1  # the calibrated threshold flags ~5 %
     assert np.all(detector.score(outside) > 3.0) and detector.is_novel(outside).all()
     assert NoveltyDetector(threshold=1e9).fit(known, labels).is_novel(outside).sum() == 0  # the threshold is the knob
 

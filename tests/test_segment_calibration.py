@@ -1,0 +1,93 @@
+"""Segmentation by classifier scores, and its settings calibrated from the library: on a
+toy classifier that knows which skill covers which samples, the dynamic programme finds the
+true cuts, keeps a short skill, leaves one skill uncut; the calibration follows the library."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from skillbank.calibration import MIN_SIZE_FRACTION, calibrate_segmentation, segmentation_calibration
+from skillbank.segment import SegmentConfig, SegmentError, score_grid, segment, segment_by_scores
+
+RATE = 100.0
+
+
+def _toy_scores(labels: np.ndarray, n_skills: int, noise: float = 0.0, seed: int = 0):
+    """Decision scores of a classifier that sees, in a span, the share of each true skill:
+    2 x share - 1 (a pure span scores +1 for its skill, -1 for the others)."""
+    rng = np.random.default_rng(seed)
+
+    def scores_of(spans):
+        out = np.array([[2 * np.mean(labels[a:b] == k) - 1 for k in range(n_skills)] for a, b in spans])
+        return out + rng.normal(0, noise, out.shape)
+    return scores_of
+
+
+def _labels(durations_s, skills):
+    return np.concatenate([np.full(int(round(d * RATE)), s) for d, s in zip(durations_s, skills)])
+
+
+@pytest.mark.parametrize("durations, skills", [((4.0, 9.0, 7.5), (0, 1, 2)), ((7.0, 2.5, 7.0), (1, 0, 2)),
+                                               ((3.0, 3.0, 8.0, 3.0), (0, 1, 2, 0))])
+def test_the_programme_finds_the_cuts_and_keeps_short_skills(durations, skills):
+    labels = _labels(durations, skills)
+    config = SegmentConfig(method="score", min_size_s=2.0, grid_s=0.5, segment_penalty=1.0)
+    changes, found = segment_by_scores(len(labels), RATE, config, _toy_scores(labels, 3, noise=0.02))
+    assert changes == list(np.cumsum([int(round(d * RATE)) for d in durations])[:-1])
+    assert found == list(skills)
+
+
+def test_one_skill_stays_one_segment_and_neighbours_differ():
+    labels = _labels((9.0,), (1,))
+    config = SegmentConfig(method="score", min_size_s=2.0, segment_penalty=1.0)
+    assert segment_by_scores(len(labels), RATE, config, _toy_scores(labels, 3, noise=0.05)) == ([], [1])
+    # the same skill twice in a row is one segment: no cut between neighbours of one skill
+    twice = _labels((4.0, 4.0), (2, 2))
+    assert segment_by_scores(len(twice), RATE, config, _toy_scores(twice, 3))[0] == []
+
+
+def test_the_penalty_and_shortest_segment_bound_the_cuts():
+    labels = _labels((1.5, 8.0), (0, 1))  # the first skill is shorter than min_size: it cannot stand alone
+    changes, _ = segment_by_scores(len(labels), RATE, SegmentConfig(method="score", min_size_s=2.0), _toy_scores(labels, 2))
+    assert all(c >= 200 for c in changes)
+    labels = _labels((4.0, 4.0), (0, 1))
+    huge = SegmentConfig(method="score", min_size_s=2.0, segment_penalty=100.0)  # no segment is worth a cut
+    assert segment_by_scores(len(labels), RATE, huge, _toy_scores(labels, 2))[0] == []
+    points, spans = score_grid(800, RATE, SegmentConfig(method="score", min_size_s=2.0, max_size_s=5.0, grid_s=0.5))
+    assert points[0] == 0 and points[-1] == 800 and (0, 800) in spans
+    assert all(200 <= b - a <= 500 for a, b in spans if (a, b) != (0, 800))
+
+
+def test_score_needs_a_classifier():
+    with pytest.raises(SegmentError, match="needs a classifier"):
+        segment(np.arange(1000) / RATE, np.random.default_rng(0).normal(size=(1000, 3)), SegmentConfig(method="score"))
+
+
+def _library(durations, length=50):
+    rows = []
+    for i, d in enumerate(durations):
+        s = np.linspace(0, 1, length)
+        rows.append({"template_id": f"t{i}", "skill": f"s{i % 3}", "duration_s": d, "x": s * (i + 1), "y": s ** 2, "z": 0 * s})
+    return pd.DataFrame(rows)
+
+
+def _recognizer(margin):
+    """A stand-in whose classifier puts every series ``margin`` above the next skill."""
+    classifier = SimpleNamespace(kept_features=lambda X: X, decision_from_kept=lambda X: np.tile([margin, 0.0, -1.0], (len(X), 1)))
+    return SimpleNamespace(classifier=classifier)
+
+
+def test_the_calibration_follows_the_library():
+    short = segmentation_calibration(_library([2.5, 3.0, 7.0, 8.0]), _recognizer(2.0))
+    long = segmentation_calibration(_library([5.0, 6.0, 9.0, 10.0]), _recognizer(2.0))
+    assert short.min_size_s == pytest.approx(MIN_SIZE_FRACTION * 2.5) and short.min_size_s < 2.5
+    assert long.min_size_s > short.min_size_s and long.max_size_s > short.max_size_s
+    assert long.segment_penalty > short.segment_penalty
+    surer = segmentation_calibration(_library([2.5, 3.0, 7.0, 8.0]), _recognizer(4.0))
+    assert surer.segment_penalty == pytest.approx(2 * short.segment_penalty, rel=1e-3)  # on the classifier's scale
+    config = calibrate_segmentation(_library([2.5, 3.0, 7.0, 8.0]), _recognizer(2.0))
+    assert config.method == "score" and config.min_size_s == short.min_size_s
+    with pytest.raises(ValueError, match="durations"):
+        segmentation_calibration(_library([0.0, 3.0]), _recognizer(2.0))
