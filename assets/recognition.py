@@ -12,8 +12,11 @@ from assets.automation import retrain
 from assets.resources import SkillbankHome
 from skillbank.io import atomic_write_bytes
 from skillbank.plots import markdown_image, sfd_figure
+from skillbank.calibration import segmentation_calibration
+from skillbank.preprocess import PreprocessConfig
 from skillbank.recognition import (
-    RecognitionConfig, fit_classifier, fit_novelty, load_classifier, model_version, panel, save_classifier, save_novelty,
+    RecognitionConfig, Recognizer, fit_classifier, fit_novelty, load_classifier, model_version, panel, save_classifier,
+    save_novelty,
 )
 
 _D = RecognitionConfig()
@@ -78,14 +81,19 @@ def skill_classifier(context: dg.AssetExecutionContext, config: RecognitionParam
 
 @dg.asset(deps=["skill_classifier"], group_name="recognition", kinds={"sklearn"}, automation_condition=retrain)
 def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParams, home: SkillbankHome,
-                     training_set: pd.DataFrame) -> dg.MaterializeResult:
+                     training_set: pd.DataFrame, skill_library: pd.DataFrame) -> dg.MaterializeResult:
     """Local Outlier Factor (novelty=True) on the current classifier's kept, standardised
-    features of the training set; its score is the local outlier factor."""
+    features of the training set, its threshold calibrated from the library; and the
+    segmentation calibrated from the library's templates (skillbank.calibration), stored
+    with it: both become current with the classifier."""
     models = home.get().models
     settings = RecognitionConfig(**config.model_dump())
     clf, manifest = load_classifier(models, model_version(training_set, settings))  # the classifier of this training set
     novelty = fit_novelty(clf, training_set, settings)
-    save_novelty(models, manifest["version"], novelty)
+    params = manifest["params"]
+    recognizer = Recognizer(clf, novelty, int(params["length"]), params["alignment"], PreprocessConfig(), manifest["version"])
+    segmentation = segmentation_calibration(skill_library, recognizer).to_dict()
+    save_novelty(models, manifest["version"], novelty, segmentation)
     scores = novelty.score(clf.kept_features(panel(training_set)))
     return dg.MaterializeResult(
         data_version=dg.DataVersion(manifest["version"]),
@@ -94,6 +102,7 @@ def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParam
             "n_neighbors": novelty.n_neighbors_,
             "threshold": novelty.threshold_,
             "calibration": dg.MetadataValue.json(novelty.calibration_),
+            "segmentation": dg.MetadataValue.json(segmentation),
             "training_score_median": float(pd.Series(scores).median()),
             "training_flagged_fraction": float((scores > novelty.threshold_).mean()),
         },

@@ -31,6 +31,8 @@ after_models = after_upstream & ~dg.AutomationCondition.any_deps_missing()
 
 
 class SegmentParams(dg.Config):
+    calibrated: bool = Field(True, description="the model's own segmentation, calibrated from its library (skillbank.calibration); "
+                                               "false: the settings below")
     method: str = Field(_D.method, description="pelt (by a penalty) or binseg (by a number of change points)")
     penalty_s: Optional[float] = Field(_D.penalty_s, description="PELT penalty in seconds; empty: the elbow's count")
     n_changes: Optional[int] = Field(_D.n_changes, description="binseg: change points; empty: the elbow's count")
@@ -57,8 +59,9 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
     over time beside the Parquet."""
     from skillbank.recognition import load_recognizer
 
-    settings = SegmentConfig(**config.model_dump())
     recognizer = load_recognizer(home.get().models)
+    fields = config.model_dump()
+    settings = recognizer.segmentation if fields.pop("calibrated") and recognizer.segmentation else SegmentConfig(**fields)
     figures = home.get().lake / "segment_predictions"
     proposals, predictions = {}, {}
     for key, table in as_batch(context, preprocessed).items():

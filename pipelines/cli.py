@@ -197,10 +197,14 @@ def cmd_classify(args) -> int:
 def segment_config(args):
     from skillbank.segment import SegmentConfig
 
+    # Nothing asked for: the model's own segmentation, calibrated from its library (None).
     # PELT cuts by the penalty (its default unless given); with a count, or binseg, there is none.
     # A count asked for is given as asked: same-skill neighbours are merged only when the count is chosen
-    by_penalty = args.method == "pelt" and args.n_changes is None
-    return SegmentConfig(method=args.method, n_changes=args.n_changes,
+    if args.method is None and args.penalty is None and args.n_changes is None:
+        return None
+    method = args.method or "pelt"
+    by_penalty = method == "pelt" and args.n_changes is None
+    return SegmentConfig(method=method, n_changes=args.n_changes,
                          penalty_s=(SEGMENT_PENALTY_S if args.penalty is None else args.penalty) if by_penalty else None,
                          merge_same_skill=args.n_changes is None and not args.no_merge)
 
@@ -346,8 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("segment", help="cut each demonstration in a file into skills and recognise every segment")
     p.add_argument("file", type=Path, help="an MCAP recording, or a tabular file (Parquet or CSV, one or more demo_id)")
-    p.add_argument("--method", choices=["pelt", "binseg"], default="pelt",
-                   help="pelt: by a penalty; binseg: binary segmentation by a number of change points (default: %(default)s)")
+    p.add_argument("--method", choices=["pelt", "binseg"],
+                   help="pelt: by a penalty; binseg: binary segmentation by a number of change points "
+                        "(default: the model's segmentation, calibrated from its library)")
     count = p.add_mutually_exclusive_group()
     count.add_argument("--penalty", type=SECONDS,  # None when not given: only --method pelt takes one
                        help=f"PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) (default: {SEGMENT_PENALTY_S})")

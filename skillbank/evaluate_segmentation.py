@@ -39,7 +39,7 @@ AUTOMATIC = {
     ("binseg", "elbow"): SegmentConfig(method="binseg", n_changes=None, merge_same_skill=False),
     ("pelt", f"penalty {SegmentConfig().penalty_s} s"): replace(SegmentConfig(), merge_same_skill=False),
 }
-DEFAULT = ("pelt", f"penalty {SegmentConfig().penalty_s} s, same skill merged (default)")
+DEFAULT = ("score", "calibrated from the library, same skill merged (default)")  # the recognizer's own segmentation
 TOLERANCE_S = 1.0
 
 

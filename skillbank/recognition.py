@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from skillbank.calibration import SegmentCalibration
 from skillbank.library import series_of, to_library_series
 from skillbank.model_store import load_model, make_current, save_model
 from skillbank.novelty import NoveltyDetector
@@ -87,13 +88,14 @@ def load_classifier(models: Path, version: str | None = None) -> tuple[DetachRoc
     return DetachRocketClassifier.from_arrays(arrays, transform=manifest["params"]["transform"], n_jobs=1), manifest
 
 
-def save_novelty(models: Path, version: str, novelty: NoveltyDetector) -> Path:
-    """The detector of the classifier ``version``; then both become the current models
-    together, so `classify` never finds one without the other."""
+def save_novelty(models: Path, version: str, novelty: NoveltyDetector, segmentation: dict | None = None) -> Path:
+    """The detector of the classifier ``version``, with the segmentation calibrated for them
+    (skillbank.calibration.SegmentCalibration as a dict); then both become the current
+    models together, so `classify` never finds one without the other."""
     path = save_model(models, DETECTOR, version, {"training_features": novelty.training_features_,
                                                   "columns": np.asarray(novelty.columns, dtype=bool)},
-                      {"n_neighbors": novelty.n_neighbors_, "threshold": novelty.threshold_, "calibration": novelty.calibration_},
-                      current=False)
+                      {"n_neighbors": novelty.n_neighbors_, "threshold": novelty.threshold_, "calibration": novelty.calibration_,
+                       "segmentation": segmentation or {}}, current=False)
     make_current(models, CLASSIFIER, version)
     make_current(models, DETECTOR, version)
     return path
@@ -218,4 +220,6 @@ def load_recognizer(models: Path, version: str | None = None) -> Recognizer:
                               novelty_arrays["columns"].astype(bool))
     # LOF is refitted on the stored features: deterministic, and no estimator is unpickled
     novelty.fit(novelty_arrays["training_features"], np.zeros(len(novelty_arrays["training_features"])))
-    return Recognizer(clf, novelty, int(params["length"]), params["alignment"], PreprocessConfig(), manifest["version"])
+    calibrated = novelty_manifest["params"].get("segmentation") or {}
+    segmentation = SegmentCalibration(**calibrated).config() if calibrated else None
+    return Recognizer(clf, novelty, int(params["length"]), params["alignment"], PreprocessConfig(), manifest["version"], segmentation)

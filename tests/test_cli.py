@@ -185,7 +185,8 @@ def test_options_that_do_not_apply_are_refused(home, monkeypatch, capsys, argv, 
 
 
 def test_pelt_still_has_its_default_penalty(home):
-    args = cli.build_parser().parse_args(["segment", "f.mcap"])
+    assert cli.segment_config(cli.build_parser().parse_args(["segment", "f.mcap"])) is None  # the model's calibrated one
+    args = cli.build_parser().parse_args(["segment", "f.mcap", "--method", "pelt"])
     assert cli.segment_config(args).penalty_s == cli.SEGMENT_PENALTY_S
     assert cli.segment_config(cli.build_parser().parse_args(["segment", "f.mcap", "--method", "binseg"])).penalty_s is None
 

@@ -39,7 +39,7 @@ def test_asset_graph_snapshot():
         "skill_library": ["annotation_decisions", "preprocessed", "raw_recordings"],
         "training_set": ["skill_library"],
         "skill_classifier": ["skill_library", "training_set"],
-        "novelty_detector": ["skill_classifier", "training_set"],
+        "novelty_detector": ["skill_classifier", "skill_library", "training_set"],
         "reports/classification": ["preprocessed", "raw_recordings", "trajectories"],
         "reports/downsampling_sweep": ["preprocessed", "raw_recordings", "trajectories"],
         "reports/novelty": ["preprocessed", "raw_recordings"],

@@ -63,11 +63,12 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
         assert (variants["kept_features"] <= variants["features"]).all() and variants["non_expert_accuracy"].between(0, 1).all()
         assert variants.set_index("transform")["features"].to_dict() == {"minirocket": 9996, "rocket": 20000, "multirocket": 49728}
         novelty = pd.read_parquet(home.reports / "novelty.parquet")
-        assert set(novelty["test_set"]) == {"expert", "expert + non-expert"} and set(novelty["alignment"]) == {"centre", "svd"}
+        # one expert recording per skill here: no expert test set, only the one with the non-experts
+        assert set(novelty["test_set"]) == {"expert + non-expert"} and set(novelty["alignment"]) == {"centre", "svd"}
         accuracy = pd.read_parquet(home.reports / "segmentation_accuracy.parquet")
-        assert set(accuracy["method"]) == {"pelt", "binseg", "online"} and len(accuracy) == 8 * len(specs)
+        assert set(accuracy["method"]) == {"pelt", "binseg", "online", "score"} and len(accuracy) == 8 * len(specs)
         segments = pd.read_parquet(home.reports / "segment_classification.parquet")
-        assert set(segments["method"]) == {"truth", "pelt", "binseg", "online"} and segments["correct"].dtype == bool
+        assert set(segments["method"]) == {"truth", "pelt", "binseg", "online", "score"} and segments["correct"].dtype == bool
 
         # every recording has a proposal, its segments and its figure; no single skill is cut
         proposals = {s.recording_id: pd.read_parquet(home.lake / "segment_proposals" / f"{s.recording_id}.parquet") for s in specs}
