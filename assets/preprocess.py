@@ -1,5 +1,7 @@
 """Preprocessing: each trajectory trimmed of its idle start and end and downsampled."""
 
+from dataclasses import asdict
+
 import dagster as dg
 import pandas as pd
 from pydantic import Field
@@ -28,9 +30,12 @@ class PreprocessParams(dg.Config):
 
 @dg.asset(**per_recording, group_name="preprocess", kinds={"parquet"}, check_specs=table_check_specs("preprocessed", COLUMNS))
 def preprocessed(context: dg.AssetExecutionContext, config: PreprocessParams, trajectories):
-    """TCP position trimmed of the rest at both ends and resampled at 100 Hz from the
-    stamps (t on the trajectory's clock: the first row is the first moving sample)."""
+    """TCP position trimmed of the rest at both ends and resampled at ``target_rate_hz``
+    (100 Hz by default) from the stamps (t on the trajectory's clock: the first row is the
+    first moving sample). Each recording's metadata keeps the settings (``preprocess``): the
+    classifier records those of its templates, and classifies with them."""
     settings = config.to_config()
+    used = dg.MetadataValue.json(asdict(settings))
 
     def run(key: str):
         table = as_batch(context, trajectories)[key]
@@ -39,7 +44,8 @@ def preprocessed(context: dg.AssetExecutionContext, config: PreprocessParams, tr
         t, series = preprocess(table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy(), settings)
         out = pd.DataFrame({"recording_id": key, "t": t, "x": series[:, 0], "y": series[:, 1], "z": series[:, 2]})
         kept = float(t[-1] - t[0]) / max(float(table["t"].iloc[-1]), 1e-9)
-        return out, {"samples": len(out), "duration_s": float(t[-1] - t[0]), "kept_fraction": round(kept, 3), "dagster/row_count": len(out)}
+        return out, {"samples": len(out), "duration_s": float(t[-1] - t[0]), "kept_fraction": round(kept, 3), "dagster/row_count": len(out),
+                     "preprocess": used}
 
     out, errors = for_each_recording(context, run, lambda key, problem: empty_table(COLUMNS))
     yield dg.Output(out)

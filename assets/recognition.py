@@ -18,6 +18,7 @@ from skillbank.recognition import (
     RecognitionConfig, Recognizer, fit_classifier, fit_novelty, load_classifier, model_version, panel, save_classifier,
     save_novelty,
 )
+from skillbank.review import calibration_line
 
 _D = RecognitionConfig()
 
@@ -37,22 +38,43 @@ class RecognitionParams(dg.Config):
     n_neighbors: int = Field(_D.n_neighbors, description="LOF neighbours; 0: the samples of the smallest skill")
 
 
+def templates_preprocessing(context: dg.AssetExecutionContext, skill_library: pd.DataFrame) -> PreprocessConfig:
+    """The preprocessing the library's templates were made with: the settings the
+    preprocessed asset recorded for each template's recording (its run's config, which the
+    Launchpad may change). A table made before they were recorded counts as made with the
+    defaults; templates made with different settings are refused (no one model fits both)."""
+    recordings = sorted({str(t).split("#")[0] for t in skill_library["template_id"]})  # "<recording>#<n>": a reviewed segment
+    made: dict[PreprocessConfig, list[str]] = {}
+    for recording in recordings:
+        records = context.instance.fetch_materializations(
+            dg.AssetRecordsFilter(asset_key=dg.AssetKey("preprocessed"), asset_partitions=[recording]), limit=1).records
+        recorded = records[0].asset_materialization.metadata.get("preprocess") if records else None
+        made.setdefault(PreprocessConfig(**recorded.value) if recorded else PreprocessConfig(), []).append(recording)
+    if len(made) > 1:
+        which = "; ".join(f"{', '.join(r[:3])}{' ...' if len(r) > 3 else ''} with {c}" for c, r in made.items())
+        raise dg.Failure(f"the library's templates were preprocessed with different settings ({which}): "
+                         "materialise preprocessed again for all of them with one config")
+    return next(iter(made), PreprocessConfig())
+
+
 @dg.asset(group_name="recognition", kinds={"sklearn"}, automation_condition=retrain, pool="cpu_heavy")
 def skill_classifier(context: dg.AssetExecutionContext, config: RecognitionParams, home: SkillbankHome,
                      training_set: pd.DataFrame, skill_library: pd.DataFrame) -> dg.MaterializeResult:
     """Detach-ROCKET fitted on the training set, stored under models/ by the version of what
-    it was fitted on."""
+    it was fitted on, with how its inputs were made (the library's length and alignment, the
+    templates' preprocessing): `classify`, `segment` and the pipeline make theirs the same way."""
     settings = RecognitionConfig(**config.model_dump())
     if settings.transform != "minirocket":
         raise dg.Failure("only a MINIROCKET classifier can be stored (ROCKET and MULTIROCKET are compared in the reports)")
     if len(training_set) == 0:
         raise dg.Failure("the training set is empty: the library has no templates yet")
     started = time.perf_counter()
-    clf = fit_classifier(training_set, settings)
-    version = model_version(training_set, settings)
+    preprocessing = templates_preprocessing(context, skill_library)
+    clf = fit_classifier(training_set, settings, skill_library)  # SFD validated on stressed held-out templates
+    version = model_version(training_set, settings, preprocessing)
     library = {"length": int(skill_library["length"].iloc[0]), "alignment": str(skill_library["alignment"].iloc[0])}
     models = home.get().models
-    save_classifier(models, version, clf, settings, library)
+    save_classifier(models, version, clf, settings, library, preprocessing)
     png = sfd_figure(clf.sfd_.n_active, clf.sfd_.accuracy, clf.sfd_.selected)
     figure = atomic_write_bytes(models / "skill_classifier" / f"{version}_sfd.png", png)
     return dg.MaterializeResult(
@@ -74,6 +96,7 @@ def skill_classifier(context: dg.AssetExecutionContext, config: RecognitionParam
             "sfd_curve": dg.MetadataValue.md(markdown_image(png, "SFD curve")),
             "sfd_figure": dg.MetadataValue.path(str(figure)),
             "library": dg.MetadataValue.json(library),
+            "preprocess": dg.MetadataValue.json(asdict(preprocessing)),
             "params": dg.MetadataValue.json(asdict(settings)),
         },
     )
@@ -88,17 +111,20 @@ def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParam
     with it: both become current with the classifier."""
     models = home.get().models
     settings = RecognitionConfig(**config.model_dump())
-    clf, manifest = load_classifier(models, model_version(training_set, settings))  # the classifier of this training set
-    novelty = fit_novelty(clf, training_set, settings)
+    preprocessing = templates_preprocessing(context, skill_library)
+    clf, manifest = load_classifier(models, model_version(training_set, settings, preprocessing))  # the classifier of this training set
+    novelty = fit_novelty(clf, training_set, settings, skill_library)
     params = manifest["params"]
-    recognizer = Recognizer(clf, novelty, int(params["length"]), params["alignment"], PreprocessConfig(), manifest["version"])
+    recognizer = Recognizer(clf, novelty, int(params["length"]), params["alignment"], preprocessing, manifest["version"])
     segmentation = segmentation_calibration(skill_library, recognizer).to_dict()
     save_novelty(models, manifest["version"], novelty, segmentation)
     scores = novelty.score(clf.kept_features(panel(training_set)))
+    calibrated = {"stored": True, "threshold": novelty.threshold_, "calibration": novelty.calibration_, "segmentation": segmentation}
     return dg.MaterializeResult(
         data_version=dg.DataVersion(manifest["version"]),
         metadata={
             "version": manifest["version"],
+            "calibrated": calibration_line(calibrated),  # as `skillbank review` and the review page say it
             "n_neighbors": novelty.n_neighbors_,
             "threshold": novelty.threshold_,
             "calibration": dg.MetadataValue.json(novelty.calibration_),

@@ -35,8 +35,9 @@ def report_out(description: str) -> dg.AssetOut:
     can_subset=False,
 )
 def classification_reports(context: dg.AssetExecutionContext, home: SkillbankHome, raw_recordings: pd.DataFrame, preprocessed, trajectories):
-    """Accuracy on the expert's second recordings (library: the first ones) and on non-expert
-    demonstrations, per skill with a confusion matrix; then the same model on test series
+    """Accuracy on the expert's second recordings (library: the first ones, the thesis'
+    protocol) and on non-expert demonstrations, also with the whole library (as in
+    production), per skill with a confusion matrix; then the thesis' model on test series
     downsampled x10 .. x200."""
     tables = all_partitions(context, "preprocessed", preprocessed)
     table, model = classification(raw_recordings, tables)
@@ -44,10 +45,11 @@ def classification_reports(context: dg.AssetExecutionContext, home: SkillbankHom
     sweep = downsampling_sweep(raw_recordings, full, model)
     metadata = {"dagster/row_count": len(table)}
     if len(table):
-        accuracy = table.groupby("group")["correct"].mean().to_dict()
-        png = confusion_figure(table["skill"], table["predicted"], "held-out and non-expert demonstrations")
+        accuracy = table.groupby(["protocol", "split", "group"])["correct"].mean()
+        accuracy = {" / ".join(key): float(value) for key, value in accuracy.items()}
+        png = confusion_figure(table["skill"], table["predicted"], "held-out and non-expert demonstrations, both protocols")
         path = write_lake_bytes(home.get().reports / "classification_confusion.png", png)
-        metadata.update(accuracy=dg.MetadataValue.json({k: float(v) for k, v in accuracy.items()}),
+        metadata.update(accuracy=dg.MetadataValue.json(accuracy),
                         kept_features=model["kept_features"], confusion=dg.MetadataValue.md(markdown_image(png, "confusion")),
                         figure=dg.MetadataValue.path(str(path)))
     yield dg.Output(table, output_name="classification", metadata=metadata)

@@ -22,8 +22,22 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from skillbank.home import Home  # noqa: E402
-from skillbank.recognition import RecognitionConfig, fit_novelty, load_recognizer, panel, save_classifier, save_novelty  # noqa: E402
+from skillbank.model_store import ModelError, read_manifest  # noqa: E402
+from skillbank.preprocess import PreprocessConfig  # noqa: E402
+from skillbank.recognition import (  # noqa: E402
+    CLASSIFIER, RecognitionConfig, fit_novelty, load_recognizer, panel, save_classifier, save_novelty,
+)
 from skillbank.rocket.detach import DetachRocketClassifier  # noqa: E402
+
+
+def templates_preprocessing(home: Home) -> PreprocessConfig:
+    """How the pipeline preprocessed the lake's templates, as its current classifier recorded
+    it (the defaults without one, or for a model stored before it was recorded)."""
+    try:
+        return PreprocessConfig(**read_manifest(home.models, CLASSIFIER)["params"].get("preprocess", {}))
+    except ModelError:
+        return PreprocessConfig()
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -72,7 +86,8 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         config = RecognitionConfig()
-        save_classifier(Path(tmp), "bench", fast, config, {"length": int(library["length"].iloc[0]), "alignment": str(library["alignment"].iloc[0])})
+        save_classifier(Path(tmp), "bench", fast, config, {"length": int(library["length"].iloc[0]), "alignment": str(library["alignment"].iloc[0])},
+                        templates_preprocessing(home))
         save_novelty(Path(tmp), "bench", fit_novelty(fast, training, config))
         t0 = time.perf_counter()
         recognizer = load_recognizer(Path(tmp))

@@ -235,7 +235,7 @@ def cmd_segment(args) -> int:
 
 
 def cmd_review(args) -> int:
-    from skillbank.review import Review, default_reviewer
+    from skillbank.review import Review, calibration_line, default_reviewer
 
     if args.action == "serve":
         from pipelines.review_app import serve
@@ -262,6 +262,7 @@ def cmd_review(args) -> int:
         cuts = ", ".join(f"{c:.2f}" for c in shown["change_points_s"]) or "none"
         print(f"{shown['recording_id']} ({shown['status']}), proposal {shown['proposal_id']}, model {shown['model_version']}")
         print(f"  {shown['start_s']:.2f} .. {shown['end_s']:.2f} s, change points at: {cuts}")
+        print(f"  model: {calibration_line(shown['model'])}")
         for s in shown["segments"]:
             others = ", ".join(f"{o['skill']} {o['score']:+.2f}" for o in s["runners_up"])
             flag = "  NEW?" if s["novel"] else ""
@@ -369,7 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
     a = actions.add_parser("serve", help="the review page for operators, in a browser")
     a.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")
     a.add_argument("--port", type=PORT, default=8080)
-    a = actions.add_parser("show", help="one recording's proposal: segments, skills, scores, figure")
+    a = actions.add_parser("show", help="one recording's proposal: segments, skills, scores, figure, what the model was calibrated to")
     a.add_argument("id", help="recording id (see `review list`)")
     a.add_argument("--json", action="store_true")
     for name, text in (("confirm", "accept the proposal as it is (with the changes already decided on it)"),

@@ -39,13 +39,13 @@ from starlette.requests import Request
 from starlette.responses import HTMLResponse, JSONResponse, Response
 from starlette.routing import Route
 
-from skillbank.annotations import Decision, DecisionError, UnknownRecording
+from skillbank.annotations import Decision, DecisionError, UnknownRecording, current_proposal
 from skillbank.home import Home
 from skillbank.io import read_table
 from skillbank.library import CHANNELS
 from skillbank.model_store import ModelError, current_version
 from skillbank.recordings.registry import KEY_PATTERN
-from skillbank.review import Review, default_reviewer
+from skillbank.review import Review, calibration_line, default_reviewer, model_calibration
 
 PAGES = Path(__file__).with_name("review_page")
 MAX_POINTS = 600  # samples drawn per channel: enough for the eye, light for the browser
@@ -193,9 +193,18 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
         empty = _tag("p", "Nothing to review.", class_="empty") if not rows else ""
         return _page("queue.html", rows=Markup("".join(body)), empty=empty, count=len(rows))
 
+    def calibrated(recording_id: str) -> str:
+        """What the model of the recording's proposal was calibrated to, in words ("" without a proposal)."""
+        try:
+            proposal, _ = current_proposal(home.lake, recording_id)
+        except DecisionError:  # the page says so itself when it loads the proposal
+            return ""
+        model = model_calibration(home.models, str(proposal["model_version"]))
+        return f"Model {model['version'] or '(unknown)'}: {calibration_line(model)}."
+
     async def recording(request: Request):
         rid = _known(request.path_params["id"])
-        return _page("recording.html", recording_id=rid, reviewer=default_reviewer())
+        return _page("recording.html", recording_id=rid, reviewer=default_reviewer(), model=calibrated(rid))
 
     async def recording_data(request: Request):
         rid = _known(request.path_params["id"])

@@ -1,9 +1,12 @@
 """Augmentation of skill templates, as in the thesis: smooth drift and random time warps.
 
 drift      an additive smooth random curve per channel (cubic through a few random knots),
-           its size a fraction of the channel's standard deviation, so units and scale do
-           not matter (the thesis says "proportional to the variance"; the standard
-           deviation keeps the drift in the channel's own unit)
+           its size a fraction of the series' spread (the RMS of its channels' standard
+           deviations), so units and scale do not matter (the thesis says "proportional
+           to the variance"; the standard deviation keeps the drift in the series' unit).
+           One spread for all channels: a person's hand wobbles across a line as well as
+           along it, and a channel a template hardly moves in would otherwise never drift
+           (non-experts' lines were read as S shapes and up-downs)
 time warp  the template replayed at a varying speed: ``n_speed_changes`` changes, the
            speeds within [1, max_speed_ratio] of each other, smoothly joined
 Every sample is regenerated exactly from its template and its row of parameters.
@@ -69,7 +72,7 @@ def augment(series: np.ndarray, params: dict) -> np.ndarray:
     u = np.linspace(0.0, 1.0, n)
     warped = CubicSpline(u, series, axis=0)(time_warp(n, params["n_speed_changes"], params["max_speed_ratio"], rng))
     knots = np.linspace(0.0, 1.0, max(2, params["drift_knots"]))
-    spread = series.std(axis=0)
+    spread = np.sqrt(np.mean(series.var(axis=0)))
     drift = CubicSpline(knots, rng.standard_normal((len(knots), channels)) * params["drift_scale"] * spread, axis=0)(u)
     return warped + drift
 
@@ -96,3 +99,29 @@ def training_table(library, config: AugmentConfig):
             rows.append({"template_id": template["template_id"], "skill": template["skill"],
                          "template_version": template["version"], **params, **{c: augmented[:, i] for i, c in enumerate(channels)}})
     return pd.DataFrame(rows, columns=None if rows else ["template_id", "skill", "template_version", "sample", "seed", *channels])
+
+
+# Validation of the classifier's feature detachment (SFD): the held-out templates replayed
+# with more variability than the training set has, because an expert's other recording,
+# augmented like the training set, is recognised with almost no features and a
+# non-expert's is not (chosen on the default plan, README "What was tuned on what").
+VALIDATION_DRIFT = 3.0  # x the training set's drift scale
+VALIDATION_SPEED = 1.5  # x its fastest / slowest speed ratio
+VALIDATION_PER_TEMPLATE = 30
+VALIDATION_SEED = 104729  # not a training seed: other samples than any training set's
+
+
+def validation_table(library, training, template_ids):
+    """Stronger augmentations of the templates ``template_ids`` of ``library``, their
+    strength read from ``training``'s own rows (so any AugmentConfig is stressed alike)."""
+    import pandas as pd
+
+    first = training.drop_duplicates("template_id").set_index("template_id")
+    tables = []
+    for template_id in template_ids:
+        row = first.loc[template_id]
+        stress = AugmentConfig(per_template=VALIDATION_PER_TEMPLATE, drift_scale=float(row["drift_scale"]) * VALIDATION_DRIFT,
+                               drift_knots=int(row["drift_knots"]), max_speed_ratio=float(row["max_speed_ratio"]) * VALIDATION_SPEED,
+                               seed=VALIDATION_SEED)
+        tables.append(training_table(library[library["template_id"] == template_id], stress))
+    return pd.concat(tables, ignore_index=True)

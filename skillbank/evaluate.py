@@ -76,26 +76,23 @@ def fit_evaluation_models(templates, preprocessed, library_config, augment, reco
     rows = [{**r, "source": "evaluation"} for r in templates.to_dict("records")]
     library = build_library(rows, preprocessed, library_config)
     training = training_table(library, augment)
-    clf = fit_classifier(training, recognition)
-    return library, clf, fit_novelty(clf, training, recognition)
+    clf = fit_classifier(training, recognition, library)
+    return library, clf, fit_novelty(clf, training, recognition, library)
 
 
 def _series(tables, ids, length, alignment):
     return np.stack([to_library_series(tables[i], length, alignment).T for i in ids])
 
 
-def classification(catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(),
-                   library_config=LibraryConfig()) -> tuple[pd.DataFrame, dict]:
-    """One row per test demonstration: truth, prediction, novelty; and the fitted model."""
-    templates, tests = protocol(catalogue)
-    if templates["label"].nunique() < 2:
-        return pd.DataFrame(columns=["recording_id", "split", "group", "demonstrator", "skill", "predicted", "correct", "novelty_score",
-                                     "flagged_new"]), None
-    library, clf, novelty = fit_evaluation_models(templates, preprocessed, library_config, augment, recognition)
-    length, alignment = int(library["length"].iloc[0]), library_config.alignment
+THESIS_PROTOCOL = "one template per skill"  # the thesis': the expert's first recording of each skill
+LIBRARY_PROTOCOL = "every template"  # as in production: every recording of the library
+
+
+def _test_rows(clf, novelty, library, alignment, preprocessed, tests, protocol: str) -> list[dict]:
+    length = int(library["length"].iloc[0])
     rows = []
     for split, group, test in tests:
-        ids = [i for i in test["recording_id"] if i in preprocessed and len(preprocessed[i])]
+        ids = [i for i in test["recording_id"] if i in preprocessed and len(preprocessed[i]) and i not in set(library["template_id"])]
         if not ids:
             continue
         kept = clf.kept_features(_series(preprocessed, ids, length, alignment))
@@ -103,12 +100,32 @@ def classification(catalogue, preprocessed, recognition=RecognitionConfig(), aug
         scores = novelty.score(kept)
         truth = test.set_index("recording_id").loc[ids]
         for i, p, n in zip(ids, predicted, scores):
-            rows.append({"recording_id": i, "split": split, "group": group, "demonstrator": truth.loc[i, "demonstrator"],
-                         "skill": truth.loc[i, "label"], "predicted": str(p), "correct": truth.loc[i, "label"] == p,
-                         "novelty_score": float(n), "flagged_new": bool(n > novelty.threshold_)})
-    model = {"classifier": clf, "novelty": novelty, "length": length, "kept_features": clf.n_kept_,
+            rows.append({"recording_id": i, "protocol": protocol, "split": split, "group": group,
+                         "demonstrator": truth.loc[i, "demonstrator"], "skill": truth.loc[i, "label"], "predicted": str(p),
+                         "correct": truth.loc[i, "label"] == p, "novelty_score": float(n), "flagged_new": bool(n > novelty.threshold_)})
+    return rows
+
+
+def classification(catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(),
+                   library_config=LibraryConfig()) -> tuple[pd.DataFrame, dict]:
+    """One row per test demonstration and protocol: truth, prediction, novelty; and the
+    fitted model of the thesis' protocol. Two protocols: the thesis' (a library of the
+    expert's first recordings) and the library's (every recording of the dev library, as
+    the production model is trained; its own recordings are not tested)."""
+    templates, tests = protocol(catalogue)
+    columns = ["recording_id", "protocol", "split", "group", "demonstrator", "skill", "predicted", "correct", "novelty_score", "flagged_new"]
+    if templates["label"].nunique() < 2:
+        return pd.DataFrame(columns=columns), None
+    library, clf, novelty = fit_evaluation_models(templates, preprocessed, library_config, augment, recognition)
+    rows = _test_rows(clf, novelty, library, library_config.alignment, preprocessed, tests, THESIS_PROTOCOL)
+    singles = catalogue[(catalogue["kind"] == "skill") & (catalogue["label"] != "")]
+    every = singles[(singles["role"] == "library") & (_split_of(singles) == "dev")]
+    if len(every) > len(templates):
+        whole = fit_evaluation_models(every, preprocessed, library_config, augment, recognition)
+        rows += _test_rows(whole[1], whole[2], whole[0], library_config.alignment, preprocessed, tests, LIBRARY_PROTOCOL)
+    model = {"classifier": clf, "novelty": novelty, "length": int(library["length"].iloc[0]), "kept_features": clf.n_kept_,
              "features": int(clf.sfd_.n_active[0]), "fit_s": clf.timings_["fit_s"]}
-    return pd.DataFrame(rows), model
+    return pd.DataFrame(rows, columns=columns), model
 
 
 def rocket_variants(catalogue, preprocessed, kinds=KINDS, recognition=RecognitionConfig(), augment=AugmentConfig(),
@@ -130,7 +147,7 @@ def rocket_variants(catalogue, preprocessed, kinds=KINDS, recognition=Recognitio
     rows = []
     for kind in kinds:
         kernels = MULTIROCKET_KERNELS if kind == "multirocket" else recognition.num_kernels
-        clf = fit_classifier(training, replace(recognition, transform=kind, num_kernels=kernels))
+        clf = fit_classifier(training, replace(recognition, transform=kind, num_kernels=kernels), library)
         for name, test in tests:  # one fit, scored on each split
             correct = clf.predict(series[name]) == test["label"].to_numpy()
             rows.append({"transform": kind, "split": name, "kernels": kernels,

@@ -43,8 +43,8 @@ def headline_figures(classification: pd.DataFrame, novelty: pd.DataFrame, segmen
     for r in centred.itertuples():  # F1 is no mean over items: its interval comes from the novelty report
         rows.append({"report": "novelty", "figure": f"novelty F1, {r.held_out} left out ({r.test_set})", "split": r.split,
                      "value": r.f1, "ci_low": r.f1_ci_low, "ci_high": r.f1_ci_high, "n": r.test_demonstrations, "tuned_on": TUNED_ON})
-    for (split, group), part in classification.groupby(["split", "group"]) if len(classification) else []:
-        rows.append(_row("classification", f"{group} single skills recognised (one template per skill)", split, part["correct"]))
+    for (protocol, split, group), part in classification.groupby(["protocol", "split", "group"]) if len(classification) else []:
+        rows.append(_row("classification", f"{group} single skills recognised ({protocol})", split, part["correct"]))
     default = segmentation_accuracy[segmentation_accuracy["parameter"].str.endswith(DEFAULT_METHOD)] if len(segmentation_accuracy) else segmentation_accuracy
     for split, part in default.groupby("split") if len(default) else []:
         tasks, singles = part[part["kind"] == "task"], part[part["kind"] == "skill"]

@@ -1,9 +1,11 @@
 """The skill library: labelled templates at one length, with the library's invariance.
 
 Which invariance a library uses is a property of the library, not a constant:
-``"centre"`` (the default) subtracts the mean, so where on the table a skill is drawn does
-not matter but its direction does (turning a key); ``"svd"`` is also rotation invariant
-(stirring); ``"none"`` keeps absolute positions. Every template is resampled, cubic, to the
+``"centre"`` (the default) subtracts the mean and divides by the RMS distance from it, so
+where on the table a skill is drawn and how big do not matter but its direction does
+(turning a key); ``"svd"`` is also rotation invariant (stirring); ``"none"`` keeps
+absolute positions. (A person draws the same skill bigger or smaller; the task program
+keeps the size as a parameter of the step.) Every template is resampled, cubic, to the
 library's length (never padded); by default the length of its longest template.
 """
 
@@ -39,12 +41,23 @@ class LibraryConfig:
             raise ValueError("series_length must be >= 0")
 
 
+# Part of every template's version: a change of what a library series is makes new models.
+SERIES_FORMAT = 2  # 2: "centre" and "svd" are size invariant too
+
+
+def unit_size(series: np.ndarray) -> np.ndarray:
+    """A centred series divided by its RMS distance from the centre (one factor for every
+    channel, so the shape's proportions stay)."""
+    radius = float(np.sqrt(np.mean(np.sum(series ** 2, axis=1))))
+    return series / radius if radius > 0 else series
+
+
 def to_library_series(table: pd.DataFrame, length: int, alignment: str) -> np.ndarray:
     """A preprocessed demonstration (columns x, y, z) as a library series (length, 3)."""
     series = resample(table[list(CHANNELS)].to_numpy(dtype=float), length)
     if alignment == "svd":
-        return align_svd(series)
-    return series - series.mean(axis=0) if alignment == "centre" else series
+        return unit_size(align_svd(series))
+    return unit_size(series - series.mean(axis=0)) if alignment == "centre" else series
 
 
 def template_piece(table: pd.DataFrame, template: dict) -> pd.DataFrame:
@@ -91,7 +104,7 @@ def build_library(templates: list[dict], preprocessed: dict[str, pd.DataFrame], 
         template_id = t.get("template_id", t["recording_id"])
         table = pieces[template_id]
         series = to_library_series(table, length, config.alignment)
-        version = hashlib.sha256(json.dumps([t["sha256"], asdict(config), length]).encode()).hexdigest()[:12]
+        version = hashlib.sha256(json.dumps([t["sha256"], asdict(config), length, SERIES_FORMAT]).encode()).hexdigest()[:12]
         rows.append(
             {
                 "template_id": template_id,

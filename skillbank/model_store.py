@@ -85,6 +85,22 @@ def current_version(folder: Path, name: str) -> str:
     return version
 
 
+def read_manifest(folder: Path, name: str, version: str | None = None) -> dict:
+    """The manifest of a stored model (the current one by default), to say what the model
+    is; its arrays are neither read nor checked (``load_model`` does that before any use)."""
+    version = _checked(version or current_version(folder, name))
+    path = Path(folder) / name / f"{version}.json"
+    try:
+        manifest = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ModelError(f"{name} model {version}: {path} is missing") from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ModelError(f"{path}: damaged manifest ({type(exc).__name__})") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise ModelError(f"{path}: not a {FORMAT} manifest")
+    return manifest
+
+
 def load_model(folder: Path, name: str, version: str | None = None) -> tuple[dict[str, np.ndarray], dict]:
     """(arrays, manifest) of a stored model (the current one by default)."""
     version = _checked(version or current_version(folder, name))

@@ -6,10 +6,14 @@ further a demonstration is from every cloud. A demonstration is new when its sco
 above the threshold. The threshold is calibrated from the library itself, not typed in:
 each template in turn is left out of the LOF (its augmentations with it), its series are
 scored against the rest, and the threshold is the (1 - ``false_alarm_rate``) quantile of
-those scores, so a new demonstration of a known skill is flagged at about that rate. A
-skill with one template has no other of its own to be scored against: its augmentations
-are split in two halves instead, each scored against the other (optimistic: halves of one
-template are closer than two templates). Each skill in turn is then left out whole, and
+those scores, so a new demonstration of a known skill is flagged at about that rate. The
+series scored are ``unseen`` ones when given: the templates replayed with more variability
+than the training set has (augment.validation_table), because a new person's
+demonstration differs from the library more than another augmentation of it does (with
+the training augmentations, an expert's second recording sets a threshold that flags
+every non-expert). A skill with one template has no other of its own to be scored
+against: its augmentations are split in two halves instead, each scored against the other
+(optimistic: halves of one template are closer than two templates). Each skill in turn is then left out whole, and
 the fraction of its series flagged is kept (``calibration_``) as the figure the threshold
 was chosen with. A number given as ``threshold`` is used as it is (a stored model).
 ``n_neighbors`` defaults to half the series of the smallest template (its augmentations),
@@ -64,9 +68,10 @@ class NoveltyDetector(BaseEstimator):
         features = np.asarray(features, dtype=np.float64)
         return features if self.columns is None else features[:, np.asarray(self.columns, dtype=bool)]
 
-    def fit(self, features, y, groups=None):
+    def fit(self, features, y, groups=None, unseen=None):
         """``groups``: the template of each row (the calibration leaves templates out); needed
-        only when the threshold is calibrated (``threshold`` None)."""
+        only when the threshold is calibrated (``threshold`` None). ``unseen``: (features,
+        groups) of series to score as new demonstrations of the templates they name."""
         self.training_features_ = np.asarray(features, dtype=np.float64)
         seen, y = self._seen(features), np.asarray(y)
         groups = np.asarray(groups if groups is not None else y)
@@ -77,20 +82,28 @@ class NoveltyDetector(BaseEstimator):
         if self.threshold is not None:
             self.threshold_, self.calibration_ = float(self.threshold), {}
         else:
-            self.threshold_, self.calibration_ = self._calibrate(seen, y, groups)
+            if unseen is not None:
+                unseen = (self._seen(unseen[0]), np.asarray(unseen[1]))
+            self.threshold_, self.calibration_ = self._calibrate(seen, y, groups, unseen)
         return self
 
-    def _calibrate(self, seen: np.ndarray, y: np.ndarray, groups: np.ndarray) -> tuple[float, dict]:
-        known = np.concatenate([-_lof(seen[~out], self.n_neighbors_).score_samples(seen[out]) for out in _held_out_units(y, groups)])
+    def _calibrate(self, seen: np.ndarray, y: np.ndarray, groups: np.ndarray, unseen=None) -> tuple[float, dict]:
+        def scored(out):  # the series of a left-out unit to score: its unseen ones if any
+            if unseen is None or len(np.unique(groups[out])) != 1 or not np.any(unseen[1] == groups[out][0]):
+                return seen[out]
+            return unseen[0][unseen[1] == groups[out][0]]
+
+        known = np.concatenate([-_lof(seen[~out], self.n_neighbors_).score_samples(scored(out)) for out in _held_out_units(y, groups)])
         threshold = float(np.quantile(known, 1.0 - self.false_alarm_rate))
         detected = {}
         for skill in np.unique(y):
             out = y == skill
             if (~out).sum() > 1:
-                scores = -_lof(seen[~out], self.n_neighbors_).score_samples(seen[out])
+                series = seen[out] if unseen is None else unseen[0][np.isin(unseen[1], np.unique(groups[out]))]
+                scores = -_lof(seen[~out], self.n_neighbors_).score_samples(series)
                 detected[str(skill)] = float((scores > threshold).mean())
         return threshold, {"false_alarm_rate": float(self.false_alarm_rate), "threshold": threshold,
-                           "known_scores": len(known), "known_score_median": float(np.median(known)),
+                           "known_scores": len(known), "known_scored": "training augmentations" if unseen is None else "stronger augmentations", "known_score_median": float(np.median(known)),
                            "left_out_skill_flagged": detected}
 
     def score(self, features) -> np.ndarray:

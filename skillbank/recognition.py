@@ -16,9 +16,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from skillbank.augment import validation_table
 from skillbank.calibration import SegmentCalibration
-from skillbank.library import series_of, to_library_series
-from skillbank.model_store import load_model, make_current, save_model
+from skillbank.library import SERIES_FORMAT, series_of, to_library_series
+from skillbank.model_store import ModelError, load_model, make_current, save_model
 from skillbank.novelty import NoveltyDetector
 from skillbank.preprocess import PreprocessConfig, preprocess
 from skillbank.rocket.detach import DetachRocketClassifier
@@ -50,18 +51,30 @@ def panel(training: pd.DataFrame) -> np.ndarray:
     return series_of(training).transpose(0, 2, 1)
 
 
-def model_version(training: pd.DataFrame, config: RecognitionConfig) -> str:
+def model_version(training: pd.DataFrame, config: RecognitionConfig, preprocess: PreprocessConfig) -> str:
     """What a model depends on: the training set (its templates, which carry the library's
-    settings in their version, and every augmentation's parameters) and the parameters."""
+    settings and series format in their version, and every augmentation's parameters), the
+    parameters, and the preprocessing its templates were made with (a model of 50 Hz series
+    is not the model of 100 Hz ones, even at one library length)."""
     described = [c for c in training.columns if c not in ("x", "y", "z")]
     signature = training[described].to_json(orient="values")
-    return hashlib.sha256(f"{signature}{json.dumps(asdict(config), sort_keys=True)}".encode()).hexdigest()[:16]
+    settings = json.dumps([asdict(config), asdict(preprocess)], sort_keys=True)
+    return hashlib.sha256(f"{signature}{settings}".encode()).hexdigest()[:16]
 
 
-def fit_classifier(training: pd.DataFrame, config: RecognitionConfig) -> DetachRocketClassifier:
+def fit_classifier(training: pd.DataFrame, config: RecognitionConfig, library: pd.DataFrame | None = None) -> DetachRocketClassifier:
+    """With the ``library`` the training set was augmented from, feature detachment is
+    validated on its held-out templates replayed with more variability than the training
+    set has (augment.validation_table); without, on their training augmentations."""
     clf = DetachRocketClassifier(config.transform, config.num_kernels, config.drop_fraction, config.trade_off,
                                  random_state=config.random_state, n_jobs=config.n_jobs, min_kept_fraction=config.min_kept_fraction)
-    return clf.fit(panel(training), training["skill"].to_numpy(), groups=training["template_id"].to_numpy())
+
+    def validation(template_ids):
+        stressed = validation_table(library, training, template_ids)
+        return panel(stressed), stressed["skill"].to_numpy()
+
+    return clf.fit(panel(training), training["skill"].to_numpy(), groups=training["template_id"].to_numpy(),
+                   validation=None if library is None else validation)
 
 
 def novelty_columns(clf: DetachRocketClassifier, config: RecognitionConfig) -> np.ndarray:
@@ -73,14 +86,26 @@ def novelty_columns(clf: DetachRocketClassifier, config: RecognitionConfig) -> n
     return clf.sfd_.mask(step)[clf.feature_mask_]
 
 
-def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: RecognitionConfig) -> NoveltyDetector:
+def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: RecognitionConfig,
+                library: pd.DataFrame | None = None) -> NoveltyDetector:
+    """With the ``library``, the threshold is calibrated on its templates replayed with more
+    variability than the training set has (as the classifier's SFD is validated)."""
     detector = NoveltyDetector(config.n_neighbors or None, None, novelty_columns(clf, config), config.novelty_false_alarm_rate)
-    return detector.fit(clf.kept_features(panel(training)), training["skill"].to_numpy(), training["template_id"].to_numpy())
+    unseen = None
+    if library is not None:
+        stressed = validation_table(library, training, library["template_id"])
+        unseen = (clf.kept_features(panel(stressed)), stressed["template_id"].to_numpy())
+    return detector.fit(clf.kept_features(panel(training)), training["skill"].to_numpy(), training["template_id"].to_numpy(), unseen)
 
 
-def save_classifier(models: Path, version: str, clf: DetachRocketClassifier, config: RecognitionConfig, library: dict) -> Path:
-    """Stored, not yet current: it becomes current with its novelty detector (``save_novelty``)."""
-    return save_model(models, CLASSIFIER, version, clf.to_arrays(), {**asdict(config), **library}, current=False)
+def save_classifier(models: Path, version: str, clf: DetachRocketClassifier, config: RecognitionConfig, library: dict,
+                    preprocess: PreprocessConfig) -> Path:
+    """Stored, not yet current: it becomes current with its novelty detector (``save_novelty``).
+    With it, how its inputs are made, so that what it classifies is made the same way:
+    ``library`` (the series ``length`` and ``alignment``), the library series format, and
+    the ``preprocess`` settings its templates were preprocessed with."""
+    params = {**asdict(config), **library, "series_format": SERIES_FORMAT, "preprocess": asdict(preprocess)}
+    return save_model(models, CLASSIFIER, version, clf.to_arrays(), params, current=False)
 
 
 def load_classifier(models: Path, version: str | None = None) -> tuple[DetachRocketClassifier, dict]:
@@ -222,4 +247,9 @@ def load_recognizer(models: Path, version: str | None = None) -> Recognizer:
     novelty.fit(novelty_arrays["training_features"], np.zeros(len(novelty_arrays["training_features"])))
     calibrated = novelty_manifest["params"].get("segmentation") or {}
     segmentation = SegmentCalibration(**calibrated).config() if calibrated else None
-    return Recognizer(clf, novelty, int(params["length"]), params["alignment"], PreprocessConfig(), manifest["version"], segmentation)
+    # how the model's inputs were made; a manifest from before they were recorded: the defaults
+    if params.get("series_format", SERIES_FORMAT) != SERIES_FORMAT:
+        raise ModelError(f"{CLASSIFIER} model {manifest['version']} was fitted on library series of format {params['series_format']}, "
+                         f"this skillbank makes format {SERIES_FORMAT}: re-train it (`skillbank run`)")
+    preprocessing = PreprocessConfig(**params.get("preprocess", {}))
+    return Recognizer(clf, novelty, int(params["length"]), params["alignment"], preprocessing, manifest["version"], segmentation)

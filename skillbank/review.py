@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import getpass
 import os
+import statistics
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -24,6 +25,9 @@ from skillbank.annotations import (
 )
 from skillbank.home import Home
 from skillbank.io import read_table
+from skillbank.model_store import ModelError, read_manifest
+
+DETECTOR = "novelty_detector"  # skillbank.recognition.DETECTOR (not imported here: it loads the classifier's code)
 
 
 def default_reviewer() -> str:
@@ -101,8 +105,8 @@ class Review:
         return {"recording_id": recording_id, "proposal_id": proposal["proposal_id"], "status": self.status(recording_id),
                 "start_s": float(proposal["start_s"]), "end_s": float(proposal["end_s"]),
                 "change_points_s": [float(c) for c in proposal["change_points_s"]], "segments": segments,
-                "model_version": proposal["model_version"], "figure": str(figure) if figure.exists() else "",
-                "library": sorted(library_skills(self.lake))}
+                "model_version": proposal["model_version"], "model": model_calibration(self.home.models, proposal["model_version"]),
+                "figure": str(figure) if figure.exists() else "", "library": sorted(library_skills(self.lake))}
 
     def draft(self, recording_id: str, reviewer: str, shown: str | None = None) -> Decision:
         """What a new decision starts from: the newest one in the inbox or kept that answers
@@ -157,6 +161,50 @@ class Review:
         segments = list(draft.segments)
         segments[segment] = choice
         return self.submit(draft.model_copy(update={"segments": segments}))
+
+
+def model_calibration(models: Path, version: str) -> dict:
+    """What the model ``version`` took from its library, as its novelty detector's manifest
+    holds it: the novelty threshold, the LOF neighbours, the figures the threshold was
+    calibrated on, and the calibrated segmentation (skillbank.calibration). ``stored`` is
+    False when that manifest cannot be read (the model was removed, or never finished)."""
+    try:
+        params = read_manifest(models, DETECTOR, version).get("params") if version else None
+    except (ModelError, OSError):
+        params = None
+    if not isinstance(params, dict) or not _number(params.get("threshold")):
+        return {"version": version, "stored": False}
+    calibration, segmentation = params.get("calibration"), params.get("segmentation")
+    return {"version": version, "stored": True, "threshold": params["threshold"], "n_neighbors": params.get("n_neighbors"),
+            "calibration": calibration if isinstance(calibration, dict) else {},
+            "segmentation": segmentation if isinstance(segmentation, dict) else {}}
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def calibration_line(model: dict) -> str:
+    """``model_calibration`` in a line for an operator: when a segment is flagged new, and
+    how long the segmenter lets a segment be."""
+    if not model.get("stored"):
+        return "its novelty threshold and segmentation are not stored"
+    calibration, segmentation = model["calibration"], model["segmentation"]
+    novelty = f"novelty threshold {model['threshold']:.2f}"
+    if _number(calibration.get("false_alarm_rate")):
+        novelty += f" (flags {100 * calibration['false_alarm_rate']:.0f} % of unseen demonstrations of known skills in calibration"
+        flagged = calibration.get("left_out_skill_flagged")
+        caught = [v for v in flagged.values() if _number(v)] if isinstance(flagged, dict) else []
+        if caught:  # each skill left out of the library in turn: the fraction of it flagged
+            novelty += f", and {100 * statistics.median(caught):.0f} % of a skill left out of the library, median of {len(caught)} skills"
+        novelty += ")"
+    else:
+        novelty += " (set by hand, not calibrated)"
+    if _number(segmentation.get("min_size_s")) and _number(segmentation.get("max_size_s")):
+        segments = f"segments at least {segmentation['min_size_s']:.2f} s, at most {segmentation['max_size_s']:.2f} s long"
+    else:
+        segments = "segments: the default settings (not calibrated)"
+    return f"{novelty}; {segments}"
 
 
 def _now() -> datetime:

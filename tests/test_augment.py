@@ -1,4 +1,4 @@
-"""Augmentation: deterministic, regenerable from its row, drift scaled to the channel."""
+"""Augmentation: deterministic, regenerable from its row, drift scaled to the series."""
 
 import numpy as np
 
@@ -21,13 +21,16 @@ def test_every_sample_regenerates_from_its_parameters():
     assert not np.array_equal(samples[0][1], other[0][1])
 
 
-def test_drift_follows_the_channels_spread_so_units_do_not_matter():
+def test_drift_follows_the_series_spread_so_units_do_not_matter():
     params = sample_parameters(AugmentConfig(), "tpl", 0)
     a = augment(_template(), params)
     b = augment(1000 * _template(), params)  # millimetres
     np.testing.assert_allclose(b, 1000 * a, rtol=1e-9, atol=1e-9)
-    change = np.abs(a - _template()).max(axis=0)
-    assert change[2] < 0.01 * change[0]  # the flat channel hardly drifts
+    # the channel the template hardly moves in drifts as much as the others (a hand wobbles
+    # across a line too): of the order of drift_scale x the series' spread, not of its own
+    flat = a[:, 2] - _template()[:, 2]
+    spread = np.sqrt(np.mean(_template().var(axis=0)))
+    assert 0.02 * spread < np.abs(flat).max() < 1.0 * spread
 
 
 def test_time_warp_is_monotonic_with_the_asked_speed_ratio():

@@ -34,7 +34,7 @@ def models(small_session, tmp_path_factory):
     """A small model of the small session's library, fitted here: the pipeline takes minutes."""
     from skillbank.augment import AugmentConfig, training_table
     from skillbank.library import LibraryConfig, build_library
-    from skillbank.preprocess import preprocess
+    from skillbank.preprocess import PreprocessConfig, preprocess
     from skillbank.recognition import (
         RecognitionConfig, fit_classifier, fit_novelty, model_version, save_classifier, save_novelty,
     )
@@ -52,9 +52,9 @@ def models(small_session, tmp_path_factory):
     training = training_table(library, AugmentConfig(per_template=10))
     config = RecognitionConfig(num_kernels=500)
     clf = fit_classifier(training, config)
-    version = model_version(training, config)
+    version = model_version(training, config, PreprocessConfig())
     folder = tmp_path_factory.mktemp("models")
-    save_classifier(folder, version, clf, config, {"length": int(library["length"].iloc[0]), "alignment": "centre"})
+    save_classifier(folder, version, clf, config, {"length": int(library["length"].iloc[0]), "alignment": "centre"}, PreprocessConfig())
     save_novelty(folder, version, fit_novelty(clf, training, config))
     return folder
 

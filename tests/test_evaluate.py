@@ -43,8 +43,11 @@ def test_split_and_classification_on_a_small_catalogue():
             path = resample(np.vstack([nominal_path(skill)[:1], nominal_path(skill)]), 300) + rng.normal(0, 0.002, (300, 3))
             tables[rid] = pd.DataFrame({"t": np.arange(300) / 100, "x": path[:, 0], "y": path[:, 1], "z": path[:, 2]})
     report, model = classification(catalogue, tables, RecognitionConfig(num_kernels=840), AugmentConfig(per_template=20))
-    assert set(zip(report["split"], report["group"])) == set(sets) and len(report) == 6
-    assert report[report["group"] == "expert held-out"]["correct"].all()
+    thesis, library = report[report["protocol"] == "one template per skill"], report[report["protocol"] == "every template"]
+    assert set(zip(thesis["split"], thesis["group"])) == set(sets) and len(thesis) == 6
+    assert thesis[thesis["group"] == "expert held-out"]["correct"].all()
+    # the whole dev library as in production: its own recordings are never tested
+    assert sorted(library["recording_id"]) == ["h-expert_2-line_py-01", "h-operator_4-z_mirrored-01", "x-novice-circle_ccw-01"]
 
 
 def test_bootstrap_interval_holds_the_figure_and_narrows_with_more_data():

@@ -250,3 +250,22 @@ def test_sfd_never_keeps_fewer_features_than_its_floor():
     eligible = np.flatnonzero(floored.n_active >= 100)
     assert floored.selected == eligible[np.argmax((floored.accuracy + 0.1 * q)[eligible])]  # the best step above the floor
     assert floored.step_for(0.1, 100) == floored.selected and floored.step_for(0.1) == free.selected
+
+
+def test_detachment_is_validated_on_the_series_the_caller_gives(dataset):
+    """With ``validation``, SFD's curve is measured on the caller's series for the held-out
+    templates (one per skill), not on their training augmentations."""
+    X, y, groups, _, _ = dataset
+    asked = []
+
+    def validation(held):
+        asked.append(sorted(held))
+        mine = np.isin(groups, held)
+        flipped = X[mine][:, :, ::-1]  # played backwards: most are read as another skill
+        return flipped, y[mine]
+
+    clf = DetachRocketClassifier(num_kernels=840, random_state=1).fit(X, y, groups=groups, validation=validation)
+    plain = DetachRocketClassifier(num_kernels=840, random_state=1).fit(X, y, groups=groups)
+    assert len(asked) == 1 and len(asked[0]) == len(SKILLS)
+    assert {g.rsplit("-", 1)[0] for g in asked[0]} == set(SKILLS)  # one template of each skill
+    assert clf.sfd_.accuracy[0] < plain.sfd_.accuracy[0]  # the curve is the caller's series'

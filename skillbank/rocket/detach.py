@@ -59,7 +59,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         self.n_jobs = n_jobs
         self.min_kept_fraction = min_kept_fraction
 
-    def fit(self, X, y, groups=None):
+    def fit(self, X, y, groups=None, validation=None):
         """``groups``: the template each series was augmented from. With groups, SFD is
         validated on whole held-out templates (one per skill that has two or more), which
         measures what matters, recognising a new demonstration, instead of recognising
@@ -69,8 +69,12 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         any trade_off > 0 detaches to the edge of that cliff, where new demonstrations are
         already misread (measured: S read as mirrored Z at 20 features, none at 24 or more).
         SFD then keeps the first step of best accuracy (trade_off 0, ``trade_off_``).
-        Held-out templates saturate too (a few templates, each validated through its
-        augmentations): ``min_kept_fraction`` is a floor under the features kept."""
+        Held-out templates saturate too when validated through augmentations like the
+        training set's: an expert's second recording is recognised with almost no
+        features, a non-expert's is not. ``validation(held_out_templates) -> (X_val,
+        y_val)`` gives the series to validate on instead, e.g. the held-out templates
+        replayed with more variability than the training set has (recognition.py);
+        ``min_kept_fraction`` is a floor under the features kept."""
         X = np.asarray(X, dtype=np.float64)
         y = np.asarray(y)
         self.classes_, codes = np.unique(y, return_inverse=True)
@@ -84,7 +88,11 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         t0 = time.perf_counter()
         train, val, self.held_out_templates_ = self._validation_split(codes, groups)
         self.trade_off_ = self.trade_off if self.held_out_templates_ or groups is None else 0.0
-        Ft, Fv = _standardise(F[train], F[val])
+        Fval, codes_val = F[val], codes[val]
+        if validation is not None and self.held_out_templates_:
+            X_val, y_val = validation(np.unique(np.asarray(groups)[val]))
+            Fval, codes_val = self._features(np.asarray(X_val, dtype=np.float64)), np.searchsorted(self.classes_, np.asarray(y_val))
+        Ft, Fv = _standardise(F[train], Fval)
         gram = covariance = None
         if self.implementation == "fast":
             targets = ridge_targets(codes[train], len(self.classes_))
@@ -99,7 +107,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         self.timings_["alpha_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        self.sfd_ = sfd(Ft, codes[train], Fv, codes[val], self.full_alpha_, self.drop_fraction, self.trade_off_,
+        self.sfd_ = sfd(Ft, codes[train], Fv, codes_val, self.full_alpha_, self.drop_fraction, self.trade_off_,
                         self.implementation, gram, min_active=int(np.ceil(self.min_kept_fraction * F.shape[1])),
                         covariance=covariance)
         self.feature_mask_ = self.sfd_.mask()
