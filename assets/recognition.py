@@ -33,6 +33,7 @@ class RecognitionParams(dg.Config):
     novelty_min_kept_fraction: float = Field(_D.novelty_min_kept_fraction, description="LOF sees at least this fraction")
     random_state: int = Field(_D.random_state)
     n_jobs: int = Field(_D.n_jobs, description="numba threads of the transform")
+    novelty_method: str = Field(_D.novelty_method, description='"dtw": distance to the nearest template (default); "lof": the thesis\' LOF on the features')
     novelty_false_alarm_rate: float = Field(_D.novelty_false_alarm_rate, description="the novelty threshold, calibrated from the library, "
                                             "flags this fraction of unseen demonstrations of known skills")
     n_neighbors: int = Field(_D.n_neighbors, description="LOF neighbours; 0: the samples of the smallest skill")
@@ -118,14 +119,16 @@ def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParam
     recognizer = Recognizer(clf, novelty, int(params["length"]), params["alignment"], preprocessing, manifest["version"])
     segmentation = segmentation_calibration(skill_library, recognizer).to_dict()
     save_novelty(models, manifest["version"], novelty, segmentation)
-    scores = novelty.score(clf.kept_features(panel(training_set)))
+    training_panel = panel(training_set)
+    scores = novelty.score_demonstrations(training_panel, clf.kept_features(training_panel))
     calibrated = {"stored": True, "threshold": novelty.threshold_, "calibration": novelty.calibration_, "segmentation": segmentation}
     return dg.MaterializeResult(
         data_version=dg.DataVersion(manifest["version"]),
         metadata={
             "version": manifest["version"],
             "calibrated": calibration_line(calibrated),  # as `skillbank review` and the review page say it
-            "n_neighbors": novelty.n_neighbors_,
+            "method": novelty.method,
+            "n_neighbors": getattr(novelty, "n_neighbors_", 0),  # LOF's; 0 for the template distance
             "threshold": novelty.threshold_,
             "calibration": dg.MetadataValue.json(novelty.calibration_),
             "segmentation": dg.MetadataValue.json(segmentation),

@@ -61,7 +61,8 @@ def classification_reports(context: dg.AssetExecutionContext, home: SkillbankHom
 @dg.asset(**report, ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
 def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, preprocessed) -> pd.DataFrame:
     """Leave one category of skills out of the library; precision, recall and F1 of flagging
-    its demonstrations as new, with and without SVD alignment, beside the thesis' F1."""
+    its demonstrations as new: the distance to the nearest template (the default) with and
+    without SVD alignment, and the thesis' LOF, beside the thesis' F1."""
     table = novelty_leave_one_out(raw_recordings, all_partitions(context, "preprocessed", preprocessed))
     context.add_output_metadata({"dagster/row_count": len(table),
                                  "f1": dg.MetadataValue.md(table.to_markdown(index=False)) if len(table) else ""})

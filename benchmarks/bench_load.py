@@ -298,14 +298,14 @@ def fit_one(n_skills: int, per_template: int = 100) -> dict:
         t0 = time.perf_counter()
         clf = fit_classifier(training, config)
         fit_s = time.perf_counter() - t0
-        novelty = fit_novelty(clf, training, config)
+        novelty = fit_novelty(clf, training, config, library)
         novelty_s = time.perf_counter() - t0 - fit_s
     return {
         "skills": n_skills, "templates": len(library), "series": len(training), "length": LENGTH, "data_s": made_s,
         "fit_s": fit_s + novelty_s, "classifier_s": fit_s, "novelty_s": novelty_s,
         **{k: v for k, v in clf.timings_.items() if k != "fit_s"},
-        "features": int(clf.sfd_.n_active[0]), "kept_features": clf.n_kept_, "novelty_features": int(novelty.columns.sum()),
-        "validation_accuracy": float(clf.sfd_.accuracy[clf.sfd_.selected]), "n_neighbors": novelty.n_neighbors_,
+        "features": int(clf.sfd_.n_active[0]), "kept_features": clf.n_kept_, "novelty_method": novelty.method,
+        "validation_accuracy": float(clf.sfd_.accuracy[clf.sfd_.selected]), "novelty_threshold": novelty.threshold_,
         "full_alpha": clf.full_alpha_, "alpha": clf.alpha_,
         "rss_before_fit_bytes": rss.start, "rss_peak_fit_bytes": rss.peak, "max_rss_bytes": max_rss_bytes(),
     }

@@ -88,7 +88,7 @@ def main() -> None:
         config = RecognitionConfig()
         save_classifier(Path(tmp), "bench", fast, config, {"length": int(library["length"].iloc[0]), "alignment": str(library["alignment"].iloc[0])},
                         templates_preprocessing(home))
-        save_novelty(Path(tmp), "bench", fit_novelty(fast, training, config))
+        save_novelty(Path(tmp), "bench", fit_novelty(fast, training, config, library))
         t0 = time.perf_counter()
         recognizer = load_recognizer(Path(tmp))
         load_s = time.perf_counter() - t0

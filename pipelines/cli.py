@@ -290,6 +290,25 @@ def _ui_conflict(args) -> str | None:
     return None
 
 
+def cmd_figures(args) -> int:
+    """The headline figures of the last run's reports, dev and held-out with their 95 %
+    intervals, and every segmentation method side by side: the Markdown tables the README
+    quotes."""
+    from skillbank.headline import headline_markdown, segmentation_methods_markdown
+    from skillbank.io import read_table
+
+    reports = Home.from_env().reports
+    path = reports / "headline.parquet"
+    if not path.exists():
+        raise SkillbankError(f"{path}: no headline report yet (run `skillbank run` first)")
+    print(headline_markdown(read_table(path)))
+    accuracy, segments = reports / "segmentation_accuracy.parquet", reports / "segment_classification.parquet"
+    if accuracy.exists() and segments.exists():
+        print()
+        print(segmentation_methods_markdown(read_table(accuracy), read_table(segments)))
+    return 0
+
+
 def cmd_ui(args) -> int:
     """`dagster dev` on this home's instance, and the review page beside it."""
     import subprocess
@@ -388,6 +407,9 @@ def build_parser() -> argparse.ArgumentParser:
         a.add_argument("--reviewer", help="who decides (default: $SKILLBANK_REVIEWER or the login name)")
         a.add_argument("--proposal", help="the proposal id `review show` printed: refused if it has been recomputed since")
     p.set_defaults(func=cmd_review)
+
+    p = sub.add_parser("figures", help="the headline figures of the reports (dev and held-out, 95 %% intervals) as Markdown")
+    p.set_defaults(func=cmd_figures)
 
     p = sub.add_parser("ui", help="the Dagster UI (dagster dev) on this home's instance")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")

@@ -95,9 +95,10 @@ def _test_rows(clf, novelty, library, alignment, preprocessed, tests, protocol: 
         ids = [i for i in test["recording_id"] if i in preprocessed and len(preprocessed[i]) and i not in set(library["template_id"])]
         if not ids:
             continue
-        kept = clf.kept_features(_series(preprocessed, ids, length, alignment))
+        series = _series(preprocessed, ids, length, alignment)
+        kept = clf.kept_features(series)
         predicted = clf.classes_[clf.decision_from_kept(kept).argmax(axis=1)]
-        scores = novelty.score(kept)
+        scores = novelty.score_demonstrations(series, kept)
         truth = test.set_index("recording_id").loc[ids]
         for i, p, n in zip(ids, predicted, scores):
             rows.append({"recording_id": i, "protocol": protocol, "split": split, "group": group,
@@ -186,24 +187,28 @@ def flag_scores(flagged: np.ndarray, truth: np.ndarray) -> tuple[float, float, f
     return precision, recall, 2 * precision * recall / (precision + recall) if precision + recall else 0.0
 
 
+NOVELTY_VARIANTS = (("dtw", "centre"), ("dtw", "svd"), ("lof", "centre"))  # (novelty_method, alignment): the default first
+
+
 def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(),
-                          alignments=("centre", "svd")) -> pd.DataFrame:
-    """Per category left out, alignment and test set (the expert's held-out recordings, as
-    in the thesis, and those with the non-expert demonstrations): precision, recall, F1 of
-    flagging the left-out category's demonstrations as new."""
+                          variants=NOVELTY_VARIANTS) -> pd.DataFrame:
+    """Per category left out, novelty method, alignment and test set (the expert's held-out
+    recordings, as in the thesis, and those with the non-expert demonstrations): precision,
+    recall, F1 of flagging the left-out category's demonstrations as new."""
     templates, tests = protocol(catalogue)
     usable = [k for k, v in preprocessed.items() if len(v)]
     test = pd.concat([t.assign(split=sp, group=g) for sp, g, t in tests]) if tests else pd.DataFrame(columns=["recording_id"])
     test = test[test["recording_id"].isin(usable)].reset_index(drop=True)
     rows = []
-    for alignment in alignments:
+    for method, alignment in variants:
         for category, skills in CATEGORIES.items():
             kept_templates = templates[~templates["label"].isin(skills)]
             if kept_templates["label"].nunique() < 2 or not templates["label"].isin(skills).any() or test.empty:
                 continue  # nothing to leave out, or too little left to classify
-            library, clf, novelty = fit_evaluation_models(kept_templates, preprocessed, LibraryConfig(alignment=alignment), augment, recognition)
+            library, clf, novelty = fit_evaluation_models(kept_templates, preprocessed, LibraryConfig(alignment=alignment), augment,
+                                                           replace(recognition, novelty_method=method))
             series = _series(preprocessed, list(test["recording_id"]), int(library["length"].iloc[0]), alignment)
-            all_scores = novelty.score(clf.kept_features(series))
+            all_scores = novelty.score_demonstrations(series, clf.kept_features(series))
             for split in ("dev", "heldout"):
                 in_split = (test["split"] == split).to_numpy()
                 expert_only = in_split & (test["group"] == "expert held-out").to_numpy()
@@ -214,7 +219,7 @@ def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig
                     flagged, truth = scores > novelty.threshold_, test["label"].isin(skills).to_numpy()[rows_in]
                     precision, recall, f1 = flag_scores(flagged, truth)
                     f1_low, f1_high = bootstrap_interval(np.arange(len(truth)), lambda i: flag_scores(flagged[i.astype(int)], truth[i.astype(int)])[2])
-                    rows.append({"alignment": alignment, "held_out": category, "held_out_skills": ", ".join(skills), "split": split,
+                    rows.append({"method": method, "alignment": alignment, "held_out": category, "held_out_skills": ", ".join(skills), "split": split,
                                  "test_set": test_set, "test_demonstrations": int(rows_in.sum()),
                                  "held_out_demonstrations": int(truth.sum()), "flagged": int(flagged.sum()),
                                  "precision": precision, "recall": recall, "f1": f1, "f1_ci_low": f1_low, "f1_ci_high": f1_high,
@@ -222,4 +227,4 @@ def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig
                                  "kept_features": clf.n_kept_,
                                  "median_score_held_out": float(np.median(scores[truth])) if truth.any() else float("nan"),
                                  "median_score_known": float(np.median(scores[~truth])) if (~truth).any() else float("nan")})
-    return pd.DataFrame(rows, columns=None if rows else ["alignment", "held_out", "split", "test_set", "precision", "recall", "f1", "thesis_f1"])
+    return pd.DataFrame(rows, columns=None if rows else ["method", "alignment", "held_out", "split", "test_set", "precision", "recall", "f1", "thesis_f1"])

@@ -25,6 +25,7 @@ HEADLINE_COLUMNS = {
     "tuned_on": "what its parameters were chosen on",
 }
 TUNED_ON = "dev (default plan)"
+SHORT_SKILL_S = 3.0  # the issue's "short skill": the thesis' lines took ~2.6-4.5 s
 DEFAULT_METHOD = "same skill merged (default)"  # the parameter text of skillbank's default segmentation
 
 
@@ -35,11 +36,30 @@ def _row(report: str, figure: str, split: str, values) -> dict:
             "ci_low": low, "ci_high": high, "n": len(values), "tuned_on": TUNED_ON}
 
 
+def short_skill_boundaries(accuracy: pd.DataFrame, segments: pd.DataFrame) -> pd.DataFrame:
+    """One row per true task boundary with a skill shorter than SHORT_SKILL_S on either side
+    (the skills' spans from the true-boundaries rows of ``segments``), and whether one of
+    ``accuracy``'s proposed change points lies within its tolerance (columns split,
+    recording_id, boundary_s, found)."""
+    truth = segments[segments["parameter"] == "true boundaries"] if len(segments) else segments
+    rows = []
+    for r in accuracy[accuracy["kind"] == "task"].itertuples() if len(accuracy) else []:
+        spans = truth[truth["recording_id"] == r.recording_id].sort_values("segment")
+        durations = (spans["end_s"] - spans["start_s"]).to_numpy()
+        proposed = np.atleast_1d(np.asarray(r.change_points_s, dtype=float))
+        for i, boundary in enumerate(np.asarray(r.true_change_points_s, dtype=float)):
+            if i + 1 < len(durations) and min(durations[i], durations[i + 1]) < SHORT_SKILL_S:
+                found = bool(len(proposed) and np.abs(proposed - boundary).min() <= r.tolerance_s)
+                rows.append({"split": r.split, "recording_id": r.recording_id, "boundary_s": float(boundary), "found": found})
+    return pd.DataFrame(rows, columns=["split", "recording_id", "boundary_s", "found"])
+
+
 def headline_figures(classification: pd.DataFrame, novelty: pd.DataFrame, segmentation_accuracy: pd.DataFrame,
                      segment_classification: pd.DataFrame) -> pd.DataFrame:
     """One row per figure and split (columns HEADLINE_COLUMNS)."""
     rows = []
-    centred = novelty[novelty["alignment"] == "centre"] if len(novelty) else novelty
+    default = (novelty["alignment"] == "centre") & (novelty["method"] == "dtw") if len(novelty) else None
+    centred = novelty[default] if len(novelty) else novelty
     for r in centred.itertuples():  # F1 is no mean over items: its interval comes from the novelty report
         rows.append({"report": "novelty", "figure": f"novelty F1, {r.held_out} left out ({r.test_set})", "split": r.split,
                      "value": r.f1, "ci_low": r.f1_ci_low, "ci_high": r.f1_ci_high, "n": r.test_demonstrations, "tuned_on": TUNED_ON})
@@ -52,8 +72,60 @@ def headline_figures(classification: pd.DataFrame, novelty: pd.DataFrame, segmen
             rows.append(_row("segmentation_accuracy", "task boundaries: F1 within 1 s (mean per demonstration)", split, tasks["f1"]))
         if len(singles):
             rows.append(_row("segmentation_accuracy", "single skills left uncut", split, singles["count_right"]))
+    for split, found in short_skill_boundaries(default, segment_classification).groupby("split") if len(default) else []:
+        rows.append(_row("segmentation_accuracy", f"task boundaries next to a skill shorter than {SHORT_SKILL_S:g} s found within 1 s",
+                         split, found["found"]))
     segments = segment_classification[segment_classification["parameter"].str.endswith(DEFAULT_METHOD)
                                       & (segment_classification["kind"] == "task")] if len(segment_classification) else segment_classification
     for split, part in segments.groupby("split") if len(segments) else []:
         rows.append(_row("segment_classification", "task segments recognised", split, part["correct"]))
     return pd.DataFrame(rows, columns=list(HEADLINE_COLUMNS))
+
+
+def _percent_or_f1(figure: str, value: float) -> str:
+    if not np.isfinite(value):
+        return "-"
+    return f"{value:.2f}" if "F1" in figure else f"{100 * value:.1f} %"
+
+
+def headline_markdown(table: pd.DataFrame) -> str:
+    """The headline table as Markdown, one row per figure, dev and held-out side by side
+    with their intervals: what the README quotes (``skillbank figures`` prints it)."""
+    lines = ["| report | figure | dev | held-out |", "|---|---|---|---|"]
+    for (report, figure), rows in table.groupby(["report", "figure"], sort=False):
+        cells = []
+        for split in ("dev", "heldout"):
+            r = rows[rows["split"] == split]
+            if not len(r):
+                cells.append("-")
+                continue
+            r = r.iloc[0]
+            cells.append(f"{_percent_or_f1(figure, r['value'])} [{_percent_or_f1(figure, r['ci_low'])}, "
+                         f"{_percent_or_f1(figure, r['ci_high'])}] (n={int(r['n'])})")
+        lines.append(f"| `{report}` | {figure} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
+
+
+def segmentation_methods_markdown(accuracy: pd.DataFrame, segments: pd.DataFrame) -> str:
+    """Every segmentation method of the reports side by side, per split: task count right,
+    boundary F1 within the tolerance, error of the boundaries found, single skills left
+    uncut, task segments recognised (means over demonstrations or segments)."""
+    lines = ["| method | split | task count right | boundary F1 | error of found boundaries | single skills uncut | task segments recognised |",
+             "|---|---|---|---|---|---|---|"]
+    keys = list(dict.fromkeys(zip(segments["method"], segments["parameter"]))) if len(segments) else []
+    keys += [k for k in dict.fromkeys(zip(accuracy["method"], accuracy["parameter"])) if k not in keys] if len(accuracy) else []
+    for method, parameter in keys:
+        for split in ("dev", "heldout"):
+            acc = accuracy[(accuracy["method"] == method) & (accuracy["parameter"] == parameter) & (accuracy["split"] == split)] if len(accuracy) else accuracy
+            seg = segments[(segments["method"] == method) & (segments["parameter"] == parameter) & (segments["split"] == split)
+                           & (segments["kind"] == "task")] if len(segments) else segments
+            if not len(acc) and not len(seg):
+                continue
+            tasks, singles = (acc[acc["kind"] == "task"], acc[acc["kind"] == "skill"]) if len(acc) else (acc, acc)
+            cells = [f"{100 * tasks['count_right'].mean():.0f} %" if len(tasks) else "",
+                     f"{tasks['f1'].mean():.2f}" if len(tasks) else "",
+                     f"{tasks['mean_abs_error_s'].mean():.2f} s" if len(tasks) and tasks["mean_abs_error_s"].notna().any() else "",
+                     f"{100 * singles['count_right'].mean():.0f} %" if len(singles) else "",
+                     f"{100 * seg['correct'].mean():.1f} %" if len(seg) else ""]
+            lines.append(f"| {method}: {parameter} | {split} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

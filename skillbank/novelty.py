@@ -58,6 +58,8 @@ def _held_out_units(y: np.ndarray, groups: np.ndarray) -> list[np.ndarray]:
 
 
 class NoveltyDetector(BaseEstimator):
+    method = "lof"
+
     def __init__(self, n_neighbors=None, threshold=None, columns=None, false_alarm_rate=0.05):
         self.n_neighbors = n_neighbors
         self.threshold = threshold
@@ -110,6 +112,10 @@ class NoveltyDetector(BaseEstimator):
         """Local outlier factor of each row (~1: like the library; larger: unlike it)."""
         check_is_fitted(self, "lof_")
         return -self.lof_.score_samples(self._seen(features))
+
+    def score_demonstrations(self, panel, kept_features) -> np.ndarray:
+        """The Recognizer's call (as TemplateDistance's): LOF needs only the features."""
+        return self.score(kept_features)
 
     def is_novel(self, features) -> np.ndarray:
         return self.score(features) > self.threshold_

@@ -26,6 +26,7 @@ from skillbank.rocket.detach import DetachRocketClassifier
 from skillbank.segment import (
     SegmentConfig, SegmentError, merge_same_skill, min_size_samples, refine_by_score, segment, segment_by_scores,
 )
+from skillbank.template_distance import TemplateDistance
 
 CLASSIFIER, DETECTOR = "skill_classifier", "novelty_detector"
 REFINE_STEP_S = 0.1  # candidate positions of a refined change point, s apart
@@ -42,7 +43,8 @@ class RecognitionConfig:
     novelty_min_kept_fraction: float = 0.005  # and LOF sees at least this fraction
     random_state: int = 0
     n_jobs: int = 2  # numba threads of the transform
-    novelty_false_alarm_rate: float = 0.05  # the novelty threshold flags this fraction of unseen demonstrations of known skills (novelty.py)
+    novelty_method: str = "dtw"  # "dtw": distance to the nearest template (template_distance.py); "lof": the thesis' LOF on the features (novelty.py)
+    novelty_false_alarm_rate: float = 0.05  # the novelty threshold's calibration quantile (template_distance.py, novelty.py)
     n_neighbors: int = 0  # LOF neighbours; 0: the samples of the smallest skill
 
 
@@ -87,9 +89,20 @@ def novelty_columns(clf: DetachRocketClassifier, config: RecognitionConfig) -> n
 
 
 def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: RecognitionConfig,
-                library: pd.DataFrame | None = None) -> NoveltyDetector:
-    """With the ``library``, the threshold is calibrated on its templates replayed with more
-    variability than the training set has (as the classifier's SFD is validated)."""
+                library: pd.DataFrame | None = None) -> NoveltyDetector | TemplateDistance:
+    """The novelty detector ``config.novelty_method`` names. "dtw" needs the ``library`` (its
+    templates are what a demonstration is compared with). For "lof", with the ``library``
+    the threshold is calibrated on its templates replayed with more variability than the
+    training set has (as the classifier's SFD is validated)."""
+    if config.novelty_method == "dtw":
+        if library is None:
+            raise ValueError("the dtw novelty detector compares with the library's templates: give the library")
+        # the training augmentations stand in for a second template of a skill that has one
+        return TemplateDistance(None, config.novelty_false_alarm_rate).fit(
+            series_of(library), library["skill"].to_numpy(), library["template_id"].to_numpy(),
+            (series_of(training), training["template_id"].to_numpy()))
+    if config.novelty_method != "lof":
+        raise ValueError(f"novelty_method must be 'dtw' or 'lof', not {config.novelty_method!r}")
     detector = NoveltyDetector(config.n_neighbors or None, None, novelty_columns(clf, config), config.novelty_false_alarm_rate)
     unseen = None
     if library is not None:
@@ -113,14 +126,18 @@ def load_classifier(models: Path, version: str | None = None) -> tuple[DetachRoc
     return DetachRocketClassifier.from_arrays(arrays, transform=manifest["params"]["transform"], n_jobs=1), manifest
 
 
-def save_novelty(models: Path, version: str, novelty: NoveltyDetector, segmentation: dict | None = None) -> Path:
+def save_novelty(models: Path, version: str, novelty: NoveltyDetector | TemplateDistance, segmentation: dict | None = None) -> Path:
     """The detector of the classifier ``version``, with the segmentation calibrated for them
     (skillbank.calibration.SegmentCalibration as a dict); then both become the current
     models together, so `classify` never finds one without the other."""
-    path = save_model(models, DETECTOR, version, {"training_features": novelty.training_features_,
-                                                  "columns": np.asarray(novelty.columns, dtype=bool)},
-                      {"n_neighbors": novelty.n_neighbors_, "threshold": novelty.threshold_, "calibration": novelty.calibration_,
-                       "segmentation": segmentation or {}}, current=False)
+    params = {"method": novelty.method, "threshold": novelty.threshold_, "calibration": novelty.calibration_,
+              "segmentation": segmentation or {}}
+    if novelty.method == "dtw":
+        arrays = novelty.to_arrays()
+    else:
+        arrays = {"training_features": novelty.training_features_, "columns": np.asarray(novelty.columns, dtype=bool)}
+        params["n_neighbors"] = novelty.n_neighbors_
+    path = save_model(models, DETECTOR, version, arrays, params, current=False)
     make_current(models, CLASSIFIER, version)
     make_current(models, DETECTOR, version)
     return path
@@ -129,7 +146,7 @@ def save_novelty(models: Path, version: str, novelty: NoveltyDetector, segmentat
 @dataclass
 class Recognizer:
     classifier: DetachRocketClassifier
-    novelty: NoveltyDetector
+    novelty: NoveltyDetector | TemplateDistance
     length: int
     alignment: str
     preprocess: PreprocessConfig
@@ -141,7 +158,7 @@ class Recognizer:
         X = np.stack([s.T for s in series])
         kept = self.classifier.kept_features(X)
         scores = self.classifier.decision_from_kept(kept)
-        novelty = self.novelty.score(kept)
+        novelty = self.novelty.score_demonstrations(X, kept)
         classes = [str(c) for c in self.classifier.classes_]
         return [
             {"skill": classes[int(np.argmax(s))], "scores": dict(zip(classes, map(float, s))),
@@ -241,10 +258,13 @@ def load_recognizer(models: Path, version: str | None = None) -> Recognizer:
     clf, manifest = load_classifier(models, version)
     params = manifest["params"]
     novelty_arrays, novelty_manifest = load_model(models, DETECTOR, manifest["version"])
-    novelty = NoveltyDetector(novelty_manifest["params"]["n_neighbors"], novelty_manifest["params"]["threshold"],
-                              novelty_arrays["columns"].astype(bool))
-    # LOF is refitted on the stored features: deterministic, and no estimator is unpickled
-    novelty.fit(novelty_arrays["training_features"], np.zeros(len(novelty_arrays["training_features"])))
+    stored = novelty_manifest["params"]
+    if stored.get("method", "lof") == "dtw":
+        novelty = TemplateDistance.from_arrays(novelty_arrays, stored["threshold"], stored.get("calibration") or {})
+    else:
+        novelty = NoveltyDetector(stored["n_neighbors"], stored["threshold"], novelty_arrays["columns"].astype(bool))
+        # LOF is refitted on the stored features: deterministic, and no estimator is unpickled
+        novelty.fit(novelty_arrays["training_features"], np.zeros(len(novelty_arrays["training_features"])))
     calibrated = novelty_manifest["params"].get("segmentation") or {}
     segmentation = SegmentCalibration(**calibrated).config() if calibrated else None
     # how the model's inputs were made; a manifest from before they were recorded: the defaults

@@ -191,7 +191,10 @@ def calibration_line(model: dict) -> str:
         return "its novelty threshold and segmentation are not stored"
     calibration, segmentation = model["calibration"], model["segmentation"]
     novelty = f"novelty threshold {model['threshold']:.2f}"
-    if _number(calibration.get("false_alarm_rate")):
+    if _number(calibration.get("known_flagged")) and _number(calibration.get("left_out_flagged")):  # the template distance
+        novelty += (f" (distance to the nearest template; in calibration it flags {100 * calibration['known_flagged']:.0f} % of the "
+                    f"library's own templates and {100 * calibration['left_out_flagged']:.0f} % of skills left out of it)")
+    elif _number(calibration.get("false_alarm_rate")):
         novelty += f" (flags {100 * calibration['false_alarm_rate']:.0f} % of unseen demonstrations of known skills in calibration"
         flagged = calibration.get("left_out_skill_flagged")
         caught = [v for v in flagged.values() if _number(v)] if isinstance(flagged, dict) else []

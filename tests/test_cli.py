@@ -55,7 +55,7 @@ def models(small_session, tmp_path_factory):
     version = model_version(training, config, PreprocessConfig())
     folder = tmp_path_factory.mktemp("models")
     save_classifier(folder, version, clf, config, {"length": int(library["length"].iloc[0]), "alignment": "centre"}, PreprocessConfig())
-    save_novelty(folder, version, fit_novelty(clf, training, config))
+    save_novelty(folder, version, fit_novelty(clf, training, config, library))
     return folder
 
 
@@ -304,3 +304,9 @@ def test_a_file_that_never_settles_is_left_for_the_next_run(home, monkeypatch, c
     assert summary["unsettled"] == ["raw/lab/growing.mcap"] and summary["recordings"] == 0 and summary["quarantined"] == {}
     assert "left for the next run: raw/lab/growing.mcap (still being written after 2 s)" in text
     assert not (home.root / "registry.json").exists() and not home.quarantine.exists()
+
+
+def test_figures_without_a_run_is_one_line(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "pipelines.cli", "figures"], capture_output=True, text=True,
+                            env={**os.environ, "SKILLBANK_HOME": str(tmp_path)})
+    assert result.returncode == 2 and "no headline report yet" in result.stderr and len(result.stderr.splitlines()) == 1

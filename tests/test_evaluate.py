@@ -59,3 +59,29 @@ def test_bootstrap_interval_holds_the_figure_and_narrows_with_more_data():
     assert hi_large - lo_large < (hi - lo) / 4 and lo_large <= 0.8 <= hi_large
     assert bootstrap_interval(small) == (lo, hi)  # seeded: a report is the same every time
     assert all(np.isnan(bootstrap_interval([])))
+
+
+def test_headline_markdown_puts_dev_and_heldout_side_by_side():
+    from skillbank.headline import headline_figures, headline_markdown
+
+    classification = pd.DataFrame({"protocol": "every template", "split": ["dev", "dev", "heldout", "heldout"],
+                                   "group": "non-expert", "correct": [True, False, True, True]})
+    empty = pd.DataFrame()
+    table = headline_figures(classification, empty, empty, empty)
+    assert list(table["split"]) == ["dev", "heldout"] and list(table["value"]) == [0.5, 1.0]
+    text = headline_markdown(table)
+    row = [line for line in text.splitlines() if "non-expert" in line]
+    assert len(row) == 1 and "50.0 %" in row[0] and "100.0 %" in row[0] and "(n=2)" in row[0]
+
+
+def test_boundaries_next_to_short_skills_are_counted_and_matched_within_the_tolerance():
+    from skillbank.headline import short_skill_boundaries
+
+    truth = pd.DataFrame({"parameter": "true boundaries", "recording_id": "t1", "segment": [0, 1, 2],
+                          "start_s": [0.0, 2.5, 10.0], "end_s": [2.5, 10.0, 18.0]})  # a 2.5 s skill, then two long ones
+    accuracy = pd.DataFrame([{"split": "heldout", "recording_id": "t1", "kind": "task", "tolerance_s": 1.0,
+                              "true_change_points_s": np.array([2.5, 10.0]), "change_points_s": np.array([3.2, 12.0])}])
+    found = short_skill_boundaries(accuracy, truth)
+    assert list(found["boundary_s"]) == [2.5] and list(found["found"]) == [True]  # 10.0 has no short neighbour
+    accuracy.at[0, "change_points_s"] = np.array([4.0])
+    assert not short_skill_boundaries(accuracy, truth)["found"].any()

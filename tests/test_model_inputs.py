@@ -143,7 +143,9 @@ def test_the_novelty_detector_asset_says_what_it_was_calibrated_to(trained):
     shown = trained.metadata["novelty_detector"]
     threshold, segmentation = shown["threshold"].value, shown["segmentation"].value
     line = shown["calibrated"].value  # the line `skillbank review show` prints
-    assert line.startswith(f"novelty threshold {threshold:.2f} (flags 5 % of unseen demonstrations of known skills in calibration")
+    calibration = shown["calibration"].value
+    assert line.startswith(f"novelty threshold {threshold:.2f} (distance to the nearest template; in calibration it flags "
+                           f"{100 * calibration['known_flagged']:.0f} % of the library's own templates")
     assert line.endswith(f"at least {segmentation['min_size_s']:.2f} s, at most {segmentation['max_size_s']:.2f} s long")
 
 

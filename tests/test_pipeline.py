@@ -64,7 +64,8 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
         assert variants.set_index("transform")["features"].to_dict() == {"minirocket": 9996, "rocket": 20000, "multirocket": 49728}
         novelty = pd.read_parquet(home.reports / "novelty.parquet")
         # one expert recording per skill here: no expert test set, only the one with the non-experts
-        assert set(novelty["test_set"]) == {"expert + non-expert"} and set(novelty["alignment"]) == {"centre", "svd"}
+        assert set(novelty["test_set"]) == {"expert + non-expert"}
+        assert set(zip(novelty["method"], novelty["alignment"])) == {("dtw", "centre"), ("dtw", "svd"), ("lof", "centre")}
         accuracy = pd.read_parquet(home.reports / "segmentation_accuracy.parquet")
         assert set(accuracy["method"]) == {"pelt", "binseg", "online", "score"} and len(accuracy) == 8 * len(specs)
         segments = pd.read_parquet(home.reports / "segment_classification.parquet")
