@@ -16,9 +16,16 @@ segment_penalty  PENALTY_FRACTION x the shortest template's duration x the media
                  library's own templates (method "score", ``segment.segment_by_scores``).
 refine_s         REFINE_FRACTION x the shortest template's duration: how far refine_by_score
                  may move a cut (less than half the shortest skill).
+skill_duration_s the mean duration of each skill's templates, in the classifier's class
+                 order: a segment named skill k must last from 1 / SKILL_FASTER to
+                 SKILL_SLOWER x it (``segment.duration_plausible``). The classifier sees every
+                 segment squeezed to the library's length, so a whole task, or a skill with a
+                 neighbour, can look surely like one long skill, and a fragment like a long
+                 skill; the durations of the library's own skills say it cannot be.
 
-The four fractions were chosen once on the default plan's dev split (the segmentation
-experiments of issue 15); the held-out split never took part.
+The four fractions and the two factors SKILL_FASTER and SKILL_SLOWER were chosen once on
+the default plan's dev split (the segmentation experiments of issue 15); the held-out split
+never took part.
 """
 
 from __future__ import annotations
@@ -35,6 +42,8 @@ MIN_SIZE_FRACTION = 0.8
 MAX_SIZE_FACTOR = 2.0
 PENALTY_FRACTION = 0.5
 REFINE_FRACTION = 0.4  # change points move up to this fraction of the shortest template (refine_by_score)
+SKILL_FASTER = 2.0  # a segment named skill k lasts at least k's template duration / this
+SKILL_SLOWER = 1.5  # and at most this x it
 
 
 @dataclass(frozen=True)
@@ -49,10 +58,14 @@ class SegmentCalibration:
     max_size_s: float
     segment_penalty: float
     refine_s: float
+    skill_duration_s: tuple[float, ...] | None = None  # per skill, classifier's class order (None: a model from before)
+    skill_duration_factor: tuple[float, float] = (SKILL_FASTER, SKILL_SLOWER)
 
     def config(self, base: SegmentConfig = SegmentConfig(method="score")) -> SegmentConfig:
+        durations = None if self.skill_duration_s is None else tuple(float(d) for d in self.skill_duration_s)
         return replace(base, method="score", min_size_s=self.min_size_s, max_size_s=self.max_size_s,
-                       segment_penalty=self.segment_penalty, refine_s=self.refine_s)
+                       segment_penalty=self.segment_penalty, refine_s=self.refine_s, skill_duration_s=durations,
+                       skill_duration_factor=tuple(float(f) for f in self.skill_duration_factor))
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -74,7 +87,17 @@ def segmentation_calibration(library: pd.DataFrame, recognizer) -> SegmentCalibr
     return SegmentCalibration(
         shortest_template_s=shortest, longest_template_s=longest, median_margin=margin, n_templates=len(durations),
         min_size_s=round(MIN_SIZE_FRACTION * shortest, 3), max_size_s=round(MAX_SIZE_FACTOR * longest, 3),
-        segment_penalty=round(PENALTY_FRACTION * shortest * margin, 4), refine_s=round(REFINE_FRACTION * shortest, 3))
+        segment_penalty=round(PENALTY_FRACTION * shortest * margin, 4), refine_s=round(REFINE_FRACTION * shortest, 3),
+        skill_duration_s=skill_durations(library, recognizer.classifier.classes_))
+
+
+def skill_durations(library: pd.DataFrame, classes) -> tuple[float, ...]:
+    """The mean duration (s) of each skill's templates, in the order of ``classes``."""
+    mean = library.groupby(library["skill"].astype(str))["duration_s"].mean()
+    missing = [str(c) for c in classes if str(c) not in mean.index]
+    if missing:
+        raise ValueError(f"the classifier knows skills the library has no template of: {', '.join(missing)}")
+    return tuple(round(float(mean[str(c)]), 3) for c in classes)
 
 
 def calibrate_segmentation(library: pd.DataFrame, recognizer) -> SegmentConfig:

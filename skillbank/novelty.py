@@ -13,8 +13,8 @@ demonstration differs from the library more than another augmentation of it does
 the training augmentations, an expert's second recording sets a threshold that flags
 every non-expert). A skill with one template has no other of its own to be scored
 against: its augmentations are split in two halves instead, each scored against the other
-(optimistic: halves of one template are closer than two templates). Each skill in turn is then left out whole, and
-the fraction of its series flagged is kept (``calibration_``) as the figure the threshold
+(optimistic: halves of one template are closer than two templates). Each skill in turn is
+then left out whole, and the fraction of its series flagged is kept (``calibration_``) as the figure the threshold
 was chosen with. A number given as ``threshold`` is used as it is (a stored model).
 ``n_neighbors`` defaults to half the series of the smallest template (its augmentations),
 so a neighbourhood stays inside one template's cloud: with as many neighbours as a skill
@@ -105,7 +105,8 @@ class NoveltyDetector(BaseEstimator):
                 scores = -_lof(seen[~out], self.n_neighbors_).score_samples(series)
                 detected[str(skill)] = float((scores > threshold).mean())
         return threshold, {"false_alarm_rate": float(self.false_alarm_rate), "threshold": threshold,
-                           "known_scores": len(known), "known_scored": "training augmentations" if unseen is None else "stronger augmentations", "known_score_median": float(np.median(known)),
+                           "known_scores": len(known), "known_score_median": float(np.median(known)),
+                           "known_scored": "training augmentations" if unseen is None else "stronger augmentations",
                            "left_out_skill_flagged": detected}
 
     def score(self, features) -> np.ndarray:

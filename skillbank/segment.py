@@ -25,6 +25,8 @@ refine_by_score  then each change point moves, within ``refine_s``, to where the
          segments it separates are each recognised most surely (the sum of their best
          decision scores): the kernel cost finds that a change happened, the classifier
          knows better where one skill ends, since the motion flows from one into the next.
+duration_plausible  with the library's durations of each skill (skillbank.calibration),
+         segment_by_scores keeps only segments about as long as the skill they are named.
 choose_n_changes  the automatic count: the elbow of the optimal cost against the number of
          change points (the point furthest below the chord from 0 to ``max_changes``).
 Change points are sample indices into the signal (each starts a segment), ascending.
@@ -60,6 +62,12 @@ class SegmentConfig:
     grid_s: float = 0.5
     max_size_s: float | None = None
     segment_penalty: float = 2.0
+    # method "score": how long each skill's templates last (s, in the classifier's class
+    # order; None: no per-skill bound); a segment the classifier names skill k may last
+    # from skill_duration_s[k] / skill_duration_factor[0] to skill_duration_s[k] x
+    # skill_duration_factor[1] (see segment_by_scores); calibrate_segmentation sets them
+    skill_duration_s: tuple[float, ...] | None = None
+    skill_duration_factor: tuple[float, float] = (2.0, 1.5)
 
 
 def standardise(xyz: np.ndarray) -> np.ndarray:
@@ -256,7 +264,14 @@ def segment_by_scores(n: int, rate: float, config: SegmentConfig, scores_of, poi
     with no two neighbours of the same skill. ``scores_of(spans)`` gives the decision scores,
     (n_spans, n_skills). ``points``: other candidate cuts than the grid's (a kernel
     segmentation's, say); ``n_changes``: exactly that many cuts (as many as fit), neighbours
-    then free to share a skill. Returns the change points and each segment's skill index."""
+    then free to share a skill. With ``config.skill_duration_s``, a span the classifier names
+    skill k is a candidate segment only if it lasts within ``skill_duration_factor`` of k's
+    templates (``duration_plausible``): squeezed to the library's length, a whole task or a
+    skill with its neighbours can look like one long skill, surely, and a fragment like a
+    long skill, neither of which a person would draw at that speed. The whole demonstration
+    is a candidate if it lasts at most max_size_s (a single skill drawn slowly has no
+    neighbour to swallow), or if no partition into plausible segments exists. Returns the
+    change points and each segment's skill index."""
     if points is None:
         points, spans = score_grid(n, rate, config)
     else:
@@ -268,6 +283,15 @@ def segment_by_scores(n: int, rate: float, config: SegmentConfig, scores_of, poi
     ranked = np.sort(scores, axis=1)
     margin = ranked[:, -1] - (ranked[:, -2] if scores.shape[1] > 1 else 0.0)
     skill = scores.argmax(axis=1)
+    plausible = duration_plausible(spans, skill, rate, config)
+    if plausible is not None:
+        whole = [s for s, span in enumerate(spans) if span == (0, n)]
+        if whole:
+            plausible[whole] = config.max_size_s is None or n / rate <= config.max_size_s + 1e-9
+            if not _partition_exists(points, [span for span, ok in zip(spans, plausible) if ok]):
+                plausible[whole] = True  # nothing plausible covers it: the whole demonstration stays one
+        keep = np.flatnonzero(plausible)
+        spans, scores, margin, skill = [spans[s] for s in keep], scores[keep], margin[keep], skill[keep]
     where = {p: i for i, p in enumerate(points)}
     m, k = len(points), scores.shape[1]
     best = np.full((m, k), -np.inf)
@@ -285,6 +309,8 @@ def segment_by_scores(n: int, rate: float, config: SegmentConfig, scores_of, poi
         if previous + value > best[j, l]:
             best[j, l] = previous + value
             back[j, l] = (i, before, s)
+    if not np.isfinite(best[m - 1]).any():  # no chain of plausible segments of different skills: one segment
+        return [], [int(np.asarray(scores_of([(0, n)]), dtype=float)[0].argmax())]
     j, l = m - 1, int(np.argmax(best[m - 1]))
     changes, skills = [], []
     while j > 0:
@@ -293,6 +319,32 @@ def segment_by_scores(n: int, rate: float, config: SegmentConfig, scores_of, poi
         skills.append(int(skill[s]))
         j, l = i, before
     return [c for c in changes[::-1] if c > 0], skills[::-1]
+
+
+def duration_plausible(spans, skill, rate: float, config: SegmentConfig) -> np.ndarray | None:
+    """For each (a, b) span named ``skill`` (class index), whether it lasts between
+    ``skill_duration_s[skill] / skill_duration_factor[0]`` and ``skill_duration_s[skill] x
+    skill_duration_factor[1]``; None without ``skill_duration_s`` (segment_by_scores then
+    decides on the whole demonstration apart)."""
+    if config.skill_duration_s is None:
+        return None
+    skill = np.asarray(skill, dtype=int)
+    if len(skill) and skill.max() >= len(config.skill_duration_s):
+        raise SegmentError(f"skill_duration_s gives {len(config.skill_duration_s)} skills' durations, "
+                           f"the classifier scores at least {skill.max() + 1}")
+    typical = np.asarray(config.skill_duration_s, dtype=float)[skill]
+    duration = np.array([(b - a) / rate for a, b in spans], dtype=float).reshape(-1)
+    faster, slower = config.skill_duration_factor
+    return (duration >= typical / faster - 1e-9) & (duration <= typical * slower + 1e-9)
+
+
+def _partition_exists(points: list[int], spans: list[tuple[int, int]]) -> bool:
+    """Whether some chain of ``spans`` leads from the first point to the last."""
+    reached = {points[0]}
+    for a, b in sorted(spans, key=lambda span: span[1]):
+        if a in reached:
+            reached.add(b)
+    return points[-1] in reached
 
 
 def _exactly(n, rate, config, scores_of, points, spans, n_changes) -> tuple[list[int], list[int]]:

@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from skillbank.calibration import MIN_SIZE_FRACTION, calibrate_segmentation, segmentation_calibration
-from skillbank.segment import SegmentConfig, SegmentError, score_grid, segment, segment_by_scores
+from skillbank.calibration import MIN_SIZE_FRACTION, SegmentCalibration, calibrate_segmentation, segmentation_calibration
+from skillbank.segment import SegmentConfig, SegmentError, duration_plausible, score_grid, segment, segment_by_scores
 
 RATE = 100.0
 
@@ -60,6 +60,51 @@ def test_the_penalty_and_shortest_segment_bound_the_cuts():
     assert all(200 <= b - a <= 500 for a, b in spans if (a, b) != (0, 800))
 
 
+def _squeezed(labels, n_skills, longer_than_s, skill, margin=3.0):
+    """The toy classifier, except that any span longer than ``longer_than_s`` looks surely
+    like ``skill`` (as a whole task squeezed to the library's length may look like one skill)."""
+    toy = _toy_scores(labels, n_skills, noise=0.02)
+
+    def scores_of(spans):
+        out = toy(spans)
+        for i, (a, b) in enumerate(spans):
+            if (b - a) / RATE > longer_than_s:
+                out[i] = -1.0
+                out[i, skill] = margin - 1.0
+        return out
+    return scores_of
+
+
+def test_a_segment_lasts_about_as_long_as_the_skill_it_is_named():
+    labels = _labels((3.5, 8.5, 7.0), (0, 1, 2))
+    config = SegmentConfig(method="score", min_size_s=2.0, segment_penalty=1.0)
+    scores_of = _squeezed(labels, 4, 15.0, 3)  # skill 3 (templates of 8 s) takes the whole 19 s surely
+    assert segment_by_scores(len(labels), RATE, config, scores_of) == ([], [3])
+    timed = SegmentConfig(method="score", min_size_s=2.0, max_size_s=16.0, segment_penalty=1.0,
+                          skill_duration_s=(3.0, 7.5, 7.5, 8.0), skill_duration_factor=(2.0, 1.5))
+    changes, found = segment_by_scores(len(labels), RATE, timed, scores_of)
+    assert changes == [350, 1200] and found == [0, 1, 2]
+    # one skill drawn slowly stays one segment: 1.4x its templates, and 1.9x (the whole
+    # demonstration, within max_size_s, has no neighbour to swallow)
+    for seconds in (10.5, 14.0):
+        slow = _labels((seconds,), (1,))
+        assert segment_by_scores(len(slow), RATE, timed, _toy_scores(slow, 4, noise=0.02)) == ([], [1])
+
+
+def test_nothing_plausible_leaves_the_demonstration_whole():
+    labels = _labels((16.0,), (1,))  # twice as slow as skill 1's templates, longer than max_size_s: nothing fits
+    timed = SegmentConfig(method="score", min_size_s=2.0, max_size_s=10.0, segment_penalty=1.0, skill_duration_s=(3.0, 7.5, 7.5),
+                          skill_duration_factor=(2.0, 1.5))
+    assert segment_by_scores(len(labels), RATE, timed, _toy_scores(labels, 3, noise=0.02)) == ([], [1])
+
+
+def test_duration_plausible():
+    config = SegmentConfig(method="score", skill_duration_s=(2.0, 8.0), skill_duration_factor=(2.0, 1.5))
+    spans = [(0, 100), (0, 300), (0, 350), (0, 300), (0, 1200), (0, 1300)]
+    assert duration_plausible(spans, [0, 0, 0, 1, 1, 1], RATE, config).tolist() == [True, True, False, False, True, False]
+    assert duration_plausible(spans, [0] * 6, RATE, SegmentConfig(method="score")) is None
+
+
 def test_score_needs_a_classifier():
     with pytest.raises(SegmentError, match="needs a classifier"):
         segment(np.arange(1000) / RATE, np.random.default_rng(0).normal(size=(1000, 3)), SegmentConfig(method="score"))
@@ -75,7 +120,8 @@ def _library(durations, length=50):
 
 def _recognizer(margin):
     """A stand-in whose classifier puts every series ``margin`` above the next skill."""
-    classifier = SimpleNamespace(kept_features=lambda X: X, decision_from_kept=lambda X: np.tile([margin, 0.0, -1.0], (len(X), 1)))
+    classifier = SimpleNamespace(kept_features=lambda X: X, decision_from_kept=lambda X: np.tile([margin, 0.0, -1.0], (len(X), 1)),
+                                 classes_=np.array(["s0", "s1", "s2"]))
     return SimpleNamespace(classifier=classifier)
 
 
@@ -91,3 +137,15 @@ def test_the_calibration_follows_the_library():
     assert config.method == "score" and config.min_size_s == short.min_size_s
     with pytest.raises(ValueError, match="durations"):
         segmentation_calibration(_library([0.0, 3.0]), _recognizer(2.0))
+
+
+def test_each_skills_duration_is_calibrated_in_the_classifiers_order():
+    calibration = segmentation_calibration(_library([2.5, 3.0, 7.0, 8.0]), _recognizer(2.0))  # s0: 2.5 and 8.0
+    assert calibration.skill_duration_s == (5.25, 3.0, 7.0)
+    stored = SegmentCalibration(**{k: list(v) if isinstance(v, tuple) else v for k, v in calibration.to_dict().items()})
+    config = stored.config()  # as a model's manifest gives it back (JSON lists)
+    assert config.skill_duration_s == (5.25, 3.0, 7.0) and isinstance(config.skill_duration_factor, tuple)
+    old = {k: v for k, v in calibration.to_dict().items() if k not in ("skill_duration_s", "skill_duration_factor")}
+    assert SegmentCalibration(**old).config().skill_duration_s is None  # a model calibrated before: no per-skill bound
+    with pytest.raises(ValueError, match="no template"):
+        segmentation_calibration(_library([2.5, 3.0]), _recognizer(2.0))
