@@ -33,7 +33,8 @@ class RecognitionParams(dg.Config):
     novelty_min_kept_fraction: float = Field(_D.novelty_min_kept_fraction, description="LOF sees at least this fraction")
     random_state: int = Field(_D.random_state)
     n_jobs: int = Field(_D.n_jobs, description="numba threads of the transform")
-    novelty_method: str = Field(_D.novelty_method, description='"dtw": distance to the nearest template (default); "lof": the thesis\' LOF on the features')
+    novelty_method: str = Field(_D.novelty_method, description='"auto" (default): of the two below, the one that separates the '
+                                "library's own skills better; \"dtw\": distance to the nearest template; \"lof\": the thesis' LOF on the features")
     novelty_false_alarm_rate: float = Field(_D.novelty_false_alarm_rate, description="the novelty threshold, calibrated from the library, "
                                             "flags this fraction of unseen demonstrations of known skills")
     n_neighbors: int = Field(_D.n_neighbors, description="LOF neighbours; 0: the samples of the smallest skill")

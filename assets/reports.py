@@ -132,6 +132,22 @@ def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome,
                     metadata={"dagster/row_count": len(segments), "accuracy": dg.MetadataValue.md(summary)})
 
 
+@dg.asset(key=["reports", "foreign_library"], group_name="reports", kinds={"parquet"}, automation_condition=nightly,
+          pool="cpu_heavy", metadata={"tuned_on": "nothing: real recordings (sktime's BasicMotions) no choice of skillbank looked at"})
+def foreign_library_report(context: dg.AssetExecutionContext) -> pd.DataFrame:
+    """A library that is not ours: sktime's real BasicMotions (smartwatch accelerometer and
+    gyroscope, four activities) imported as sensor channels through `skillbank import`, with
+    the production models' code path and parameters; accuracy on its TEST split and, each
+    activity left out of the library in turn, precision / recall / F1 of flagging it new."""
+    from skillbank.foreign import foreign_library
+
+    table, calibrated = foreign_library()
+    context.add_output_metadata({"dagster/row_count": len(table), "run_s": round(calibrated["run_s"], 1),
+                                 "calibrated": dg.MetadataValue.json(calibrated),
+                                 "figures": dg.MetadataValue.md(table.round(3).to_markdown(index=False))})
+    return table
+
+
 @dg.asset(**report, ins={name: dg.AssetIn(key=["reports", name]) for name in
                          ("classification", "novelty", "segmentation_accuracy", "segment_classification")})
 def headline(context: dg.AssetExecutionContext, classification: pd.DataFrame, novelty: pd.DataFrame,

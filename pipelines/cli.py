@@ -134,12 +134,28 @@ def cmd_run(args) -> int:
     return 0 if summary["ok"] else 1
 
 
+def _sensor_channels(text: str) -> list[str]:
+    from skillbank.recordings.tabular import sensor_channels_problem
+
+    names = [name.strip() for name in text.split(",")]
+    if problem := sensor_channels_problem(names):
+        raise argparse.ArgumentTypeError(problem)
+    return names
+
+
+def _import_conflict(args) -> str | None:
+    if args.sensor_channels and args.position_unit != "m":
+        return "--position-unit is the unit of positions: sensor channels (--sensor-channels) are imported as they are"
+    return None
+
+
 def cmd_import(args) -> int:
     from skillbank.names import shown
     from skillbank.recordings.tabular import import_tabular
 
     home = Home.from_env()
-    result = import_tabular(args.files, home.raw, role=args.role, time_unit=args.time_unit, position_unit=args.position_unit)
+    result = import_tabular(args.files, home.raw, role=args.role, time_unit=args.time_unit, position_unit=args.position_unit,
+                            sensor_channels=args.sensor_channels)
     if args.json:
         _print_json({"imported": result.imported, "already": result.already, "rejected": result.rejected})
     else:  # names and ids come from the files: shown quoted when not plain text (tabular.shown)
@@ -294,7 +310,7 @@ def cmd_figures(args) -> int:
     """The headline figures of the last run's reports, dev and held-out with their 95 %
     intervals, and every segmentation method side by side: the Markdown tables the README
     quotes."""
-    from skillbank.headline import headline_markdown, segmentation_methods_markdown
+    from skillbank.headline import foreign_markdown, headline_markdown, segmentation_methods_markdown
     from skillbank.io import read_table
 
     reports = Home.from_env().reports
@@ -306,6 +322,9 @@ def cmd_figures(args) -> int:
     if accuracy.exists() and segments.exists():
         print()
         print(segmentation_methods_markdown(read_table(accuracy), read_table(segments)))
+    if (reports / "foreign_library.parquet").exists():
+        print()
+        print(foreign_markdown(read_table(reports / "foreign_library.parquet")))
     return 0
 
 
@@ -360,8 +379,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--time-unit", choices=["s", "ms", "us", "ns", "timestamp"], default="s",
                    help="unit of column t; timestamp: date-times or durations, counted from the first (default: %(default)s)")
     p.add_argument("--position-unit", choices=["m", "mm"], default="m", help="unit of columns x, y, z (default: %(default)s)")
+    p.add_argument("--sensor-channels", type=_sensor_channels, metavar="NAME,NAME,...",
+                   help="the channels are these columns and they are not positions (accelerations, angular rates, forces): "
+                        "x, y are not required, no position unit is checked, idle ends are not trimmed by speed, and the rate is "
+                        "never interpolated up "
+                        "(default: columns x, y[, z] are positions in the base frame)")
     p.add_argument("--json", action="store_true", help="print what was imported, already there and refused as JSON")
-    p.set_defaults(func=cmd_import)
+    p.set_defaults(func=cmd_import, conflict=(p, _import_conflict))
 
     p = sub.add_parser("classify", help="recognise the skill of each demonstration in a file, and flag new ones")
     p.add_argument("file", type=Path, help="an MCAP recording, or a tabular file (Parquet or CSV, one or more demo_id)")

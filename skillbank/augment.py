@@ -88,17 +88,21 @@ def augment_template(series: np.ndarray, template_id: str, config: AugmentConfig
 
 def training_table(library, config: AugmentConfig):
     """The training set of a library table: ``per_template`` augmentations of every
-    template, one row each with its parameters and its series (list columns x, y, z)."""
+    template, one row each with its parameters and its series (a list column per channel of
+    the library: x, y, z by default; named in column ``channels``)."""
     import pandas as pd
 
-    channels = ("x", "y", "z")
+    from skillbank.library import channels_of
+
+    channels = channels_of(library)
     rows = []
     for _, template in library.iterrows():
         series = np.column_stack([template[c] for c in channels])
         for params, augmented in augment_template(series, template["template_id"], config):
             rows.append({"template_id": template["template_id"], "skill": template["skill"],
-                         "template_version": template["version"], **params, **{c: augmented[:, i] for i, c in enumerate(channels)}})
-    return pd.DataFrame(rows, columns=None if rows else ["template_id", "skill", "template_version", "sample", "seed", *channels])
+                         "template_version": template["version"], **params, "channels": ",".join(channels),
+                         **{c: augmented[:, i] for i, c in enumerate(channels)}})
+    return pd.DataFrame(rows, columns=None if rows else ["template_id", "skill", "template_version", "sample", "seed", "channels", *channels])
 
 
 # Validation of the classifier's feature detachment (SFD): the held-out templates replayed

@@ -80,8 +80,8 @@ def fit_evaluation_models(templates, preprocessed, library_config, augment, reco
     return library, clf, fit_novelty(clf, training, recognition, library)
 
 
-def _series(tables, ids, length, alignment):
-    return np.stack([to_library_series(tables[i], length, alignment).T for i in ids])
+def _series(tables, ids, length, alignment, channels=CHANNELS):
+    return np.stack([to_library_series(tables[i], length, alignment, channels).T for i in ids])
 
 
 THESIS_PROTOCOL = "one template per skill"  # the thesis': the expert's first recording of each skill
@@ -187,14 +187,15 @@ def flag_scores(flagged: np.ndarray, truth: np.ndarray) -> tuple[float, float, f
     return precision, recall, 2 * precision * recall / (precision + recall) if precision + recall else 0.0
 
 
-NOVELTY_VARIANTS = (("dtw", "centre"), ("dtw", "svd"), ("lof", "centre"))  # (novelty_method, alignment): the default first
+NOVELTY_VARIANTS = (("auto", "centre"), ("dtw", "svd"))  # (novelty_method, alignment): the default first
 
 
 def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(),
                           variants=NOVELTY_VARIANTS) -> pd.DataFrame:
     """Per category left out, novelty method, alignment and test set (the expert's held-out
     recordings, as in the thesis, and those with the non-expert demonstrations): precision,
-    recall, F1 of flagging the left-out category's demonstrations as new."""
+    recall, F1 of flagging the left-out category's demonstrations as new. With "auto", both
+    detectors it chose between are scored, ``chosen`` saying which one the model keeps."""
     templates, tests = protocol(catalogue)
     usable = [k for k, v in preprocessed.items() if len(v)]
     test = pd.concat([t.assign(split=sp, group=g) for sp, g, t in tests]) if tests else pd.DataFrame(columns=["recording_id"])
@@ -208,23 +209,33 @@ def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig
             library, clf, novelty = fit_evaluation_models(kept_templates, preprocessed, LibraryConfig(alignment=alignment), augment,
                                                            replace(recognition, novelty_method=method))
             series = _series(preprocessed, list(test["recording_id"]), int(library["length"].iloc[0]), alignment)
-            all_scores = novelty.score_demonstrations(series, clf.kept_features(series))
-            for split in ("dev", "heldout"):
-                in_split = (test["split"] == split).to_numpy()
-                expert_only = in_split & (test["group"] == "expert held-out").to_numpy()
-                for test_set, rows_in in (("expert", expert_only), ("expert + non-expert", in_split)):
-                    if not rows_in.any():
-                        continue
-                    scores = all_scores[rows_in]
-                    flagged, truth = scores > novelty.threshold_, test["label"].isin(skills).to_numpy()[rows_in]
-                    precision, recall, f1 = flag_scores(flagged, truth)
-                    f1_low, f1_high = bootstrap_interval(np.arange(len(truth)), lambda i: flag_scores(flagged[i.astype(int)], truth[i.astype(int)])[2])
-                    rows.append({"method": method, "alignment": alignment, "held_out": category, "held_out_skills": ", ".join(skills), "split": split,
-                                 "test_set": test_set, "test_demonstrations": int(rows_in.sum()),
-                                 "held_out_demonstrations": int(truth.sum()), "flagged": int(flagged.sum()),
-                                 "precision": precision, "recall": recall, "f1": f1, "f1_ci_low": f1_low, "f1_ci_high": f1_high,
-                                 "thesis_f1": THESIS_NOVELTY_F1[category],
-                                 "kept_features": clf.n_kept_,
-                                 "median_score_held_out": float(np.median(scores[truth])) if truth.any() else float("nan"),
-                                 "median_score_known": float(np.median(scores[~truth])) if (~truth).any() else float("nan")})
-    return pd.DataFrame(rows, columns=None if rows else ["method", "alignment", "held_out", "split", "test_set", "precision", "recall", "f1", "thesis_f1"])
+            kept = clf.kept_features(series)
+            for detector in getattr(novelty, "candidates_", {novelty.method: novelty}).values():
+                rows += _novelty_rows(detector, detector is novelty, detector.score_demonstrations(series, kept), test, skills,
+                                      alignment, category, clf)
+    return pd.DataFrame(rows, columns=None if rows else ["method", "chosen", "alignment", "held_out", "split", "test_set", "precision",
+                                                          "recall", "f1", "thesis_f1"])
+
+
+def _novelty_rows(novelty, chosen: bool, all_scores, test, skills, alignment, category, clf) -> list[dict]:
+    """The novelty report's rows of one detector of one left-out category."""
+    rows = []
+    for split in ("dev", "heldout"):
+        in_split = (test["split"] == split).to_numpy()
+        expert_only = in_split & (test["group"] == "expert held-out").to_numpy()
+        for test_set, rows_in in (("expert", expert_only), ("expert + non-expert", in_split)):
+            if not rows_in.any():
+                continue
+            scores = all_scores[rows_in]
+            flagged, truth = scores > novelty.threshold_, test["label"].isin(skills).to_numpy()[rows_in]
+            precision, recall, f1 = flag_scores(flagged, truth)
+            f1_low, f1_high = bootstrap_interval(np.arange(len(truth)), lambda i: flag_scores(flagged[i.astype(int)], truth[i.astype(int)])[2])
+            rows.append({"method": novelty.method, "chosen": chosen, "alignment": alignment, "held_out": category, "held_out_skills": ", ".join(skills), "split": split,
+                         "test_set": test_set, "test_demonstrations": int(rows_in.sum()),
+                         "held_out_demonstrations": int(truth.sum()), "flagged": int(flagged.sum()),
+                         "precision": precision, "recall": recall, "f1": f1, "f1_ci_low": f1_low, "f1_ci_high": f1_high,
+                         "thesis_f1": THESIS_NOVELTY_F1[category],
+                         "kept_features": clf.n_kept_,
+                         "median_score_held_out": float(np.median(scores[truth])) if truth.any() else float("nan"),
+                         "median_score_known": float(np.median(scores[~truth])) if (~truth).any() else float("nan")})
+    return rows

@@ -58,7 +58,7 @@ def headline_figures(classification: pd.DataFrame, novelty: pd.DataFrame, segmen
                      segment_classification: pd.DataFrame) -> pd.DataFrame:
     """One row per figure and split (columns HEADLINE_COLUMNS)."""
     rows = []
-    default = (novelty["alignment"] == "centre") & (novelty["method"] == "dtw") if len(novelty) else None
+    default = (novelty["alignment"] == "centre") & novelty["chosen"].astype(bool) if len(novelty) else None
     centred = novelty[default] if len(novelty) else novelty
     for r in centred.itertuples():  # F1 is no mean over items: its interval comes from the novelty report
         rows.append({"report": "novelty", "figure": f"novelty F1, {r.held_out} left out ({r.test_set})", "split": r.split,
@@ -128,4 +128,16 @@ def segmentation_methods_markdown(accuracy: pd.DataFrame, segments: pd.DataFrame
                      f"{100 * singles['count_right'].mean():.0f} %" if len(singles) else "",
                      f"{100 * seg['correct'].mean():.1f} %" if len(seg) else ""]
             lines.append(f"| {method}: {parameter} | {split} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def foreign_markdown(table: pd.DataFrame) -> str:
+    """The foreign_library report (skillbank.foreign) as Markdown: accuracy on the library's
+    activities and, per activity left out, the F1 of flagging it new, with the detector the
+    library chose."""
+    lines = ["| test | left out | known activities recognised | novelty F1 | novelty detector |", "|---|---|---|---|---|"]
+    for r in table.itertuples():
+        f1 = f"{r.f1:.2f} [{r.f1_ci_low:.2f}, {r.f1_ci_high:.2f}]" if np.isfinite(r.f1) else ""
+        accuracy = f"{100 * r.accuracy:.1f} % [{100 * r.accuracy_ci_low:.1f} %, {100 * r.accuracy_ci_high:.1f} %] (n={int(r.n - r.n_held_out)})"
+        lines.append(f"| {r.test} | {r.held_out or '-'} | {accuracy} | {f1} | {r.novelty_method} |")
     return "\n".join(lines)

@@ -7,6 +7,11 @@ where on the table a skill is drawn and how big do not matter but its direction 
 absolute positions. (A person draws the same skill bigger or smaller; the task program
 keeps the size as a parameter of the step.) Every template is resampled, cubic, to the
 library's length (never padded); by default the length of its longest template.
+
+A library's channels are positions x, y, z by default; a library of sensor channels
+(``channels``, e.g. accelerometer and gyroscope of an import that said its channels are
+not positions) uses ``SENSOR_ALIGNMENT``. The table records its channels (column
+``channels``), so the training set and the classifier read the table's own.
 """
 
 from __future__ import annotations
@@ -21,8 +26,13 @@ import pandas as pd
 from skillbank.names import skill_name_problem
 from skillbank.preprocess import align_svd, resample
 
-CHANNELS = ("x", "y", "z")
+CHANNELS = ("x", "y", "z")  # the default: TCP position, m, base frame
 ALIGNMENTS = ("none", "centre", "svd")
+# Sensor channels are kept as recorded. Centring and unit size are position invariances
+# (where on the table, how big); a sensor's offset and amplitude are its signal: gravity's
+# direction tells the wrist's posture, the amplitude tells standing from running. And one
+# RMS factor across channels of other units (m/s^2, rad/s) would mix them.
+SENSOR_ALIGNMENT = "none"
 # A template is one skill, seconds long; every series of the library is resampled to the
 # longest template, so one template minutes long (a recording in ms read as s, a whole
 # session labelled as a skill) would make every series of the training set that long.
@@ -33,12 +43,16 @@ MAX_TEMPLATE_S = 120.0
 class LibraryConfig:
     series_length: int = 0  # samples per series; 0: the longest template's length
     alignment: str = "centre"  # "none": as recorded; "centre": where it is drawn does not matter; "svd": nor its rotation
+    channels: tuple[str, ...] = CHANNELS  # the preprocessed tables' columns a series is made of
 
     def __post_init__(self):
         if self.alignment not in ALIGNMENTS:
             raise ValueError(f"alignment must be one of {ALIGNMENTS}, not {self.alignment!r}")
         if self.series_length < 0:
             raise ValueError("series_length must be >= 0")
+        object.__setattr__(self, "channels", tuple(self.channels))  # a list given: still hashable, still a tuple in asdict
+        if not self.channels or len(set(self.channels)) < len(self.channels) or any("," in c or not c for c in self.channels):
+            raise ValueError(f"channels must be distinct non-empty names without commas, not {self.channels!r}")
 
 
 # Part of every template's version: a change of what a library series is makes new models.
@@ -52,9 +66,9 @@ def unit_size(series: np.ndarray) -> np.ndarray:
     return series / radius if radius > 0 else series
 
 
-def to_library_series(table: pd.DataFrame, length: int, alignment: str) -> np.ndarray:
-    """A preprocessed demonstration (columns x, y, z) as a library series (length, 3)."""
-    series = resample(table[list(CHANNELS)].to_numpy(dtype=float), length)
+def to_library_series(table: pd.DataFrame, length: int, alignment: str, channels=CHANNELS) -> np.ndarray:
+    """A preprocessed demonstration (its ``channels`` columns) as a library series (length, channels)."""
+    series = resample(table[list(channels)].to_numpy(dtype=float), length)
     if alignment == "svd":
         return unit_size(align_svd(series))
     return unit_size(series - series.mean(axis=0)) if alignment == "centre" else series
@@ -97,13 +111,14 @@ def build_library(templates: list[dict], preprocessed: dict[str, pd.DataFrame], 
               for t in templates if t["recording_id"] in preprocessed}
     usable = [t for t in templates if len(pieces.get(t.get("template_id", t["recording_id"]), ())) >= 2]
     if not usable:
-        return pd.DataFrame(columns=["template_id", "skill", "source", "version", "length", "alignment", "duration_s", *CHANNELS])
+        return pd.DataFrame(columns=["template_id", "skill", "source", "version", "length", "alignment", "channels", "duration_s",
+                                     *config.channels])
     length = config.series_length or max(len(pieces[t.get("template_id", t["recording_id"])]) for t in usable)
     rows = []
     for t in sorted(usable, key=lambda r: (r["label"], r.get("template_id", r["recording_id"]))):
         template_id = t.get("template_id", t["recording_id"])
         table = pieces[template_id]
-        series = to_library_series(table, length, config.alignment)
+        series = to_library_series(table, length, config.alignment, config.channels)
         version = hashlib.sha256(json.dumps([t["sha256"], asdict(config), length, SERIES_FORMAT]).encode()).hexdigest()[:12]
         rows.append(
             {
@@ -113,13 +128,23 @@ def build_library(templates: list[dict], preprocessed: dict[str, pd.DataFrame], 
                 "version": version,
                 "length": length,
                 "alignment": config.alignment,
+                "channels": ",".join(config.channels),
                 "duration_s": float(table["t"].iloc[-1] - table["t"].iloc[0]),
-                **{c: series[:, i] for i, c in enumerate(CHANNELS)},
+                **{c: series[:, i] for i, c in enumerate(config.channels)},
             }
         )
     return pd.DataFrame(rows)
 
 
+def channels_of(table: pd.DataFrame) -> tuple[str, ...]:
+    """The channels of a library or training-set table: its ``channels`` column, or x, y, z
+    for a table made before libraries recorded them."""
+    if "channels" in table.columns and len(table):
+        return tuple(str(table["channels"].iloc[0]).split(","))
+    return CHANNELS
+
+
 def series_of(table: pd.DataFrame) -> np.ndarray:
-    """(n_rows, length, 3) array of the series of a library or training-set table."""
-    return np.stack([np.column_stack([row[c] for c in CHANNELS]) for _, row in table.iterrows()])
+    """(n_rows, length, channels) array of the series of a library or training-set table."""
+    channels = channels_of(table)
+    return np.stack([np.column_stack([row[c] for c in channels]) for _, row in table.iterrows()])

@@ -32,6 +32,8 @@ from sklearn.base import BaseEstimator
 from sklearn.neighbors import LocalOutlierFactor
 from sklearn.utils.validation import check_is_fitted
 
+from skillbank.template_distance import separation_auc
+
 
 MIN_NEIGHBORS = 5  # fewer makes the density of a point depend on one or two others
 
@@ -97,17 +99,19 @@ class NoveltyDetector(BaseEstimator):
 
         known = np.concatenate([-_lof(seen[~out], self.n_neighbors_).score_samples(scored(out)) for out in _held_out_units(y, groups)])
         threshold = float(np.quantile(known, 1.0 - self.false_alarm_rate))
-        detected = {}
+        detected, left_out = {}, []
         for skill in np.unique(y):
             out = y == skill
             if (~out).sum() > 1:
                 series = seen[out] if unseen is None else unseen[0][np.isin(unseen[1], np.unique(groups[out]))]
                 scores = -_lof(seen[~out], self.n_neighbors_).score_samples(series)
                 detected[str(skill)] = float((scores > threshold).mean())
+                left_out.append(scores)
         return threshold, {"false_alarm_rate": float(self.false_alarm_rate), "threshold": threshold,
                            "known_scores": len(known), "known_score_median": float(np.median(known)),
                            "known_scored": "training augmentations" if unseen is None else "stronger augmentations",
-                           "left_out_skill_flagged": detected}
+                           "left_out_skill_flagged": detected,
+                           "auc": separation_auc(known, np.concatenate(left_out) if left_out else [])}
 
     def score(self, features) -> np.ndarray:
         """Local outlier factor of each row (~1: like the library; larger: unlike it)."""

@@ -2,8 +2,10 @@
 
 trim_idle    cut the rest at the start and end; the threshold is a fraction of the
              demonstration's own peak speed, so any unit, scale or sampling rate works
+             (positions only: sensor channels have no path speed, ``trim_by_speed=False``)
 downsample   to a target rate from the time stamps (100 Hz: x10 at 1 kHz), after a
-             moving-average low-pass over one output period so nothing aliases
+             moving-average low-pass over one output period so nothing aliases; a slower
+             recording is interpolated up to it unless ``upsample=False``
 resample     cubic interpolation to a fixed length (never padding: padding distorts the
              PPV features of ROCKET)
 align_svd    optional rotation invariance: centre, SVD, keep Sigma V^T, signs fixed
@@ -34,6 +36,12 @@ class PreprocessConfig:
     # Longer is refused before anything is allocated: teaching takes seconds to minutes, and a
     # time column in ms read as s would otherwise ask for 1000x the memory (10 min at 100 Hz: 60,000 samples).
     max_duration_s: float = 600.0
+    # Rest is found by path speed, which only positions have: an import of sensor channels
+    # (accelerations, rates, forces) records False, and its series are kept whole.
+    trim_by_speed: bool = True
+    # A recording slower than target_rate_hz is interpolated up to it (positions, as always);
+    # False keeps its own rate: interpolation adds length, not information (sensor imports).
+    upsample: bool = True
 
 
 def _moving_average(x: np.ndarray, window: int) -> np.ndarray:
@@ -81,16 +89,18 @@ def downsample(t: np.ndarray, x: np.ndarray, rate_hz: float) -> tuple[np.ndarray
 
 
 def preprocess(t: np.ndarray, x: np.ndarray, config: PreprocessConfig = PreprocessConfig()) -> tuple[np.ndarray, np.ndarray]:
-    """Trim idle start and end, then downsample: (t, series), t on the input's clock (from
-    the first moving sample on), so that a time found here is a time in the recording."""
+    """Trim idle start and end (unless ``trim_by_speed`` is off), then downsample: (t,
+    series), t on the input's clock (from the first moving sample on), so that a time found
+    here is a time in the recording."""
     if len(t) < 4:
         raise PreprocessError(f"only {len(t)} samples")
     duration = float(t[-1] - t[0])
     if not duration <= config.max_duration_s:  # also NaN
         raise PreprocessError(f"{duration:.6g} s long, longer than the {config.max_duration_s:g} s a demonstration may last "
                               "(time stamps in ms or us read as seconds make it 1,000 or 10^6 times too long)")
-    keep = trim_idle(t, x, config)
-    grid, series = downsample(t[keep], x[keep], config.target_rate_hz)
+    keep = trim_idle(t, x, config) if config.trim_by_speed else slice(None)
+    rate = config.target_rate_hz if config.upsample else min(config.target_rate_hz, 1.0 / float(np.median(np.diff(t[keep]))))
+    grid, series = downsample(t[keep], x[keep], rate)
     if len(grid) < config.min_samples:
         raise PreprocessError(f"{len(grid)} samples after preprocessing, fewer than {config.min_samples}")
     return grid, series

@@ -18,7 +18,7 @@ import pandas as pd
 
 from skillbank.augment import validation_table
 from skillbank.calibration import SegmentCalibration
-from skillbank.library import SERIES_FORMAT, series_of, to_library_series
+from skillbank.library import CHANNELS, SERIES_FORMAT, channels_of, series_of, to_library_series
 from skillbank.model_store import ModelError, load_model, make_current, save_model
 from skillbank.novelty import NoveltyDetector
 from skillbank.preprocess import PreprocessConfig, preprocess
@@ -43,13 +43,14 @@ class RecognitionConfig:
     novelty_min_kept_fraction: float = 0.005  # and LOF sees at least this fraction
     random_state: int = 0
     n_jobs: int = 2  # numba threads of the transform
-    novelty_method: str = "dtw"  # "dtw": distance to the nearest template (template_distance.py); "lof": the thesis' LOF on the features (novelty.py)
+    novelty_method: str = "auto"  # "dtw": distance to the nearest template (template_distance.py); "lof": the thesis' LOF on the
+    # features (novelty.py); "auto": the one of the two that separates the library's own skills better (fit_novelty)
     novelty_false_alarm_rate: float = 0.05  # the novelty threshold's calibration quantile (template_distance.py, novelty.py)
     n_neighbors: int = 0  # LOF neighbours; 0: the samples of the smallest skill
 
 
 def panel(training: pd.DataFrame) -> np.ndarray:
-    """(n_series, 3 channels, length) from a library or training-set table."""
+    """(n_series, channels, length) from a library or training-set table."""
     return series_of(training).transpose(0, 2, 1)
 
 
@@ -58,7 +59,7 @@ def model_version(training: pd.DataFrame, config: RecognitionConfig, preprocess:
     settings and series format in their version, and every augmentation's parameters), the
     parameters, and the preprocessing its templates were made with (a model of 50 Hz series
     is not the model of 100 Hz ones, even at one library length)."""
-    described = [c for c in training.columns if c not in ("x", "y", "z")]
+    described = [c for c in training.columns if c not in channels_of(training)]
     signature = training[described].to_json(orient="values")
     settings = json.dumps([asdict(config), asdict(preprocess)], sort_keys=True)
     return hashlib.sha256(f"{signature}{settings}".encode()).hexdigest()[:16]
@@ -88,12 +89,36 @@ def novelty_columns(clf: DetachRocketClassifier, config: RecognitionConfig) -> n
     return clf.sfd_.mask(step)[clf.feature_mask_]
 
 
+NOVELTY_METHODS = ("auto", "dtw", "lof")
+
+
+def separation(detector: NoveltyDetector | TemplateDistance) -> float:
+    """How well a detector tells the library's skills apart inside the library itself, in
+    its calibration: the AUC of its scores of left-out skills against known ones (a skill
+    left out of the library in turn, a template scored against the rest); -1 without it."""
+    value = detector.calibration_.get("auc", np.nan)
+    return float(value) if np.isfinite(value) else -1.0
+
+
 def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: RecognitionConfig,
                 library: pd.DataFrame | None = None) -> NoveltyDetector | TemplateDistance:
     """The novelty detector ``config.novelty_method`` names. "dtw" needs the ``library`` (its
     templates are what a demonstration is compared with). For "lof", with the ``library``
     the threshold is calibrated on its templates replayed with more variability than the
-    training set has (as the classifier's SFD is validated)."""
+    training set has (as the classifier's SFD is validated). "auto" (the default) fits both
+    and keeps the one that separates the library's own skills better (``separation``; a tie
+    goes to dtw): the distance to a template suits shapes drawn at any speed, LOF on the
+    features suits signals whose phase wanders (a library of sensor recordings); both are
+    kept in ``candidates_`` of the one chosen, with their separations in its calibration."""
+    if config.novelty_method not in NOVELTY_METHODS:
+        raise ValueError(f"novelty_method must be one of {NOVELTY_METHODS}, not {config.novelty_method!r}")
+    if config.novelty_method == "auto":
+        candidates = {m: fit_novelty(clf, training, replace(config, novelty_method=m), library) for m in ("dtw", "lof")}
+        separations = {m: separation(d) for m, d in candidates.items()}
+        chosen = candidates["dtw"] if separations["dtw"] >= separations["lof"] else candidates["lof"]
+        chosen.calibration_ = {**chosen.calibration_, "chosen_by": "separation", "separations": separations}
+        chosen.candidates_ = candidates
+        return chosen
     if config.novelty_method == "dtw":
         if library is None:
             raise ValueError("the dtw novelty detector compares with the library's templates: give the library")
@@ -101,8 +126,6 @@ def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: Rec
         return TemplateDistance(None, config.novelty_false_alarm_rate).fit(
             series_of(library), library["skill"].to_numpy(), library["template_id"].to_numpy(),
             (series_of(training), training["template_id"].to_numpy()))
-    if config.novelty_method != "lof":
-        raise ValueError(f"novelty_method must be 'dtw' or 'lof', not {config.novelty_method!r}")
     detector = NoveltyDetector(config.n_neighbors or None, None, novelty_columns(clf, config), config.novelty_false_alarm_rate)
     unseen = None
     if library is not None:
@@ -152,9 +175,10 @@ class Recognizer:
     preprocess: PreprocessConfig
     version: str
     segmentation: SegmentConfig | None = None  # calibrated from the library (skillbank.calibration); segment's default
+    channels: tuple[str, ...] = CHANNELS  # the library's channels, in the order of a series' columns
 
     def classify_series(self, series: list[np.ndarray]) -> list[dict]:
-        """For library series (length, 3): skill, scores per skill, novelty score and flag."""
+        """For library series (length, channels): skill, scores per skill, novelty score and flag."""
         X = np.stack([s.T for s in series])
         kept = self.classifier.kept_features(X)
         scores = self.classifier.decision_from_kept(kept)
@@ -250,8 +274,8 @@ class Recognizer:
         return self.classifier.decision_from_kept(self.classifier.kept_features(X)).max(axis=1)
 
     def _library_series(self, series: np.ndarray) -> np.ndarray:
-        table = pd.DataFrame({"x": series[:, 0], "y": series[:, 1], "z": series[:, 2]})
-        return to_library_series(table, self.length, self.alignment)
+        table = pd.DataFrame(series[:, :len(self.channels)], columns=list(self.channels))
+        return to_library_series(table, self.length, self.alignment, self.channels)
 
 
 def load_recognizer(models: Path, version: str | None = None) -> Recognizer:
@@ -272,4 +296,5 @@ def load_recognizer(models: Path, version: str | None = None) -> Recognizer:
         raise ModelError(f"{CLASSIFIER} model {manifest['version']} was fitted on library series of format {params['series_format']}, "
                          f"this skillbank makes format {SERIES_FORMAT}: re-train it (`skillbank run`)")
     preprocessing = PreprocessConfig(**params.get("preprocess", {}))
-    return Recognizer(clf, novelty, int(params["length"]), params["alignment"], preprocessing, manifest["version"], segmentation)
+    return Recognizer(clf, novelty, int(params["length"]), params["alignment"], preprocessing, manifest["version"], segmentation,
+                      tuple(params.get("channels", CHANNELS)))

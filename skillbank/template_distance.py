@@ -13,7 +13,8 @@ each skill in turn is left out and its templates scored against the rest (a skil
 library lacks). The threshold lies halfway between the (1 - ``false_alarm_rate``) quantile
 of the known distances and the ``false_alarm_rate`` quantile of the novel ones: above
 almost every known one, below almost every novel one, with room on both sides for people
-who differ from the library more than its own templates do. A skill of one template has
+who differ from the library more than its own templates do. (A library of one skill has
+no skill to leave out: the known quantile alone.) A skill of one template has
 no other to be scored against: its augmentations (``unseen``, when given) stand in for it.
 (Why not the LOF of the features: README, "Novelty".)
 """
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from scipy.stats import rankdata
 
 from skillbank.preprocess import resample
 
@@ -64,6 +66,16 @@ def distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return _distances(a, b, max(1, int(round(WINDOW * LENGTH))))
 
 
+def separation_auc(known, novel) -> float:
+    """The probability that a left-out skill's score is above a known one's (ties half): how
+    well scores tell the two apart, whatever the threshold; nan without both."""
+    known, novel = np.asarray(known, dtype=float), np.asarray(novel, dtype=float)
+    if not len(known) or not len(novel):
+        return float("nan")
+    ranks = rankdata(np.concatenate([known, novel]))
+    return float((ranks[len(known):].sum() - len(novel) * (len(novel) + 1) / 2) / (len(known) * len(novel)))
+
+
 class TemplateDistance:
     method = "dtw"
 
@@ -96,14 +108,17 @@ class TemplateDistance:
                 known += list(distances(copies, self.templates_[mine]).min(axis=1))
             if (~mine).any():
                 novel += list(among[np.ix_(mine, ~mine)].min(axis=1))
-        if not known or not novel:  # nothing to calibrate against (a library of one skill or one template each, no augmentations)
-            raise ValueError("the novelty threshold needs a skill with two templates (or augmentations) and two skills")
-        low, high = float(np.quantile(known, 1 - self.false_alarm_rate)), float(np.quantile(novel, self.false_alarm_rate))
-        threshold = (low + high) / 2
+        if not known and not novel:  # one template of one skill, no augmentations: nothing to measure
+            raise ValueError("the novelty threshold needs two templates, or augmentations of one")
+        low = float(np.quantile(known, 1 - self.false_alarm_rate)) if known else float("nan")
+        high = float(np.quantile(novel, self.false_alarm_rate)) if novel else float("nan")
+        # a library of one skill has nothing to leave out: the known quantile alone (and the reverse)
+        threshold = (low + high) / 2 if known and novel else low if known else high
         return threshold, {"method": self.method, "false_alarm_rate": float(self.false_alarm_rate), "threshold": threshold,
                            "known_quantile": low, "novel_quantile": high, "known_distances": len(known), "novel_distances": len(novel),
-                           "known_flagged": float(np.mean(np.asarray(known) > threshold)),
-                           "left_out_flagged": float(np.mean(np.asarray(novel) > threshold))}
+                           "known_flagged": float(np.mean(np.asarray(known) > threshold)) if known else float("nan"),
+                           "left_out_flagged": float(np.mean(np.asarray(novel) > threshold)) if novel else float("nan"),
+                           "auc": separation_auc(known, novel)}
 
     def score(self, series: np.ndarray) -> np.ndarray:
         """The distance of each library series (n, length, channels) to its nearest template."""

@@ -42,6 +42,7 @@ def test_asset_graph_snapshot():
         "novelty_detector": ["skill_classifier", "skill_library", "training_set"],
         "reports/classification": ["preprocessed", "raw_recordings", "trajectories"],
         "reports/downsampling_sweep": ["preprocessed", "raw_recordings", "trajectories"],
+        "reports/foreign_library": [],
         "reports/novelty": ["preprocessed", "raw_recordings"],
         "reports/rocket_variants": ["preprocessed", "raw_recordings"],
         "reports/headline": ["reports/classification", "reports/novelty", "reports/segment_classification",

@@ -66,6 +66,8 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
         # one expert recording per skill here: no expert test set, only the one with the non-experts
         assert set(novelty["test_set"]) == {"expert + non-expert"}
         assert set(zip(novelty["method"], novelty["alignment"])) == {("dtw", "centre"), ("dtw", "svd"), ("lof", "centre")}
+        centred = novelty[novelty["alignment"] == "centre"]
+        assert centred.groupby(["held_out", "split", "test_set"])["chosen"].sum().eq(1).all()  # "auto" keeps one of the two
         accuracy = pd.read_parquet(home.reports / "segmentation_accuracy.parquet")
         assert set(accuracy["method"]) == {"pelt", "binseg", "online", "score"} and len(accuracy) == 8 * len(specs)
         segments = pd.read_parquet(home.reports / "segment_classification.parquet")

@@ -7,6 +7,14 @@ is converted by ``time_unit`` (ms, us, ns, or ``timestamp`` for date-times and d
 millimetres by ``position_unit="mm"``; without them, time or positions that no
 demonstration of an FR3 can have are refused with the likely unit.
 
+Sensor channels. An import may say that its channels are not positions
+(``sensor_channels``: accelerations, angular rates, forces, ...): then the named columns
+are the demonstration's channels, x and y are not required, positions' units are not
+checked (time is), and the recording says so in its metadata (``channels``,
+``channel_kind: sensor``, and ``preprocess``: the settings it is preprocessed with,
+``SENSOR_PREPROCESS``). ``recording_channels`` and
+``recorded_preprocess`` read them back; a recording without them holds positions.
+
 Each valid demonstration becomes a recording of its own in ``raw/imported/``, written
 atomically (columns t, x, y, z and the extras; what is known of it in the Parquet metadata
 under ``skillbank``). A bad demonstration gets one error naming the file, the
@@ -28,7 +36,7 @@ import hashlib
 import io
 import json
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +48,13 @@ from skillbank.preprocess import PreprocessConfig
 from skillbank.recordings.registry import KEY_PATTERN, sha256_of
 
 SCHEMA = "skillbank.tabular/1"
-REQUIRED = ("demo_id", "skill", "t", "x", "y")
+COMMON = ("demo_id", "skill", "t")  # every demonstration's columns
+REQUIRED = (*COMMON, "x", "y")
+POSITIONS = ("x", "y", "z")
+SENSOR = "sensor"  # the channel_kind of an import whose channels are not positions
+# How sensor channels are preprocessed: kept whole (rest is found by path speed, which only
+# positions have) and never interpolated above their own rate.
+SENSOR_PREPROCESS = {"trim_by_speed": False, "upsample": False}
 MIN_SAMPLES = 10
 ROLES = ("library", "demo")
 
@@ -151,10 +165,11 @@ def _hz(rate: float) -> str:
     return f"{rate:.3g} Hz"
 
 
-def units_problem(t: np.ndarray, xyz: np.ndarray, time_unit: str = "s", position_unit: str = "m") -> str | None:
+def units_problem(t: np.ndarray, xyz: np.ndarray | None, time_unit: str = "s", position_unit: str = "m") -> str | None:
     """Why time (s) or positions (m) cannot be those of an FR3 demonstration, with the
     likely unit, or None. Positions are judged without the outer 1 % of samples: a few
-    glitches are dropped on their own by ingest."""
+    glitches are dropped on their own by ingest. ``xyz`` None: no positions (sensor
+    channels), time alone is judged."""
     step = float(np.median(np.diff(t)))
     if not MIN_RATE_HZ <= 1 / step <= MAX_RATE_HZ:
         given = "s" if time_unit == TIMESTAMP else time_unit
@@ -169,6 +184,8 @@ def units_problem(t: np.ndarray, xyz: np.ndarray, time_unit: str = "s", position
     if t[-1] - t[0] > MAX_DURATION_S:
         return (f"t spans {t[-1] - t[0]:.3g} s, longer than a demonstration lasts (at most {MAX_DURATION_S:g} s): "
                 "a gap in the time stamps, or time in another unit?")
+    if xyz is None:
+        return None
     low, high = np.percentile(xyz, [1, 99], axis=0)
     span = float((high - low).max())
     farthest = float(np.percentile(np.linalg.norm(xyz, axis=1), 99))
@@ -222,11 +239,11 @@ def _refusal(file: str, demo_id: str, reason: str) -> dict:
     return {"file": file, "demo_id": demo_id, "reason": as_text(reason)}  # a reason may quote a name that is not UTF-8
 
 
-def _rows(file: Path, time_unit: str) -> tuple[pd.DataFrame | None, str | None]:
+def _rows(file: Path, time_unit: str, required=REQUIRED) -> tuple[pd.DataFrame | None, str | None]:
     """The rows of a file that can be demonstrations (t in seconds, a demo_id each), or None
     when none can; and why rows were left out."""
     table = read_table(file)
-    missing = [c for c in REQUIRED if c not in table.columns]
+    missing = [c for c in required if c not in table.columns]
     if missing:
         return None, f"missing columns: {', '.join(missing)}"
     if table.empty:
@@ -241,9 +258,28 @@ def _rows(file: Path, time_unit: str) -> tuple[pd.DataFrame | None, str | None]:
     return table, None
 
 
+def sensor_channels_problem(names) -> str | None:
+    """Why ``names`` cannot be the sensor channels of an import, or None."""
+    names = list(names)
+    if not names or any(not n for n in names):
+        return "give one or more channel names, separated by commas"
+    if len(set(names)) < len(names):
+        return f"a channel named twice: {names}"
+    if clash := [n for n in names if n in COMMON or "," in n]:
+        return f"{clash[0]!r} cannot be a channel name ({', '.join(COMMON)} are every demonstration's columns)"
+    return None
+
+
 def import_tabular(files: list[Path], raw_dir: Path, role: str = "demo", time_unit: str = "s",
-                   position_unit: str = "m") -> ImportResult:
-    """Import every valid demonstration of ``files`` into ``raw_dir/imported/``."""
+                   position_unit: str = "m", sensor_channels: list[str] | None = None) -> ImportResult:
+    """Import every valid demonstration of ``files`` into ``raw_dir/imported/``. With
+    ``sensor_channels``, those columns are its channels and they are not positions (see the
+    module's docstring)."""
+    sensor = list(sensor_channels or [])
+    if sensor_channels is not None and (problem := sensor_channels_problem(sensor)):
+        raise ValueError(f"sensor channels: {problem}")
+    if sensor and position_unit != "m":
+        raise ValueError("position_unit is the unit of positions: sensor channels are imported as they are")
     if role not in ROLES:
         raise ValueError(f"role must be one of {ROLES}, not {role!r}")
     if time_unit not in (*TIME_UNITS, TIMESTAMP):
@@ -254,7 +290,7 @@ def import_tabular(files: list[Path], raw_dir: Path, role: str = "demo", time_un
     for file in map(Path, files):
         name = as_text(str(file))  # a name that is not UTF-8 still has to be printed and stored
         try:
-            table, problem = _rows(file, time_unit)
+            table, problem = _rows(file, time_unit, (*COMMON, *sensor) if sensor else REQUIRED)
             source_sha = sha256_of(file)
         except Exception as exc:
             table, problem = None, f"cannot be read: {exc}"
@@ -262,12 +298,12 @@ def import_tabular(files: list[Path], raw_dir: Path, role: str = "demo", time_un
             result.rejected.append(_refusal(name, "", problem))
         if table is None:
             continue
-        position = ["x", "y", "z"] if "z" in table.columns else ["x", "y"]
-        extras = [c for c in table.columns if c not in (*REQUIRED, "z")]
+        position = [] if sensor else ["x", "y", "z"] if "z" in table.columns else ["x", "y"]
+        extras = [c for c in table.columns if c not in (*COMMON, *sensor, *position)]
         for demo_id, demo in table.groupby(table["demo_id"].astype(str), sort=False):
             try:
                 problem, done = _import_one(file, demo_id, demo, position, extras, role, position_unit, time_unit,
-                                            source_sha, raw_dir / "imported")
+                                            source_sha, raw_dir / "imported", sensor)
             except Exception as exc:  # whatever went wrong, it is this demonstration's refusal
                 problem = f"could not be imported ({type(exc).__name__}: {exc})"
             if problem:
@@ -280,9 +316,11 @@ def import_tabular(files: list[Path], raw_dir: Path, role: str = "demo", time_un
 
 
 def _import_one(file: Path, demo_id: str, demo: pd.DataFrame, position: list[str], extras: list[str], role: str,
-                position_unit: str, time_unit: str, source_sha: str, folder: Path) -> tuple[str | None, dict]:
-    """(why the demonstration is refused, or None; what was done with it)."""
-    problem = demonstration_problem(demo, position + extras)
+                position_unit: str, time_unit: str, source_sha: str, folder: Path,
+                sensor: list[str]) -> tuple[str | None, dict]:
+    """(why the demonstration is refused, or None; what was done with it). ``sensor``: the
+    channels when they are not positions (``position`` is then empty)."""
+    problem = demonstration_problem(demo, position + sensor + extras)
     if problem:
         return problem, {}
     labels = set(demo["skill"].fillna("").astype(str))
@@ -291,11 +329,12 @@ def _import_one(file: Path, demo_id: str, demo: pd.DataFrame, position: list[str
     skill = labels.pop()
     if skill and (problem := skill_name_problem(skill)):  # empty: the skill is unknown
         return f"skill {problem}", {}
-    out = pd.DataFrame({c: demo[c].to_numpy(dtype=float) for c in ["t", *position, *extras]})
-    out[position] *= POSITION_UNITS[position_unit]
-    if "z" not in out:
-        out.insert(3, "z", 0.0)  # a planar demonstration lies in z = 0
-    problem = units_problem(out["t"].to_numpy(), out[["x", "y", "z"]].to_numpy(), time_unit, position_unit)
+    out = pd.DataFrame({c: demo[c].to_numpy(dtype=float) for c in ["t", *position, *sensor, *extras]})
+    if not sensor:
+        out[position] *= POSITION_UNITS[position_unit]
+        if "z" not in out:
+            out.insert(3, "z", 0.0)  # a planar demonstration lies in z = 0
+    problem = units_problem(out["t"].to_numpy(), None if sensor else out[list(POSITIONS)].to_numpy(), time_unit, position_unit)
     if problem:
         return problem, {}
     out["t"] -= out["t"].iloc[0]
@@ -303,6 +342,8 @@ def _import_one(file: Path, demo_id: str, demo: pd.DataFrame, position: list[str
         "schema": SCHEMA, "demo_id": demo_id, "skill": skill, "role": role, "source_file": as_text(file.name),
         "source_sha256": source_sha, "position_dims": len(position), "extra_channels": extras,
     }
+    if sensor:  # only then: a position recording's metadata (and so its name) is as it always was
+        meta.update(channel_kind=SENSOR, channels=sensor, preprocess=SENSOR_PREPROCESS)
     path, written = _place(folder, file.stem, demo_id, out, meta)
     return None, {"written": written, "skill": skill, "path": as_text(str(path)), "samples": len(out)}
 
@@ -325,6 +366,20 @@ def tabular_meta(path: Path) -> dict:
     return json.loads(raw) if raw else {}
 
 
+def recording_channels(meta: dict) -> tuple[str, ...]:
+    """The channels of an imported recording (its metadata): x, y, z unless it said otherwise."""
+    return tuple(meta.get("channels", POSITIONS))
+
+
+def holds_positions(meta: dict) -> bool:
+    return meta.get("channel_kind") != SENSOR
+
+
+def recorded_preprocess(meta: dict, base: PreprocessConfig = PreprocessConfig()) -> PreprocessConfig:
+    """``base`` with the settings an imported recording asked for (none for positions)."""
+    return replace(base, **meta.get("preprocess", {}))
+
+
 def check_tabular_recording(path: Path) -> str | None:
     """Why an imported recording cannot be used, or None."""
     import pyarrow.parquet as pq
@@ -336,7 +391,8 @@ def check_tabular_recording(path: Path) -> str | None:
         return f"not a readable Parquet file ({type(exc).__name__}: {exc})"
     if meta.get("schema") != SCHEMA:
         return "Parquet without skillbank metadata: import it with `skillbank import` first"
-    missing = [c for c in ("t", "x", "y", "z") if c not in columns]
+    wanted = ("t", *recording_channels(meta))
+    missing = [c for c in wanted if c not in columns]
     if missing:
-        return f"missing one of the columns t, x, y, z ({', '.join(missing)})"
+        return f"missing one of the columns {', '.join(wanted)} ({', '.join(missing)})"
     return None
