@@ -132,16 +132,25 @@ def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome,
                     metadata={"dagster/row_count": len(segments), "accuracy": dg.MetadataValue.md(summary)})
 
 
+# The report's data set is fixed, not the home's: its size for quick runs and the tests
+# (a few recordings of each activity per split; 0 or unset: all of them).
+FOREIGN_PER_CLASS_ENV = "SKILLBANK_FOREIGN_PER_CLASS"
+
+
 @dg.asset(key=["reports", "foreign_library"], group_name="reports", kinds={"parquet"}, automation_condition=nightly,
-          pool="cpu_heavy", metadata={"tuned_on": "nothing: real recordings (sktime's BasicMotions) no choice of skillbank looked at"})
+          pool="cpu_heavy", metadata={"tuned_on": "real recordings (sktime's BasicMotions) that no parameter was chosen on; "
+                                                  "the novelty_method 'auto' rule was chosen looking at them (README)"})
 def foreign_library_report(context: dg.AssetExecutionContext) -> pd.DataFrame:
     """A library that is not ours: sktime's real BasicMotions (smartwatch accelerometer and
     gyroscope, four activities) imported as sensor channels through `skillbank import`, with
     the production models' code path and parameters; accuracy on its TEST split and, each
     activity left out of the library in turn, precision / recall / F1 of flagging it new."""
+    import os
+
     from skillbank.foreign import foreign_library
 
-    table, calibrated = foreign_library()
+    per_class = int(os.environ.get(FOREIGN_PER_CLASS_ENV) or 0) or None
+    table, calibrated = foreign_library(per_class)
     context.add_output_metadata({"dagster/row_count": len(table), "run_s": round(calibrated["run_s"], 1),
                                  "calibrated": dg.MetadataValue.json(calibrated),
                                  "figures": dg.MetadataValue.md(table.round(3).to_markdown(index=False))})
