@@ -90,9 +90,9 @@ LIBRARY_PROTOCOL = "every template"  # as in production: every recording of the 
 
 def _test_rows(clf, novelty, library, alignment, preprocessed, tests, protocol: str) -> list[dict]:
     length = int(library["length"].iloc[0])
-    rows = []
+    rows, templates = [], set(library["template_id"])
     for split, group, test in tests:
-        ids = [i for i in test["recording_id"] if i in preprocessed and len(preprocessed[i]) and i not in set(library["template_id"])]
+        ids = [i for i in test["recording_id"] if i in preprocessed and len(preprocessed[i]) and i not in templates]
         if not ids:
             continue
         series = _series(preprocessed, ids, length, alignment)

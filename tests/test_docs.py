@@ -49,3 +49,21 @@ def test_every_case_of_the_damaged_input_corpus_is_listed_with_its_outcome():
             shown = f"`{as_text(case.name)}`".replace("|", "\\|")
             (row,) = [line for line in README.splitlines() if line.startswith("| ") and shown in line.split(" | ")[0]]
             assert f"| {case.outcome} |" in row, case.name
+
+
+def test_the_readme_quotes_measured_figures_as_skillbank_figures_prints_them():
+    """The figure tables of the README are pasted output of `skillbank figures` (from a run's
+    reports), never typed: each block has the renderer's own header."""
+    import pandas as pd
+
+    from skillbank.headline import foreign_markdown, headline_markdown, segmentation_methods_markdown
+
+    readme = README
+    empty = pd.DataFrame()
+    headers = {"headline": headline_markdown(pd.DataFrame(columns=["report", "figure"])).splitlines()[0],
+               "segmentation methods": segmentation_methods_markdown(empty, empty).splitlines()[0],
+               "foreign library": foreign_markdown(empty).splitlines()[0]}
+    for name, header in headers.items():
+        block = readme.split(f"<!-- skillbank figures: {name} -->\n", 1)[1].split("<!-- end -->", 1)[0]
+        assert block.splitlines()[0] == header, name
+        assert "figures" not in block.splitlines()[2].lower()  # a data row, not a placeholder
