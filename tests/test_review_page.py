@@ -12,10 +12,8 @@ from conftest import serving
 from test_annotations import REC, write_proposal
 
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
-pytestmark = pytest.mark.skipif(
-    not (CHROMIUM and DRIVER),
-    reason="needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)",
-)
+NO_BROWSER = "needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)"
+pytestmark = pytest.mark.skipif(not (CHROMIUM and DRIVER), reason=NO_BROWSER)
 
 
 def make_home(root):
@@ -55,6 +53,8 @@ def server(home):
 
 @pytest.fixture
 def browser():
+    if not (CHROMIUM and DRIVER):  # the fixture is also used by other modules' tests
+        pytest.skip(NO_BROWSER)
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
