@@ -18,6 +18,8 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import sys
+import threading
 import time
 
 import dagster as dg
@@ -27,6 +29,7 @@ from assets.partitions import recordings
 from pipelines.sensors import ANNOTATIONS, SETTLE_S
 from skillbank.annotations import AnnotationFolders, intake
 from skillbank.home import Home
+from skillbank.lake import ROCKET_VARIANTS, table_folder, table_path
 from skillbank.recordings.registry import Registry
 
 
@@ -55,7 +58,10 @@ class SignalStop:
     KeyboardInterrupt: raised wherever the signal lands, it could break off a write to the
     instance's database. While a run executes, Dagster takes both signals over and only fails
     that run, so they are also read from the wakeup fd, where Python writes the number of
-    every signal whichever handler takes it. Not entered, it never stops."""
+    every signal whichever handler takes it. A signal whose handler raises inside a
+    garbage-collection callback is discarded by Python with a traceback on stderr and the run
+    would go on, so such an interrupt is raised once more (``_interrupt_lost``). Not entered,
+    it never stops."""
 
     signum: int | None = None
     _read: int | None = None
@@ -70,7 +76,16 @@ class SignalStop:
         # a signal ignored on purpose (a shell's background job ignores SIGINT) stays ignored
         self._handlers = {s: signal.signal(s, self._note) for s in STOP_SIGNALS
                           if signal.getsignal(s) is not signal.SIG_IGN}
+        self._unraisablehook, sys.unraisablehook = sys.unraisablehook, self._interrupt_lost
         return self
+
+    def _interrupt_lost(self, unraisable) -> None:
+        if not isinstance(unraisable.exc_value, (KeyboardInterrupt, dg.DagsterExecutionInterruptedError)):
+            return self._unraisablehook(unraisable)
+        self._read_wakeup()
+        # sent again from a thread, a little later: a handler that ran inside this hook would
+        # raise here, and Python would discard that too
+        threading.Timer(0.05, os.kill, (os.getpid(), self.signum or signal.SIGINT)).start()
 
     def _note(self, signum, frame) -> None:
         self.signum = self.signum or signum
@@ -87,8 +102,7 @@ class SignalStop:
         finally:
             self._at_once = False
 
-    def check(self) -> None:
-        """KeyboardInterrupt if a stop signal has come."""
+    def _read_wakeup(self) -> None:
         if self._read is not None:
             try:
                 received = os.read(self._read, 1024)
@@ -97,6 +111,10 @@ class SignalStop:
             for signum in received:
                 if signum in self._handlers:
                     self.signum = self.signum or signum
+
+    def check(self) -> None:
+        """KeyboardInterrupt if a stop signal has come."""
+        self._read_wakeup()
         if self.signum:
             raise KeyboardInterrupt
 
@@ -104,6 +122,7 @@ class SignalStop:
         for s, handler in self._handlers.items():
             signal.signal(s, handler)
         signal.set_wakeup_fd(self._wakeup)
+        sys.unraisablehook = self._unraisablehook
         os.close(self._read)
         os.close(self._write)
 
@@ -144,7 +163,7 @@ def register(instance: dg.DagsterInstance, home: Home, progress: bool = True,
     return found, new, quarantined, update.unsettled
 
 
-VARIANTS_REPORT = dg.AssetKey(["reports", "rocket_variants"])
+VARIANTS_REPORT = dg.AssetKey.from_user_string(ROCKET_VARIANTS)
 
 
 def slow_variant_fits(home: Home) -> dict[str, float]:
@@ -152,7 +171,7 @@ def slow_variant_fits(home: Home) -> dict[str, float]:
     thesis made; the production model is MINIROCKET), timed apart from the rest of a run."""
     from skillbank.io import read_table
 
-    path = home.reports / "rocket_variants.parquet"
+    path = table_path(home.lake, ROCKET_VARIANTS)
     if not path.exists():
         return {}
     table = read_table(path)
@@ -252,9 +271,10 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
     before_variants = time.monotonic() - started
     if last:
         library_wide(last, "asset (the ROCKET variants report, last: it only compares)")
-    tables = {k.to_user_string(): str(home.lake / k.to_user_string()) + "/" for k in partitioned}
-    tables.update({k.to_user_string(): str(home.lake / f"{k.to_user_string()}.parquet") for k in unpartitioned
-                   if (home.lake / f"{k.to_user_string()}.parquet").exists()})  # models live in models/
+    tables = {k.to_user_string(): str(table_folder(home.lake, k.to_user_string())) + "/" for k in partitioned}
+    for name in (k.to_user_string() for k in unpartitioned):
+        if table_path(home.lake, name).exists():  # models live in models/
+            tables[name] = str(table_path(home.lake, name))
     return {
         "seconds": round(time.monotonic() - started, 1),
         "seconds_before_variants_report": round(before_variants, 1),

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import threading
 import time
+import weakref
 from pathlib import Path
 
 import dagster as dg
@@ -244,6 +245,25 @@ def test_a_signal_stops_skillbank_run(small_session, home, signum):
     interrupted = instance.get_run_by_id(started[0].run_id)
     assert interrupted.status in (dg.DagsterRunStatus.FAILURE, dg.DagsterRunStatus.CANCELED)
     instance.dispose()
+
+
+def test_a_signal_that_lands_in_a_garbage_collection_callback_still_stops_the_run(capfd):
+    """Python discards what a signal handler raises inside a weakref callback (with a traceback
+    on stderr): the interrupt must come again, not be lost with the run going on."""
+    from dagster._utils.interrupts import raise_interrupts_as
+
+    class Collected:
+        pass
+
+    with runner.SignalStop() as stop, pytest.raises(dg.DagsterExecutionInterruptedError):
+        with raise_interrupts_as(dg.DagsterExecutionInterruptedError):  # as Dagster runs a step
+            thing = Collected()
+            gone = weakref.ref(thing, lambda ref: os.kill(os.getpid(), signal.SIGTERM))  # noqa: F841
+            del thing
+            for _ in range(100):
+                time.sleep(0.02)
+    assert stop.signum == signal.SIGTERM
+    assert "Traceback" not in capfd.readouterr().err
 
 
 # --- 6. files still being written are waited for ------------------------------------------
