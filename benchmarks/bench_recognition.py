@@ -2,11 +2,14 @@
 RidgeClassifierCV, a Ridge refitted at every SFD step) beside ours, on the same data in one
 run, with the same kept features required; then the latency of classifying one new
 demonstration. Goals (issue #4): the whole fit >= 4x faster, classification <= 50 ms.
+Then ROCKET's and MULTIROCKET's features of the whole training set (the rocket_variants
+report's sizes) from sktime's kernels and from ours, runs alternating, the same features
+required (np.array_equal).
 
 Data: the default plan's training set (11 skills x 2 expert templates x 100 augmentations)
 from a home where `make run` has run (SKILLBANK_HOME, default datasets/).
 
-    python benchmarks/bench_recognition.py [--repeats 3]
+    python benchmarks/bench_recognition.py [--repeats 3] [--transforms-only]
 """
 
 import argparse
@@ -22,6 +25,7 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from skillbank.home import Home  # noqa: E402
+from skillbank.lake import SKILL_LIBRARY, TRAINING_SET, TRAJECTORIES, table_path  # noqa: E402
 from skillbank.model_store import ModelError, read_manifest  # noqa: E402
 from skillbank.preprocess import PreprocessConfig  # noqa: E402
 from skillbank.recognition import (  # noqa: E402
@@ -42,12 +46,16 @@ def templates_preprocessing(home: Home) -> PreprocessConfig:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--transforms-only", action="store_true", help="only ROCKET and MULTIROCKET beside sktime")
     args = parser.parse_args()
     home = Home.from_env()
-    training = pd.read_parquet(home.lake / "training_set.parquet")
-    library = pd.read_parquet(home.lake / "skill_library.parquet")
+    training = pd.read_parquet(table_path(home.lake, TRAINING_SET))
+    library = pd.read_parquet(table_path(home.lake, SKILL_LIBRARY))
     print(f"training set: {len(training)} series x 3 channels x {len(training['x'].iloc[0])} samples, "
           f"{training['skill'].nunique()} skills")
+    if args.transforms_only:
+        transforms_beside_sktime(panel(training), args.repeats, RecognitionConfig().n_jobs)
+        return
 
     from skillbank.rocket import minirocket
     from skillbank.rocket.transforms import make_transform
@@ -92,7 +100,7 @@ def main() -> None:
         t0 = time.perf_counter()
         recognizer = load_recognizer(Path(tmp))
         load_s = time.perf_counter() - t0
-        demo = pd.read_parquet(home.lake / "trajectories" / f"{training['template_id'].iloc[0]}.parquet")
+        demo = pd.read_parquet(table_path(home.lake, TRAJECTORIES, training["template_id"].iloc[0]))
         t, xyz = demo["t"].to_numpy(), demo[["x", "y", "z"]].to_numpy()
         recognizer.classify(t, xyz)  # warm
         latency = []
@@ -102,6 +110,36 @@ def main() -> None:
             latency.append(time.perf_counter() - t0)
     print(f"  classify one demonstration ({len(t)} samples at 1 kHz, preprocessing included, {fast.n_kept_} kept features "
           f"computed): median {1e3 * statistics.median(latency):.1f} ms after a {load_s:.2f} s model load (goal <= 50 ms)")
+    transforms_beside_sktime(X, args.repeats, config.n_jobs)
+
+
+def transforms_beside_sktime(X: np.ndarray, repeats: int, n_jobs: int) -> None:
+    """ROCKET and MULTIROCKET features of X from sktime's transform and from our kernels,
+    as many runs of each, alternating (so a busy machine slows both alike); medians, the
+    ratio, and the features required equal in every run."""
+    from skillbank.evaluate import MULTIROCKET_KERNELS
+    from skillbank.rocket import multirocket, rocket
+    from skillbank.rocket.transforms import make_transform
+
+    for kind, ours, kernels in (("rocket", rocket, RecognitionConfig().num_kernels), ("multirocket", multirocket, MULTIROCKET_KERNELS)):
+        fitted = make_transform(kind, kernels, 0, n_jobs).fit(X)
+        fitted.transform(X[:4]), ours.transform(X[:4], fitted, n_jobs=n_jobs)  # numba loaded, C kernel built and checked
+        runs = {"sktime": lambda: np.asarray(fitted.transform(X), dtype=np.float64),
+                "ours": lambda: ours.transform(X, fitted, n_jobs=n_jobs)}
+        seconds, same = {name: [] for name in runs}, True
+        for _ in range(repeats):
+            out = {}
+            for name, run in runs.items():
+                t0 = time.perf_counter()
+                out[name] = run()
+                seconds[name].append(time.perf_counter() - t0)
+            same &= np.array_equal(out["sktime"], out["ours"])
+        sktime_s, ours_s = statistics.median(seconds["sktime"]), statistics.median(seconds["ours"])
+        print(f"  {kind} features ({kernels} kernels, {out['ours'].shape[1]} features, {n_jobs} threads): sktime median "
+              f"{sktime_s:.2f} s, ours {ours_s:.2f} s of {repeats}: {sktime_s / ours_s:.1f}x faster; same features: {same}")
+        if not same:
+            raise SystemExit(f"our {kind} kernel did not give sktime's features: a bug")
+
 
 if __name__ == "__main__":
     main()

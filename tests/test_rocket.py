@@ -11,7 +11,7 @@ from skillbank.novelty import NoveltyDetector
 from skillbank.preprocess import resample
 from skillbank.rocket import minirocket
 from skillbank.rocket.detach import ALPHAS, DetachRocketClassifier
-from skillbank.rocket.sfd import centred_covariance, centred_gram, loocv_alpha, loocv_alpha_primal, ridge_targets, sfd
+from skillbank.rocket.sfd import centred_covariance, centred_gram, loocv_alpha, loocv_alpha_primal, ridge_classifier_cv, ridge_targets, sfd
 from skillbank.rocket.transforms import make_transform
 from skillbank.sim.skills import nominal_path
 
@@ -118,6 +118,21 @@ def test_loocv_alpha_from_the_covariance_is_scikit_learns_choice_for_more_sample
     targets = ridge_targets(y, classes)
     assert loocv_alpha_primal(X, centred_covariance(X), targets, ALPHAS, block=64) == expected
     assert loocv_alpha(centred_gram(X), targets, ALPHAS) == expected
+
+
+@pytest.mark.parametrize("n, p, classes, seed", [(90, 400, 2, 0), (90, 400, 5, 1), (400, 60, 2, 2), (400, 60, 4, 3)])
+def test_ridge_classifier_cv_is_scikit_learns(n, p, classes, seed):
+    from sklearn.linear_model import RidgeClassifierCV
+
+    rng = np.random.default_rng(seed)
+    y = rng.integers(0, classes, n)
+    X = rng.normal(size=(n, p)) + 0.4 * y[:, None] * (rng.random(p) < 0.1)
+    X = (X - X.mean(axis=0)) / X.std(axis=0)
+    expected = RidgeClassifierCV(alphas=ALPHAS).fit(X, y)
+    alpha, coef, intercept = ridge_classifier_cv(X, y, classes, ALPHAS)
+    assert alpha == expected.alpha_
+    np.testing.assert_allclose(coef, np.atleast_2d(expected.coef_), rtol=1e-7, atol=1e-10)
+    np.testing.assert_allclose(intercept, np.atleast_1d(expected.intercept_), rtol=1e-7, atol=1e-10)
 
 
 def test_fast_fit_is_the_naive_fit_with_more_series_than_features(dataset):
@@ -269,3 +284,10 @@ def test_detachment_is_validated_on_the_series_the_caller_gives(dataset):
     assert len(asked) == 1 and len(asked[0]) == len(SKILLS)
     assert {g.rsplit("-", 1)[0] for g in asked[0]} == set(SKILLS)  # one template of each skill
     assert clf.sfd_.accuracy[0] < plain.sfd_.accuracy[0]  # the curve is the caller's series'
+
+
+def test_the_features_kept_at_the_fit_are_those_of_the_series_fitted_on(dataset):
+    X, y, groups = dataset[:3]
+    for transform in ("minirocket", "rocket"):
+        clf = DetachRocketClassifier(transform, num_kernels=840, random_state=3).fit(X, y, groups=groups)
+        np.testing.assert_array_equal(clf.training_kept_, clf.kept_features(X))

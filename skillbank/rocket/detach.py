@@ -3,15 +3,15 @@
 fit:  features of the ROCKET family; a stratified validation split; a ridge classifier on
       all standardised features with its alpha chosen by leave-one-out CV; Sequential
       Feature Detachment at that alpha; the step chosen by accuracy + trade_off * q; then
-      the scaler and a RidgeClassifierCV (LOOCV alpha) refitted on every training series
-      with only the kept features.
-predict / decision_function: the same features, kept columns only (for MINIROCKET only
-      those are computed).
+      the scaler and a ridge classifier (LOOCV alpha, RidgeClassifierCV's rule) refitted on
+      every training series with only the kept features.
+predict / decision_function: the same features, kept columns only (only those are
+      computed).
 implementation "naive" is the straightforward Detach-ROCKET, the reference: sktime's
-MINIROCKET kernel, scikit-learn's RidgeClassifierCV for the first alpha, a Ridge refitted
-at every SFD step. "fast" (the default) gives the same features, alpha, masks and curve
-with our MINIROCKET kernel (``minirocket.py``), one Gram matrix for the alpha and the
-first SFD step, and the fast SFD (``sfd.py``).
+kernels, scikit-learn's RidgeClassifierCV for the first alpha, a Ridge refitted at every
+SFD step. "fast" (the default) gives the same features, alpha, masks and curve with our
+kernels (``minirocket.py``, ``rocket.py``, ``multirocket.py``), one Gram matrix for the
+alpha and the first SFD step, the fast SFD and a Cholesky solve for the refit (``sfd.py``).
 Series come as numpy panels (n_series, n_channels, n_samples).
 """
 
@@ -25,8 +25,8 @@ from sklearn.linear_model import RidgeClassifierCV
 from sklearn.model_selection import train_test_split
 from sklearn.utils.validation import check_is_fitted
 
-from skillbank.rocket import minirocket
-from skillbank.rocket.sfd import centred_covariance, centred_gram, loocv_alpha, loocv_alpha_primal, ridge_targets, sfd
+from skillbank.rocket import minirocket, multirocket, rocket
+from skillbank.rocket.sfd import loocv_alpha_and_matrix, ridge_classifier_cv, ridge_targets, sfd
 from skillbank.rocket.transforms import MINIROCKET_PARAMETERS, features, make_transform
 
 ALPHAS = np.logspace(-3, 3, 10)  # as in the ROCKET papers
@@ -96,12 +96,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         gram = covariance = None
         if self.implementation == "fast":
             targets = ridge_targets(codes[train], len(self.classes_))
-            if Ft.shape[1] > Ft.shape[0]:  # more features than series: the n x n Gram matrix (the dual)
-                gram = centred_gram(Ft)
-                self.full_alpha_ = loocv_alpha(gram, targets, ALPHAS)
-            else:  # more series than features: the p x p matrix (40,000 series: 0.8 GB, not 13 GB)
-                covariance = centred_covariance(Ft)
-                self.full_alpha_ = loocv_alpha_primal(Ft, covariance, targets, ALPHAS)
+            self.full_alpha_, gram, covariance = loocv_alpha_and_matrix(Ft, targets, ALPHAS)
         else:
             self.full_alpha_ = float(RidgeClassifierCV(alphas=ALPHAS).fit(Ft, codes[train]).alpha_)
         self.timings_["alpha_s"] = time.perf_counter() - t0
@@ -117,9 +112,15 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         kept = F[:, self.feature_mask_]
         self.mean_, self.scale_ = kept.mean(axis=0), kept.std(axis=0)
         self.scale_[self.scale_ == 0] = 1.0
-        ridge = RidgeClassifierCV(alphas=ALPHAS).fit((kept - self.mean_) / self.scale_, codes)
-        self.alpha_ = float(ridge.alpha_)
-        self.coef_, self.intercept_ = np.atleast_2d(ridge.coef_), np.atleast_1d(ridge.intercept_)
+        kept = (kept - self.mean_) / self.scale_
+        self.training_kept_ = kept  # kept_features of the series fitted on (a novelty detector fitted next needs them)
+        if self.implementation == "fast":
+            self.alpha_, self.coef_, self.intercept_ = ridge_classifier_cv(kept, codes, len(self.classes_), ALPHAS)
+        else:
+            ridge = RidgeClassifierCV(alphas=ALPHAS).fit(kept, codes)
+            self.alpha_, self.coef_, self.intercept_ = ridge.alpha_, ridge.coef_, ridge.intercept_
+        self.alpha_ = float(self.alpha_)
+        self.coef_, self.intercept_ = np.atleast_2d(self.coef_), np.atleast_1d(self.intercept_)
         self.timings_["refit_s"] = time.perf_counter() - t0
         self.timings_["fit_s"] = time.perf_counter() - started
         return self
@@ -147,7 +148,10 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
             if self.implementation == "naive":
                 return minirocket.reference_transform(X, self.transform_, self.n_jobs).astype(np.float64)
             return minirocket.transform(X, self.transform_, wanted, self.n_jobs)
-        return features(self.transform_, np.asarray(X, dtype=np.float64))
+        if self.implementation == "naive":
+            return features(self.transform_, np.asarray(X, dtype=np.float64))
+        ours = rocket if self.transform == "rocket" else multirocket
+        return ours.transform(X, self.transform_, wanted, self.n_jobs)
 
     def kept_features(self, X) -> np.ndarray:
         """The standardised kept features (n_series, n_kept) of series X."""

@@ -14,57 +14,30 @@ C = C_alpha + G_i0 + G_i1 + G_i2 summed over its channel combination, and each o
 biases b gives the proportion of positive values, mean(C > b), over the whole series or,
 for every other kernel, without the padding at both ends.
 
-The kernel is compiled with the system C compiler on first use into SKILLBANK_CACHE_DIR
-(default ~/.cache/skillbank), keyed by its source and the CPU; without a compiler
-sktime's kernel is used instead (same features, slower) and a warning says so.
+The kernel is built and run on threads by ``compiled.py``; without a compiler sktime's
+kernel is used instead (same features, slower) and a warning says so.
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
-import warnings
-from concurrent.futures import ThreadPoolExecutor
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 
+from skillbank.rocket import compiled
+
 SOURCE = Path(__file__).with_name("minirocket.c")
-FLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-std=c99")  # no -ffast-math: the order of additions is the result
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("SKILLBANK_CACHE_DIR") or Path.home() / ".cache" / "skillbank")
 
 
 @cache
 def _kernel():
     """The compiled kernel, or None (with a warning) where nothing can compile it."""
-    from llvmlite.binding import get_host_cpu_features, get_host_cpu_name
-
-    compiler = shutil.which(os.environ.get("CC", "cc"))
-    cpu = f"{get_host_cpu_name()} {get_host_cpu_features().flatten()}"
-    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode() + cpu.encode()).hexdigest()[:16]
-    library = cache_dir() / f"minirocket-{digest}.so"
-    if not library.exists():
-        if compiler is None:
-            warnings.warn("no C compiler (cc): MINIROCKET features come from sktime's slower kernel", stacklevel=3)
-            return None
-        library.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
-            built = Path(tmp) / library.name
-            done = subprocess.run([compiler, *FLAGS, "-o", str(built), str(SOURCE)], capture_output=True, text=True)
-            if done.returncode != 0:
-                warnings.warn(f"{compiler} could not build {SOURCE.name}: {done.stderr.strip()[:500]}; "
-                              "MINIROCKET features come from sktime's slower kernel", stacklevel=3)
-                return None
-            os.replace(built, library)  # atomic: another process never loads half a file
-    kernel = ctypes.CDLL(str(library)).minirocket_transform
+    lib = compiled.library(SOURCE, "MINIROCKET features")
+    if lib is None:
+        return None
+    kernel = lib.minirocket_transform
     kernel.restype = ctypes.c_int
     pointer = ctypes.c_void_p
     kernel.argtypes = [pointer, ctypes.c_int64, ctypes.c_int64, ctypes.c_int, ctypes.c_int, pointer, pointer,
@@ -93,20 +66,12 @@ def transform(panel: np.ndarray, parameters: tuple[np.ndarray, ...], wanted: np.
     biases = biases.astype(np.float32)
     out = np.zeros((n_series, len(biases)), dtype=np.float64)
 
-    def run(bounds: tuple[int, int]) -> int:  # ctypes lets go of the GIL: the threads run in parallel
-        return kernel(X.ctypes.data, bounds[0], bounds[1], n_channels, length, counts.ctypes.data, channels.ctypes.data,
+    def run(first: int, last: int) -> int:
+        return kernel(X.ctypes.data, first, last, n_channels, length, counts.ctypes.data, channels.ctypes.data,
                       dilations.ctypes.data, len(dilations), per_dilation.ctypes.data, biases.ctypes.data,
                       wanted.ctypes.data, len(biases), out.ctypes.data)
 
-    edges = np.linspace(0, n_series, max(1, min(n_jobs, n_series)) + 1).astype(int)
-    chunks = list(zip(edges[:-1], edges[1:]))
-    if len(chunks) == 1:
-        codes = [run(chunks[0])]
-    else:
-        with ThreadPoolExecutor(len(chunks)) as pool:
-            codes = list(pool.map(run, chunks))
-    if any(codes):
-        raise MemoryError("the MINIROCKET kernel could not allocate its work space")
+    compiled.run_on_threads(run, n_series, n_jobs, "MINIROCKET")
     return out
 
 

@@ -10,7 +10,8 @@ Two exact implementations of the same steps:
   fast   the same two solvers scikit-learn picks (the dual, (X X^T + alpha I) c = Y, while
          there are more active features than samples, the primal below), but the n x n Gram
          matrix X X^T is computed once and downdated by the detached columns, G - D D^T
-         (O(n^2 d) a step for d detached features, instead of O(n^2 p) for the p active),
+         (O(n^2 d) a step for d detached features, instead of O(n^2 p) for the p active;
+         only the triangle the Cholesky factorisation reads),
          the p x p matrix X^T X of the primal is computed once when the primal starts and
          only indexed afterwards, and no array of features is copied at a step: detached
          columns get a zero coefficient until they are a third of the array, then it is
@@ -180,6 +181,35 @@ def loocv_alpha_primal(X: np.ndarray, covariance: np.ndarray, targets: np.ndarra
     return float(alphas[int(np.argmin(squared))])  # the first of equal scores, as scikit-learn
 
 
+def loocv_alpha_and_matrix(X: np.ndarray, targets: np.ndarray, alphas: np.ndarray) -> tuple[float, np.ndarray | None, np.ndarray | None]:
+    """(alpha, gram, covariance): ``loocv_alpha`` from ``centred_gram`` while features
+    outnumber samples (covariance None), else ``loocv_alpha_primal`` from
+    ``centred_covariance`` (gram None; 40,000 series: 0.8 GB, not 13 GB), as scikit-learn
+    chooses; the matrix is kept for the solves that follow."""
+    if X.shape[1] > X.shape[0]:
+        gram = centred_gram(X)
+        return loocv_alpha(gram, targets, alphas), gram, None
+    covariance = centred_covariance(X)
+    return loocv_alpha_primal(X, covariance, targets, alphas), None, covariance
+
+
+def ridge_classifier_cv(X: np.ndarray, y: np.ndarray, n_classes: int, alphas: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """scikit-learn's RidgeClassifierCV fit, (alpha, coef (n_targets, p), intercept): the
+    leave-one-out alpha (``loocv_alpha_and_matrix``) and the ridge at it by one Cholesky
+    solve, instead of scikit-learn's products with the eigenbasis at every alpha."""
+    targets = ridge_targets(y, n_classes)
+    Xc, mean = _centred(X)
+    Yc = targets - targets.mean(axis=0)
+    alpha, gram, covariance = loocv_alpha_and_matrix(X, targets, alphas)
+    if gram is not None:
+        gram[np.diag_indices_from(gram)] += alpha
+        coef = (Xc.T @ _solve_spd(gram, Yc)).T
+    else:
+        covariance[np.diag_indices_from(covariance)] += alpha
+        coef = _solve_spd(covariance, Xc.T @ Yc).T
+    return alpha, coef, targets.mean(axis=0) - mean @ coef.T
+
+
 def _solve_spd(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """A^-1 B for a symmetric positive definite A (C order, overwritten) by LAPACK's
     Cholesky on A's transpose: the same matrix, already in Fortran order, so not copied."""
@@ -191,6 +221,16 @@ def _solve_spd(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     if info != 0:
         raise LinAlgError(f"ridge system not positive definite (LAPACK info {info})")
     return solution
+
+
+def _downdate(G: np.ndarray, D: np.ndarray) -> None:
+    """G -= D D^T in place, in the triangle ``_solve_spd`` reads (BLAS syrk: half the
+    products of D @ D.T and no n x n temporary)."""
+    from scipy.linalg import blas
+
+    if not G.flags.c_contiguous:  # G.T would be copied, and the copy updated instead
+        raise ValueError("the Gram matrix to downdate must be C-contiguous")
+    blas.dsyrk(-1.0, D, beta=1.0, c=G.T, overwrite_c=1, lower=1)  # G.T: the same memory, in Fortran order
 
 
 def _accuracy(V: np.ndarray, coef_t: np.ndarray, intercept: np.ndarray, y_val: np.ndarray) -> float:
@@ -251,8 +291,7 @@ def _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, covariance, sc
             break
         gone = idx[_ranking(active_coef)[: _n_drop(len(idx), drop_fraction)]]
         if primal is None:
-            D = Xc[:, gone]
-            G -= D @ D.T
+            _downdate(G, Xc[:, gone])
         drop_step[columns[gone]] = step
         live[gone] = False
         if primal is None and live.sum() < 2 * len(live) / 3:

@@ -5,7 +5,9 @@ persistent path (the Makefile and tests do) so that is paid once per machine.
 
 MINIROCKET's fitted state is five arrays (channel combinations, dilations, features per
 dilation, biases); ``minirocket.transform`` computes the features from them (bit for bit
-sktime's), so a model saved as arrays gives the very features it was trained on.
+sktime's), so a model saved as arrays gives the very features it was trained on. ROCKET's
+and MULTIROCKET's come from sktime's fitted transforms through ``rocket.transform`` and
+``multirocket.transform`` (also bit for bit sktime's); ``features`` is sktime's own path.
 """
 
 from __future__ import annotations
