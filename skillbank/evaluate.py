@@ -77,7 +77,7 @@ def fit_evaluation_models(templates, preprocessed, library_config, augment, reco
     library = build_library(rows, preprocessed, library_config)
     training = training_table(library, augment)
     clf = fit_classifier(training, recognition, library)
-    return library, clf, fit_novelty(clf, training, recognition, library)
+    return library, clf, fit_novelty(clf, training, recognition, library, clf.training_kept_)
 
 
 def _series(tables, ids, length, alignment, channels=CHANNELS):

@@ -36,10 +36,73 @@ from skillbank.template_distance import separation_auc
 
 
 MIN_NEIGHBORS = 5  # fewer makes the density of a point depend on one or two others
+BLOCK_DISTANCES = 2**24  # distances computed at a time when looking for neighbours (128 MB)
+
+
+def distinct_rows(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(indices of the first copy of each distinct row, in order; for every row, which of
+    those is its copy). LOF assumes no duplicates
+    (Breunig et al., 2000): a point with k copies has reach distance 0 and density 1/1e-10,
+    every score near it is then as large as the rounding of its distances makes it (augmented
+    sensor series can repeat exactly), so neighbourhoods are of distinct points (their
+    "k-distinct-distance")."""
+    _, first, inverse = np.unique(features, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    position = np.empty_like(order)
+    position[order] = np.arange(len(order))
+    return first[order], position[np.ravel(inverse)]
 
 
 def _lof(features: np.ndarray, n_neighbors: int) -> LocalOutlierFactor:
-    return LocalOutlierFactor(n_neighbors=max(1, min(n_neighbors, len(features) - 1)), novelty=True, metric="euclidean").fit(features)
+    distinct = features[distinct_rows(features)[0]]
+    return LocalOutlierFactor(n_neighbors=max(1, min(n_neighbors, len(distinct) - 1)), novelty=True,
+                              metric="euclidean").fit(distinct)
+
+
+def _nearest(queries: np.ndarray, rows: np.ndarray, k: int, exclude_self: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """(indices, distances) of the ``k`` rows nearest to each query, nearest first; with
+    ``exclude_self`` the queries are ``rows`` and a row is not its own neighbour."""
+    squared = np.einsum("ij,ij->i", rows, rows)
+    index, distance = np.empty((len(queries), k), dtype=np.intp), np.empty((len(queries), k))
+    block = max(1, BLOCK_DISTANCES // max(1, len(rows)))
+    for start in range(0, len(queries), block):
+        q = queries[start : start + block]
+        d = np.einsum("ij,ij->i", q, q)[:, None] - 2.0 * (q @ rows.T) + squared[None, :]
+        np.maximum(d, 0.0, out=d)
+        if exclude_self:
+            d[np.arange(len(q)), np.arange(start, start + len(q))] = np.inf
+        near = np.argpartition(d, k - 1, axis=1)[:, :k] if k < d.shape[1] else np.tile(np.arange(d.shape[1]), (len(q), 1))
+        near_d = np.take_along_axis(d, near, axis=1)
+        order = np.argsort(near_d, axis=1, kind="stable")
+        index[start : start + len(q)] = np.take_along_axis(near, order, axis=1)
+        distance[start : start + len(q)] = np.sqrt(np.take_along_axis(near_d, order, axis=1))
+    return index, distance
+
+
+class LeaveOutLOF:
+    """The local outlier factor of queries against the distinct training rows with some of
+    them left out, for many left-out parts in turn, from one pass over the training rows'
+    distances: each row's ``depth`` nearest others, so that leaving out at most
+    ``depth - k`` rows still leaves every row its k nearest. The same scores as fitting
+    scikit-learn's LocalOutlierFactor on the rows kept each time (tested), without its
+    pass over all the distances again for every left-out template and skill."""
+
+    def __init__(self, rows: np.ndarray, n_neighbors: int, depth: int):
+        self.rows, self.n_neighbors = rows, n_neighbors
+        self.index, self.distance = _nearest(rows, rows, max(1, min(depth, len(rows) - 1)), exclude_self=True)
+
+    def scores(self, kept: np.ndarray, queries: np.ndarray) -> np.ndarray:
+        """LOF of ``queries`` against the rows where ``kept`` is True."""
+        k = max(1, min(self.n_neighbors, int(kept.sum()) - 1))
+        first = np.argsort(~kept[self.index], axis=1, kind="stable")[:, :k]  # the k nearest kept, in order
+        index, distance = np.take_along_axis(self.index, first, axis=1), np.take_along_axis(self.distance, first, axis=1)
+        k_distance = distance[:, -1]
+        density = 1.0 / (np.maximum(distance, k_distance[index]).mean(axis=1) + 1e-10)  # sklearn's 1e-10
+        rows = np.flatnonzero(kept)
+        near, near_distance = _nearest(queries, self.rows[rows], k)
+        near = rows[near]
+        query_density = 1.0 / (np.maximum(near_distance, k_distance[near]).mean(axis=1) + 1e-10)
+        return density[near].mean(axis=1) / query_density
 
 
 def _held_out_units(y: np.ndarray, groups: np.ndarray) -> list[np.ndarray]:
@@ -97,14 +160,21 @@ class NoveltyDetector(BaseEstimator):
                 return seen[out]
             return unseen[0][unseen[1] == groups[out][0]]
 
-        known = np.concatenate([-_lof(seen[~out], self.n_neighbors_).score_samples(scored(out)) for out in _held_out_units(y, groups)])
+        distinct, copy = distinct_rows(seen)
+        units = _held_out_units(y, groups)
+        skills = [y == skill for skill in np.unique(y)]
+        lof = LeaveOutLOF(seen[distinct], self.n_neighbors_, self.n_neighbors_ + max(int(m.sum()) for m in units + skills))
+
+        def kept(out):  # the distinct rows with a copy outside ``out``
+            return np.bincount(copy, weights=~out, minlength=len(distinct)) > 0
+
+        known = np.concatenate([lof.scores(kept(out), scored(out)) for out in units])
         threshold = float(np.quantile(known, 1.0 - self.false_alarm_rate))
         detected, left_out = {}, []
-        for skill in np.unique(y):
-            out = y == skill
+        for skill, out in zip(np.unique(y), skills):
             if (~out).sum() > 1:
                 series = seen[out] if unseen is None else unseen[0][np.isin(unseen[1], np.unique(groups[out]))]
-                scores = -_lof(seen[~out], self.n_neighbors_).score_samples(series)
+                scores = lof.scores(kept(out), series)
                 detected[str(skill)] = float((scores > threshold).mean())
                 left_out.append(scores)
         return threshold, {"false_alarm_rate": float(self.false_alarm_rate), "threshold": threshold,

@@ -18,7 +18,7 @@ import pandas as pd
 
 from skillbank.augment import validation_table
 from skillbank.calibration import SegmentCalibration
-from skillbank.library import CHANNELS, SERIES_FORMAT, channels_of, series_of, to_library_series
+from skillbank.library import CHANNELS, SERIES_FORMAT, channels_of, pieces_as_library_series, series_of
 from skillbank.model_store import ModelError, load_model, make_current, save_model
 from skillbank.novelty import NoveltyDetector
 from skillbank.preprocess import PreprocessConfig, preprocess
@@ -42,7 +42,7 @@ class RecognitionConfig:
     min_kept_fraction: float = 0.02  # SFD keeps at least this fraction of the features (README: why a floor)
     novelty_min_kept_fraction: float = 0.005  # and LOF sees at least this fraction
     random_state: int = 0
-    n_jobs: int = 2  # numba threads of the transform
+    n_jobs: int = 2  # threads of the transform, in the fit and in every prediction
     novelty_method: str = "auto"  # "dtw": distance to the nearest template (template_distance.py); "lof": the thesis' LOF on the
     # features (novelty.py); "auto": the one of the two that separates the library's own skills better (fit_novelty)
     novelty_false_alarm_rate: float = 0.05  # the novelty threshold's calibration quantile (template_distance.py, novelty.py)
@@ -101,7 +101,7 @@ def separation(detector: NoveltyDetector | TemplateDistance) -> float:
 
 
 def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: RecognitionConfig,
-                library: pd.DataFrame | None = None) -> NoveltyDetector | TemplateDistance:
+                library: pd.DataFrame | None = None, training_features: np.ndarray | None = None) -> NoveltyDetector | TemplateDistance:
     """The novelty detector ``config.novelty_method`` names. "dtw" needs the ``library`` (its
     templates are what a demonstration is compared with). For "lof", with the ``library``
     the threshold is calibrated on its templates replayed with more variability than the
@@ -109,11 +109,14 @@ def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: Rec
     and keeps the one that separates the library's own skills better (``separation``; a tie
     goes to dtw): the distance to a template suits shapes drawn at any speed, LOF on the
     features suits signals whose phase wanders (a library of sensor recordings); both are
-    kept in ``candidates_`` of the one chosen, with their separations in its calibration."""
+    kept in ``candidates_`` of the one chosen, with their separations in its calibration.
+    ``training_features``: ``clf.kept_features`` of the training set, when the caller has
+    them (``clf.training_kept_`` of a classifier just fitted on it)."""
     if config.novelty_method not in NOVELTY_METHODS:
         raise ValueError(f"novelty_method must be one of {NOVELTY_METHODS}, not {config.novelty_method!r}")
     if config.novelty_method == "auto":
-        candidates = {m: fit_novelty(clf, training, replace(config, novelty_method=m), library) for m in ("dtw", "lof")}
+        candidates = {m: fit_novelty(clf, training, replace(config, novelty_method=m), library, training_features)
+                      for m in ("dtw", "lof")}
         separations = {m: separation(d) for m, d in candidates.items()}
         chosen = candidates["dtw"] if separations["dtw"] >= separations["lof"] else candidates["lof"]
         chosen.calibration_ = {**chosen.calibration_, "chosen_by": "separation", "separations": separations}
@@ -131,7 +134,9 @@ def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: Rec
     if library is not None:
         stressed = validation_table(library, training, library["template_id"])
         unseen = (clf.kept_features(panel(stressed)), stressed["template_id"].to_numpy())
-    return detector.fit(clf.kept_features(panel(training)), training["skill"].to_numpy(), training["template_id"].to_numpy(), unseen)
+    if training_features is None:
+        training_features = clf.kept_features(panel(training))
+    return detector.fit(training_features, training["skill"].to_numpy(), training["template_id"].to_numpy(), unseen)
 
 
 def save_classifier(models: Path, version: str, clf: DetachRocketClassifier, config: RecognitionConfig, library: dict,
@@ -146,7 +151,8 @@ def save_classifier(models: Path, version: str, clf: DetachRocketClassifier, con
 
 def load_classifier(models: Path, version: str | None = None) -> tuple[DetachRocketClassifier, dict]:
     arrays, manifest = load_model(models, CLASSIFIER, version)
-    return DetachRocketClassifier.from_arrays(arrays, transform=manifest["params"]["transform"], n_jobs=1), manifest
+    n_jobs = int(manifest["params"].get("n_jobs", RecognitionConfig.n_jobs))  # the threads it was fitted with
+    return DetachRocketClassifier.from_arrays(arrays, transform=manifest["params"]["transform"], n_jobs=n_jobs), manifest
 
 
 def save_novelty(models: Path, version: str, novelty: NoveltyDetector | TemplateDistance, segmentation: dict | None = None) -> Path:
@@ -201,7 +207,7 @@ class Recognizer:
 
     def classify_pieces(self, series: np.ndarray, spans) -> list[dict]:
         """The pieces ``series[a:b]`` of one preprocessed demonstration, in one batch."""
-        return self.classify_series([self._library_series(series[a:b]) for a, b in spans])
+        return self.classify_series(self._pieces(series, spans))
 
     def segment(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig | None = None) -> dict:
         """One demonstration at any rate cut into skills: the change points (s, on the
@@ -262,20 +268,23 @@ class Recognizer:
 
     def _scores(self, series: np.ndarray, spans, batch: int = 256) -> np.ndarray:
         """The decision scores of each (a, b) piece of ``series`` (n_spans, n_skills)."""
-        out = []
+        pieces, out = self._pieces(series, spans), []
         for i in range(0, len(spans), batch):
-            X = np.stack([self._library_series(series[a:b]).T for a, b in spans[i: i + batch]])
+            X = np.stack([piece.T for piece in pieces[i: i + batch]])
             out.append(self.classifier.decision_from_kept(self.classifier.kept_features(X)))
         return np.concatenate(out) if out else np.zeros((0, len(self.classifier.classes_)))
 
     def _best_scores(self, series: np.ndarray, spans) -> np.ndarray:
         """The best decision score of each (a, b) piece of ``series``, in one batch."""
-        X = np.stack([self._library_series(series[a:b]).T for a, b in spans])
+        X = np.stack([piece.T for piece in self._pieces(series, spans)])
         return self.classifier.decision_from_kept(self.classifier.kept_features(X)).max(axis=1)
 
     def _library_series(self, series: np.ndarray) -> np.ndarray:
-        table = pd.DataFrame(series[:, :len(self.channels)], columns=list(self.channels))
-        return to_library_series(table, self.length, self.alignment, self.channels)
+        return self._pieces(series, [(0, len(series))])[0]
+
+    def _pieces(self, series: np.ndarray, spans) -> list[np.ndarray]:
+        """The library series of the pieces series[a:b] (the library's channels: the first columns)."""
+        return pieces_as_library_series(series[:, :len(self.channels)], spans, self.length, self.alignment)
 
 
 def load_recognizer(models: Path, version: str | None = None) -> Recognizer:

@@ -55,3 +55,35 @@ def test_a_skill_of_one_template_is_calibrated_on_halves_of_it_and_a_given_thres
     assert detector.threshold_ > 1.0 and detector.calibration_["known_scores"] == one_each.sum()
     fixed = NoveltyDetector(threshold=1.7).fit(features, y)
     assert fixed.threshold_ == 1.7 and fixed.calibration_ == {}
+
+
+def test_leaving_rows_out_scores_as_scikit_learns_lof_fitted_on_the_rows_kept():
+    from sklearn.neighbors import LocalOutlierFactor
+
+    from skillbank.novelty import LeaveOutLOF
+
+    rng = np.random.default_rng(5)
+    rows = np.vstack([rng.normal(c, 1.0, (80, DIM)) for c in (0.0, 3.0, 9.0)])
+    queries = rng.normal(2.0, 3.0, (40, DIM))
+    k, most_left_out = 12, 90
+    lof = LeaveOutLOF(rows, k, k + most_left_out)
+    for left_out in (np.arange(80), np.arange(80, 170), rng.choice(len(rows), 30, replace=False), np.array([], dtype=int)):
+        kept = np.ones(len(rows), dtype=bool)
+        kept[left_out] = False
+        expected = -LocalOutlierFactor(n_neighbors=k, novelty=True).fit(rows[kept]).score_samples(queries)
+        np.testing.assert_allclose(lof.scores(kept, queries), expected, rtol=1e-9)
+
+
+def test_copies_of_a_series_count_once():
+    """A point with more copies than neighbours has density 1/1e-10 (reach distance 0):
+    every score near it would be as large as its distances' rounding makes it."""
+    rng = np.random.default_rng(6)
+    centres, features, y, groups = _library(rng, 1.0)
+    copied = features.copy()
+    copied[:40] = copied[0]  # 40 copies of one series of the first template, more than its 30 neighbours
+    detector = NoveltyDetector().fit(copied, y, groups)
+    assert detector.threshold_ < 100.0, detector.calibration_  # counted 40 times: ~1e10
+    distinct = np.r_[0, 40 + np.arange(len(features) - 40)]
+    queries = _new_demonstrations(rng, centres, 1.0, 50)
+    once = NoveltyDetector(n_neighbors=detector.n_neighbors_, threshold=1.5).fit(copied[distinct], y[distinct])
+    np.testing.assert_allclose(detector.score(queries), once.score(queries), rtol=1e-12)
