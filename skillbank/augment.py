@@ -14,6 +14,7 @@ Every sample is regenerated exactly from its template and its row of parameters.
 
 from __future__ import annotations
 
+import functools
 import zlib
 from dataclasses import dataclass
 
@@ -65,25 +66,73 @@ def time_warp(length: int, n_speed_changes: int, max_speed_ratio: float, rng: np
     return position / position[-1]
 
 
+def template_spline(series: np.ndarray) -> CubicSpline:
+    """The template as a curve over [0, 1], read by every time warp of it."""
+    return CubicSpline(np.linspace(0.0, 1.0, len(series)), series, axis=0)
+
+
 def augment(series: np.ndarray, params: dict) -> np.ndarray:
     """One augmented copy of ``series`` (n, c) from its parameter row."""
     rng = np.random.default_rng(params["seed"])
     n, channels = series.shape
-    u = np.linspace(0.0, 1.0, n)
-    warped = CubicSpline(u, series, axis=0)(time_warp(n, params["n_speed_changes"], params["max_speed_ratio"], rng))
-    knots = np.linspace(0.0, 1.0, max(2, params["drift_knots"]))
+    warped = template_spline(series)(time_warp(n, params["n_speed_changes"], params["max_speed_ratio"], rng))
     spread = np.sqrt(np.mean(series.var(axis=0)))
-    drift = CubicSpline(knots, rng.standard_normal((len(knots), channels)) * params["drift_scale"] * spread, axis=0)(u)
-    return warped + drift
+    return warped + drift(rng.standard_normal((max(2, params["drift_knots"]), channels)) * params["drift_scale"] * spread, n)
+
+
+def drift(knot_values: np.ndarray, length: int) -> np.ndarray:
+    """The cubic spline (not-a-knot) through ``knot_values`` (knots, ...) at evenly spaced
+    knots, at ``length`` points: the sum of each knot's value times its own spline (a cubic
+    spline is linear in its values), so a drift is the same number whether it is computed
+    alone or with others (a solve for many right-hand sides rounds otherwise than for one)."""
+    basis = _drift_basis(len(knot_values), length)  # (length, knots)
+    column = (length,) + (1,) * (knot_values.ndim - 1)
+    out = np.zeros((length, *knot_values.shape[1:]))
+    for k, value in enumerate(knot_values):
+        out += basis[:, k].reshape(column) * value
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _drift_basis(knots: int, length: int) -> np.ndarray:
+    basis = CubicSpline(np.linspace(0.0, 1.0, knots), np.eye(knots), axis=0)(np.linspace(0.0, 1.0, length))
+    basis.flags.writeable = False
+    return basis
 
 
 def augment_template(series: np.ndarray, template_id: str, config: AugmentConfig) -> list[tuple[dict, np.ndarray]]:
-    """``config.per_template`` (parameters, series) pairs for one template."""
-    out = []
-    for index in range(config.per_template):
-        params = sample_parameters(config, template_id, index)
-        out.append(({"sample": index, **params}, augment(series, params)))
-    return out
+    """``config.per_template`` (parameters, series) pairs for one template: ``augment`` of
+    each parameter row, bit for bit, with one interpolant per template for all its copies
+    (warps with as many speed changes, every drift) instead of three per copy."""
+    n, channels = series.shape
+    rows = [{"sample": index, **sample_parameters(config, template_id, index)} for index in range(config.per_template)]
+    if not rows:
+        return []
+    rngs = [np.random.default_rng(row["seed"]) for row in rows]
+    # each copy's draws in ``augment``'s order: its warp's speeds, then its drift's knots
+    log_speeds = [rng.uniform(0.0, np.log(row["max_speed_ratio"]), row["n_speed_changes"] + 1) for rng, row in zip(rngs, rows)]
+    knots = max(2, config.drift_knots)
+    knot_values = np.stack([rng.standard_normal((knots, channels)) * row["drift_scale"] for rng, row in zip(rngs, rows)], axis=1)
+    positions = np.empty((n, len(rows)))
+    for pieces in sorted({len(speeds) for speeds in log_speeds}):
+        which = [i for i, speeds in enumerate(log_speeds) if len(speeds) == pieces]
+        positions[:, which] = _warps(n, np.stack([log_speeds[i] for i in which], axis=1), rows[which[0]]["max_speed_ratio"])
+    spread = np.sqrt(np.mean(series.var(axis=0)))
+    augmented = template_spline(series)(positions) + drift(knot_values * spread, n)  # (n, copies, channels)
+    return [(row, augmented[:, i]) for i, row in enumerate(rows)]
+
+
+def _warps(length: int, log_speed: np.ndarray, max_speed_ratio: float) -> np.ndarray:
+    """``time_warp`` of every column of drawn log speeds (pieces, copies) at once."""
+    pieces = len(log_speed)
+    if pieces > 1:
+        log_speed = log_speed - log_speed.min(axis=0)
+        log_speed *= np.log(max_speed_ratio) / np.maximum(log_speed.max(axis=0), 1e-12)
+    centres = (np.arange(pieces) + 0.5) / pieces
+    inside = np.clip(np.linspace(0.0, 1.0, length), centres[0], centres[-1])
+    speed = np.exp(PchipInterpolator(centres, log_speed, axis=0)(inside)) if pieces > 1 else np.ones((length, log_speed.shape[1]))
+    position = np.concatenate([np.zeros((1, speed.shape[1])), np.cumsum((speed[1:] + speed[:-1]) / 2, axis=0)])
+    return position / position[-1]
 
 
 def training_table(library, config: AugmentConfig):

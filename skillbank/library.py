@@ -68,10 +68,34 @@ def unit_size(series: np.ndarray) -> np.ndarray:
 
 def to_library_series(table: pd.DataFrame, length: int, alignment: str, channels=CHANNELS) -> np.ndarray:
     """A preprocessed demonstration (its ``channels`` columns) as a library series (length, channels)."""
-    series = resample(table[list(channels)].to_numpy(dtype=float), length)
+    return aligned(resample(table[list(channels)].to_numpy(dtype=float), length), alignment)
+
+
+def aligned(series: np.ndarray, alignment: str) -> np.ndarray:
+    """A series at the library's length in the library's invariance."""
     if alignment == "svd":
         return unit_size(align_svd(series))
     return unit_size(series - series.mean(axis=0)) if alignment == "centre" else series
+
+
+def pieces_as_library_series(series: np.ndarray, spans, length: int, alignment: str) -> list[np.ndarray]:
+    """``to_library_series`` of every piece series[a:b] of one demonstration (its channels'
+    columns): pieces of one length share their spline's knots, so each length is one cubic
+    spline over all its pieces (the same values; segmentation asks for hundreds of pieces)."""
+    from scipy.interpolate import CubicSpline
+
+    series = np.asarray(series, dtype=float)
+    out: list[np.ndarray | None] = [None] * len(spans)
+    by_length: dict[int, list[int]] = {}
+    for i, (a, b) in enumerate(spans):
+        by_length.setdefault(int(b - a), []).append(i)
+    grid = np.linspace(0.0, 1.0, length)
+    for n, which in by_length.items():
+        pieces = np.stack([series[spans[i][0]: spans[i][1]] for i in which], axis=1)  # (n, pieces, channels)
+        resampled = CubicSpline(np.linspace(0.0, 1.0, n), pieces, axis=0)(grid)
+        for j, i in enumerate(which):
+            out[i] = aligned(resampled[:, j], alignment)
+    return out
 
 
 def template_piece(table: pd.DataFrame, template: dict) -> pd.DataFrame:

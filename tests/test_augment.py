@@ -1,8 +1,9 @@
 """Augmentation: deterministic, regenerable from its row, drift scaled to the series."""
 
 import numpy as np
+import pytest
 
-from skillbank.augment import AugmentConfig, augment, augment_template, sample_parameters, time_warp
+from skillbank.augment import AugmentConfig, augment, augment_template, drift, sample_parameters, time_warp
 
 
 def _template(n=500):
@@ -40,3 +41,20 @@ def test_time_warp_is_monotonic_with_the_asked_speed_ratio():
         assert u[0] == 0 and u[-1] == 1 and np.all(np.diff(u) > 0)
         speed = np.diff(u)
         assert 1.6 < speed.max() / speed.min() <= 2.0 + 1e-6
+
+
+@pytest.mark.parametrize("channels, knots, changes", [(1, 3, (0, 4)), (2, 4, (1, 4)), (6, 2, (1, 1)), (3, 7, (2, 5))])
+def test_a_template_augmented_at_once_is_each_copy_augmented_alone(channels, knots, changes):
+    rng = np.random.default_rng(channels)
+    template = np.cumsum(rng.normal(size=(333, channels)), axis=0)
+    config = AugmentConfig(per_template=17, drift_knots=knots, min_speed_changes=changes[0], max_speed_changes=changes[1])
+    for params, series in augment_template(template, "tpl", config):
+        np.testing.assert_array_equal(augment(template, params), series)
+
+
+def test_the_drift_is_the_cubic_spline_through_its_knots():
+    from scipy.interpolate import CubicSpline
+
+    values = np.random.default_rng(1).normal(size=(5, 3))
+    expected = CubicSpline(np.linspace(0, 1, 5), values, axis=0)(np.linspace(0, 1, 200))
+    np.testing.assert_allclose(drift(values, 200), expected, rtol=1e-12, atol=1e-12)

@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 
-from skillbank.library import to_library_series
+from skillbank.library import pieces_as_library_series, to_library_series
 
 
 def _table(xyz):
@@ -23,3 +23,14 @@ def test_centre_and_svd_ignore_position_and_size_none_keeps_them():
     # the shape's proportions stay: one factor for every channel
     squashed = circle * [1.0, 0.5, 1.0]
     assert not np.allclose(to_library_series(_table(squashed), 200, "centre"), to_library_series(_table(circle), 200, "centre"))
+
+
+def test_pieces_are_the_library_series_of_each_piece_bit_for_bit():
+    rng = np.random.default_rng(3)
+    xyz = np.cumsum(rng.normal(size=(400, 3)), axis=0)
+    spans = [(0, 400), (10, 60), (100, 150), (37, 87), (5, 9), (200, 399), (0, 50)]  # lengths repeat: one spline each
+    for alignment in ("centre", "svd", "none"):
+        pieces = pieces_as_library_series(xyz, spans, 120, alignment)
+        for (a, b), piece in zip(spans, pieces):
+            one = to_library_series(pd.DataFrame(xyz[a:b], columns=["x", "y", "z"]), 120, alignment)
+            assert np.array_equal(piece, one), (alignment, a, b)
