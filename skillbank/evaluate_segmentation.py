@@ -20,6 +20,7 @@ classifier takes part.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import replace
 
 import numpy as np
@@ -27,7 +28,9 @@ import pandas as pd
 
 from skillbank.library import CHANNELS
 from skillbank.preprocess import PreprocessConfig, PreprocessError, preprocess
-from skillbank.segment import SegmentConfig, SegmentError, min_size_samples, online_segment, score_boundaries, segment
+from skillbank.segment import (
+    KernelSegmenter, SegmentConfig, SegmentError, min_size_samples, online_segment, score_boundaries,
+)
 
 THESIS_METHODS = {  # the kernel cost alone, as the thesis ran it
     ("pelt", "penalty 1.0 s"): SegmentConfig(penalty_s=1.0, merge_same_skill=False),
@@ -70,6 +73,27 @@ def _fitted(config: SegmentConfig, t: np.ndarray) -> SegmentConfig:
     return replace(config, n_changes=min(config.n_changes, max(0, len(t) // min_size_samples(config.min_size_s, rate) - 1)))
 
 
+class KernelSegmentations:
+    """``segment(t, xyz, config)``, each demonstration and config answered once: the tables
+    ask the same of the same series (consistency and accuracy both run the thesis' methods
+    on the preprocessed task demonstrations, and x10 of the 1 kHz recording is the
+    preprocessed series itself), and the configs of one demonstration share its work
+    (``KernelSegmenter``, kept for the latest demonstration only: it holds an n x n matrix)."""
+
+    def __init__(self):
+        self._found: dict[tuple[str, SegmentConfig], dict] = {}
+        self._latest: tuple[str, KernelSegmenter] | None = None
+
+    def __call__(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig) -> dict:
+        t, xyz = np.asarray(t, dtype=np.float64), np.asarray(xyz, dtype=np.float64)
+        key = hashlib.sha1(repr(xyz.shape).encode() + t.tobytes() + xyz.tobytes()).hexdigest()  # the series itself, not its name
+        if (key, config) not in self._found:
+            if self._latest is None or self._latest[0] != key:
+                self._latest = (key, KernelSegmenter(t, xyz))
+            self._found[key, config] = self._latest[1].segment(config)
+        return self._found[key, config]
+
+
 def _rows(recording, t, config_name, found) -> list[dict]:
     span = float(t[-1] - t[0]) or 1.0
     method, parameter = config_name
@@ -78,9 +102,11 @@ def _rows(recording, t, config_name, found) -> list[dict]:
              "fraction": (c - float(t[0])) / span} for i, c in enumerate(found)]
 
 
-def segmentation_consistency(catalogue: pd.DataFrame, preprocessed: dict[str, pd.DataFrame]) -> pd.DataFrame:
+def segmentation_consistency(catalogue: pd.DataFrame, preprocessed: dict[str, pd.DataFrame],
+                             segmenter: KernelSegmentations | None = None) -> pd.DataFrame:
     """One row per change point: recording, task, demonstrator, method, parameter, its time
-    and its fraction of the timeline."""
+    and its fraction of the timeline. ``segmenter``: shared with the other tables."""
+    segment = segmenter or KernelSegmentations()
     rows = []
     for recording in task_recordings(catalogue).itertuples():
         table = preprocessed.get(recording.recording_id)
@@ -94,9 +120,10 @@ def segmentation_consistency(catalogue: pd.DataFrame, preprocessed: dict[str, pd
 
 
 def segmentation_downsampling(catalogue: pd.DataFrame, trajectories: dict[str, pd.DataFrame],
-                              factors=(10, 50, 100)) -> pd.DataFrame:
+                              factors=(10, 50, 100), segmenter: KernelSegmentations | None = None) -> pd.DataFrame:
     """The same rows for each downsampling factor of the 1 kHz recording (with ``factor``,
     ``rate_hz`` and ``samples``)."""
+    segment = segmenter or KernelSegmentations()
     rows = []
     for recording in task_recordings(catalogue).itertuples():
         table = trajectories.get(recording.recording_id)
@@ -120,10 +147,11 @@ def segmentation_downsampling(catalogue: pd.DataFrame, trajectories: dict[str, p
 
 
 def segmentations(catalogue: pd.DataFrame, preprocessed: dict[str, pd.DataFrame], truth: dict[str, list[float]],
-                  recognizer=None) -> list[dict]:
+                  recognizer=None, segmenter: KernelSegmentations | None = None) -> list[dict]:
     """For every demonstration with a known truth (tasks, and single skills, which should not
     be cut): the change points (samples) of every method; with a ``recognizer`` also
     skillbank's default and the online baseline."""
+    segment = segmenter or KernelSegmentations()
     methods = {**THESIS_METHODS, **AUTOMATIC}
     out = []
     for recording in catalogue.sort_values("recording_id").itertuples():
@@ -170,11 +198,16 @@ def segment_classification(runs: list[dict], recognizer) -> pd.DataFrame:
     for run in runs:
         recording, t, xyz = run["recording"], run["t"], run["xyz"]
         true_bounds = [0, *run["truth"], len(t)]
-        for (method, parameter), changes in {("truth", "true boundaries"): run["truth"], **run["found"]}.items():
+        spans_of = {}
+        for name, changes in {("truth", "true boundaries"): run["truth"], **run["found"]}.items():
             bounds = [0, *changes, len(t)]
-            spans = [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b - a >= 2]  # a true skill may be trimmed away
-            answers = recognizer.classify_pieces(xyz, spans)
-            for i, ((a, b), answer) in enumerate(zip(spans, answers)):
+            spans_of[name] = [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b - a >= 2]  # a true skill may be trimmed away
+        # the methods share many segments (a single skill left whole by most): each classified once, in one batch
+        unique = sorted({span for spans in spans_of.values() for span in spans})
+        answer_of = dict(zip(unique, recognizer.classify_pieces(xyz, unique)))
+        for (method, parameter), spans in spans_of.items():
+            for i, (a, b) in enumerate(spans):
+                answer = answer_of[a, b]
                 overlap = [max(0, min(b, tb) - max(a, ta)) for ta, tb in zip(true_bounds[:-1], true_bounds[1:])]
                 skill = str(list(recording.skill_sequence)[int(np.argmax(overlap))])
                 rows.append({"recording_id": recording.recording_id, "split": getattr(recording, "split", "dev"), "kind": recording.kind, "label": recording.label,

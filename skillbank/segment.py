@@ -117,7 +117,9 @@ def kernel_matrix(signal: np.ndarray, gamma: float) -> np.ndarray:
     from scipy.spatial.distance import pdist, squareform
 
     scaled = np.clip(gamma * pdist(signal, "sqeuclidean"), 1e-2, 1e2)
-    return np.exp(-squareform(scaled))
+    K = squareform(np.exp(-scaled))  # exp of each pair once, not of both triangles
+    np.fill_diagonal(K, 1.0)
+    return K
 
 
 class KernelCost:
@@ -130,7 +132,9 @@ class KernelCost:
         K = kernel_matrix(signal, gamma)
         self.diagonal = np.concatenate([[0.0], np.cumsum(np.diag(K))])
         self.block = np.zeros((len(K) + 1, len(K) + 1))
-        np.cumsum(np.cumsum(K, axis=0), axis=1, out=self.block[1:, 1:])
+        for i in range(1, len(K)):  # np.cumsum(K, axis=0), the same sums, row by row: cumsum strides down columns, 4x slower
+            K[i] += K[i - 1]
+        np.cumsum(K, axis=1, out=self.block[1:, 1:])
 
     def __call__(self, a, b):
         """Costs of [a, b) (arrays broadcast)."""
@@ -139,13 +143,16 @@ class KernelCost:
         return self.diagonal[b] - self.diagonal[a] - inner / (b - a)
 
 
-def binseg(signal: np.ndarray, n_changes: int, min_size: int, gamma: float, cost: KernelCost | None = None) -> list[int]:
-    """``n_changes`` change points by binary segmentation (fewer if no segment can be split)."""
+def binseg(signal: np.ndarray, n_changes: int, min_size: int, gamma: float, cost: KernelCost | None = None,
+           best_split: dict | None = None) -> list[int]:
+    """``n_changes`` change points by binary segmentation (fewer if no segment can be split).
+    ``best_split``: the cache of each segment's best split (``min_size`` and ``cost`` alike),
+    shared by the counts asked of one signal: n + 1 change points are n's and one more."""
     _check(signal, min_size)
     cost = cost or KernelCost(signal, gamma)
     n = len(signal)
     changes: list[int] = []
-    best_split: dict[tuple[int, int], tuple[float, int]] = {}  # segment -> (gain, where), cached
+    best_split = {} if best_split is None else best_split  # segment -> (gain, where)
     while len(changes) < n_changes:
         bounds = [0, *changes, n]
         candidates = []
@@ -166,12 +173,13 @@ def binseg(signal: np.ndarray, n_changes: int, min_size: int, gamma: float, cost
     return changes
 
 
-def optimal_costs(signal: np.ndarray, max_changes: int, min_size: int, gamma: float) -> np.ndarray:
+def optimal_costs(signal: np.ndarray, max_changes: int, min_size: int, gamma: float,
+                  cost: KernelCost | None = None) -> np.ndarray:
     """The least total cost with k = 0 .. max_changes change points (ruptures' KernelCPD
     dynamic programme, one run for every k); inf where k segments do not fit."""
     import ruptures as rpt
 
-    cost = KernelCost(signal, gamma)
+    cost = cost or KernelCost(signal, gamma)
     n = len(signal)
     out = np.full(max_changes + 1, np.inf)
     out[0] = float(cost(0, n))
@@ -203,36 +211,66 @@ def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfi
     {change_points (samples), change_points_s, method, parameters used}. "pelt" with a
     penalty: PELT; "pelt" without one: the optimal segmentation (KernelCPD's dynamic
     programme) with ``n_changes`` change points, or the elbow's count; "binseg": binary
-    segmentation with ``n_changes``, or the elbow's count."""
+    segmentation with ``n_changes``, or the elbow's count. Several configs of one
+    demonstration: ``KernelSegmenter``."""
+    _check_method(config)
+    return KernelSegmenter(t, xyz).segment(config)
+
+
+def _check_method(config: SegmentConfig) -> None:
     if config.method not in ("pelt", "binseg"):
         raise SegmentError(f"method must be 'pelt' or 'binseg', not {config.method!r}"
                            + (" ('score' needs a classifier: Recognizer.segment)" if config.method == "score" else ""))
-    if len(t) < 2:
-        raise SegmentError(f"{len(t)} samples: nothing to segment")
-    if not np.all(np.isfinite(xyz)):
-        raise SegmentError("the signal holds NaN or infinite samples")
-    rate = 1.0 / float(np.median(np.diff(t)))
-    signal = standardise(np.asarray(xyz, dtype=np.float64))
-    min_size = min_size_samples(config.min_size_s, rate)
-    gamma = rbf_gamma(signal)
-    used = {"method": config.method, "min_size": min_size, "gamma": gamma, "rate_hz": rate}
-    if len(signal) < 2 * min_size:
-        changes = []  # shorter than two of the shortest segments: one skill
-    elif config.method == "pelt" and config.penalty_s is not None:
-        changes = pelt(signal, config.penalty_s * rate, min_size, gamma)
-        used["penalty_s"] = config.penalty_s
-    else:
-        n_changes, fits = config.n_changes, len(signal) // min_size - 1
-        if n_changes is not None and not 0 <= n_changes <= fits:
-            raise SegmentError(f"{n_changes} change points do not fit in {len(signal)} samples "
-                               f"with segments of at least {min_size} (at most {fits})")
-        if n_changes is None:
-            n_changes = choose_n_changes(optimal_costs(signal, config.max_changes, min_size, gamma))
-            used["n_changes_chosen"] = n_changes
-        changes = binseg(signal, n_changes, min_size, gamma) if config.method == "binseg" else \
-            _optimal(signal, n_changes, min_size, gamma)
-        used["n_changes"] = n_changes
-    return {"change_points": [int(c) for c in changes], "change_points_s": [round(float(t[c]), 6) for c in changes], **used}
+
+
+class KernelSegmenter:
+    """``segment`` of one demonstration under several configs, the work they share done
+    once: the standardised signal and its gamma, the kernel's prefix sums (n x n, for
+    binseg and the elbow) and binseg's best split of each segment."""
+
+    def __init__(self, t: np.ndarray, xyz: np.ndarray):
+        if len(t) < 2:
+            raise SegmentError(f"{len(t)} samples: nothing to segment")
+        if not np.all(np.isfinite(xyz)):
+            raise SegmentError("the signal holds NaN or infinite samples")
+        self.t = t
+        self.rate = 1.0 / float(np.median(np.diff(t)))
+        self.signal = standardise(np.asarray(xyz, dtype=np.float64))
+        self.gamma = rbf_gamma(self.signal)
+        self._cost: KernelCost | None = None
+        self._best_split: dict[int, dict] = {}  # min_size -> binseg's cache
+
+    @property
+    def cost(self) -> KernelCost:
+        if self._cost is None:
+            self._cost = KernelCost(self.signal, self.gamma)
+        return self._cost
+
+    def segment(self, config: SegmentConfig) -> dict:
+        _check_method(config)
+        signal, gamma, rate = self.signal, self.gamma, self.rate
+        min_size = min_size_samples(config.min_size_s, rate)
+        used = {"method": config.method, "min_size": min_size, "gamma": gamma, "rate_hz": rate}
+        if len(signal) < 2 * min_size:
+            changes = []  # shorter than two of the shortest segments: one skill
+        elif config.method == "pelt" and config.penalty_s is not None:
+            changes = pelt(signal, config.penalty_s * rate, min_size, gamma)
+            used["penalty_s"] = config.penalty_s
+        else:
+            n_changes, fits = config.n_changes, len(signal) // min_size - 1
+            if n_changes is not None and not 0 <= n_changes <= fits:
+                raise SegmentError(f"{n_changes} change points do not fit in {len(signal)} samples "
+                                   f"with segments of at least {min_size} (at most {fits})")
+            if n_changes is None:
+                n_changes = choose_n_changes(optimal_costs(signal, config.max_changes, min_size, gamma, self.cost))
+                used["n_changes_chosen"] = n_changes
+            if config.method == "binseg":
+                changes = binseg(signal, n_changes, min_size, gamma, self.cost, self._best_split.setdefault(min_size, {}))
+            else:
+                changes = _optimal(signal, n_changes, min_size, gamma)
+            used["n_changes"] = n_changes
+        return {"change_points": [int(c) for c in changes], "change_points_s": [round(float(self.t[c]), 6) for c in changes],
+                **used}
 
 
 def _optimal(signal, n_changes, min_size, gamma) -> list[int]:
@@ -279,6 +317,12 @@ def segment_by_scores(n: int, rate: float, config: SegmentConfig, scores_of, poi
         spans = [(a, b) for i, a in enumerate(points) for b in points[i + 1:]]
     if n_changes is not None:
         return _exactly(n, rate, config, scores_of, points, spans, min(n_changes, len(points) - 2))
+    if config.skill_duration_s is not None:
+        # a span that lasts as long as no skill is never a segment, whatever it is named: not worth classifying
+        lasts = np.zeros(len(spans), dtype=bool)
+        for k in range(len(config.skill_duration_s)):
+            lasts |= duration_plausible(spans, np.full(len(spans), k), rate, config)
+        spans = [span for span, ok in zip(spans, lasts) if ok or span == (0, n)]
     scores = np.asarray(scores_of(spans), dtype=float)
     ranked = np.sort(scores, axis=1)
     margin = ranked[:, -1] - (ranked[:, -2] if scores.shape[1] > 1 else 0.0)

@@ -5,8 +5,8 @@ import pandas as pd
 import pytest
 
 from skillbank.evaluate_segmentation import (
-    DEFAULT, segment_classification, segmentation_accuracy, segmentation_consistency, segmentation_downsampling,
-    segmentations, true_boundaries,
+    DEFAULT, KernelSegmentations, segment_classification, segmentation_accuracy, segmentation_consistency,
+    segmentation_downsampling, segmentations, true_boundaries,
 )
 from skillbank.preprocess import preprocess
 from skillbank.recordings.ingest import read_demonstrations
@@ -44,6 +44,25 @@ def test_truth_and_the_thesis_tables(session):
     by_factor = downsampled[(downsampled["method"] == "binseg") & (downsampled["parameter"] == "2 changes")]
     fractions = by_factor.pivot_table(index="change_point", columns="factor", values="fraction")
     assert (fractions.max(axis=1) - fractions.min(axis=1)).max() < 0.1  # the cuts stay where they were
+
+
+def test_the_tables_share_their_segmentations(session, monkeypatch):
+    from skillbank.segment import KernelSegmenter
+
+    catalogue, trajectories, preprocessed = session
+    alone = segmentation_consistency(catalogue, preprocessed), segmentation_downsampling(catalogue, trajectories)
+    calls = []
+    segment = KernelSegmenter.segment
+    monkeypatch.setattr(KernelSegmenter, "segment", lambda self, config: calls.append(config) or segment(self, config))
+    segmenter = KernelSegmentations()
+    segmentations(catalogue, preprocessed, true_boundaries(catalogue), segmenter=segmenter)
+    asked = len(calls)
+    consistency = segmentation_consistency(catalogue, preprocessed, segmenter)
+    assert len(calls) == asked  # the accuracy table's segmentations already
+    downsampled = segmentation_downsampling(catalogue, trajectories, segmenter=segmenter)
+    assert len(calls) - asked == 2 * 4  # x10 of the 1 kHz recording is the preprocessed series: x50 and x100 are new
+    pd.testing.assert_frame_equal(consistency, alone[0])
+    pd.testing.assert_frame_equal(downsampled, alone[1])
 
 
 class OneSkill:

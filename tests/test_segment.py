@@ -6,8 +6,8 @@ import pytest
 import ruptures as rpt
 
 from skillbank.segment import (
-    KernelCost, SegmentConfig, SegmentError, binseg, choose_n_changes, kernel_matrix, optimal_costs, pelt, pelt_reference,
-    rbf_gamma, segment, standardise,
+    KernelCost, KernelSegmenter, SegmentConfig, SegmentError, binseg, choose_n_changes, kernel_matrix, optimal_costs, pelt,
+    pelt_reference, rbf_gamma, segment, standardise,
 )
 
 
@@ -44,6 +44,17 @@ def test_prefix_sum_costs_are_ruptures_costs():
     for a, b in [(0, 170), (10, 50), (79, 81), (100, 170)]:
         assert cost(a, b) == pytest.approx(reference.error(a, b), rel=1e-9, abs=1e-9)
     np.testing.assert_allclose(kernel_matrix(signal, gamma), reference.gram)
+
+
+def test_one_segmenter_answers_each_config_as_segment_alone():
+    signal, _ = _piecewise(7, lengths=(300, 250, 350))
+    t = np.arange(len(signal)) / 100.0
+    segmenter = KernelSegmenter(t, signal)
+    # binseg's cached splits and the shared kernel give each count what a fresh run gives, in any order
+    for config in (SegmentConfig(method="binseg", n_changes=3), SegmentConfig(method="binseg", n_changes=1),
+                   SegmentConfig(method="binseg", n_changes=None), SegmentConfig(penalty_s=1.0),
+                   SegmentConfig(method="binseg", n_changes=2, min_size_s=1.0)):
+        assert segmenter.segment(config) == segment(t, signal, config)
 
 
 def test_the_elbow_finds_the_number_of_changes():

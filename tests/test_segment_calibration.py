@@ -91,6 +91,22 @@ def test_a_segment_lasts_about_as_long_as_the_skill_it_is_named():
         assert segment_by_scores(len(slow), RATE, timed, _toy_scores(slow, 4, noise=0.02)) == ([], [1])
 
 
+def test_only_spans_some_skill_could_last_are_classified():
+    labels = _labels((3.5, 8.5, 7.0), (0, 1, 2))
+    timed = SegmentConfig(method="score", min_size_s=2.0, max_size_s=16.0, segment_penalty=1.0,
+                          skill_duration_s=(3.0, 7.5, 7.5, 8.0), skill_duration_factor=(2.0, 1.5))
+    toy, asked = _squeezed(labels, 4, 15.0, 3), []
+
+    def scores_of(spans):
+        asked.extend(spans)
+        return toy(spans)
+    assert segment_by_scores(len(labels), RATE, timed, scores_of) == ([350, 1200], [0, 1, 2])  # as without the bound
+    _, spans = score_grid(len(labels), RATE, timed)
+    # at most 1.5 x the longest skill's 8 s (the shortest's 3 s / 2 is below min_size_s); the whole is always asked
+    some_skill = {(a, b) for a, b in spans if (b - a) / RATE <= 8.0 * 1.5}
+    assert set(asked) == some_skill | {(0, len(labels))} and len(asked) < len(spans)
+
+
 def test_nothing_plausible_leaves_the_demonstration_whole():
     labels = _labels((16.0,), (1,))  # twice as slow as skill 1's templates, longer than max_size_s: nothing fits
     timed = SegmentConfig(method="score", min_size_s=2.0, max_size_s=10.0, segment_penalty=1.0, skill_duration_s=(3.0, 7.5, 7.5),
