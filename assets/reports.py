@@ -99,22 +99,26 @@ def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome,
     against the true boundaries; skillbank's default, the online baseline and the segment
     classification use the current models (trained on the library, as in production)."""
     from skillbank.evaluate_segmentation import (
-        segment_classification, segmentation_accuracy, segmentation_consistency, segmentation_downsampling,
-        segmentations, true_boundaries,
+        KernelSegmentations, segment_classification, segmentation_accuracy, segmentation_consistency,
+        segmentation_downsampling, segmentations, true_boundaries,
     )
     from skillbank.model_store import ModelError
     from skillbank.recognition import load_recognizer
 
     tables = all_partitions(context, "preprocessed", preprocessed)
-    consistency = segmentation_consistency(raw_recordings, tables)
-    yield dg.Output(consistency, output_name="segmentation_consistency", metadata={"dagster/row_count": len(consistency)})
-    downsampled = segmentation_downsampling(raw_recordings, all_partitions(context, "trajectories", trajectories))
-    yield dg.Output(downsampled, output_name="segmentation_downsampling", metadata={"dagster/row_count": len(downsampled)})
     try:
         recognizer = load_recognizer(home.get().models)
     except ModelError:
         recognizer = None  # no model yet: the methods that need one are left out
-    runs = segmentations(raw_recordings, tables, true_boundaries(raw_recordings), recognizer)
+    # the tables ask the same segmentations of the same series: each is run once, every
+    # method of a demonstration first (they share its kernel matrix), then the tables reuse them
+    segmenter = KernelSegmentations()
+    runs = segmentations(raw_recordings, tables, true_boundaries(raw_recordings), recognizer, segmenter)
+    consistency = segmentation_consistency(raw_recordings, tables, segmenter)
+    yield dg.Output(consistency, output_name="segmentation_consistency", metadata={"dagster/row_count": len(consistency)})
+    downsampled = segmentation_downsampling(raw_recordings, all_partitions(context, "trajectories", trajectories),
+                                            segmenter=segmenter)
+    yield dg.Output(downsampled, output_name="segmentation_downsampling", metadata={"dagster/row_count": len(downsampled)})
     accuracy = segmentation_accuracy(runs)
     summary = ""
     if len(accuracy):
@@ -134,24 +138,29 @@ def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome,
 
 # The report's data set is fixed, not the home's: its size for quick runs and the tests
 # (a few recordings of each activity per split; 0 or unset: all of them).
-FOREIGN_PER_CLASS_ENV = "SKILLBANK_FOREIGN_PER_CLASS"
+FOREIGN_PER_CLASS_ENV = "SKILLBANK_FOREIGN_PER_CLASS"  # a few recordings of each skill (tests), else all
+FOREIGN_CLASSES_ENV = "SKILLBANK_FOREIGN_CLASSES"  # a few skills of each data set (tests), else all
 
 
 @dg.asset(key=["reports", "foreign_library"], group_name="reports", kinds={"parquet"}, automation_condition=nightly,
-          pool="cpu_heavy", metadata={"tuned_on": "real recordings (sktime's BasicMotions) that no parameter was chosen on; "
-                                                  "the novelty_method 'auto' rule was chosen looking at them (README)"})
+          pool="cpu_heavy", metadata={"tuned_on": "real recordings no parameter was chosen on; the novelty_method 'auto' rule "
+                                                  "was chosen looking at BasicMotions (rows untouched=False), not at LASA"})
 def foreign_library_report(context: dg.AssetExecutionContext) -> pd.DataFrame:
-    """A library that is not ours: sktime's real BasicMotions (smartwatch accelerometer and
-    gyroscope, four activities) imported as sensor channels through `skillbank import`, with
-    the production models' code path and parameters; accuracy on its TEST split and, each
-    activity left out of the library in turn, precision / recall / F1 of flagging it new."""
+    """Libraries that are not ours, through `skillbank import` with the production models'
+    code path and parameters: sktime's real BasicMotions (smartwatch accelerometer and
+    gyroscope, four activities, as sensor channels) and the LASA Handwriting data set (26
+    planar shapes drawn by a person, as positions in mm). Accuracy on the test
+    demonstrations and, skills left out of the library in turn, precision / recall / F1 of
+    flagging them new."""
     import os
 
     from skillbank.foreign import foreign_library
 
     per_class = int(os.environ.get(FOREIGN_PER_CLASS_ENV) or 0) or None
-    table, calibrated = foreign_library(per_class)
-    context.add_output_metadata({"dagster/row_count": len(table), "run_s": round(calibrated["run_s"], 1),
+    classes = int(os.environ.get(FOREIGN_CLASSES_ENV) or 0) or None
+    table, calibrated = foreign_library(per_class, classes)
+    context.add_output_metadata({"dagster/row_count": len(table),
+                                 "run_s": dg.MetadataValue.json({name: round(c["run_s"], 1) for name, c in calibrated.items()}),
                                  "calibrated": dg.MetadataValue.json(calibrated),
                                  "figures": dg.MetadataValue.md(table.round(3).to_markdown(index=False))})
     return table

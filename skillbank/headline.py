@@ -132,12 +132,15 @@ def segmentation_methods_markdown(accuracy: pd.DataFrame, segments: pd.DataFrame
 
 
 def foreign_markdown(table: pd.DataFrame) -> str:
-    """The foreign_library report (skillbank.foreign) as Markdown: accuracy on the library's
-    activities and, per activity left out, the F1 of flagging it new, with the detector the
-    library chose."""
-    lines = ["| test | left out | known activities recognised | novelty F1 | novelty detector |", "|---|---|---|---|---|"]
+    """The foreign_library report (skillbank.foreign) as Markdown: per data set, accuracy on
+    the library's skills and, per group of skills left out, the F1 of flagging them new with
+    the detector the library chose, beside the F1 each candidate would have given."""
+    lines = ["| data set | test | left out | known skills recognised | novelty F1 | detector chosen | F1 dtw / lof |",
+             "|---|---|---|---|---|---|---|"]
     for r in table.itertuples():
         f1 = f"{r.f1:.2f} [{r.f1_ci_low:.2f}, {r.f1_ci_high:.2f}]" if np.isfinite(r.f1) else ""
+        candidates = " / ".join(f"{v:.2f}" if np.isfinite(v) else "-" for v in (r.f1_dtw, r.f1_lof)) if r.test == "novelty" else ""
         accuracy = f"{100 * r.accuracy:.1f} % [{100 * r.accuracy_ci_low:.1f} %, {100 * r.accuracy_ci_high:.1f} %] (n={int(r.n - r.n_held_out)})"
-        lines.append(f"| {r.test} | {r.held_out or '-'} | {accuracy} | {f1} | {r.novelty_method} |")
+        name = r.data_set if r.untouched else f"{r.data_set} (looked at)"
+        lines.append(f"| {name} | {r.test} | {r.held_out or '-'} | {accuracy} | {f1} | {r.novelty_method} | {candidates} |")
     return "\n".join(lines)

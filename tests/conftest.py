@@ -12,8 +12,9 @@ import pytest
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".cache" / "numba"))
 os.environ.setdefault("SKILLBANK_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".cache" / "skillbank"))
 os.environ.setdefault("MUJOCO_GL", "egl")
-# the foreign_library report's real data set at a few recordings per activity (full size in `make run`)
+# the foreign_library report's real data sets at a few recordings of a few skills (full size in `make run`)
 os.environ.setdefault("SKILLBANK_FOREIGN_PER_CLASS", "2")
+os.environ.setdefault("SKILLBANK_FOREIGN_CLASSES", "4")
 
 SMALL_PLAN = """\
 name: small

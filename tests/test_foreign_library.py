@@ -1,6 +1,6 @@
 """Channels that are not positions: the import's statement, a library of six sensor channels
 through the training set and the classifier, and the foreign-library report on a few
-recordings of sktime's real BasicMotions."""
+recordings of sktime's real BasicMotions and of the LASA Handwriting data set."""
 
 from __future__ import annotations
 
@@ -107,15 +107,38 @@ def test_the_default_library_is_of_positions():
         LibraryConfig(channels=("x", "x"))
 
 
-def test_the_foreign_library_report_on_a_few_basic_motions():
-    from skillbank.foreign import COLUMNS, foreign_library
+def test_the_foreign_library_report_on_a_few_basic_motions_and_lasa_shapes():
+    from skillbank.foreign import COLUMNS, NOVELTY_GROUPS, foreign_library, left_out_groups
 
-    table, calibrated = foreign_library(per_class=3, **SMALL)
+    table, calibrated = foreign_library(per_class=3, classes=4, **SMALL)
     assert list(table.columns) == COLUMNS
-    assert list(table["test"]) == ["classification"] + ["novelty"] * 4
-    assert set(table["held_out"]) == {"", "badminton", "running", "standing", "walking"}
-    assert (table["n"] == 12).all() and (table.loc[table["test"] == "novelty", "n_held_out"] == 3).all()
-    assert table["accuracy"].iloc[0] >= 0.75  # chance is 0.25
-    assert table["f1"].iloc[1:].between(0, 1).all()
-    assert calibrated["classification"]["alignment"] == SENSOR_ALIGNMENT and calibrated["classification"]["length"] == 100
-    assert set(calibrated["novelty"]) == {"badminton", "running", "standing", "walking"}
+    motions, lasa = table[table["data_set"] == "BasicMotions"], table[table["data_set"] == "LASA"]
+    assert list(motions["test"]) == ["classification"] + ["novelty"] * 4 and not motions["untouched"].any()
+    assert set(motions["held_out"]) == {"", "badminton", "running", "standing", "walking"}
+    assert (motions["n"] == 12).all() and (motions.loc[motions["test"] == "novelty", "n_held_out"] == 3).all()
+    assert motions["accuracy"].iloc[0] >= 0.75  # chance is 0.25
+    assert calibrated["BasicMotions"]["classification"]["alignment"] == SENSOR_ALIGNMENT
+    assert calibrated["BasicMotions"]["classification"]["length"] == 100
+    # LASA: planar positions in mm, imported as positions: centred, x y z with z = 0
+    groups = left_out_groups(["angle", "bendedline", "cshape", "doublebendedline"], NOVELTY_GROUPS)
+    assert lasa["untouched"].all() and list(lasa["test"]) == ["classification"] + ["novelty"] * len(groups)
+    assert list(lasa["held_out"]) == ["", *(", ".join(g) for g in groups)]
+    assert (lasa["templates"].iloc[0] == 8) and (lasa["n"] == 12).all()  # two templates and three tests per shape
+    assert lasa["accuracy"].iloc[0] >= 0.75
+    assert calibrated["LASA"]["classification"]["alignment"] == "centre"
+    assert calibrated["LASA"]["classification"]["channels"] == ["x", "y", "z"]
+    novelty = table[table["test"] == "novelty"]
+    assert novelty["f1"].between(0, 1).all()
+    # the chosen detector's F1 is its candidate's
+    for r in novelty.itertuples():
+        assert r.f1 == (r.f1_dtw if r.novelty_method == "dtw" else r.f1_lof)
+
+
+def test_lasa_shapes_are_left_out_in_seeded_groups():
+    from skillbank.foreign import left_out_groups
+
+    skills = [f"s{i:02d}" for i in range(26)]
+    groups = left_out_groups(skills, 5)
+    assert len(groups) == 5 and sorted(s for g in groups for s in g) == skills and {len(g) for g in groups} == {5, 6}
+    assert groups == left_out_groups(list(reversed(skills)), 5)  # the order given does not matter
+    assert left_out_groups(skills[:3], 5) == [["s00"], ["s01"], ["s02"]]
