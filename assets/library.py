@@ -10,6 +10,7 @@ from assets.resources import SkillbankHome
 from skillbank.annotations import AnnotationFolders, decided_segments
 from skillbank.augment import AugmentConfig, training_table
 from skillbank.io import write_lake_bytes
+from skillbank.lake import figure_path
 from skillbank.library import ALIGNMENTS, CHANNELS, LibraryConfig, build_library, refused_templates
 from skillbank.plots import augmentation_figure, finite_series, markdown_image
 
@@ -104,7 +105,7 @@ def training_set(context: dg.AssetExecutionContext, config: AugmentParams, home:
     metadata = {"dagster/row_count": len(table), "templates": len(skill_library)}
     if len(table):
         png = augmentation_figure(skill_library, table)
-        figure = write_lake_bytes(home.get().lake / "training_set.png", png)
+        figure = write_lake_bytes(figure_path(home.get().lake, context.asset_key.to_user_string()), png)
         metadata.update(figure=dg.MetadataValue.path(str(figure)), augmentations=dg.MetadataValue.md(markdown_image(png, "templates and augmentations")))
     yield dg.Output(table, metadata=metadata)
     per_template = table.groupby("template_id").size() if len(table) else pd.Series(dtype=int)

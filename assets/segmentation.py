@@ -13,6 +13,7 @@ from assets.partitions import as_batch, batch_output, per_recording, problem_of
 from assets.resources import SkillbankHome
 from skillbank.errors import SkillbankError
 from skillbank.io import write_lake_bytes
+from skillbank.lake import figure_path
 from skillbank.library import CHANNELS
 from skillbank.plots import markdown_image, segmentation_figure
 from skillbank.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
@@ -62,7 +63,8 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
     recognizer = load_recognizer(home.get().models)
     fields = config.model_dump()
     settings = recognizer.segmentation if fields.pop("calibrated") and recognizer.segmentation else SegmentConfig(**fields)
-    figures = home.get().lake / "segment_predictions"
+    # each figure beside its recording's predictions table
+    lake, beside = home.get().lake, context.asset_key_for_output("segment_predictions").to_user_string()
     proposals, predictions = {}, {}
     for key, table in as_batch(context, preprocessed).items():
         metadata = {"model_version": recognizer.version}
@@ -73,7 +75,7 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
             found = recognizer.segment_preprocessed(t, xyz, settings)
             proposals[key], predictions[key] = proposal_tables(key, t, found, settings, recognizer.version)
             png = segmentation_figure(t, xyz, found["change_points_s"], found["segments"], key)
-            path = write_lake_bytes(figures / f"{key}.png", png)
+            path = write_lake_bytes(figure_path(lake, beside, key), png)
             metadata.update(proposal_id=proposals[key]["proposal_id"].iloc[0], change_points_s=dg.MetadataValue.json(found["change_points_s"]),
                             skills=dg.MetadataValue.json([s["skill"] for s in found["segments"]]),
                             flagged_new=sum(s["novel"] for s in found["segments"]), merged=found["merged"],

@@ -42,6 +42,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from skillbank.home import BUNDLED_PLANS, Home  # noqa: E402
+from skillbank.lake import PREPROCESSED, RAW_RECORDING, TRAJECTORIES, recording_tables, table_path  # noqa: E402
 
 SOURCES = 8  # simulated recordings the copies are made from: every 12th of the default plan
 PAGE = os.sysconf("SC_PAGE_SIZE")
@@ -209,18 +210,18 @@ def plain_work(home: Home, keys: list[str], scratch: Path) -> dict:
         atomic_write_bytes(path, buffer.getvalue())
 
     entries = {e["key"]: (home.root / rel, e["sha256"]) for rel, e in Registry(home).load().items()}
-    seconds = {"raw_recording": 0.0, "trajectories": 0.0, "preprocessed": 0.0}
+    seconds = {RAW_RECORDING: 0.0, TRAJECTORIES: 0.0, PREPROCESSED: 0.0}
     for key in keys:
         path, sha = entries[key]
         t0 = time.perf_counter()
-        write(pd.DataFrame([describe(key, path, sha)]), scratch / "raw_recording" / f"{key}.parquet")
+        write(pd.DataFrame([describe(key, path, sha)]), table_path(scratch, RAW_RECORDING, key))
         t1 = time.perf_counter()
-        write(load_trajectory(key, path)[0], scratch / "trajectories" / f"{key}.parquet")
+        write(load_trajectory(key, path)[0], table_path(scratch, TRAJECTORIES, key))
         t2 = time.perf_counter()
-        table = pd.read_parquet(scratch / "trajectories" / f"{key}.parquet")
+        table = pd.read_parquet(table_path(scratch, TRAJECTORIES, key))
         t, xyz = preprocess(table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy())
         write(pd.DataFrame({"recording_id": key, "t": t, "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]}),
-              scratch / "preprocessed" / f"{key}.parquet")
+              table_path(scratch, PREPROCESSED, key))
         t3 = time.perf_counter()
         for asset, dt in zip(seconds, (t1 - t0, t2 - t1, t3 - t2)):
             seconds[asset] += dt
@@ -445,7 +446,7 @@ def main() -> None:
             if n_process:
                 print(f"processing {n_process:,} recordings (raw_recording, trajectories, preprocessed) as the sensor's runs", flush=True)
                 proc = process(home, instance, reg["requests"], n_process)
-                lake = len(list((home.lake / "preprocessed").glob("*.parquet")))
+                lake = len(recording_tables(home.lake, PREPROCESSED))
                 assert lake == proc["recordings"], (lake, proc["recordings"])
                 sample = reg["added"][:: max(1, len(reg["added"]) // 40)][:40]
                 print(f"baseline: the same work on {len(sample)} of them as plain calls, no Dagster", flush=True)

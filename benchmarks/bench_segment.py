@@ -22,6 +22,7 @@ import ruptures as rpt
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from skillbank.home import Home  # noqa: E402
+from skillbank.lake import RAW_RECORDINGS, TRAJECTORIES, table_path  # noqa: E402
 from skillbank.preprocess import preprocess  # noqa: E402
 from skillbank.segment import SegmentConfig, binseg, min_size_samples, pelt, pelt_reference, rbf_gamma, standardise  # noqa: E402
 
@@ -40,10 +41,10 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     home = Home.from_env()
-    catalogue = pd.read_parquet(home.lake / "raw_recordings.parquet")
+    catalogue = pd.read_parquet(table_path(home.lake, RAW_RECORDINGS))
     tasks = []
     for recording_id in catalogue.loc[catalogue["kind"] == "task", "recording_id"]:
-        table = pd.read_parquet(home.lake / "trajectories" / f"{recording_id}.parquet")
+        table = pd.read_parquet(table_path(home.lake, TRAJECTORIES, recording_id))
         tasks.append((recording_id, preprocess(table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy())[1]))
     recording_id, xyz = min(tasks, key=lambda task: len(task[1]))  # the shortest: ruptures' Pelt is slow
     config = SegmentConfig()

@@ -312,19 +312,21 @@ def cmd_figures(args) -> int:
     quotes."""
     from skillbank.headline import foreign_markdown, headline_markdown, segmentation_methods_markdown
     from skillbank.io import read_table
+    from skillbank.lake import FOREIGN_LIBRARY, HEADLINE, SEGMENT_CLASSIFICATION, SEGMENTATION_ACCURACY, table_path
 
-    reports = Home.from_env().reports
-    path = reports / "headline.parquet"
+    lake = Home.from_env().lake
+    path = table_path(lake, HEADLINE)
     if not path.exists():
         raise SkillbankError(f"{path}: no headline report yet (run `skillbank run` first)")
     print(headline_markdown(read_table(path)))
-    accuracy, segments = reports / "segmentation_accuracy.parquet", reports / "segment_classification.parquet"
+    accuracy, segments = table_path(lake, SEGMENTATION_ACCURACY), table_path(lake, SEGMENT_CLASSIFICATION)
     if accuracy.exists() and segments.exists():
         print()
         print(segmentation_methods_markdown(read_table(accuracy), read_table(segments)))
-    if (reports / "foreign_library.parquet").exists():
+    foreign = table_path(lake, FOREIGN_LIBRARY)
+    if foreign.exists():
         print()
-        print(foreign_markdown(read_table(reports / "foreign_library.parquet")))
+        print(foreign_markdown(read_table(foreign)))
     return 0
 
 

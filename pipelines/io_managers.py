@@ -1,6 +1,8 @@
 """Parquet in the lake: ``<lake>/<asset>/<recording>.parquet`` per partition,
-``<lake>/<asset>.parquet`` otherwise; the lake is a local folder (written atomically) or
-object storage (``SKILLBANK_LAKE=s3://bucket/lake``, whole-object puts)."""
+``<lake>/<asset>.parquet`` otherwise, the layout skillbank.lake writes down for its readers
+(tests/test_lake_layout.py checks these paths are its table_path); the lake is a local
+folder (written atomically) or object storage (``SKILLBANK_LAKE=s3://bucket/lake``,
+whole-object puts)."""
 
 from __future__ import annotations
 

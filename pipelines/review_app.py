@@ -42,6 +42,7 @@ from starlette.routing import Route
 from skillbank.annotations import Decision, DecisionError, UnknownRecording, current_proposal
 from skillbank.home import Home
 from skillbank.io import read_table
+from skillbank.lake import PREPROCESSED, SEGMENT_PREDICTIONS, SKILL_LIBRARY, recording_tables, table_path
 from skillbank.library import CHANNELS
 from skillbank.model_store import ModelError, current_version
 from skillbank.recordings.registry import KEY_PATTERN
@@ -209,7 +210,7 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
     async def recording_data(request: Request):
         rid = _known(request.path_params["id"])
         shown = review.show(rid)
-        preprocessed = home.lake / "preprocessed" / f"{rid}.parquet"
+        preprocessed = table_path(home.lake, PREPROCESSED, rid)
         if not preprocessed.exists():
             raise UnknownRecording(f"{rid}: no preprocessed table for recording {rid}")
         table = read_table(preprocessed)
@@ -281,7 +282,7 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
 
 
 def _library_table(home: Home) -> pd.DataFrame:
-    path = home.lake / "skill_library.parquet"
+    path = table_path(home.lake, SKILL_LIBRARY)
     return read_table(path) if path.exists() else pd.DataFrame(columns=["template_id", "skill", "source", *CHANNELS])
 
 
@@ -293,7 +294,7 @@ def _template_ids(home: Home) -> dict[str, str]:
 
 def _recognised_counts(home: Home) -> dict[str, int]:
     """How many proposed segments of all recordings were recognised as each skill."""
-    files = sorted((home.lake / "segment_predictions").glob("*.parquet"))
+    files = recording_tables(home.lake, SEGMENT_PREDICTIONS)
     if not files:
         return {}
     skills = pd.concat([read_table(f, columns=["skill"]) for f in files])["skill"]

@@ -39,6 +39,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from skillbank.errors import SkillbankError
 from skillbank.io import atomic_write_bytes, read_table
+from skillbank.lake import SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, SKILL_LIBRARY, table_path
 from skillbank.names import as_text, skill_name_problem
 from skillbank.recordings.registry import KEY_PATTERN
 
@@ -229,12 +230,12 @@ def current_proposal(lake: UPath, recording_id: str) -> tuple[dict, list[str]]:
     """The proposal row of a recording and its predicted skill per segment, from the lake."""
     from upath import UPath
 
-    path = UPath(lake) / "segment_proposals" / f"{recording_id}.parquet"
+    path = table_path(UPath(lake), SEGMENT_PROPOSALS, recording_id)
     if not path.exists():
         # no path in the message: it is shown on the review page
         raise UnknownRecording(f"{recording_id}: unknown recording (no proposal for recording {recording_id})")
     proposal = read_table(path).iloc[0].to_dict()
-    predictions = read_table(UPath(lake) / "segment_predictions" / f"{recording_id}.parquet").sort_values("segment")
+    predictions = read_table(table_path(UPath(lake), SEGMENT_PREDICTIONS, recording_id)).sort_values("segment")
     return proposal, [str(s) for s in predictions["skill"]]
 
 
@@ -242,7 +243,7 @@ def library_skills(lake: UPath) -> dict[str, str]:
     """Skill -> "review" if every template of it comes from a person's decision, else "library"."""
     from upath import UPath
 
-    path = UPath(lake) / "skill_library.parquet"
+    path = table_path(UPath(lake), SKILL_LIBRARY)
     if not path.exists():
         return {}
     table = read_table(path, columns=["skill", "source"])

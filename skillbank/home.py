@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from skillbank.lake import REPORTS, table_folder
+
 if TYPE_CHECKING:
     from upath import UPath
 
@@ -73,7 +75,7 @@ class Home:
 
     @property
     def reports(self) -> UPath:
-        return self.lake / "reports"
+        return table_folder(self.lake, REPORTS)
 
     @property
     def models(self) -> Path:

@@ -25,6 +25,9 @@ from skillbank.annotations import (
 )
 from skillbank.home import Home
 from skillbank.io import read_table
+from skillbank.lake import (
+    RAW_RECORDINGS, SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, figure_path, recording_tables, table_path,
+)
 from skillbank.model_store import ModelError, read_manifest
 
 DETECTOR = "novelty_detector"  # skillbank.recognition.DETECTOR (not imported here: it loads the classifier's code)
@@ -40,7 +43,7 @@ class Review:
         self.folders = AnnotationFolders(home.annotations)
 
     def _catalogue(self) -> pd.DataFrame:
-        path = self.lake / "raw_recordings.parquet"
+        path = table_path(self.lake, RAW_RECORDINGS)
         return read_table(path) if path.exists() else pd.DataFrame(columns=["recording_id", "role", "start_time", "kind", "label"])
 
     def _pending(self) -> dict[str, list[tuple[Path, Decision]]]:
@@ -72,7 +75,7 @@ class Review:
         catalogue = self._catalogue().set_index("recording_id")
         pending = self._pending()
         rows = []
-        for path in sorted((self.lake / "segment_proposals").glob("*.parquet")):
+        for path in recording_tables(self.lake, SEGMENT_PROPOSALS):
             rid = path.stem
             info = catalogue.loc[rid] if rid in catalogue.index else None
             if info is not None and info["role"] == "library":
@@ -91,7 +94,7 @@ class Review:
         return sorted(rows, key=lambda r: (r["recorded"], r["recording_id"]))
 
     def predictions(self, recording_id: str) -> pd.DataFrame:
-        return read_table(self.lake / "segment_predictions" / f"{recording_id}.parquet").sort_values("segment")
+        return read_table(table_path(self.lake, SEGMENT_PREDICTIONS, recording_id)).sort_values("segment")
 
     def show(self, recording_id: str) -> dict:
         """The proposal of a recording as a reviewer sees it."""
@@ -101,7 +104,7 @@ class Review:
                      "runners_up": [{"skill": k, "score": float(v)} for k, v in zip(list(s.ranked_skills)[1:3], list(s.ranked_scores)[1:3])],
                      "decision_score": float(s.decision_score), "novelty_score": float(s.novelty_score), "novel": bool(s.novel)}
                     for s in predictions.itertuples()]
-        figure = self.lake / "segment_predictions" / f"{recording_id}.png"
+        figure = figure_path(self.lake, SEGMENT_PREDICTIONS, recording_id)
         return {"recording_id": recording_id, "proposal_id": proposal["proposal_id"], "status": self.status(recording_id),
                 "start_s": float(proposal["start_s"]), "end_s": float(proposal["end_s"]),
                 "change_points_s": [float(c) for c in proposal["change_points_s"]], "segments": segments,
