@@ -2,37 +2,25 @@
 
 import dagster as dg
 import pandas as pd
-from pydantic import Field
 
 from assets.automation import retrain
+from assets.params import config_class
 from assets.partitions import all_partitions
 from assets.resources import SkillbankHome
 from skillbank.annotations import AnnotationFolders, decided_segments
 from skillbank.augment import AugmentConfig, training_table
 from skillbank.io import write_lake_bytes
 from skillbank.lake import figure_path
-from skillbank.library import ALIGNMENTS, CHANNELS, LibraryConfig, build_library, refused_templates
+from skillbank.library import CHANNELS, LibraryConfig, build_library, refused_templates
 from skillbank.plots import augmentation_figure, finite_series, markdown_image
 
-_A = AugmentConfig()
 fan_in = dict(metadata={"allow_missing_partitions": True})
 
 
-class LibraryParams(dg.Config):
-    """How the library turns templates into series: a property of this library."""
-
-    series_length: int = Field(0, description="samples per series; 0: the longest template's length")
-    alignment: str = Field("centre", description=f"one of {ALIGNMENTS}: 'centre' translation invariant (keeps direction), 'svd' also rotation invariant, 'none' absolute")
-
-
-class AugmentParams(dg.Config):
-    per_template: int = Field(_A.per_template, description="augmented series per template")
-    drift_scale: float = Field(_A.drift_scale, description="drift s.d. as a fraction of the channel's s.d.")
-    drift_knots: int = Field(_A.drift_knots, description="random drift values at this many points")
-    min_speed_changes: int = Field(_A.min_speed_changes, description="fewest speed changes of a time warp")
-    max_speed_changes: int = Field(_A.max_speed_changes, description="most speed changes of a time warp")
-    max_speed_ratio: float = Field(_A.max_speed_ratio, description="fastest / slowest speed within a warp")
-    seed: int = Field(_A.seed, description="seed of every augmentation")
+# the pipeline's preprocessed tables hold x, y, z: other channels come through skillbank import
+LibraryParams = config_class(LibraryConfig, "LibraryParams", "How the library turns templates into series: a property of "
+                             "this library.", exclude=["channels"])
+AugmentParams = config_class(AugmentConfig, "AugmentParams", "How each template is augmented into the training set.")
 
 
 def _source(row) -> str:
@@ -70,7 +58,7 @@ def skill_library(context: dg.AssetExecutionContext, config: LibraryParams, home
     refused = refused_templates(templates, tables)
     for template_id, problem in refused.items():
         context.log.warning(f"template {template_id} refused: {problem}")
-    library = build_library(templates, tables, LibraryConfig(config.series_length, config.alignment))
+    library = build_library(templates, tables, config.to_domain())
     counts = library.groupby("skill").size().to_dict() if len(library) else {}
     yield dg.Output(
         library,
@@ -100,7 +88,7 @@ def skill_library(context: dg.AssetExecutionContext, config: LibraryParams, home
 def training_set(context: dg.AssetExecutionContext, config: AugmentParams, home: SkillbankHome, skill_library: pd.DataFrame):
     """Every template augmented (smooth drift, random time warp), ``per_template`` each, with
     the parameters of each sample so it can be regenerated."""
-    settings = AugmentConfig(**config.model_dump())
+    settings = config.to_domain()
     table = training_table(skill_library, settings)
     metadata = {"dagster/row_count": len(table), "templates": len(skill_library)}
     if len(table):

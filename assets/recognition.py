@@ -6,9 +6,9 @@ from dataclasses import asdict
 
 import dagster as dg
 import pandas as pd
-from pydantic import Field
 
 from assets.automation import retrain
+from assets.params import config_class
 from assets.resources import SkillbankHome
 from skillbank.io import atomic_write_bytes
 from skillbank.plots import markdown_image, sfd_figure
@@ -20,24 +20,8 @@ from skillbank.recognition import (
 )
 from skillbank.review import calibration_line
 
-_D = RecognitionConfig()
 
-
-class RecognitionParams(dg.Config):
-    transform: str = Field(_D.transform, description="minirocket (savable), rocket or multirocket")
-    num_kernels: int = Field(_D.num_kernels, description="kernels of the transform")
-    drop_fraction: float = Field(_D.drop_fraction, description="SFD: fraction of active features detached per step")
-    trade_off: float = Field(_D.trade_off, description="SFD: step chosen by accuracy + trade_off * fraction detached")
-    novelty_trade_off: float = Field(_D.novelty_trade_off, description="SFD: the (later) step whose features LOF sees")
-    min_kept_fraction: float = Field(_D.min_kept_fraction, description="SFD keeps at least this fraction of the features")
-    novelty_min_kept_fraction: float = Field(_D.novelty_min_kept_fraction, description="LOF sees at least this fraction")
-    random_state: int = Field(_D.random_state)
-    n_jobs: int = Field(_D.n_jobs, description="numba threads of the transform")
-    novelty_method: str = Field(_D.novelty_method, description='"auto" (default): of the two below, the one that separates the '
-                                "library's own skills better; \"dtw\": distance to the nearest template; \"lof\": the thesis' LOF on the features")
-    novelty_false_alarm_rate: float = Field(_D.novelty_false_alarm_rate, description="the novelty threshold, calibrated from the library, "
-                                            "flags this fraction of unseen demonstrations of known skills")
-    n_neighbors: int = Field(_D.n_neighbors, description="LOF neighbours; 0: the samples of the smallest skill")
+RecognitionParams = config_class(RecognitionConfig, "RecognitionParams", "How the classifier and the novelty detector are fitted.")
 
 
 def templates_preprocessing(context: dg.AssetExecutionContext, skill_library: pd.DataFrame) -> PreprocessConfig:
@@ -65,7 +49,7 @@ def skill_classifier(context: dg.AssetExecutionContext, config: RecognitionParam
     """Detach-ROCKET fitted on the training set, stored under models/ by the version of what
     it was fitted on, with how its inputs were made (the library's length and alignment, the
     templates' preprocessing): `classify`, `segment` and the pipeline make theirs the same way."""
-    settings = RecognitionConfig(**config.model_dump())
+    settings = config.to_domain()
     if settings.transform != "minirocket":
         raise dg.Failure("only a MINIROCKET classifier can be stored (ROCKET and MULTIROCKET are compared in the reports)")
     if len(training_set) == 0:
@@ -112,7 +96,7 @@ def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParam
     segmentation calibrated from the library's templates (skillbank.calibration), stored
     with it: both become current with the classifier."""
     models = home.get().models
-    settings = RecognitionConfig(**config.model_dump())
+    settings = config.to_domain()
     preprocessing = templates_preprocessing(context, skill_library)
     clf, manifest = load_classifier(models, model_version(training_set, settings, preprocessing))  # the classifier of this training set
     novelty = fit_novelty(clf, training_set, settings, skill_library)

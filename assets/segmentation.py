@@ -2,13 +2,12 @@
 person to confirm or correct. Both come from the current models, so they wait for them and
 follow every re-training."""
 
-from typing import Optional
-
 import dagster as dg
 import pandas as pd
 from pydantic import Field
 
 from assets.automation import after_upstream
+from assets.params import config_class
 from assets.partitions import as_batch, batch_output, per_recording, problem_of
 from assets.resources import SkillbankHome
 from skillbank.errors import SkillbankError
@@ -19,9 +18,6 @@ from skillbank.plots import markdown_image, segmentation_figure
 from skillbank.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
 from skillbank.segment import SegmentConfig
 
-_D = SegmentConfig()
-
-
 def column_schema(columns: dict[str, str]) -> dict:
     """The documented columns, shown in the UI's asset catalogue."""
     return {"dagster/column_schema": dg.TableSchema(columns=[dg.TableColumn(name, description=text) for name, text in columns.items()])}
@@ -31,14 +27,10 @@ def column_schema(columns: dict[str, str]) -> dict:
 after_models = after_upstream & ~dg.AutomationCondition.any_deps_missing()
 
 
-class SegmentParams(dg.Config):
-    calibrated: bool = Field(True, description="the model's own segmentation, calibrated from its library (skillbank.calibration); "
-                                               "false: the settings below")
-    method: str = Field(_D.method, description="pelt (by a penalty) or binseg (by a number of change points)")
-    penalty_s: Optional[float] = Field(_D.penalty_s, description="PELT penalty in seconds; empty: the elbow's count")
-    n_changes: Optional[int] = Field(_D.n_changes, description="binseg: change points; empty: the elbow's count")
-    min_size_s: float = Field(_D.min_size_s, description="shortest segment, s")
-    merge_same_skill: bool = Field(_D.merge_same_skill, description="merge neighbours recognised as the same skill")
+SegmentParams = config_class(
+    SegmentConfig, "SegmentParams", "How recordings are cut: the model's calibrated settings, or these.",
+    calibrated=(bool, Field(True, description="the model's own segmentation, calibrated from its library (skillbank.calibration); "
+                                             "false: the settings below")))
 
 
 @dg.multi_asset(
@@ -61,8 +53,7 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
     from skillbank.recognition import load_recognizer
 
     recognizer = load_recognizer(home.get().models)
-    fields = config.model_dump()
-    settings = recognizer.segmentation if fields.pop("calibrated") and recognizer.segmentation else SegmentConfig(**fields)
+    settings = recognizer.segmentation if config.calibrated and recognizer.segmentation else config.to_domain()
     # each figure beside its recording's predictions table
     lake, beside = home.get().lake, context.asset_key_for_output("segment_predictions").to_user_string()
     proposals, predictions = {}, {}

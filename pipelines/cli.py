@@ -18,9 +18,6 @@ from skillbank import __version__
 from skillbank.errors import SkillbankError
 from skillbank.home import DEFAULT_PLAN, REPO_ROOT, Home
 
-SEGMENT_PENALTY_S = 1.8  # skillbank.segment.SegmentConfig's default, without importing ruptures for --help
-
-
 def _print_json(obj) -> None:
     json.dump(obj, sys.stdout, indent=2, default=_plain)
     sys.stdout.write("\n")
@@ -221,7 +218,7 @@ def segment_config(args):
     method = args.method or "pelt"
     by_penalty = method == "pelt" and args.n_changes is None
     return SegmentConfig(method=method, n_changes=args.n_changes,
-                         penalty_s=(SEGMENT_PENALTY_S if args.penalty is None else args.penalty) if by_penalty else None,
+                         penalty_s=(SegmentConfig().penalty_s if args.penalty is None else args.penalty) if by_penalty else None,
                          merge_same_skill=args.n_changes is None and not args.no_merge)
 
 
@@ -394,6 +391,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="one JSON list: demo_id, skill, scores, novelty_score, novel")
     p.set_defaults(func=cmd_classify)
 
+    from skillbank.segment import SegmentConfig
+
     p = sub.add_parser("segment", help="cut each demonstration in a file into skills and recognise every segment")
     p.add_argument("file", type=Path, help="an MCAP recording, or a tabular file (Parquet or CSV, one or more demo_id)")
     p.add_argument("--method", choices=["pelt", "binseg"],
@@ -401,7 +400,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: the model's segmentation, calibrated from its library)")
     count = p.add_mutually_exclusive_group()
     count.add_argument("--penalty", type=SECONDS,  # None when not given: only --method pelt takes one
-                       help=f"PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) (default: {SEGMENT_PENALTY_S})")
+                       help=f"PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) (default: {SegmentConfig().penalty_s:g})")
     count.add_argument("--n-changes", type=COUNT, help="exactly this many change points (default for binseg: chosen by the elbow of the cost)")
     p.add_argument("--no-merge", action="store_true", help="keep neighbouring segments the classifier names alike apart")
     p.add_argument("--json", action="store_true", help="one JSON list: demo_id, change_points_s, segments (start_s, end_s, skill, novelty_score, novel)")

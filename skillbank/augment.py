@@ -21,16 +21,18 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
+from skillbank.parameters import setting
+
 
 @dataclass(frozen=True)
 class AugmentConfig:
-    per_template: int = 100  # augmented series per template
-    drift_scale: float = 0.1  # drift amplitude (s.d.) as a fraction of the channel's s.d.
-    drift_knots: int = 4  # random drift values at this many points, cubic in between
-    min_speed_changes: int = 1  # number of speed changes of the time warp, uniform in
-    max_speed_changes: int = 4  # [min_speed_changes, max_speed_changes]
-    max_speed_ratio: float = 2.0  # fastest / slowest speed within one warp
-    seed: int = 0
+    per_template: int = setting(100, "augmented series per template")
+    drift_scale: float = setting(0.1, "drift amplitude (s.d.) as a fraction of the channel's s.d.")
+    drift_knots: int = setting(4, "random drift values at this many points, cubic in between")
+    min_speed_changes: int = setting(1, "fewest speed changes of a time warp (uniform up to max_speed_changes)")
+    max_speed_changes: int = setting(4, "most speed changes of a time warp")
+    max_speed_ratio: float = setting(2.0, "fastest / slowest speed within one warp")
+    seed: int = setting(0, "seed of every augmentation")
 
 
 def sample_seed(seed: int, template_id: str, index: int) -> int:

@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from skillbank.names import skill_name_problem
+from skillbank.parameters import setting
 from skillbank.preprocess import align_svd, resample
 
 CHANNELS = ("x", "y", "z")  # the default: TCP position, m, base frame
@@ -41,9 +42,10 @@ MAX_TEMPLATE_S = 120.0
 
 @dataclass(frozen=True)
 class LibraryConfig:
-    series_length: int = 0  # samples per series; 0: the longest template's length
-    alignment: str = "centre"  # "none": as recorded; "centre": where it is drawn does not matter; "svd": nor its rotation
-    channels: tuple[str, ...] = CHANNELS  # the preprocessed tables' columns a series is made of
+    series_length: int = setting(0, "samples per series; 0: the longest template's length")
+    alignment: str = setting("centre", f"one of {ALIGNMENTS}: 'none' as recorded; 'centre': where it is drawn and "
+                             "its size do not matter; 'svd': nor its rotation")
+    channels: tuple[str, ...] = setting(CHANNELS, "the preprocessed tables' columns a series is made of")
 
     def __post_init__(self):
         if self.alignment not in ALIGNMENTS:

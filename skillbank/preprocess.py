@@ -20,6 +20,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from skillbank.errors import SkillbankError
+from skillbank.parameters import setting
 
 
 class PreprocessError(SkillbankError):
@@ -28,20 +29,20 @@ class PreprocessError(SkillbankError):
 
 @dataclass(frozen=True)
 class PreprocessConfig:
-    idle_speed_fraction: float = 0.03  # idle while slower than this fraction of the peak speed
-    idle_smoothing_s: float = 0.2  # speed is smoothed over this window before thresholding
-    min_motion_s: float = 0.15  # motion must last this long to count (a twitch at rest does not)
-    target_rate_hz: float = 100.0  # x10 downsampling of 1 kHz recordings
-    min_samples: int = 20  # a demonstration shorter than this after preprocessing is refused
+    idle_speed_fraction: float = setting(0.03, "idle while slower than this fraction of the peak speed")
+    idle_smoothing_s: float = setting(0.2, "the speed is smoothed over this window before thresholding", "s")
+    min_motion_s: float = setting(0.15, "motion must last this long to count (a twitch at rest does not)", "s")
+    target_rate_hz: float = setting(100.0, "rate after resampling (x10 downsampling of 1 kHz recordings)", "Hz")
+    min_samples: int = setting(20, "a demonstration with fewer samples after preprocessing is refused")
     # Longer is refused before anything is allocated: teaching takes seconds to minutes, and a
-    # time column in ms read as s would otherwise ask for 1000x the memory (10 min at 100 Hz: 60,000 samples).
-    max_duration_s: float = 600.0
+    # time column in ms read as s would otherwise ask for 1000x the memory.
+    max_duration_s: float = setting(600.0, "a longer demonstration is refused (bounds memory)", "s")
     # Rest is found by path speed, which only positions have: an import of sensor channels
     # (accelerations, rates, forces) records False, and its series are kept whole.
-    trim_by_speed: bool = True
+    trim_by_speed: bool = setting(True, "trim the rest at both ends by path speed (positions only)")
     # A recording slower than target_rate_hz is interpolated up to it (positions, as always);
     # False keeps its own rate: interpolation adds length, not information (sensor imports).
-    upsample: bool = True
+    upsample: bool = setting(True, "interpolate a recording slower than target_rate_hz up to it")
 
 
 def _moving_average(x: np.ndarray, window: int) -> np.ndarray:

@@ -21,6 +21,7 @@ from skillbank.calibration import SegmentCalibration
 from skillbank.library import CHANNELS, SERIES_FORMAT, channels_of, pieces_as_library_series, series_of
 from skillbank.model_store import ModelError, load_model, make_current, save_model
 from skillbank.novelty import NoveltyDetector
+from skillbank.parameters import setting
 from skillbank.preprocess import PreprocessConfig, preprocess
 from skillbank.rocket.detach import DetachRocketClassifier
 from skillbank.segment import (
@@ -34,19 +35,22 @@ REFINE_STEP_S = 0.1  # candidate positions of a refined change point, s apart
 
 @dataclass(frozen=True)
 class RecognitionConfig:
-    transform: str = "minirocket"
-    num_kernels: int = 10000
-    drop_fraction: float = 0.05  # SFD: fraction of active features detached per step
-    trade_off: float = 0.02  # SFD: the classifier's step maximises accuracy + trade_off * fraction detached
-    novelty_trade_off: float = 0.1  # the (later) step whose features LOF sees: Detach-ROCKET's default (README: why two)
-    min_kept_fraction: float = 0.02  # SFD keeps at least this fraction of the features (README: why a floor)
-    novelty_min_kept_fraction: float = 0.005  # and LOF sees at least this fraction
-    random_state: int = 0
-    n_jobs: int = 2  # threads of the transform, in the fit and in every prediction
-    novelty_method: str = "auto"  # "dtw": distance to the nearest template (template_distance.py); "lof": the thesis' LOF on the
-    # features (novelty.py); "auto": the one of the two that separates the library's own skills better (fit_novelty)
-    novelty_false_alarm_rate: float = 0.05  # the novelty threshold's calibration quantile (template_distance.py, novelty.py)
-    n_neighbors: int = 0  # LOF neighbours; 0: the samples of the smallest skill
+    transform: str = setting("minirocket", "minirocket (the one a model can be saved with), rocket or multirocket")
+    num_kernels: int = setting(10000, "kernels of the transform")
+    drop_fraction: float = setting(0.05, "SFD: fraction of the active features detached per step")
+    trade_off: float = setting(0.02, "SFD: the classifier's step maximises accuracy + trade_off x fraction detached")
+    # Detach-ROCKET's default; the docs say why the novelty detector sees a later step
+    novelty_trade_off: float = setting(0.1, "SFD: the same for the (later) step whose features LOF sees")
+    min_kept_fraction: float = setting(0.02, "SFD keeps at least this fraction of the features")
+    novelty_min_kept_fraction: float = setting(0.005, "LOF sees at least this fraction of the features")
+    random_state: int = setting(0, "seed of the kernels and the validation split")
+    n_jobs: int = setting(2, "threads of the transform, in the fit and in every prediction")
+    # "dtw": template_distance.py; "lof": novelty.py; "auto": fit_novelty
+    novelty_method: str = setting("auto", "'dtw': distance to the nearest template; 'lof': the thesis' LOF on the features; "
+                                  "'auto': the one of the two that separates the library's own skills better")
+    novelty_false_alarm_rate: float = setting(0.05, "the novelty threshold, calibrated from the library, flags this fraction "
+                                              "of unseen demonstrations of known skills")
+    n_neighbors: int = setting(0, "LOF neighbours; 0: the samples of the smallest skill")
 
 
 def panel(training: pd.DataFrame) -> np.ndarray:

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from skillbank.errors import SkillbankError
+from skillbank.parameters import setting
 
 MAX_BINSEG_SAMPLES = 12_000  # the kernel's prefix sums take 8 n^2 bytes (1.2 GB here)
 
@@ -49,25 +50,25 @@ class SegmentError(SkillbankError):
 
 @dataclass(frozen=True)
 class SegmentConfig:
-    method: str = "pelt"  # "pelt" (penalty) or "binseg" (number of change points)
-    penalty_s: float | None = 1.8  # PELT penalty, s (see above; chosen on the default plan, README); None: choose_n_changes
-    merge_same_skill: bool = True  # where a classifier names the segments (see merge_same_skill)
-    refine_s: float = 1.0  # where a classifier names them, change points move up to this far (see refine_by_score); 0: not
-    n_changes: int | None = None  # binseg; None: choose_n_changes
-    min_size_s: float = 2.0  # shortest segment, s (the thesis: 200 samples at 100 Hz)
-    max_changes: int = 8  # the automatic count looks no further
-    # method "score" (with a classifier, see segment_by_scores): candidate cuts every grid_s,
-    # segments of min_size_s .. max_size_s (None: any), each worth its duration times its
-    # classification margin less segment_penalty (margin x s); calibrate_segmentation sets them
-    grid_s: float = 0.5
-    max_size_s: float | None = None
-    segment_penalty: float = 2.0
-    # method "score": how long each skill's templates last (s, in the classifier's class
-    # order; None: no per-skill bound); a segment the classifier names skill k may last
-    # from skill_duration_s[k] / skill_duration_factor[0] to skill_duration_s[k] x
-    # skill_duration_factor[1] (see segment_by_scores); calibrate_segmentation sets them
-    skill_duration_s: tuple[float, ...] | None = None
-    skill_duration_factor: tuple[float, float] = (2.0, 1.5)
+    method: str = setting("pelt", "'pelt' (by a penalty) or 'binseg' (by a number of change points); 'score' "
+                          "(by the classifier's margins) needs a classifier")
+    # chosen on the default plan (the docs say how); the model's calibrated value replaces it
+    penalty_s: float | None = setting(1.8, "PELT penalty; none: the elbow's count of change points", "s")
+    merge_same_skill: bool = setting(True, "merge neighbours the classifier names alike (see merge_same_skill)")
+    refine_s: float = setting(1.0, "with a classifier, change points move up to this far to its best cut "
+                              "(see refine_by_score); 0: not", "s")
+    n_changes: int | None = setting(None, "binseg: change points; none: the elbow's count")
+    min_size_s: float = setting(2.0, "shortest segment (the thesis: 200 samples at 100 Hz)", "s")
+    max_changes: int = setting(8, "the automatic count of change points looks no further")
+    # method "score" (segment_by_scores): calibrate_segmentation sets these
+    grid_s: float = setting(0.5, "'score': candidate cuts this far apart", "s")
+    max_size_s: float | None = setting(None, "'score': longest segment; none: any", "s")
+    segment_penalty: float = setting(2.0, "'score': a segment is worth its duration x its classification margin "
+                                     "less this (margin x s)")
+    skill_duration_s: tuple[float, ...] | None = setting(None, "'score': how long each skill's templates last, in the "
+                                                        "classifier's class order; none: no per-skill bound", "s")
+    skill_duration_factor: tuple[float, float] = setting((2.0, 1.5), "'score': a segment named skill k lasts from "
+                                                         "skill_duration_s[k] / the first to skill_duration_s[k] x the second")
 
 
 def standardise(xyz: np.ndarray) -> np.ndarray:

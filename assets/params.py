@@ -1,0 +1,53 @@
+"""Dagster run config made from the domain dataclasses' fields (skillbank.parameters): one
+source for each setting's default, unit and description, shown in the Launchpad as written
+there."""
+
+from __future__ import annotations
+
+import types
+import typing
+from typing import Optional
+
+import dagster as dg
+import pydantic
+from pydantic import Field
+
+from skillbank.parameters import parameters
+
+
+def _config_type(annotation):
+    """The annotation in the types Dagster's config knows: ``X | None`` as Optional[X],
+    a tuple as a list of its items' type."""
+    args = typing.get_args(annotation)
+    if isinstance(annotation, types.UnionType) or typing.get_origin(annotation) is typing.Union:
+        (inner,) = [a for a in args if a is not type(None)]
+        return Optional[_config_type(inner)]
+    if typing.get_origin(annotation) is tuple:
+        return list[args[0]]
+    return annotation
+
+
+def config_class(domain, name: str, doc: str, exclude: typing.Iterable[str] = (), **extra) -> type[dg.Config]:
+    """A ``dg.Config`` with a field per setting of the dataclass ``domain`` (less
+    ``exclude``, which are set elsewhere) and ``extra`` fields ``name=(type, Field(...))``;
+    its ``to_domain()`` gives the dataclass (lists back as tuples), without the extras."""
+    fields = {}
+    for p in parameters(domain, exclude):
+        default = list(p.default) if isinstance(p.default, tuple) else p.default
+        unit = f" ({p.unit})" if p.unit else ""
+        fields[p.name] = (_config_type(p.type), Field(default, description=p.description + unit))
+    model = pydantic.create_model(name, __base__=DomainConfig, __doc__=doc, **fields, **extra)
+    model.domain, model.settings = domain, tuple(fields)
+    return model
+
+
+class DomainConfig(dg.Config):
+    """A run config made by ``config_class``."""
+
+    domain: typing.ClassVar[type]
+    settings: typing.ClassVar[tuple[str, ...]]
+
+    def to_domain(self):
+        """The domain dataclass of these settings (lists back as tuples), without the extras."""
+        values = self.model_dump()
+        return self.domain(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items() if k in self.settings})
