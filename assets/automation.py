@@ -1,13 +1,15 @@
 """When assets rebuild, declared on each asset (declarative automation).
 
-after_upstream  the library, training set and models: after their upstream changed and
-                settled. Not ``eager()``: on an asset that reads every partition it never
+after_upstream  the catalogue, library, training set, models and proposals: after their
+                upstream changed and settled. Not ``eager()``: on an asset that reads every partition it never
                 fires while any recording lacks an upstream partition (DAGSTER_NOTES,
                 section 4). Waiting until no upstream run is in progress makes one rebuild
                 out of a batch that lands in steps.
 nightly         at 02:00 (UTC), only if an upstream changed since the last time: the
                 reports (each refits its own models, minutes on a lab's library, so not on
-                every decision), and a second chance for the models if a change was missed.
+                every decision; a report not made yet is made as soon as its inputs are),
+                and a second chance for the models if a change was missed.
+can_be_made     anything missing whose inputs are there (a new home, a run that was stopped).
 where_decided   the annotation assets of the recordings people decided on.
 """
 
@@ -25,7 +27,22 @@ nightly = (
     & dg.AutomationCondition.any_deps_match(dg.AutomationCondition.newly_updated()).since_last_handled()
     & ~dg.AutomationCondition.in_progress()
 )
-retrain = after_upstream | nightly  # the library, the training set and the models
+# Missing and makeable: its inputs are there, nothing is making it, and its last attempt did
+# not fail (a failure is retried when its inputs change, not every tick; a run that
+# `skillbank run` stopped is marked canceled, not failed, so it is made again).
+can_be_made = (
+    dg.AutomationCondition.missing()
+    & ~dg.AutomationCondition.any_deps_missing()
+    & ~dg.AutomationCondition.in_progress()
+    & ~dg.AutomationCondition.execution_failed()
+)
+retrain = after_upstream | nightly | can_be_made  # the library, the training set and the models
+# A report not made yet is made as soon as it can be, once the production models are there
+# and not being fitted (a new home does not wait for the night, nor its first proposals for
+# the reports); after that, nightly.
+models_ready = dg.AutomationCondition.asset_matches(
+    "novelty_detector", ~dg.AutomationCondition.missing() & ~dg.AutomationCondition.in_progress())
+reports_due = nightly | ((can_be_made | (dg.AutomationCondition.missing() & after_upstream)) & models_ready)
 
 # Per-recording assets that exist only where a person decided: refreshed when an upstream
 # partition changes (a re-trained model's proposals), never created where one is missing.

@@ -1,12 +1,12 @@
 """Reports for analysts: Parquet under lake/reports/, figures beside them. Each refits its
 own models on the thesis' protocol (see skillbank.evaluate), never the production model
-(the segmentation reports also score it). They rebuild nightly when something changed,
-with `skillbank run`, or from the UI."""
+(the segmentation reports also score it). Each is made as soon as its inputs are, then
+rebuilt nightly when something changed (assets/automation.py), or from the UI."""
 
 import dagster as dg
 import pandas as pd
 
-from assets.automation import nightly
+from assets.automation import reports_due
 from assets.partitions import all_partitions
 from assets.resources import SkillbankHome
 from skillbank.evaluate import classification, downsampling_sweep, novelty_leave_one_out, rocket_variants
@@ -17,12 +17,12 @@ from skillbank.plots import confusion_figure, markdown_image
 fan_in = dict(metadata={"allow_missing_partitions": True})
 # shown with every report in the UI: which split its parameters were chosen on
 TUNED = {"tuned_on": "every parameter chosen on the dev split (the default plan); rows of split heldout never looked at"}
-report = dict(key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=nightly, metadata=TUNED)
+report = dict(key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=reports_due, metadata=TUNED)
 
 
 def report_out(description: str) -> dg.AssetOut:
     """One Parquet report of a multi-asset, under reports/."""
-    return dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=nightly, description=description, metadata=TUNED)
+    return dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=reports_due, description=description, metadata=TUNED)
 
 
 @dg.multi_asset(
@@ -69,7 +69,7 @@ def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, pre
     return table
 
 
-@dg.asset(key=["reports", "rocket_variants"], group_name="reports", kinds={"parquet"}, automation_condition=nightly,
+@dg.asset(key=["reports", "rocket_variants"], group_name="reports", kinds={"parquet"}, automation_condition=reports_due,
           pool="cpu_heavy", metadata=TUNED, ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
 def rocket_variants_report(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, preprocessed) -> pd.DataFrame:
     """ROCKET, MINIROCKET and MULTIROCKET under Detach-ROCKET on the same training set (both
@@ -142,7 +142,7 @@ FOREIGN_PER_CLASS_ENV = "SKILLBANK_FOREIGN_PER_CLASS"  # a few recordings of eac
 FOREIGN_CLASSES_ENV = "SKILLBANK_FOREIGN_CLASSES"  # a few skills of each data set (tests), else all
 
 
-@dg.asset(key=["reports", "foreign_library"], group_name="reports", kinds={"parquet"}, automation_condition=nightly,
+@dg.asset(key=["reports", "foreign_library"], group_name="reports", kinds={"parquet"}, automation_condition=reports_due,
           pool="cpu_heavy", metadata={"tuned_on": "real recordings no parameter was chosen on; the novelty_method 'auto' rule "
                                                   "was chosen looking at BasicMotions (rows untouched=False), not at LASA"})
 def foreign_library_report(context: dg.AssetExecutionContext) -> pd.DataFrame:

@@ -6,7 +6,7 @@ import dagster as dg
 import pandas as pd
 from pydantic import Field
 
-from assets.automation import after_upstream
+from assets.automation import after_upstream, can_be_made
 from assets.params import config_class
 from assets.partitions import as_batch, batch_output, per_recording, problem_of
 from assets.resources import SkillbankHome
@@ -24,7 +24,7 @@ def column_schema(columns: dict[str, str]) -> dict:
 
 
 # after the models exist: a proposal without a classifier to name its segments is no proposal
-after_models = after_upstream & ~dg.AutomationCondition.any_deps_missing()
+after_models = (after_upstream | can_be_made) & ~dg.AutomationCondition.any_deps_missing()
 
 
 SegmentParams = config_class(

@@ -104,7 +104,7 @@ def cmd_run(args) -> int:
         except KeyboardInterrupt:
             signum = stop.signum or signal.SIGINT
             print(f"skillbank run: stopped by {signal.Signals(signum).name}: no further run started, the one it "
-                  "interrupted (if any) is marked failed; `skillbank run` again goes on from there", file=sys.stderr)
+                  "interrupted (if any) is marked canceled; `skillbank run` again goes on from there", file=sys.stderr)
             return 128 + signum
     if args.json:
         _print_json(summary)
@@ -112,12 +112,8 @@ def cmd_run(args) -> int:
         print(f"{summary['recordings']} recordings registered ({summary['new']} new); "
               f"{len(summary['runs'])} runs, all {'succeeded' if summary['ok'] else 'NOT successful'}; "
               f"{summary['seconds'] / 60:.1f} min")
-        slow = summary["slow_variant_fits_s"]
-        if slow:
-            fits = ", ".join(f"{name} {s:.0f} s" for name, s in slow.items())
-            print(f"  everything but the ROCKET variants report: {summary['seconds_before_variants_report'] / 60:.1f} min; "
-                  f"that report {(summary['seconds'] - summary['seconds_before_variants_report']) / 60:.1f} min "
-                  f"(fits: {fits}; excluding them: {(summary['seconds'] - sum(slow.values())) / 60:.1f} min in all)")
+        if not summary["runs"]:
+            print("  nothing new since the last run: nothing to materialise")
         for rel, reason in summary["quarantined"].items():
             print(f"  quarantined {rel}: {reason}")
         for rel in summary["unsettled"]:

@@ -1,36 +1,40 @@
-"""``skillbank run``: register the recordings on disk and materialise every asset, in
-process, with the same definitions and instance the UI uses.
+"""``skillbank run``: what the daemon would do, now, in process, with the same definitions
+and instance the UI uses.
 
-Per-recording assets run as one run per contiguous range of partitions (their
-single-run backfill policy loops over the range), then the unpartitioned assets (library,
-models, reports) in one more run, then the per-recording assets that need the models
-(segment proposals) in ranges again: a few runs, not one per recording. Decisions waiting
-in the annotation inbox are taken in first, as the annotation sensor would, and the
-annotation assets run for the recordings that have decisions. The comparison of ROCKET
-variants (minutes of fits the production model does not need) runs last and alone, so
-everything else is ready sooner and its time is measured apart. Files still being written
-are waited for before anything runs (``register``); SIGINT and SIGTERM stop it, within a run
-or between runs (``SignalStop``).
+It takes in what is new the way the sensors do (``pipelines.intake``): recordings become
+partitions and per-recording runs, decisions in the annotation inbox become annotation
+runs. Then it evaluates the assets' automation conditions (assets/automation.py), the ones
+the daemon's automation sensor evaluates, and materialises what they ask for, round after
+round, until they ask for nothing: one run per phase and contiguous range of partitions
+(their single-run backfill policy loops over the range), not one per recording. What
+changed since the last ``skillbank run`` (its cursor is kept in the instance) is what runs:
+nothing new, nothing runs. Files still being written are waited for before anything runs
+(``register``); SIGINT and SIGTERM stop it, within a run or between runs (``SignalStop``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import signal
 import sys
 import threading
 import time
+import warnings
+from dataclasses import dataclass
 
 import dagster as dg
 
-from assets.annotations import annotation_decisions
 from assets.partitions import recordings
-from pipelines.sensors import ANNOTATIONS, SETTLE_S
-from skillbank.annotations import AnnotationFolders, intake
+from pipelines.intake import (
+    RecordingIntake, decisions_taken_in, recording_intake, take_in_decisions, unprocessed_recordings,
+)
+from pipelines.sensors import SETTLE_S
+from skillbank.annotations import AnnotationFolders
 from skillbank.home import Home
 from skillbank.lake import ROCKET_VARIANTS, table_folder, table_path
-from skillbank.recordings.registry import Registry
+from skillbank.recordings.registry import Registration, Registry
 
 
 def contiguous_ranges(ordered: list[str], wanted: set[str]) -> list[tuple[str, str]]:
@@ -134,17 +138,21 @@ SETTLE_WAIT_MAX_S = 60.0
 
 
 def register(instance: dg.DagsterInstance, home: Home, progress: bool = True,
-             stop: SignalStop | None = None) -> tuple[dict, list[str], dict, list[str]]:
-    """Update the registry, once every file has settled (see SETTLE_WAIT_MAX_S), and add its
-    keys to the instance: (key -> file, new keys, quarantined, still unsettled)."""
+             stop: SignalStop | None = None) -> RecordingIntake:
+    """Update the registry, once every file has settled (see SETTLE_WAIT_MAX_S), add the new
+    keys to the instance, and say which per-recording runs to make (``recording_intake``,
+    as the recordings sensor would, and for partitions a stopped run left unprocessed)."""
     stop = stop or SignalStop()
     registry = Registry(home, settle_s=SETTLE_S)
     deadline = time.monotonic() + SETTLE_WAIT_MAX_S
-    quarantined, told = {}, set()
+    seen, told = Registration(), set()
     while True:
         with stop.at_once():
             update = registry.update()
-        quarantined.update(update.quarantined)
+        seen.added += update.added
+        seen.changed.update(update.changed)
+        seen.quarantined.update(update.quarantined)
+        seen.unsettled = update.unsettled
         if not update.unsettled or time.monotonic() >= deadline:
             break
         fresh = [rel for rel in update.unsettled if rel not in told]
@@ -155,20 +163,16 @@ def register(instance: dg.DagsterInstance, home: Home, progress: bool = True,
         told.update(fresh)
         time.sleep(1.0)
         stop.check()
-    found = registry.recordings()
     known = set(instance.get_dynamic_partitions(recordings.name))
-    new = [k for k in found if k not in known]
-    if new:
-        instance.add_dynamic_partitions(recordings.name, new)
-    return found, new, quarantined, update.unsettled
-
-
-VARIANTS_REPORT = dg.AssetKey.from_user_string(ROCKET_VARIANTS)
+    taken = recording_intake(seen, registry, known, unprocessed_recordings(instance))
+    if taken.new_partitions:
+        instance.add_dynamic_partitions(recordings.name, taken.new_partitions)
+    return taken
 
 
 def slow_variant_fits(home: Home) -> dict[str, float]:
     """Fit seconds of ROCKET and MULTIROCKET in reports/rocket_variants (a comparison the
-    thesis made; the production model is MINIROCKET), timed apart from the rest of a run."""
+    thesis made; the production model is MINIROCKET)."""
     from skillbank.io import read_table
 
     path = table_path(home.lake, ROCKET_VARIANTS)
@@ -180,6 +184,10 @@ def slow_variant_fits(home: Home) -> dict[str, float]:
 
 QUIET = {"loggers": {"console": {"config": {"log_level": "WARNING"}}}}
 LAUNCHED_BY = {"skillbank/launched_by": "skillbank run"}
+# where `skillbank run` keeps the automation's cursor between runs, in the instance (its
+# own: the daemon's automation sensor keeps another)
+CURSOR_KEY = "skillbank/run_automation_cursor"
+MAX_ROUNDS = 20  # evaluations of the automation in one run; the graph is a few levels deep
 
 
 def _alive(pid: int) -> bool:
@@ -192,101 +200,172 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def fail_abandoned_runs(instance: dg.DagsterInstance) -> list[str]:
-    """Mark as failed the runs of an earlier `skillbank run` whose process is gone (killed,
+def cancel_abandoned_runs(instance: dg.DagsterInstance) -> list[str]:
+    """Mark as canceled the runs of an earlier `skillbank run` whose process is gone (killed,
     machine rebooted): an in-process run has no run worker for the daemon's run monitoring
-    to watch, so without this it would show as started for ever. Returns their run ids."""
+    to watch, so without this it would show as started for ever. Canceled, not failed: what
+    they were making is made again (``can_be_made``). Returns their run ids."""
     abandoned = []
     running = [dg.DagsterRunStatus.STARTED, dg.DagsterRunStatus.STARTING, dg.DagsterRunStatus.NOT_STARTED]
     for run in instance.get_runs(filters=dg.RunsFilter(statuses=running, tags=LAUNCHED_BY)):
         pid = int(run.tags.get("skillbank/pid", "0"))
         if pid != os.getpid() and not (pid and _alive(pid)):
-            instance.report_run_failed(run, f"the `skillbank run` process (pid {pid}) ended before the run did")
+            instance.report_run_canceled(run, f"the `skillbank run` process (pid {pid}) ended before the run did")
             abandoned.append(run.run_id)
     return abandoned
 
 
+@dataclass(frozen=True)
+class Launch:
+    """One run: assets, and the partitions (a contiguous range) or None."""
+
+    assets: tuple[dg.AssetKey, ...]
+    partitions: tuple[str, str] | None = None
+    tags: tuple[tuple[str, str], ...] = ()
+
+    def describe(self) -> str:
+        names = ", ".join(k.to_user_string() for k in self.assets)
+        where = f" for {self.partitions[0]} .. {self.partitions[1]}" if self.partitions else ""
+        return f"{names}{where}"
+
+
+def launches_of(requests: list[dg.RunRequest]) -> list[Launch]:
+    """The sensors' run requests as launches."""
+    out = []
+    for r in requests:
+        tags = dict(r.tags)
+        start, end = tags.pop("dagster/asset_partition_range_start", None), tags.pop("dagster/asset_partition_range_end", None)
+        partitions = (r.partition_key, r.partition_key) if r.partition_key else ((start, end) if start else None)
+        out.append(Launch(tuple(r.asset_selection), partitions, tuple(sorted(tags.items()))))
+    return out
+
+
+def automation_launches(requested: dict[dg.AssetKey, set[str] | None], graph, ordered: list[str]) -> list[Launch]:
+    """What one evaluation of the automation requested, as runs in an order that respects
+    the graph: assets are grouped by their phase (how often partitioning changes on the way
+    from a root: per-recording, then library-wide, then per-recording again), then by the
+    partitions asked for, one run per contiguous range of them."""
+    phase: dict[dg.AssetKey, int] = {}
+    for key in graph.toposorted_asset_keys:
+        partitioned = graph.get(key).partitions_def is not None
+        phase[key] = max((phase[p] + ((graph.get(p).partitions_def is not None) != partitioned)
+                          for p in graph.get(key).parent_keys if p in phase), default=0)
+    groups: dict[tuple[int, frozenset | None], list[dg.AssetKey]] = {}
+    for key in graph.toposorted_asset_keys:
+        if key in requested:
+            partitions = requested[key]
+            groups.setdefault((phase[key], None if partitions is None else frozenset(partitions)), []).append(key)
+    out = []
+    for (_, partitions), keys in sorted(groups.items(), key=lambda item: item[0][0]):
+        if partitions is None:
+            out.append(Launch(tuple(keys)))
+        else:
+            out += [Launch(tuple(keys), span) for span in contiguous_ranges(ordered, set(partitions))]
+    return out
+
+
+def _evaluate(defs, instance, cursor):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", dg.BetaWarning)
+        logging.getLogger("dagster.automation_condition_tester").setLevel(logging.WARNING)
+        return dg.evaluate_automation_conditions(defs=defs, instance=instance, cursor=cursor)
+
+
+def _requested(result, graph) -> dict[dg.AssetKey, set[str] | None]:
+    out = {}
+    for key in graph.materializable_asset_keys:
+        if result.get_num_requested(key):
+            out[key] = set(result.get_requested_partitions(key)) if graph.get(key).partitions_def else None
+    return out
+
+
+def _load_cursor(instance: dg.DagsterInstance):
+    stored = instance.run_storage.get_cursor_values({CURSOR_KEY}).get(CURSOR_KEY)
+    return dg.deserialize_value(stored) if stored else None
+
+
+def _save_cursor(instance: dg.DagsterInstance, cursor) -> None:
+    instance.run_storage.set_cursor_values({CURSOR_KEY: dg.serialize_value(cursor)})
+
+
 def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | None = None,
             stop: SignalStop | None = None) -> dict:
-    """Register and materialise everything (see the module's docstring); the summary. With
-    ``stop`` entered, a signal ends it with KeyboardInterrupt and no further run starts."""
+    """Take in what is new and materialise what the automation asks for (see the module's
+    docstring); the summary. With ``stop`` entered, a signal ends it with KeyboardInterrupt
+    and no further run starts."""
     from pipelines.definitions import defs
 
     stop = stop or SignalStop()
     started = time.monotonic()
     instance = instance or dg.DagsterInstance.get()
-    abandoned = fail_abandoned_runs(instance)
+    abandoned = cancel_abandoned_runs(instance)
     if abandoned and progress:
-        print(f"{len(abandoned)} runs of an earlier `skillbank run` that was stopped are marked failed", flush=True)
+        print(f"{len(abandoned)} runs of an earlier `skillbank run` that was stopped are marked canceled", flush=True)
     tags = {**LAUNCHED_BY, "skillbank/pid": str(os.getpid())}
-    found, new, quarantined, unsettled = register(instance, home, progress, stop)
     job = defs.resolve_implicit_global_asset_job_def()
     graph = defs.resolve_asset_graph()
-    partitioned = [k for k in graph.materializable_asset_keys if graph.get(k).partitions_def is not None]
-    unpartitioned = [k for k in graph.materializable_asset_keys if graph.get(k).partitions_def is None]
-    human = set(ANNOTATIONS)  # materialised for the recordings people decided on, not for all
-    after_models = [k for k in partitioned if k not in human
-                    and any(graph.get(a).partitions_def is None for a in graph.upstream_key_iterator(k))]
-    before_models = [k for k in partitioned if k not in human and k not in after_models]
-
+    cursor = _load_cursor(instance)
+    if cursor is None:  # the first run on this instance: what is there now is where changes count from
+        cursor = _evaluate(defs, instance, None).cursor
+        _save_cursor(instance, cursor)
     runs = []
-    ordered = instance.get_dynamic_partitions(recordings.name)
 
-    def per_recording(selection, keys):
-        for first, last in contiguous_ranges(ordered, set(keys)) if selection else []:
-            stop.check()
-            if progress:
-                print(f"materialising {len(selection)} per-recording assets for {first} .. {last}", flush=True)
-            result = job.execute_in_process(
-                instance=instance,
-                asset_selection=selection,
-                run_config=QUIET,
-                tags={"dagster/asset_partition_range_start": first, "dagster/asset_partition_range_end": last, **tags},
-                raise_on_error=False,
-            )
-            stop.check()  # a signal Dagster took during the run: no further run
-            runs.append({"run_id": result.run_id, "range": [first, last], "success": result.success})
-
-    per_recording(before_models, found)
-    folders = AnnotationFolders(home.annotations)
-    _, refused = intake(folders, home.lake)
-    for name, reason in refused.items():
-        print(f"decision {name} refused, moved to {folders.rejected}: {reason}", flush=True)
-    decided = sorted({p.parent.name for p in folders.kept()} & set(found))
-    per_recording([k for k in ANNOTATIONS if k == annotation_decisions.key], decided)
-    def library_wide(selection, what):
+    def execute(launch: Launch) -> None:
         stop.check()
         if progress:
-            print(f"materialising {len(selection)} library-wide {what}", flush=True)
-        result = job.execute_in_process(instance=instance, asset_selection=selection, raise_on_error=False,
-                                        run_config=QUIET, tags=tags)
-        stop.check()
-        runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in selection], "success": result.success})
+            print(f"materialising {launch.describe()}", flush=True)
+        run_tags = {**tags, **dict(launch.tags)}
+        if launch.partitions:
+            run_tags.update({"dagster/asset_partition_range_start": launch.partitions[0],
+                             "dagster/asset_partition_range_end": launch.partitions[1]})
+        result = job.execute_in_process(instance=instance, asset_selection=list(launch.assets), run_config=QUIET,
+                                        tags=run_tags, raise_on_error=False)
+        if stop.signum:  # a signal Dagster took during the run: canceled, not failed, and no further run
+            instance.report_run_canceled(instance.get_run_by_id(result.run_id), f"stopped by {signal.Signals(stop.signum).name}")
+            stop.check()
+        runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in launch.assets],
+                     "range": list(launch.partitions) if launch.partitions else None, "success": result.success})
 
-    last = [k for k in unpartitioned if k == VARIANTS_REPORT]
-    if unpartitioned:
-        library_wide([k for k in unpartitioned if k not in last], "assets")
-    per_recording(after_models, found)
-    per_recording([k for k in ANNOTATIONS if k != annotation_decisions.key], decided)
-    before_variants = time.monotonic() - started
-    if last:
-        library_wide(last, "asset (the ROCKET variants report, last: it only compares)")
-    tables = {k.to_user_string(): str(table_folder(home.lake, k.to_user_string())) + "/" for k in partitioned}
-    for name in (k.to_user_string() for k in unpartitioned):
-        if table_path(home.lake, name).exists():  # models live in models/
+    taken = register(instance, home, progress, stop)
+    for launch in launches_of(taken.run_requests):
+        execute(launch)
+    folders = AnnotationFolders(home.annotations)
+    decisions, refused = take_in_decisions(folders, home.lake, decisions_taken_in(instance))
+    for name, reason in refused.items():
+        print(f"decision {name} refused, moved to {folders.rejected}: {reason}", flush=True)
+    for launch in launches_of(decisions):
+        execute(launch)
+    ordered = instance.get_dynamic_partitions(recordings.name)
+    for _ in range(MAX_ROUNDS):
+        result = _evaluate(defs, instance, cursor)
+        todo = automation_launches(_requested(result, graph), graph, ordered)
+        for launch in todo:
+            execute(launch)
+        cursor = result.cursor
+        if not todo:
+            break
+    ok = all(r["success"] for r in runs)
+    if ok:  # after a failure the next run evaluates from the last good cursor again: what failed is retried
+        _save_cursor(instance, cursor)
+    tables = {}
+    for key in graph.materializable_asset_keys:
+        name = key.to_user_string()
+        if graph.get(key).partitions_def is not None:
+            if table_folder(home.lake, name).exists():
+                tables[name] = str(table_folder(home.lake, name)) + "/"
+        elif table_path(home.lake, name).exists():  # models live in models/
             tables[name] = str(table_path(home.lake, name))
     return {
         "seconds": round(time.monotonic() - started, 1),
-        "seconds_before_variants_report": round(before_variants, 1),
         "slow_variant_fits_s": slow_variant_fits(home),
-        "abandoned_runs_failed": abandoned,
-        "recordings": len(found),
-        "new": len(new),
-        "quarantined": quarantined,
-        "unsettled": unsettled,  # left for the next run
+        "abandoned_runs_canceled": abandoned,
+        "recordings": len(taken.registered),
+        "new": len(taken.new_partitions),
+        "quarantined": taken.update.quarantined,
+        "unsettled": taken.update.unsettled,  # left for the next run
         "decisions_refused": refused,
         "runs": runs,
-        "ok": all(r["success"] for r in runs),
+        "ok": ok,
         "lake": str(home.lake),
         "tables": tables,
     }

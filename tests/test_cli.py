@@ -188,7 +188,9 @@ def test_options_that_do_not_apply_are_refused(home, monkeypatch, capsys, argv, 
 def test_pelt_still_has_its_default_penalty(home):
     assert cli.segment_config(cli.build_parser().parse_args(["segment", "f.mcap"])) is None  # the model's calibrated one
     args = cli.build_parser().parse_args(["segment", "f.mcap", "--method", "pelt"])
-    assert cli.segment_config(args).penalty_s == cli.SEGMENT_PENALTY_S
+    from skillbank.segment import SegmentConfig
+
+    assert cli.segment_config(args).penalty_s == SegmentConfig().penalty_s  # written once, on the dataclass
     assert cli.segment_config(cli.build_parser().parse_args(["segment", "f.mcap", "--method", "binseg"])).penalty_s is None
 
 

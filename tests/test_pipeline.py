@@ -114,7 +114,7 @@ recordings:
     assert sorted(p.name for p in (home.raw / "cli").iterdir()) == ["cli-expert-circle_cw-01.mcap", "cli-expert-line_px-01.mcap"]
 
     # a first `skillbank run` killed while the library-wide run writes: no table or model is
-    # half-visible, and the next run completes and marks the killed runs failed
+    # half-visible, and the next run completes and marks the killed runs canceled
     killed = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "run"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
     while not (home.lake / "training_set.parquet").exists() and killed.poll() is None and time.monotonic() < deadline:
@@ -131,10 +131,10 @@ recordings:
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
     assert out["ok"] and out["recordings"] == 2
-    assert out["abandoned_runs_failed"]
+    assert out["abandoned_runs_canceled"]
     with dg.DagsterInstance.from_config(str(home.dagster_home)) as instance:
-        statuses = {instance.get_run_by_id(r).status for r in out["abandoned_runs_failed"]}
-        assert statuses == {dg.DagsterRunStatus.FAILURE}
+        statuses = {instance.get_run_by_id(r).status for r in out["abandoned_runs_canceled"]}
+        assert statuses == {dg.DagsterRunStatus.CANCELED}
     assert (home.dagster_home / "dagster.yaml").exists()  # a persistent instance inside the home
     assert len(pd.read_parquet(out["tables"]["raw_recordings"])) == 2
 
