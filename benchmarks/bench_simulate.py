@@ -27,7 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from skillbank.home import BUNDLED_PLANS  # noqa: E402
-from skillbank.sim import fr3  # noqa: E402
+from skillbank.robot import fr3  # noqa: E402
 from skillbank.sim.demonstrator import PROFILES, hand_motion  # noqa: E402
 from skillbank.sim.plan import expand, load_plan  # noqa: E402
 from skillbank.sim.session import simulate_plan  # noqa: E402

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from skillbank.errors import UnreachableError
-from skillbank.sim import fr3
+from skillbank.robot import fr3
 
 
 def test_home_pose_puts_the_tcp_where_franka_says_pointing_down():

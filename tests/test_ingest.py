@@ -8,7 +8,7 @@ from skillbank.errors import RecordingError
 from skillbank.recordings import ros2
 from skillbank.recordings.ingest import load_trajectory
 from skillbank.recordings.mcap_io import read_recording
-from skillbank.sim import fr3
+from skillbank.robot import fr3
 
 
 def write_bag(path, pose=True, namespace="/fr3", n=400, wrench=False):

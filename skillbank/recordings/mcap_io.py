@@ -21,7 +21,7 @@ from skillbank.recordings import cdr, ros2
 from skillbank.recordings.mcap_reader import TopicMessages, read_topics
 from skillbank.recordings.mcap_writer import ChannelData, write_mcap
 from skillbank.recordings.state import RobotStateLog
-from skillbank.sim import fr3
+from skillbank.robot import fr3
 
 CHUNK_SIZE = 256 * 1024  # smaller than rosbag2's 768 KiB: a dying recorder loses less
 GROUND_TRUTH = "skillbank"

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from skillbank.sim import fr3
+from skillbank.robot import fr3
 
 
 @dataclass

@@ -24,7 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationErro
 
 from skillbank.errors import PlanError, UnreachableError
 from skillbank.recordings.registry import KEY_PATTERN
-from skillbank.sim import fr3
+from skillbank.robot import fr3
 from skillbank.sim.demonstrator import PROFILES, DemonstratorProfile, draw_person, reach_points
 from skillbank.sim.skills import KNOWN_SKILLS, SKILLS
 

@@ -38,7 +38,7 @@ def recording_path(raw_dir: Path, spec: RecordingSpec) -> Path:
     return Path(raw_dir) / spec.plan / f"{spec.recording_id}.mcap"
 
 
-_SOURCES = ("sim/fr3.py", "sim/fr3.xml", "sim/skills.py", "sim/demonstrator.py", "sim/teaching.py",
+_SOURCES = ("robot/fr3.py", "robot/fr3.xml", "sim/skills.py", "sim/demonstrator.py", "sim/teaching.py",
             "recordings/cdr.py", "recordings/ros2.py", "recordings/mcap_writer.py", "recordings/mcap_io.py")
 
 

@@ -14,7 +14,7 @@ import threading
 import numpy as np
 
 from skillbank.recordings.state import RobotStateLog
-from skillbank.sim import fr3
+from skillbank.robot import fr3
 
 _HAND = ("hand_x", "hand_y", "hand_z")
 _local = threading.local()

@@ -1,0 +1,1 @@
+"""The Franka Research 3: its kinematics, limits and MuJoCo model (``fr3.py`` + ``fr3.xml``)."""
