@@ -7,7 +7,7 @@ from assets.partitions import as_batch, for_each_recording, per_recording
 from assets.raw import raw_recording
 from assets.resources import SkillbankHome
 from skillbank.errors import SkillbankError
-from skillbank.recordings.ingest import REQUIRED_COLUMNS, load_trajectory
+from skillbank.recordings.trajectory import REQUIRED_COLUMNS, load_trajectory
 
 
 @dg.asset(

@@ -21,7 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from skillbank.home import BUNDLED_PLANS  # noqa: E402
-from skillbank.recordings.mcap_io import read_recording  # noqa: E402
+from skillbank.recordings.bag import read_recording  # noqa: E402
 from skillbank.sim.plan import expand, load_plan  # noqa: E402
 from skillbank.sim.session import simulate_plan  # noqa: E402
 
@@ -79,7 +79,7 @@ def write(rec, repeats: int) -> None:
     from mcap.writer import CompressionType, Writer
 
     from skillbank.recordings import cdr, ros2
-    from skillbank.recordings.mcap_io import _layouts, encode_recording
+    from skillbank.recordings.bag import _layouts, encode_recording
     from skillbank.recordings.state import RobotStateLog
 
     s = rec.state

@@ -95,7 +95,7 @@ def simulate_sources(folder: Path) -> list[Path]:
 def _write_copies(args) -> int:
     """Copies ``indices`` of the sources into ``inbox``: re-stamped, perturbed, renamed."""
     sources, inbox, indices = args
-    from skillbank.recordings.mcap_io import read_recording, write_recording
+    from skillbank.recordings.bag import read_recording, write_recording
 
     recordings = [read_recording(p) for p in sources]
     size = 0
@@ -201,8 +201,8 @@ def plain_work(home: Home, keys: list[str], scratch: Path) -> dict:
     from skillbank.io import atomic_write_bytes
     from skillbank.preprocess import preprocess
     from skillbank.recordings.catalog import describe
-    from skillbank.recordings.ingest import load_trajectory
     from skillbank.recordings.registry import Registry
+    from skillbank.recordings.trajectory import load_trajectory
 
     def write(table: pd.DataFrame, path: Path) -> None:
         buffer = io.BytesIO()

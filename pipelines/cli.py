@@ -158,7 +158,7 @@ def cmd_import(args) -> int:
                             sensor_channels=args.sensor_channels)
     if args.json:
         _print_json({"imported": result.imported, "already": result.already, "rejected": result.rejected})
-    else:  # names and ids come from the files: shown quoted when not plain text (tabular.shown)
+    else:  # names and ids come from the files: shown quoted when not plain text (names.shown)
         for item in result.imported:
             print(f"imported {item['file']} [{shown(item['demo_id'])}] {item['skill'] or '(no skill)'}: {item['samples']} samples -> {item['path']}")
         for item in result.already:
@@ -175,9 +175,9 @@ def _answer_each_demonstration(args, answer, show) -> int:
     """The current model's ``answer(recognizer, t, xyz) -> dict`` for every demonstration in
     ``args.file``: as one JSON list, or a few lines each by ``show(answer)``; a demonstration
     that cannot be answered is an error line, the others go on (none answered: status 2)."""
-    from skillbank.recognition import load_recognizer
-    from skillbank.recordings.ingest import read_demonstrations
     from skillbank.names import shown
+    from skillbank.recognition import load_recognizer
+    from skillbank.recordings.trajectory import read_demonstrations
 
     home = Home.from_env()
     demos, errors = read_demonstrations(args.file)  # the file first: what is wrong with it is the news

@@ -45,7 +45,7 @@ from skillbank.io import read_table
 from skillbank.lake import PREPROCESSED, SEGMENT_PREDICTIONS, SKILL_LIBRARY, recording_tables, table_path
 from skillbank.library import CHANNELS
 from skillbank.model_store import ModelError, current_version
-from skillbank.recordings.registry import KEY_PATTERN
+from skillbank.names import KEY_PATTERN
 from skillbank.review import Review, calibration_line, default_reviewer, model_calibration
 
 PAGES = Path(__file__).with_name("review_page")

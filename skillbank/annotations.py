@@ -40,8 +40,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from skillbank.errors import SkillbankError
 from skillbank.io import atomic_write_bytes, read_table
 from skillbank.lake import SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, SKILL_LIBRARY, table_path
-from skillbank.names import as_text, skill_name_problem
-from skillbank.recordings.registry import KEY_PATTERN
+from skillbank.names import KEY_PATTERN, as_text, skill_name_problem
 
 if TYPE_CHECKING:
     from upath import UPath

@@ -53,7 +53,7 @@ def task_recordings(catalogue: pd.DataFrame) -> pd.DataFrame:
 def true_boundaries(catalogue: pd.DataFrame) -> dict[str, list[float]]:
     """Where each skill after the first starts (s, recording clock), from the ground truth
     the simulator wrote into each recording; recordings without one are left out."""
-    from skillbank.recordings.mcap_io import read_ground_truth
+    from skillbank.recordings.bag import read_ground_truth
 
     out = {}
     for row in catalogue.itertuples():

@@ -57,10 +57,10 @@ import pandas as pd
 from skillbank.augment import AugmentConfig
 from skillbank.evaluate import _series, bootstrap_interval, fit_evaluation_models, flag_scores
 from skillbank.home import Home
+from skillbank.io import sha256_of
 from skillbank.library import SENSOR_ALIGNMENT, LibraryConfig
 from skillbank.preprocess import PreprocessConfig, preprocess
 from skillbank.recognition import RecognitionConfig
-from skillbank.recordings.registry import sha256_of
 from skillbank.recordings.tabular import (
     holds_positions, import_tabular, recorded_preprocess, recording_channels, tabular_meta,
 )

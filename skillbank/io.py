@@ -1,8 +1,10 @@
-"""Writing files so a reader sees the old file or the new one, never half of one; and the
-two ways into the lake, which may be a local folder or an object store (``SKILLBANK_LAKE``)."""
+"""Writing files so a reader sees the old file or the new one, never half of one; a file's
+SHA-256; and the two ways into the lake, which may be a local folder or an object store
+(``SKILLBANK_LAKE``)."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 from pathlib import Path
@@ -37,6 +39,14 @@ def atomic_write_bytes(path: Path, data: bytes, exclusive: bool = False) -> Path
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def sha256_of(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 def is_local(path: UPath) -> bool:

@@ -1,5 +1,6 @@
 """Names from the outside: the one rule for skill names, wherever a name enters (import,
-decisions, the library), and how any name from a file is shown as text.
+decisions, the library), the one rule for recording ids (partition keys), and how any name
+from a file is shown as text.
 
 A skill name is a lower-case identifier: a letter, then letters, digits or ``_``, at most 64
 characters in all (``line_px``, ``wipe_table``). It names files, Dagster metadata, columns
@@ -13,6 +14,9 @@ import re
 
 SKILL_NAME = re.compile(r"[a-z][a-z0-9_]{0,63}")
 SKILL_NAME_RULE = "a letter, then lower-case letters, digits or _, at most 64 characters (e.g. wipe_table)"
+# A recording id (the partition key the registry gives a recording file): it names files and
+# Dagster partitions, so wherever an id comes in, it must match this and hold no "..".
+KEY_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 
 def skill_name_problem(name: object) -> str | None:

@@ -41,7 +41,7 @@ def write_plan(folder: Path, text: str = SMALL_PLAN, name: str = "small.yaml") -
 def another_take(src: Path, dst: Path, later_s: int = 1) -> Path:
     """The recording ``src`` as if recorded again ``later_s`` seconds later: the same motion
     and ground truth, other bytes (the registry refuses a second file of the same content)."""
-    from skillbank.recordings.mcap_io import read_ground_truth, read_recording, write_recording
+    from skillbank.recordings.bag import read_ground_truth, read_recording, write_recording
 
     rec = read_recording(src)
     return write_recording(dst, rec.state, int(rec.stamp_ns[0]) + later_s * 10**9, read_ground_truth(src))

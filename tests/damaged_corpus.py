@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from skillbank.recordings import ros2
-from skillbank.recordings.mcap_io import read_recording, write_recording
+from skillbank.recordings.bag import read_recording, write_recording
 from skillbank.recordings.state import RobotStateLog
 
 START_NS = 1_767_600_000_000_000_000

@@ -39,7 +39,7 @@ def models(small_session, tmp_path_factory):
     from skillbank.recognition import (
         RecognitionConfig, fit_classifier, fit_novelty, model_version, save_classifier, save_novelty,
     )
-    from skillbank.recordings.mcap_io import read_recording
+    from skillbank.recordings.bag import read_recording
 
     _, specs, results = small_session
     templates, preprocessed = [], {}
@@ -67,7 +67,7 @@ def a_recording(small_session) -> Path:
 
 def _trajectory(path: Path):
     """(t, positions) of a recording, every 10th sample: a demonstration for a table."""
-    from skillbank.recordings.mcap_io import read_recording
+    from skillbank.recordings.bag import read_recording
 
     state = read_recording(path).state
     return state.t[::10], state.tcp_position[::10]

@@ -18,7 +18,8 @@ from damaged_corpus import CASES, LONG, write_corpus
 from pipelines.definitions import defs
 from pipelines.sensors import annotations_sensor, recordings_sensor
 from skillbank.annotations import AnnotationFolders
-from skillbank.recordings.registry import KEY_PATTERN, Registry
+from skillbank.names import KEY_PATTERN
+from skillbank.recordings.registry import Registry
 from test_annotations import decision, write_proposal
 
 

@@ -9,7 +9,7 @@ from skillbank.evaluate_segmentation import (
     segmentation_downsampling, segmentations, true_boundaries,
 )
 from skillbank.preprocess import preprocess
-from skillbank.recordings.ingest import read_demonstrations
+from skillbank.recordings.trajectory import read_demonstrations
 
 
 @pytest.fixture(scope="module")

@@ -12,8 +12,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from skillbank.names import KEY_PATTERN
 from skillbank.recordings import tabular
-from skillbank.recordings.registry import KEY_PATTERN, Registry
+from skillbank.recordings.registry import Registry
 from skillbank.recordings.tabular import import_tabular, tabular_meta
 from test_tabular import _demo
 

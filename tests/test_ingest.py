@@ -6,8 +6,8 @@ from mcap_ros2.writer import Writer as Ros2Writer
 
 from skillbank.errors import RecordingError
 from skillbank.recordings import ros2
-from skillbank.recordings.ingest import load_trajectory
-from skillbank.recordings.mcap_io import read_recording
+from skillbank.recordings.bag import read_recording
+from skillbank.recordings.trajectory import load_trajectory
 from skillbank.robot import fr3
 
 

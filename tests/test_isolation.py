@@ -20,7 +20,7 @@ from assets.resources import SkillbankHome
 from conftest import run_request
 from pipelines.definitions import defs
 from pipelines.sensors import recordings_sensor
-from skillbank.recordings.mcap_io import read_ground_truth, read_recording, write_recording
+from skillbank.recordings.bag import read_ground_truth, read_recording, write_recording
 from skillbank.recordings.registry import Registry
 from skillbank.recordings.state import RobotStateLog
 

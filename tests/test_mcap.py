@@ -12,7 +12,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from skillbank.errors import RecordingError
 from skillbank.recordings import cdr, ros2
-from skillbank.recordings.mcap_io import encode_recording, read_recording
+from skillbank.recordings.bag import encode_recording, read_recording
 from skillbank.recordings.state import RobotStateLog
 from skillbank.robot import fr3
 from skillbank.sim.session import simulate_plan

@@ -60,7 +60,7 @@ def trained(small_session, tmp_path_factory):
 
 def _a_demonstration(specs, results):
     """(t, positions) at 1 kHz of the novice's circle: a recording no template comes from."""
-    from skillbank.recordings.mcap_io import read_recording
+    from skillbank.recordings.bag import read_recording
 
     (path,) = [r.path for s, r in zip(specs, results) if s.role != "library" and s.kind == "skill"]
     state = read_recording(path).state

@@ -42,7 +42,7 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
 
         # the models are fitted and stored; the stored model recognises a recording
         from skillbank.recognition import load_recognizer
-        from skillbank.recordings.ingest import read_demonstrations
+        from skillbank.recordings.trajectory import read_demonstrations
 
         recognizer = load_recognizer(home.models)
         assert set(recognizer.classifier.classes_) == {"circle_ccw", "line_py", "z_mirrored"}
@@ -165,7 +165,7 @@ recordings:
     assert updown["novel"] and updown["novelty_score"] > line["novelty_score"], updown
 
     # and `skillbank segment` cuts a task of two library skills where the skills meet
-    from skillbank.recordings.mcap_io import read_ground_truth
+    from skillbank.recordings.bag import read_ground_truth
 
     task = tmp_path / "elsewhere" / "raw" / "other" / "other-expert-two-01.mcap"
     boundary = read_ground_truth(task)["skills"][1]["start_s"]

@@ -5,7 +5,8 @@ import os
 
 from conftest import another_take
 from skillbank.home import Home
-from skillbank.recordings.registry import KEY_PATTERN, Registry
+from skillbank.names import KEY_PATTERN
+from skillbank.recordings.registry import Registry
 
 
 def _copy(src, dst):

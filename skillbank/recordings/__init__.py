@@ -1,2 +1,1 @@
-"""Recordings of teaching sessions: ROS 2 MCAP files written and read as a franka_ros2
-setup records them, and the catalogue of what is on disk."""
+"""Recordings of teaching sessions: the MCAP container, the FR3's ROS 2 bags, tabular imports, the registry and catalogue of what is on disk, and each recording as one trajectory table."""

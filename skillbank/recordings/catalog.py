@@ -6,15 +6,15 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from skillbank.errors import RecordingError
+from skillbank.io import sha256_of
 from skillbank.names import as_text
 from skillbank.recordings import ros2
-from skillbank.recordings.mcap_reader import read_topics
-from skillbank.recordings.registry import sha256_of
+from skillbank.recordings.container_reader import read_topics
 
 def describe(key: str, path: Path, sha256: str | None = None) -> dict:
     """One catalogue row: what the file is, what it holds, and what is known of it
     (``sha256`` when the caller knows it already, e.g. from the registry)."""
-    from skillbank.recordings.mcap_io import GROUND_TRUTH, parse_ground_truth
+    from skillbank.recordings.bag import GROUND_TRUTH, parse_ground_truth
 
     path = Path(path)
     row = {

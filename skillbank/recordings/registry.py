@@ -26,21 +26,12 @@ from pathlib import Path
 
 from skillbank.errors import RecordingError
 from skillbank.home import Home
-from skillbank.io import atomic_write_bytes
-from skillbank.names import as_text
+from skillbank.io import atomic_write_bytes, sha256_of
+from skillbank.names import KEY_PATTERN, as_text
 
-KEY_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 RECORDING_SUFFIXES = (".mcap", ".parquet")
 UNSETTLED = "still being written"  # a file that changed while it was looked at
 ROSBAG2_METADATA = "metadata.yaml"  # beside the .mcap of a rosbag2 bag folder: part of the bag, left in place
-
-
-def sha256_of(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def safe_key(stem: str, relpath: str, taken: set[str]) -> str:
@@ -53,8 +44,8 @@ def safe_key(stem: str, relpath: str, taken: set[str]) -> str:
 def recording_problem(path: Path) -> str | None:
     """Why ``path`` cannot be registered as a recording, or None when it can."""
     from skillbank.recordings import ros2
-    from skillbank.recordings.mcap_io import type_problem
-    from skillbank.recordings.mcap_reader import read_topics
+    from skillbank.recordings.bag import type_problem
+    from skillbank.recordings.container_reader import read_topics
 
     if path.suffix not in RECORDING_SUFFIXES:
         return (f"not a recording (only {' and '.join(RECORDING_SUFFIXES)} files are taken in; "

@@ -42,10 +42,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from skillbank.io import atomic_write_bytes
-from skillbank.names import as_text, shown, skill_name_problem
+from skillbank.io import atomic_write_bytes, sha256_of
+from skillbank.names import KEY_PATTERN, as_text, shown, skill_name_problem
 from skillbank.preprocess import PreprocessConfig
-from skillbank.recordings.registry import KEY_PATTERN, sha256_of
 
 SCHEMA = "skillbank.tabular/1"
 COMMON = ("demo_id", "skill", "t")  # every demonstration's columns
@@ -87,7 +86,8 @@ class ImportResult:
     rejected: list[dict] = field(default_factory=list)  # {file, demo_id, reason}
 
 
-def read_table(path: Path) -> pd.DataFrame:
+def read_tabular_file(path: Path) -> pd.DataFrame:
+    """A tabular demonstration file (CSV or Parquet) as it is, nothing checked yet."""
     path = Path(path)
     if path.suffix.lower() == ".csv":
         try:
@@ -242,7 +242,7 @@ def _refusal(file: str, demo_id: str, reason: str) -> dict:
 def _rows(file: Path, time_unit: str, required=REQUIRED) -> tuple[pd.DataFrame | None, str | None]:
     """The rows of a file that can be demonstrations (t in seconds, a demo_id each), or None
     when none can; and why rows were left out."""
-    table = read_table(file)
+    table = read_tabular_file(file)
     missing = [c for c in required if c not in table.columns]
     if missing:
         return None, f"missing columns: {', '.join(missing)}"

@@ -23,7 +23,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, field_validator, model_validator
 
 from skillbank.errors import PlanError, UnreachableError
-from skillbank.recordings.registry import KEY_PATTERN
+from skillbank.names import KEY_PATTERN
 from skillbank.robot import fr3
 from skillbank.sim.demonstrator import PROFILES, DemonstratorProfile, draw_person, reach_points
 from skillbank.sim.skills import KNOWN_SKILLS, SKILLS

@@ -17,7 +17,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from skillbank import __version__
-from skillbank.recordings.mcap_io import read_ground_truth, write_recording
+from skillbank.recordings.bag import read_ground_truth, write_recording
 from skillbank.sim.demonstrator import hand_motion
 from skillbank.sim.plan import RecordingSpec
 from skillbank.sim.teaching import teach
@@ -39,7 +39,7 @@ def recording_path(raw_dir: Path, spec: RecordingSpec) -> Path:
 
 
 _SOURCES = ("robot/fr3.py", "robot/fr3.xml", "sim/skills.py", "sim/demonstrator.py", "sim/teaching.py",
-            "recordings/cdr.py", "recordings/ros2.py", "recordings/mcap_writer.py", "recordings/mcap_io.py")
+            "recordings/cdr.py", "recordings/ros2.py", "recordings/container_writer.py", "recordings/bag.py")
 
 
 @lru_cache(maxsize=1)

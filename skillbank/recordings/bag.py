@@ -1,4 +1,5 @@
-"""Write and read FR3 recordings as ROS 2 MCAP, the way rosbag2 stores them.
+"""An FR3 recording as a ROS 2 bag: written and read as MCAP, the way rosbag2 stores them
+(the container itself is ``container_writer`` and ``container_reader``).
 
 Profile ``ros2``, ``ros2msg`` schemas, ``cdr`` messages on the franka_ros2 state
 broadcaster's topics, ``header.stamp`` as the time base, zstd chunks. Two metadata
@@ -18,8 +19,8 @@ from skillbank import __version__
 from skillbank.errors import RecordingError
 from skillbank.io import atomic_write_bytes
 from skillbank.recordings import cdr, ros2
-from skillbank.recordings.mcap_reader import TopicMessages, read_topics
-from skillbank.recordings.mcap_writer import ChannelData, write_mcap
+from skillbank.recordings.container_reader import TopicMessages, read_topics
+from skillbank.recordings.container_writer import ChannelData, write_mcap
 from skillbank.recordings.state import RobotStateLog
 from skillbank.robot import fr3
 
@@ -109,7 +110,7 @@ def parse_ground_truth(record: dict[str, str]) -> dict:
 def read_ground_truth(path: Path) -> dict:
     """The ``skillbank`` metadata record of a recording ({} for a real bag, or when the
     metadata is damaged)."""
-    from skillbank.recordings.mcap_reader import read_metadata
+    from skillbank.recordings.container_reader import read_metadata
 
     with open(path, "rb") as f:
         return parse_ground_truth(read_metadata(f)[0].get(GROUND_TRUTH, {}))

@@ -1,4 +1,5 @@
-"""Read the messages of chosen topics from an MCAP file, as fast as the file allows.
+"""Read the messages of chosen topics from an MCAP container (any messages; the FR3's
+ROS 2 bag on top of it is ``bag``), as fast as the file allows.
 
 Three ways in, tried in order:
   indexed   the summary's chunk indexes and each chunk's message indexes give every

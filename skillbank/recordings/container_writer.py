@@ -1,4 +1,5 @@
-"""A vectorised MCAP writer for recordings whose messages all have fixed layouts.
+"""A vectorised writer of the MCAP container for recordings whose messages all have fixed
+layouts (any messages; the FR3's ROS 2 bag on top of it is ``bag``).
 
 The ``mcap`` library's Writer spends ~6 us of Python per message; a 1 kHz recording has
 three messages per millisecond. Here the message records of a whole recording are one

@@ -49,7 +49,7 @@ def read_demonstrations(path: Path) -> tuple[list[tuple[str, np.ndarray, np.ndar
     import pyarrow as pa
 
     from skillbank.names import shown
-    from skillbank.recordings.tabular import demonstration_problem, read_table, tabular_meta
+    from skillbank.recordings.tabular import demonstration_problem, read_tabular_file, tabular_meta
 
     path = Path(path)
     problem = demonstration_file_problem(path)
@@ -58,7 +58,7 @@ def read_demonstrations(path: Path) -> tuple[list[tuple[str, np.ndarray, np.ndar
     suffix = path.suffix.lower()
     try:  # only the readers of pandas and pyarrow: what they raise on a damaged table
         recording = suffix == ".mcap" or (suffix == ".parquet" and bool(tabular_meta(path)))
-        table = None if recording else read_table(path)
+        table = None if recording else read_tabular_file(path)
     except (ValueError, OSError, pa.ArrowException) as exc:
         raise RecordingError(path, f"not a readable {'CSV' if suffix == '.csv' else 'Parquet'} file: {exc}") from None
     if recording:
@@ -92,7 +92,7 @@ def load_trajectory(key: str, path: Path) -> tuple[pd.DataFrame, dict]:
         table = pd.read_parquet(path)
         info = {"source": "tabular", "decoder": "tabular", "truncated": False, "problem": "", **tabular_meta(path)}
     else:
-        from skillbank.recordings.mcap_io import read_recording
+        from skillbank.recordings.bag import read_recording
 
         rec = read_recording(path)
         s = rec.state
