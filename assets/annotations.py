@@ -20,8 +20,8 @@ from assets.automation import where_decided
 from assets.partitions import as_batch, batch_output, per_recording
 from assets.resources import SkillbankHome
 from assets.segmentation import column_schema
-from skillbank.library import CHANNELS
 from skillbank.annotations import DECISION_COLUMNS, AnnotationFolders, confirmed_table, decision_table
+from skillbank.learning.library import CHANNELS
 from skillbank.programs import PROGRAM_COLUMNS, task_program
 
 group = dict(group_name="annotations", kinds={"parquet"}, **per_recording)

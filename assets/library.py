@@ -8,10 +8,10 @@ from assets.automation import retrain
 from assets.partitions import all_partitions
 from assets.resources import SkillbankHome
 from skillbank.annotations import AnnotationFolders, decided_segments
-from skillbank.augment import AugmentConfig, training_table
 from skillbank.io import write_lake_bytes
 from skillbank.lake import figure_path
-from skillbank.library import ALIGNMENTS, CHANNELS, LibraryConfig, build_library, refused_templates
+from skillbank.learning.augment import AugmentConfig, training_table
+from skillbank.learning.library import ALIGNMENTS, CHANNELS, LibraryConfig, build_library, refused_templates
 from skillbank.plots import augmentation_figure, finite_series, markdown_image
 
 _A = AugmentConfig()

@@ -8,7 +8,7 @@ from pydantic import Field
 
 from assets.checks import empty_table, table_check_specs, table_checks
 from assets.partitions import as_batch, for_each_recording, per_recording
-from skillbank.preprocess import PreprocessConfig, PreprocessError, preprocess
+from skillbank.learning.preprocess import PreprocessConfig, PreprocessError, preprocess
 
 _D = PreprocessConfig()
 COLUMNS = ("recording_id", "t", "x", "y", "z")

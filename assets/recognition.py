@@ -11,13 +11,13 @@ from pydantic import Field
 from assets.automation import retrain
 from assets.resources import SkillbankHome
 from skillbank.io import atomic_write_bytes
-from skillbank.plots import markdown_image, sfd_figure
-from skillbank.calibration import segmentation_calibration
-from skillbank.preprocess import PreprocessConfig
-from skillbank.recognition import (
+from skillbank.learning.calibration import segmentation_calibration
+from skillbank.learning.preprocess import PreprocessConfig
+from skillbank.learning.recognition import (
     RecognitionConfig, Recognizer, fit_classifier, fit_novelty, load_classifier, model_version, panel, save_classifier,
     save_novelty,
 )
+from skillbank.plots import markdown_image, sfd_figure
 from skillbank.review import calibration_line
 
 _D = RecognitionConfig()
@@ -109,7 +109,7 @@ def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParam
                      training_set: pd.DataFrame, skill_library: pd.DataFrame) -> dg.MaterializeResult:
     """Local Outlier Factor (novelty=True) on the current classifier's kept, standardised
     features of the training set, its threshold calibrated from the library; and the
-    segmentation calibrated from the library's templates (skillbank.calibration), stored
+    segmentation calibrated from the library's templates (skillbank.learning.calibration), stored
     with it: both become current with the classifier."""
     models = home.get().models
     settings = RecognitionConfig(**config.model_dump())

@@ -102,8 +102,8 @@ def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome,
         KernelSegmentations, segment_classification, segmentation_accuracy, segmentation_consistency,
         segmentation_downsampling, segmentations, true_boundaries,
     )
-    from skillbank.model_store import ModelError
-    from skillbank.recognition import load_recognizer
+    from skillbank.learning.model_store import ModelError
+    from skillbank.learning.recognition import load_recognizer
 
     tables = all_partitions(context, "preprocessed", preprocessed)
     try:

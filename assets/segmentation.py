@@ -14,7 +14,7 @@ from assets.resources import SkillbankHome
 from skillbank.errors import SkillbankError
 from skillbank.io import write_lake_bytes
 from skillbank.lake import figure_path
-from skillbank.library import CHANNELS
+from skillbank.learning.library import CHANNELS
 from skillbank.plots import markdown_image, segmentation_figure
 from skillbank.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
 from skillbank.segment import SegmentConfig
@@ -32,7 +32,7 @@ after_models = after_upstream & ~dg.AutomationCondition.any_deps_missing()
 
 
 class SegmentParams(dg.Config):
-    calibrated: bool = Field(True, description="the model's own segmentation, calibrated from its library (skillbank.calibration); "
+    calibrated: bool = Field(True, description="the model's own segmentation, calibrated from its library (skillbank.learning.calibration); "
                                                "false: the settings below")
     method: str = Field(_D.method, description="pelt (by a penalty) or binseg (by a number of change points)")
     penalty_s: Optional[float] = Field(_D.penalty_s, description="PELT penalty in seconds; empty: the elbow's count")
@@ -58,7 +58,7 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
     """Each recording cut into skills (PELT on the standardised TCP path, neighbours the
     classifier names alike merged) and every segment recognised, with a figure of the path
     over time beside the Parquet."""
-    from skillbank.recognition import load_recognizer
+    from skillbank.learning.recognition import load_recognizer
 
     recognizer = load_recognizer(home.get().models)
     fields = config.model_dump()

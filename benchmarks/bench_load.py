@@ -199,7 +199,7 @@ def plain_work(home: Home, keys: list[str], scratch: Path) -> dict:
     import pandas as pd
 
     from skillbank.io import atomic_write_bytes
-    from skillbank.preprocess import preprocess
+    from skillbank.learning.preprocess import preprocess
     from skillbank.recordings.catalog import describe
     from skillbank.recordings.registry import Registry
     from skillbank.recordings.trajectory import load_trajectory
@@ -272,8 +272,8 @@ def synthetic_training_set(n_skills: int, per_template: int = 100):
     skill through ``build_library`` (length LENGTH, centred), then ``training_table``."""
     import pandas as pd
 
-    from skillbank.augment import AugmentConfig, training_table
-    from skillbank.library import LibraryConfig, build_library
+    from skillbank.learning.augment import AugmentConfig, training_table
+    from skillbank.learning.library import LibraryConfig, build_library
 
     templates, tables = [], {}
     for skill, path in skill_paths(n_skills).items():
@@ -289,7 +289,7 @@ def synthetic_training_set(n_skills: int, per_template: int = 100):
 def fit_one(n_skills: int, per_template: int = 100) -> dict:
     """Fit the classifier and the novelty detector on the synthetic library of ``n_skills``
     (run in a process of its own: its peak RSS is this fit's)."""
-    from skillbank.recognition import RecognitionConfig, fit_classifier, fit_novelty
+    from skillbank.learning.recognition import RecognitionConfig, fit_classifier, fit_novelty
 
     t0 = time.perf_counter()
     library, training = synthetic_training_set(n_skills, per_template)

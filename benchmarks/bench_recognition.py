@@ -26,12 +26,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from skillbank.home import Home  # noqa: E402
 from skillbank.lake import SKILL_LIBRARY, TRAINING_SET, TRAJECTORIES, table_path  # noqa: E402
-from skillbank.model_store import ModelError, read_manifest  # noqa: E402
-from skillbank.preprocess import PreprocessConfig  # noqa: E402
-from skillbank.recognition import (  # noqa: E402
+from skillbank.learning.model_store import ModelError, read_manifest  # noqa: E402
+from skillbank.learning.preprocess import PreprocessConfig  # noqa: E402
+from skillbank.learning.recognition import (  # noqa: E402
     CLASSIFIER, RecognitionConfig, fit_novelty, load_recognizer, panel, save_classifier, save_novelty,
 )
-from skillbank.rocket.detach import DetachRocketClassifier  # noqa: E402
+from skillbank.learning.rocket.detach import DetachRocketClassifier  # noqa: E402
 
 
 def templates_preprocessing(home: Home) -> PreprocessConfig:
@@ -57,8 +57,8 @@ def main() -> None:
         transforms_beside_sktime(panel(training), args.repeats, RecognitionConfig().n_jobs)
         return
 
-    from skillbank.rocket import minirocket
-    from skillbank.rocket.transforms import make_transform
+    from skillbank.learning.rocket import minirocket
+    from skillbank.learning.rocket.transforms import make_transform
 
     X = panel(training)
     warm = make_transform("minirocket", 840, 0, 2).fit(X[:20])  # numba compiled (or loaded), C kernel built, before timing
@@ -118,8 +118,8 @@ def transforms_beside_sktime(X: np.ndarray, repeats: int, n_jobs: int) -> None:
     as many runs of each, alternating (so a busy machine slows both alike); medians, the
     ratio, and the features required equal in every run."""
     from skillbank.evaluate import MULTIROCKET_KERNELS
-    from skillbank.rocket import multirocket, rocket
-    from skillbank.rocket.transforms import make_transform
+    from skillbank.learning.rocket import multirocket, rocket
+    from skillbank.learning.rocket.transforms import make_transform
 
     for kind, ours, kernels in (("rocket", rocket, RecognitionConfig().num_kernels), ("multirocket", multirocket, MULTIROCKET_KERNELS)):
         fitted = make_transform(kind, kernels, 0, n_jobs).fit(X)

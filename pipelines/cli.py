@@ -175,8 +175,8 @@ def _answer_each_demonstration(args, answer, show) -> int:
     """The current model's ``answer(recognizer, t, xyz) -> dict`` for every demonstration in
     ``args.file``: as one JSON list, or a few lines each by ``show(answer)``; a demonstration
     that cannot be answered is an error line, the others go on (none answered: status 2)."""
+    from skillbank.learning.recognition import load_recognizer
     from skillbank.names import shown
-    from skillbank.recognition import load_recognizer
     from skillbank.recordings.trajectory import read_demonstrations
 
     home = Home.from_env()

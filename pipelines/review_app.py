@@ -43,8 +43,8 @@ from skillbank.annotations import Decision, DecisionError, UnknownRecording, cur
 from skillbank.home import Home
 from skillbank.io import read_table
 from skillbank.lake import PREPROCESSED, SEGMENT_PREDICTIONS, SKILL_LIBRARY, recording_tables, table_path
-from skillbank.library import CHANNELS
-from skillbank.model_store import ModelError, current_version
+from skillbank.learning.library import CHANNELS
+from skillbank.learning.model_store import ModelError, current_version
 from skillbank.names import KEY_PATTERN
 from skillbank.review import Review, calibration_line, default_reviewer, model_calibration
 

@@ -24,11 +24,11 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from skillbank.augment import AugmentConfig, training_table
-from skillbank.library import CHANNELS, LibraryConfig, build_library, to_library_series
-from skillbank.preprocess import PreprocessConfig, preprocess
-from skillbank.recognition import RecognitionConfig, fit_classifier, fit_novelty
-from skillbank.rocket.transforms import KINDS
+from skillbank.learning.augment import AugmentConfig, training_table
+from skillbank.learning.library import CHANNELS, LibraryConfig, build_library, to_library_series
+from skillbank.learning.preprocess import PreprocessConfig, preprocess
+from skillbank.learning.recognition import RecognitionConfig, fit_classifier, fit_novelty
+from skillbank.learning.rocket.transforms import KINDS
 
 CATEGORIES = {
     "lines": ["line_py", "line_ny", "line_px", "diagonal_pxpy"],

@@ -26,8 +26,8 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from skillbank.library import CHANNELS
-from skillbank.preprocess import PreprocessConfig, PreprocessError, preprocess
+from skillbank.learning.library import CHANNELS
+from skillbank.learning.preprocess import PreprocessConfig, PreprocessError, preprocess
 from skillbank.segment import (
     KernelSegmenter, SegmentConfig, SegmentError, min_size_samples, online_segment, score_boundaries,
 )

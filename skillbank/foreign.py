@@ -54,13 +54,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from skillbank.augment import AugmentConfig
 from skillbank.evaluate import _series, bootstrap_interval, fit_evaluation_models, flag_scores
 from skillbank.home import Home
 from skillbank.io import sha256_of
-from skillbank.library import SENSOR_ALIGNMENT, LibraryConfig
-from skillbank.preprocess import PreprocessConfig, preprocess
-from skillbank.recognition import RecognitionConfig
+from skillbank.learning.augment import AugmentConfig
+from skillbank.learning.library import SENSOR_ALIGNMENT, LibraryConfig
+from skillbank.learning.preprocess import PreprocessConfig, preprocess
+from skillbank.learning.recognition import RecognitionConfig
 from skillbank.recordings.tabular import (
     holds_positions, import_tabular, recorded_preprocess, recording_channels, tabular_meta,
 )

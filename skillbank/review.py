@@ -28,9 +28,9 @@ from skillbank.io import read_table
 from skillbank.lake import (
     RAW_RECORDINGS, SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, figure_path, recording_tables, table_path,
 )
-from skillbank.model_store import ModelError, read_manifest
+from skillbank.learning.model_store import ModelError, read_manifest
 
-DETECTOR = "novelty_detector"  # skillbank.recognition.DETECTOR (not imported here: it loads the classifier's code)
+DETECTOR = "novelty_detector"  # skillbank.learning.recognition.DETECTOR (not imported here: it loads the classifier's code)
 
 
 def default_reviewer() -> str:
@@ -169,7 +169,7 @@ class Review:
 def model_calibration(models: Path, version: str) -> dict:
     """What the model ``version`` took from its library, as its novelty detector's manifest
     holds it: the novelty threshold, the LOF neighbours, the figures the threshold was
-    calibrated on, and the calibrated segmentation (skillbank.calibration). ``stored`` is
+    calibrated on, and the calibrated segmentation (skillbank.learning.calibration). ``stored`` is
     False when that manifest cannot be read (the model was removed, or never finished)."""
     try:
         params = read_manifest(models, DETECTOR, version).get("params") if version else None

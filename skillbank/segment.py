@@ -18,14 +18,14 @@ binseg   binary segmentation for a given number of change points: ruptures' Bins
          rule (split the segment whose best split gains most, until there are n), with
          every segment cost from a 2-D prefix sum of the kernel matrix: O(n) a split
          instead of ruptures' O(n^3); tested to give ruptures' change points.
-merge_same_skill  with a classifier (``skillbank.recognition``): neighbours it names as
+merge_same_skill  with a classifier (``skillbank.learning.recognition``): neighbours it names as
          the same skill become one segment. The kernel cost cuts a long line or a circle
          (its halves lie in different places); the classifier does not see two skills there.
 refine_by_score  then each change point moves, within ``refine_s``, to where the two
          segments it separates are each recognised most surely (the sum of their best
          decision scores): the kernel cost finds that a change happened, the classifier
          knows better where one skill ends, since the motion flows from one into the next.
-duration_plausible  with the library's durations of each skill (skillbank.calibration),
+duration_plausible  with the library's durations of each skill (skillbank.learning.calibration),
          segment_by_scores keeps only segments about as long as the skill they are named.
 choose_n_changes  the automatic count: the elbow of the optimal cost against the number of
          change points (the point furthest below the chord from 0 to ``max_changes``).

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from skillbank.augment import AugmentConfig, augment, augment_template, drift, sample_parameters, time_warp
+from skillbank.learning.augment import AugmentConfig, augment, augment_template, drift, sample_parameters, time_warp
 
 
 def _template(n=500):

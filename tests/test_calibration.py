@@ -4,7 +4,7 @@ spread, and holds its false-alarm rate on new demonstrations of known skills."""
 import numpy as np
 import pytest
 
-from skillbank.novelty import NoveltyDetector
+from skillbank.learning.novelty import NoveltyDetector
 
 SKILLS, TEMPLATES, PER_TEMPLATE, DIM = 5, 2, 60, 6
 
@@ -60,7 +60,7 @@ def test_a_skill_of_one_template_is_calibrated_on_halves_of_it_and_a_given_thres
 def test_leaving_rows_out_scores_as_scikit_learns_lof_fitted_on_the_rows_kept():
     from sklearn.neighbors import LocalOutlierFactor
 
-    from skillbank.novelty import LeaveOutLOF
+    from skillbank.learning.novelty import LeaveOutLOF
 
     rng = np.random.default_rng(5)
     rows = np.vstack([rng.normal(c, 1.0, (80, DIM)) for c in (0.0, 3.0, 9.0)])

@@ -33,10 +33,10 @@ def one_error_line(capsys, command: str) -> str:
 @pytest.fixture(scope="module")
 def models(small_session, tmp_path_factory):
     """A small model of the small session's library, fitted here: the pipeline takes minutes."""
-    from skillbank.augment import AugmentConfig, training_table
-    from skillbank.library import LibraryConfig, build_library
-    from skillbank.preprocess import PreprocessConfig, preprocess
-    from skillbank.recognition import (
+    from skillbank.learning.augment import AugmentConfig, training_table
+    from skillbank.learning.library import LibraryConfig, build_library
+    from skillbank.learning.preprocess import PreprocessConfig, preprocess
+    from skillbank.learning.recognition import (
         RecognitionConfig, fit_classifier, fit_novelty, model_version, save_classifier, save_novelty,
     )
     from skillbank.recordings.bag import read_recording

@@ -3,9 +3,9 @@
 import numpy as np
 import pandas as pd
 
-from skillbank.augment import AugmentConfig
 from skillbank.evaluate import CATEGORIES, bootstrap_interval, classification, protocol
-from skillbank.recognition import RecognitionConfig
+from skillbank.learning.augment import AugmentConfig
+from skillbank.learning.recognition import RecognitionConfig
 from skillbank.sim.skills import SKILLS
 
 
@@ -33,8 +33,8 @@ def test_split_and_classification_on_a_small_catalogue():
 
     import numpy as np
 
+    from skillbank.learning.preprocess import resample
     from skillbank.sim.skills import nominal_path
-    from skillbank.preprocess import resample
 
     rng = np.random.default_rng(0)
     tables = {}

@@ -8,7 +8,7 @@ from skillbank.evaluate_segmentation import (
     DEFAULT, KernelSegmentations, segment_classification, segmentation_accuracy, segmentation_consistency,
     segmentation_downsampling, segmentations, true_boundaries,
 )
-from skillbank.preprocess import preprocess
+from skillbank.learning.preprocess import preprocess
 from skillbank.recordings.trajectory import read_demonstrations
 
 

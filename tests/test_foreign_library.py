@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from skillbank.augment import AugmentConfig, training_table
-from skillbank.library import SENSOR_ALIGNMENT, LibraryConfig, build_library, channels_of, series_of
-from skillbank.preprocess import preprocess
-from skillbank.recognition import RecognitionConfig, fit_classifier, fit_novelty, panel
+from skillbank.learning.augment import AugmentConfig, training_table
+from skillbank.learning.library import SENSOR_ALIGNMENT, LibraryConfig, build_library, channels_of, series_of
+from skillbank.learning.preprocess import preprocess
+from skillbank.learning.recognition import RecognitionConfig, fit_classifier, fit_novelty, panel
 from skillbank.recordings.tabular import (
     POSITIONS, check_tabular_recording, holds_positions, import_tabular, recorded_preprocess, recording_channels,
     tabular_meta,

@@ -10,8 +10,8 @@ import pandas as pd
 import pytest
 
 from conftest import another_take
-from skillbank.library import MAX_TEMPLATE_S, LibraryConfig, build_library, refused_templates
-from skillbank.preprocess import PreprocessConfig, PreprocessError, preprocess
+from skillbank.learning.library import MAX_TEMPLATE_S, LibraryConfig, build_library, refused_templates
+from skillbank.learning.preprocess import PreprocessConfig, PreprocessError, preprocess
 from skillbank.recordings.registry import Registry
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 
-from skillbank.library import pieces_as_library_series, to_library_series
+from skillbank.learning.library import pieces_as_library_series, to_library_series
 
 
 def _table(xyz):

@@ -68,10 +68,10 @@ def _a_demonstration(specs, results):
 
 
 def test_the_model_preprocesses_as_its_templates_were(trained):
-    from skillbank.library import SERIES_FORMAT
-    from skillbank.model_store import read_manifest
-    from skillbank.preprocess import PreprocessConfig, preprocess
-    from skillbank.recognition import load_recognizer
+    from skillbank.learning.library import SERIES_FORMAT
+    from skillbank.learning.model_store import read_manifest
+    from skillbank.learning.preprocess import PreprocessConfig, preprocess
+    from skillbank.learning.recognition import load_recognizer
 
     home, specs, results, metadata = trained.home, trained.specs, trained.results, trained.metadata
     fifty = PreprocessConfig(**FIFTY_HZ)
@@ -96,8 +96,8 @@ def test_the_model_preprocesses_as_its_templates_were(trained):
 def test_the_version_depends_on_the_preprocessing():
     import pandas as pd
 
-    from skillbank.preprocess import PreprocessConfig
-    from skillbank.recognition import RecognitionConfig, model_version
+    from skillbank.learning.preprocess import PreprocessConfig
+    from skillbank.learning.recognition import RecognitionConfig, model_version
 
     training = pd.DataFrame({"template_id": ["a"], "skill": ["s"], "template_version": ["v"], "x": [[0.0]], "y": [[0.0]], "z": [[0.0]]})
     config = RecognitionConfig()
@@ -107,9 +107,9 @@ def test_the_version_depends_on_the_preprocessing():
 
 
 def test_a_manifest_without_the_inputs_gives_the_defaults(trained, tmp_path):
-    from skillbank.model_store import ModelError, current_version
-    from skillbank.preprocess import PreprocessConfig
-    from skillbank.recognition import load_recognizer
+    from skillbank.learning.model_store import ModelError, current_version
+    from skillbank.learning.preprocess import PreprocessConfig
+    from skillbank.learning.recognition import load_recognizer
 
     models = tmp_path / "models"
     shutil.copytree(trained.home.models, models)
@@ -152,9 +152,9 @@ def test_the_novelty_detector_asset_says_what_it_was_calibrated_to(trained):
 def _calibrated_model(home, version="model-1"):
     """A real novelty detector, calibrated on small features of three skills of two templates,
     stored as the model ``version`` (the one the proposal of ``make_home`` names)."""
-    from skillbank.calibration import SegmentCalibration
-    from skillbank.novelty import NoveltyDetector
-    from skillbank.recognition import save_novelty
+    from skillbank.learning.calibration import SegmentCalibration
+    from skillbank.learning.novelty import NoveltyDetector
+    from skillbank.learning.recognition import save_novelty
 
     rng = np.random.default_rng(0)
     y = np.repeat(["line_px", "circle_cw", "updown_z"], 20)

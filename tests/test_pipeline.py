@@ -13,7 +13,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from conftest import write_plan
-from skillbank.model_store import load_model
+from skillbank.learning.model_store import load_model
 from skillbank.recordings.catalog import CATALOGUE_COLUMNS
 
 
@@ -41,7 +41,7 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
         assert evaluations and all(e.event_log_entry.dagster_event.event_specific_data.passed for e in evaluations)
 
         # the models are fitted and stored; the stored model recognises a recording
-        from skillbank.recognition import load_recognizer
+        from skillbank.learning.recognition import load_recognizer
         from skillbank.recordings.trajectory import read_demonstrations
 
         recognizer = load_recognizer(home.models)

@@ -41,7 +41,7 @@ def skillbank(*args, home):
 
 
 def current_classes(home):
-    from skillbank.recognition import load_recognizer
+    from skillbank.learning.recognition import load_recognizer
 
     return set(load_recognizer(home.models).classifier.classes_)
 

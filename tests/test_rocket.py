@@ -5,14 +5,14 @@ import json
 import numpy as np
 import pytest
 
-from skillbank.augment import AugmentConfig, augment_template
-from skillbank.model_store import ModelError, load_model, save_model
-from skillbank.novelty import NoveltyDetector
-from skillbank.preprocess import resample
-from skillbank.rocket import minirocket
-from skillbank.rocket.detach import ALPHAS, DetachRocketClassifier
-from skillbank.rocket.sfd import centred_covariance, centred_gram, loocv_alpha, loocv_alpha_primal, ridge_classifier_cv, ridge_targets, sfd
-from skillbank.rocket.transforms import make_transform
+from skillbank.learning.augment import AugmentConfig, augment_template
+from skillbank.learning.model_store import ModelError, load_model, save_model
+from skillbank.learning.novelty import NoveltyDetector
+from skillbank.learning.preprocess import resample
+from skillbank.learning.rocket import minirocket
+from skillbank.learning.rocket.detach import ALPHAS, DetachRocketClassifier
+from skillbank.learning.rocket.sfd import centred_covariance, centred_gram, loocv_alpha, loocv_alpha_primal, ridge_classifier_cv, ridge_targets, sfd
+from skillbank.learning.rocket.transforms import make_transform
 from skillbank.sim.skills import nominal_path
 
 SKILLS = ["line_py", "circle_ccw", "z_mirrored", "updown_y"]

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from sktime.transformations.panel.rocket import MultiRocketMultivariate, Rocket
 
-from skillbank.rocket import compiled, multirocket, rocket
-from skillbank.rocket.detach import DetachRocketClassifier
+from skillbank.learning.rocket import compiled, multirocket, rocket
+from skillbank.learning.rocket.detach import DetachRocketClassifier
 
 # (series, channels, samples, normalise): univariate, multivariate, short, long and odd lengths
 SHAPES = [(5, 1, 40, True), (6, 3, 61, True), (4, 2, 15, False), (3, 5, 23, True), (2, 3, 300, False), (3, 7, 12, True)]

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from skillbank.calibration import MIN_SIZE_FRACTION, SegmentCalibration, calibrate_segmentation, segmentation_calibration
+from skillbank.learning.calibration import MIN_SIZE_FRACTION, SegmentCalibration, calibrate_segmentation, segmentation_calibration
 from skillbank.segment import SegmentConfig, SegmentError, duration_plausible, score_grid, segment, segment_by_scores
 
 RATE = 100.0

@@ -3,8 +3,8 @@ threshold calibrated from the library (it follows the library's spread)."""
 
 import numpy as np
 
-from skillbank.library import unit_size
-from skillbank.template_distance import TemplateDistance, distances, shapes
+from skillbank.learning.library import unit_size
+from skillbank.learning.template_distance import TemplateDistance, distances, shapes
 
 LENGTH = 300
 

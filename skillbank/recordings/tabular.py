@@ -43,8 +43,8 @@ import numpy as np
 import pandas as pd
 
 from skillbank.io import atomic_write_bytes, sha256_of
+from skillbank.learning.preprocess import PreprocessConfig
 from skillbank.names import KEY_PATTERN, as_text, shown, skill_name_problem
-from skillbank.preprocess import PreprocessConfig
 
 SCHEMA = "skillbank.tabular/1"
 COMMON = ("demo_id", "skill", "t")  # every demonstration's columns

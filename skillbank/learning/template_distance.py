@@ -25,7 +25,7 @@ import numba
 import numpy as np
 from scipy.stats import rankdata
 
-from skillbank.preprocess import resample
+from skillbank.learning.preprocess import resample
 
 LENGTH = 100  # samples a series is compared at: DTW is quadratic in it, shapes need no more
 WINDOW = 0.2  # the warping band, a fraction of the length: a part drawn up to ~2x slower or faster

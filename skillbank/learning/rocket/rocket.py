@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from skillbank.rocket import compiled
+from skillbank.learning.rocket import compiled
 
 SOURCE = Path(__file__).with_name("rocket.c")
 WHAT = "ROCKET features"

@@ -23,8 +23,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
+from skillbank.learning.preprocess import align_svd, resample
 from skillbank.names import skill_name_problem
-from skillbank.preprocess import align_svd, resample
 
 CHANNELS = ("x", "y", "z")  # the default: TCP position, m, base frame
 ALIGNMENTS = ("none", "centre", "svd")

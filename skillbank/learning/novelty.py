@@ -32,7 +32,7 @@ from sklearn.base import BaseEstimator
 from sklearn.neighbors import LocalOutlierFactor
 from sklearn.utils.validation import check_is_fitted
 
-from skillbank.template_distance import separation_auc
+from skillbank.learning.template_distance import separation_auc
 
 
 MIN_NEIGHBORS = 5  # fewer makes the density of a point depend on one or two others

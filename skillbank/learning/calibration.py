@@ -35,7 +35,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 import pandas as pd
 
-from skillbank.library import series_of
+from skillbank.learning.library import series_of
 from skillbank.segment import SegmentConfig
 
 MIN_SIZE_FRACTION = 0.8

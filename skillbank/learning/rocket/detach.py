@@ -25,9 +25,9 @@ from sklearn.linear_model import RidgeClassifierCV
 from sklearn.model_selection import train_test_split
 from sklearn.utils.validation import check_is_fitted
 
-from skillbank.rocket import minirocket, multirocket, rocket
-from skillbank.rocket.sfd import loocv_alpha_and_matrix, ridge_classifier_cv, ridge_targets, sfd
-from skillbank.rocket.transforms import MINIROCKET_PARAMETERS, features, make_transform
+from skillbank.learning.rocket import minirocket, multirocket, rocket
+from skillbank.learning.rocket.sfd import loocv_alpha_and_matrix, ridge_classifier_cv, ridge_targets, sfd
+from skillbank.learning.rocket.transforms import MINIROCKET_PARAMETERS, features, make_transform
 
 ALPHAS = np.logspace(-3, 3, 10)  # as in the ROCKET papers
 
@@ -181,7 +181,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray], **params) -> "DetachRocketClassifier":
-        from skillbank.rocket.sfd import SFDResult
+        from skillbank.learning.rocket.sfd import SFDResult
 
         model = cls(**params)
         model.transform_ = tuple(arrays[f"transform_{name}"] for name in MINIROCKET_PARAMETERS)

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from skillbank.rocket import compiled
+from skillbank.learning.rocket import compiled
 
 SOURCE = Path(__file__).with_name("minirocket.c")
 

@@ -16,17 +16,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from skillbank.augment import validation_table
-from skillbank.calibration import SegmentCalibration
-from skillbank.library import CHANNELS, SERIES_FORMAT, channels_of, pieces_as_library_series, series_of
-from skillbank.model_store import ModelError, load_model, make_current, save_model
-from skillbank.novelty import NoveltyDetector
-from skillbank.preprocess import PreprocessConfig, preprocess
-from skillbank.rocket.detach import DetachRocketClassifier
+from skillbank.learning.augment import validation_table
+from skillbank.learning.calibration import SegmentCalibration
+from skillbank.learning.library import CHANNELS, SERIES_FORMAT, channels_of, pieces_as_library_series, series_of
+from skillbank.learning.model_store import ModelError, load_model, make_current, save_model
+from skillbank.learning.novelty import NoveltyDetector
+from skillbank.learning.preprocess import PreprocessConfig, preprocess
+from skillbank.learning.rocket.detach import DetachRocketClassifier
+from skillbank.learning.template_distance import TemplateDistance
 from skillbank.segment import (
     SegmentConfig, SegmentError, merge_same_skill, min_size_samples, refine_by_score, segment, segment_by_scores,
 )
-from skillbank.template_distance import TemplateDistance
 
 CLASSIFIER, DETECTOR = "skill_classifier", "novelty_detector"
 REFINE_STEP_S = 0.1  # candidate positions of a refined change point, s apart
@@ -157,7 +157,7 @@ def load_classifier(models: Path, version: str | None = None) -> tuple[DetachRoc
 
 def save_novelty(models: Path, version: str, novelty: NoveltyDetector | TemplateDistance, segmentation: dict | None = None) -> Path:
     """The detector of the classifier ``version``, with the segmentation calibrated for them
-    (skillbank.calibration.SegmentCalibration as a dict); then both become the current
+    (skillbank.learning.calibration.SegmentCalibration as a dict); then both become the current
     models together, so `classify` never finds one without the other."""
     params = {"method": novelty.method, "threshold": novelty.threshold_, "calibration": novelty.calibration_,
               "segmentation": segmentation or {}}
@@ -180,7 +180,7 @@ class Recognizer:
     alignment: str
     preprocess: PreprocessConfig
     version: str
-    segmentation: SegmentConfig | None = None  # calibrated from the library (skillbank.calibration); segment's default
+    segmentation: SegmentConfig | None = None  # calibrated from the library (skillbank.learning.calibration); segment's default
     channels: tuple[str, ...] = CHANNELS  # the library's channels, in the order of a series' columns
 
     def classify_series(self, series: list[np.ndarray]) -> list[dict]:

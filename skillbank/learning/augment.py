@@ -141,7 +141,7 @@ def training_table(library, config: AugmentConfig):
     the library: x, y, z by default; named in column ``channels``)."""
     import pandas as pd
 
-    from skillbank.library import channels_of
+    from skillbank.learning.library import channels_of
 
     channels = channels_of(library)
     rows = []

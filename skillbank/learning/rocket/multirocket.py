@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from skillbank.rocket import compiled
+from skillbank.learning.rocket import compiled
 
 SOURCE = Path(__file__).with_name("multirocket.c")
 WHAT = "MULTIROCKET features"
