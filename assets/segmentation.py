@@ -16,8 +16,8 @@ from skillbank.io import write_lake_bytes
 from skillbank.lake import figure_path
 from skillbank.learning.library import CHANNELS
 from skillbank.plots import markdown_image, segmentation_figure
-from skillbank.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
-from skillbank.segment import SegmentConfig
+from skillbank.segmentation.change_points import SegmentConfig
+from skillbank.segmentation.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
 
 _D = SegmentConfig()
 

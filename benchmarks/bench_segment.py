@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from skillbank.home import Home  # noqa: E402
 from skillbank.lake import RAW_RECORDINGS, TRAJECTORIES, table_path  # noqa: E402
 from skillbank.learning.preprocess import preprocess  # noqa: E402
-from skillbank.segment import SegmentConfig, binseg, min_size_samples, pelt, pelt_reference, rbf_gamma, standardise  # noqa: E402
+from skillbank.segmentation.change_points import SegmentConfig, binseg, min_size_samples, pelt, pelt_reference, rbf_gamma, standardise  # noqa: E402
 
 
 def median_time(fn, repeats: int) -> tuple[float, object]:

@@ -18,7 +18,7 @@ from skillbank import __version__
 from skillbank.errors import SkillbankError
 from skillbank.home import DEFAULT_PLAN, REPO_ROOT, Home
 
-SEGMENT_PENALTY_S = 1.8  # skillbank.segment.SegmentConfig's default, without importing ruptures for --help
+SEGMENT_PENALTY_S = 1.8  # skillbank.segmentation.change_points.SegmentConfig's default, without importing ruptures for --help
 
 
 def _print_json(obj) -> None:
@@ -211,7 +211,7 @@ def cmd_classify(args) -> int:
 
 
 def segment_config(args):
-    from skillbank.segment import SegmentConfig
+    from skillbank.segmentation.change_points import SegmentConfig
 
     # Nothing asked for: the model's own segmentation, calibrated from its library (None).
     # PELT cuts by the penalty (its default unless given); with a count, or binseg, there is none.

@@ -28,7 +28,7 @@ import pandas as pd
 
 from skillbank.learning.library import CHANNELS
 from skillbank.learning.preprocess import PreprocessConfig, PreprocessError, preprocess
-from skillbank.segment import (
+from skillbank.segmentation.change_points import (
     KernelSegmenter, SegmentConfig, SegmentError, min_size_samples, online_segment, score_boundaries,
 )
 

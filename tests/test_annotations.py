@@ -14,10 +14,10 @@ from skillbank.annotations import (
     decision_table, intake, parse_decision,
 )
 from skillbank.home import Home
-from skillbank.proposals import proposal_tables
 from skillbank.programs import task_program
 from skillbank.review import Review
-from skillbank.segment import SegmentConfig
+from skillbank.segmentation.change_points import SegmentConfig
+from skillbank.segmentation.proposals import proposal_tables
 
 REC = "demo-task-01"
 

@@ -47,7 +47,7 @@ def test_truth_and_the_thesis_tables(session):
 
 
 def test_the_tables_share_their_segmentations(session, monkeypatch):
-    from skillbank.segment import KernelSegmenter
+    from skillbank.segmentation.change_points import KernelSegmenter
 
     catalogue, trajectories, preprocessed = session
     alone = segmentation_consistency(catalogue, preprocessed), segmentation_downsampling(catalogue, trajectories)

@@ -193,8 +193,8 @@ def test_the_review_page_shows_it_as_text(tmp_path):
     import urllib.request
 
     from pipelines.review_app import create_app
-    from skillbank.proposals import proposal_tables
-    from skillbank.segment import SegmentConfig
+    from skillbank.segmentation.change_points import SegmentConfig
+    from skillbank.segmentation.proposals import proposal_tables
 
     home = make_home(tmp_path / "home")
     detector = _calibrated_model(home)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import ruptures as rpt
 
-from skillbank.segment import (
+from skillbank.segmentation.change_points import (
     KernelCost, KernelSegmenter, SegmentConfig, SegmentError, binseg, choose_n_changes, kernel_matrix, optimal_costs, pelt,
     pelt_reference, rbf_gamma, segment, standardise,
 )
@@ -97,7 +97,7 @@ def test_short_idle_and_broken_demonstrations_get_clear_answers():
 
 
 def test_boundaries_are_scored_one_to_one_within_the_tolerance():
-    from skillbank.segment import score_boundaries
+    from skillbank.segmentation.change_points import score_boundaries
 
     exact = score_boundaries([5.0, 10.0], [5.0, 10.0])
     assert exact["f1"] == 1.0 and exact["mean_abs_error_s"] == 0.0 and exact["count_right"]
@@ -111,7 +111,7 @@ def test_boundaries_are_scored_one_to_one_within_the_tolerance():
 
 
 def test_the_online_baseline_cuts_where_the_answer_changes():
-    from skillbank.segment import online_segment
+    from skillbank.segmentation.change_points import online_segment
 
     lengths = (400, 500, 300)
     xyz = np.vstack([np.full((n, 3), level, dtype=float) for level, n in zip((0.0, 1.0, 2.0), lengths)])
@@ -127,7 +127,7 @@ def test_the_online_baseline_cuts_where_the_answer_changes():
 
 
 def test_neighbours_named_alike_become_one_segment():
-    from skillbank.segment import merge_same_skill
+    from skillbank.segmentation.change_points import merge_same_skill
 
     names = {(0, 100): "a", (100, 200): "a", (0, 200): "a", (200, 300): "b", (300, 400): "b", (200, 400): "b",
              (400, 500): "a", (0, 400): "x"}
@@ -139,7 +139,7 @@ def test_neighbours_named_alike_become_one_segment():
 
 
 def test_refinement_moves_a_change_point_to_where_both_sides_score_best():
-    from skillbank.segment import refine_by_score
+    from skillbank.segmentation.change_points import refine_by_score
 
     def best_scores(spans):  # a segment that crosses the true boundary (230) is recognised worse
         return [-1.0 if a < 230 < b else 0.0 for a, b in spans]

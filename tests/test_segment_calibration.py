@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from skillbank.learning.calibration import MIN_SIZE_FRACTION, SegmentCalibration, calibrate_segmentation, segmentation_calibration
-from skillbank.segment import SegmentConfig, SegmentError, duration_plausible, score_grid, segment, segment_by_scores
+from skillbank.segmentation.change_points import SegmentConfig, SegmentError, duration_plausible, score_grid, segment, segment_by_scores
 
 RATE = 100.0
 

@@ -36,7 +36,7 @@ import numpy as np
 import pandas as pd
 
 from skillbank.learning.library import series_of
-from skillbank.segment import SegmentConfig
+from skillbank.segmentation.change_points import SegmentConfig
 
 MIN_SIZE_FRACTION = 0.8
 MAX_SIZE_FACTOR = 2.0

@@ -24,7 +24,7 @@ from skillbank.learning.novelty import NoveltyDetector
 from skillbank.learning.preprocess import PreprocessConfig, preprocess
 from skillbank.learning.rocket.detach import DetachRocketClassifier
 from skillbank.learning.template_distance import TemplateDistance
-from skillbank.segment import (
+from skillbank.segmentation.change_points import (
     SegmentConfig, SegmentError, merge_same_skill, min_size_samples, refine_by_score, segment, segment_by_scores,
 )
 

@@ -22,7 +22,7 @@ from dataclasses import asdict
 import numpy as np
 import pandas as pd
 
-from skillbank.segment import SegmentConfig
+from skillbank.segmentation.change_points import SegmentConfig
 
 PROPOSAL_COLUMNS = {
     "recording_id": "the recording (partition key)",
