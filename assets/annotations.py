@@ -1,4 +1,4 @@
-"""People's decisions as assets, per recording (see skillbank.annotations for the format).
+"""People's decisions as assets, per recording (see skillbank.review.decisions for the format).
 
 annotation_decisions  the newest decision kept for a recording, one row per segment: what
                       the person decided. Materialised by the annotation sensor's runs only;
@@ -20,9 +20,9 @@ from assets.automation import where_decided
 from assets.partitions import as_batch, batch_output, per_recording
 from assets.resources import SkillbankHome
 from assets.segmentation import column_schema
-from skillbank.annotations import DECISION_COLUMNS, AnnotationFolders, confirmed_table, decision_table
 from skillbank.learning.library import CHANNELS
-from skillbank.programs import PROGRAM_COLUMNS, task_program
+from skillbank.review.decisions import DECISION_COLUMNS, AnnotationFolders, confirmed_table, decision_table
+from skillbank.review.programs import PROGRAM_COLUMNS, task_program
 
 group = dict(group_name="annotations", kinds={"parquet"}, **per_recording)
 

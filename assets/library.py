@@ -7,12 +7,12 @@ from pydantic import Field
 from assets.automation import retrain
 from assets.partitions import all_partitions
 from assets.resources import SkillbankHome
-from skillbank.annotations import AnnotationFolders, decided_segments
 from skillbank.io import write_lake_bytes
 from skillbank.lake import figure_path
 from skillbank.learning.augment import AugmentConfig, training_table
 from skillbank.learning.library import ALIGNMENTS, CHANNELS, LibraryConfig, build_library, refused_templates
 from skillbank.plots import augmentation_figure, finite_series, markdown_image
+from skillbank.review.decisions import AnnotationFolders, decided_segments
 
 _A = AugmentConfig()
 fan_in = dict(metadata={"allow_missing_partitions": True})

@@ -18,7 +18,7 @@ from skillbank.learning.recognition import (
     save_novelty,
 )
 from skillbank.plots import markdown_image, sfd_figure
-from skillbank.review import calibration_line
+from skillbank.review.queue import calibration_line
 
 _D = RecognitionConfig()
 

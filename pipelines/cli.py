@@ -251,7 +251,7 @@ def cmd_segment(args) -> int:
 
 
 def cmd_review(args) -> int:
-    from skillbank.review import Review, calibration_line, default_reviewer
+    from skillbank.review.queue import Review, calibration_line, default_reviewer
 
     if args.action == "serve":
         from pipelines.review_app import serve

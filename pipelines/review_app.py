@@ -2,7 +2,7 @@
 
 A small Starlette app over SKILLBANK_HOME, no build step: the pages are plain HTML with a
 little JavaScript drawing SVG (pipelines/review_page/). It reads the lake and writes
-decision files through ``skillbank.review.Review``, so a decision made here is checked and
+decision files through ``skillbank.review.queue.Review``, so a decision made here is checked and
 stored exactly as one made with ``skillbank review``; the annotation sensor takes it in.
 
 /                     the queue of recordings waiting for review
@@ -39,14 +39,14 @@ from starlette.requests import Request
 from starlette.responses import HTMLResponse, JSONResponse, Response
 from starlette.routing import Route
 
-from skillbank.annotations import Decision, DecisionError, UnknownRecording, current_proposal
 from skillbank.home import Home
 from skillbank.io import read_table
 from skillbank.lake import PREPROCESSED, SEGMENT_PREDICTIONS, SKILL_LIBRARY, recording_tables, table_path
 from skillbank.learning.library import CHANNELS
 from skillbank.learning.model_store import ModelError, current_version
 from skillbank.names import KEY_PATTERN
-from skillbank.review import Review, calibration_line, default_reviewer, model_calibration
+from skillbank.review.decisions import Decision, DecisionError, UnknownRecording, current_proposal
+from skillbank.review.queue import Review, calibration_line, default_reviewer, model_calibration
 
 PAGES = Path(__file__).with_name("review_page")
 MAX_POINTS = 600  # samples drawn per channel: enough for the eye, light for the browser

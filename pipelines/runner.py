@@ -27,10 +27,10 @@ import dagster as dg
 from assets.annotations import annotation_decisions
 from assets.partitions import recordings
 from pipelines.sensors import ANNOTATIONS, SETTLE_S
-from skillbank.annotations import AnnotationFolders, intake
 from skillbank.home import Home
 from skillbank.lake import ROCKET_VARIANTS, table_folder, table_path
 from skillbank.recordings.registry import Registry
+from skillbank.review.decisions import AnnotationFolders, intake
 
 
 def contiguous_ranges(ordered: list[str], wanted: set[str]) -> list[tuple[str, str]]:

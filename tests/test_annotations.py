@@ -9,13 +9,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from skillbank.annotations import (
+from skillbank.home import Home
+from skillbank.review.decisions import (
     SCHEMA_FILE, AnnotationFolders, Decision, DecisionError, SegmentDecision, confirmed_table, decision_schema,
     decision_table, intake, parse_decision,
 )
-from skillbank.home import Home
-from skillbank.programs import task_program
-from skillbank.review import Review
+from skillbank.review.programs import task_program
+from skillbank.review.queue import Review
 from skillbank.segmentation.change_points import SegmentConfig
 from skillbank.segmentation.proposals import proposal_tables
 
@@ -78,7 +78,7 @@ def test_malformed_files_are_refused_naming_the_file_and_the_problem(text, probl
 
 
 def test_decisions_that_cannot_be_right_are_refused(lake):
-    from skillbank.annotations import check_decision
+    from skillbank.review.decisions import check_decision
 
     proposal = pd.read_parquet(lake.lake / "segment_proposals" / f"{REC}.parquet").iloc[0].to_dict()
     (cut,) = proposal["change_points_s"]
@@ -111,7 +111,7 @@ def test_decisions_that_cannot_be_right_are_refused(lake):
 
 @pytest.mark.parametrize("name", ["Wipe Table", "<b>x</b>", "", "a" * 65])
 def test_a_skill_name_outside_the_one_rule_is_refused_quoting_it(lake, name):
-    from skillbank.annotations import check_decision
+    from skillbank.review.decisions import check_decision
 
     proposal = pd.read_parquet(lake.lake / "segment_proposals" / f"{REC}.parquet").iloc[0].to_dict()
     for choice in ("new", "relabel"):
@@ -122,7 +122,7 @@ def test_a_skill_name_outside_the_one_rule_is_refused_quoting_it(lake, name):
 
 
 def test_refusals_show_plain_numbers_and_no_paths(lake):
-    from skillbank.annotations import check_decision
+    from skillbank.review.decisions import check_decision
 
     proposal = pd.read_parquet(lake.lake / "segment_proposals" / f"{REC}.parquet").iloc[0].to_dict()
     with pytest.raises(DecisionError) as caught:

@@ -17,9 +17,9 @@ from conftest import another_take, run_request
 from damaged_corpus import CASES, LONG, write_corpus
 from pipelines.definitions import defs
 from pipelines.sensors import annotations_sensor, recordings_sensor
-from skillbank.annotations import AnnotationFolders
 from skillbank.names import KEY_PATTERN
 from skillbank.recordings.registry import Registry
+from skillbank.review.decisions import AnnotationFolders
 from test_annotations import decision, write_proposal
 
 

@@ -92,8 +92,8 @@ def test_the_library_refuses_names_that_are_no_skill_names_and_templates_longer_
 def test_a_decision_file_that_breaks_the_checks_is_refused_and_the_others_are_kept(home, monkeypatch):
     """Not only a DecisionError: whatever a file does to the intake (a name that is not UTF-8,
     a check that fails for it), it ends in rejected/ with its reason and the rest goes on."""
-    import skillbank.annotations as annotations
-    from skillbank.annotations import AnnotationFolders, intake
+    import skillbank.review.decisions as annotations
+    from skillbank.review.decisions import AnnotationFolders, intake
     from test_annotations import decision, write_proposal
 
     proposal = write_proposal(home.lake)

@@ -77,7 +77,7 @@ def test_an_operator_decides_with_the_mouse(home, server, browser, tmp_path):
     from assets.resources import SkillbankHome
     from pipelines.io_managers import LakeIOManager
     from pipelines.sensors import annotations_sensor
-    from skillbank.annotations import AnnotationFolders, parse_decision
+    from skillbank.review.decisions import AnnotationFolders, parse_decision
 
     wait = WebDriverWait(browser, 20)
     browser.get(server + "/")

@@ -12,8 +12,8 @@ import pytest
 from conftest import serving
 from pipelines.cli import build_parser
 from pipelines.review_app import LOOPBACK_NAMES, create_app
-from skillbank.annotations import DecisionError, parse_decision
 from skillbank.recordings.registry import Registry
+from skillbank.review.decisions import DecisionError, parse_decision
 from test_annotations import REC, decision
 from test_review_page import make_home
 
