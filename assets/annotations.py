@@ -21,8 +21,9 @@ from assets.partitions import as_batch, batch_output, per_recording
 from assets.resources import SkillbankHome
 from assets.segmentation import column_schema
 from skillbank.learning.library import CHANNELS
-from skillbank.review.decisions import DECISION_COLUMNS, AnnotationFolders, confirmed_table, decision_table
 from skillbank.review.programs import PROGRAM_COLUMNS, task_program
+from skillbank.review.store import AnnotationFolders
+from skillbank.review.tables import DECISION_COLUMNS, confirmed_table, decision_table
 
 group = dict(group_name="annotations", kinds={"parquet"}, **per_recording)
 

@@ -12,7 +12,8 @@ from skillbank.lake import figure_path
 from skillbank.learning.augment import AugmentConfig, training_table
 from skillbank.learning.library import ALIGNMENTS, CHANNELS, LibraryConfig, build_library, refused_templates
 from skillbank.plots import augmentation_figure, finite_series, markdown_image
-from skillbank.review.decisions import AnnotationFolders, decided_segments
+from skillbank.review.store import AnnotationFolders
+from skillbank.review.tables import decided_segments
 
 _A = AugmentConfig()
 fan_in = dict(metadata={"allow_missing_partitions": True})

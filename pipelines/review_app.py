@@ -45,8 +45,9 @@ from skillbank.lake import PREPROCESSED, SEGMENT_PREDICTIONS, SKILL_LIBRARY, rec
 from skillbank.learning.library import CHANNELS
 from skillbank.learning.model_store import ModelError, current_version
 from skillbank.names import KEY_PATTERN
-from skillbank.review.decisions import Decision, DecisionError, UnknownRecording, current_proposal
+from skillbank.review.decisions import Decision, DecisionError, UnknownRecording
 from skillbank.review.queue import Review, calibration_line, default_reviewer, model_calibration
+from skillbank.review.tables import current_proposal
 
 PAGES = Path(__file__).with_name("review_page")
 MAX_POINTS = 600  # samples drawn per channel: enough for the eye, light for the browser

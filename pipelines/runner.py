@@ -30,7 +30,7 @@ from pipelines.sensors import ANNOTATIONS, SETTLE_S
 from skillbank.home import Home
 from skillbank.lake import ROCKET_VARIANTS, table_folder, table_path
 from skillbank.recordings.registry import Registry
-from skillbank.review.decisions import AnnotationFolders, intake
+from skillbank.review.store import AnnotationFolders, intake
 
 
 def contiguous_ranges(ordered: list[str], wanted: set[str]) -> list[tuple[str, str]]:

@@ -9,7 +9,7 @@ Run keys carry the files' hashes, so a daemon restart or a second tick never run
 twice, and a re-written file runs again.
 
 ``annotations_sensor`` checks each decision file in SKILLBANK_HOME/annotations/inbox
-against the current proposal and library (skillbank.review.decisions.intake): a refused one is
+against the current proposal and library (skillbank.review.store.intake): a refused one is
 moved to rejected/ with its reason, a valid one is kept and its recording's annotation
 assets run, with a run key from the file's hash. Kept decisions not yet requested (a tick
 that stopped between keeping and requesting) are requested on the next tick.
@@ -110,7 +110,7 @@ def decision_run_requests(kept: list, requested: set[str]) -> list[dg.RunRequest
     description="Checks the decision files in SKILLBANK_HOME/annotations/inbox and turns each valid one into annotation assets.",
 )
 def annotations_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
-    from skillbank.review.decisions import AnnotationFolders, intake
+    from skillbank.review.store import AnnotationFolders, intake
 
     folders = AnnotationFolders(home.get().annotations)
     _, refused = intake(folders, home.get().lake)

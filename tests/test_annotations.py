@@ -11,11 +11,12 @@ import pytest
 
 from skillbank.home import Home
 from skillbank.review.decisions import (
-    SCHEMA_FILE, AnnotationFolders, Decision, DecisionError, SegmentDecision, confirmed_table, decision_schema,
-    decision_table, intake, parse_decision,
+    SCHEMA_FILE, Decision, DecisionError, SegmentDecision, decision_schema, parse_decision,
 )
 from skillbank.review.programs import task_program
 from skillbank.review.queue import Review
+from skillbank.review.store import AnnotationFolders, intake
+from skillbank.review.tables import confirmed_table, decision_table
 from skillbank.segmentation.change_points import SegmentConfig
 from skillbank.segmentation.proposals import proposal_tables
 
@@ -78,7 +79,7 @@ def test_malformed_files_are_refused_naming_the_file_and_the_problem(text, probl
 
 
 def test_decisions_that_cannot_be_right_are_refused(lake):
-    from skillbank.review.decisions import check_decision
+    from skillbank.review.tables import check_decision
 
     proposal = pd.read_parquet(lake.lake / "segment_proposals" / f"{REC}.parquet").iloc[0].to_dict()
     (cut,) = proposal["change_points_s"]
@@ -111,7 +112,7 @@ def test_decisions_that_cannot_be_right_are_refused(lake):
 
 @pytest.mark.parametrize("name", ["Wipe Table", "<b>x</b>", "", "a" * 65])
 def test_a_skill_name_outside_the_one_rule_is_refused_quoting_it(lake, name):
-    from skillbank.review.decisions import check_decision
+    from skillbank.review.tables import check_decision
 
     proposal = pd.read_parquet(lake.lake / "segment_proposals" / f"{REC}.parquet").iloc[0].to_dict()
     for choice in ("new", "relabel"):
@@ -122,7 +123,7 @@ def test_a_skill_name_outside_the_one_rule_is_refused_quoting_it(lake, name):
 
 
 def test_refusals_show_plain_numbers_and_no_paths(lake):
-    from skillbank.review.decisions import check_decision
+    from skillbank.review.tables import check_decision
 
     proposal = pd.read_parquet(lake.lake / "segment_proposals" / f"{REC}.parquet").iloc[0].to_dict()
     with pytest.raises(DecisionError) as caught:

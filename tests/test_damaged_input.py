@@ -19,7 +19,7 @@ from pipelines.definitions import defs
 from pipelines.sensors import annotations_sensor, recordings_sensor
 from skillbank.names import KEY_PATTERN
 from skillbank.recordings.registry import Registry
-from skillbank.review.decisions import AnnotationFolders
+from skillbank.review.store import AnnotationFolders
 from test_annotations import decision, write_proposal
 
 

@@ -242,8 +242,8 @@ def test_review_works_on_a_lake_in_object_storage(s3, tmp_path, monkeypatch):
     from pipelines.review_app import _library_table, _recognised_counts
     from skillbank.home import Home
     from skillbank.io import write_lake_bytes
-    from skillbank.review.decisions import intake
     from skillbank.review.queue import Review
+    from skillbank.review.store import intake
 
     monkeypatch.setenv("SKILLBANK_HOME", str(tmp_path / "home"))
     monkeypatch.setenv("SKILLBANK_LAKE", f"s3://{BUCKET}/lake")

@@ -30,8 +30,8 @@ def test_readme_gives_the_commands_on_its_first_screen():
 
 
 def test_every_column_of_the_proposal_decision_and_program_tables_is_documented():
-    from skillbank.review.decisions import DECISION_COLUMNS
     from skillbank.review.programs import PROGRAM_COLUMNS
+    from skillbank.review.tables import DECISION_COLUMNS
     from skillbank.segmentation.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS
 
     for columns in (PROPOSAL_COLUMNS, PREDICTION_COLUMNS, DECISION_COLUMNS, PROGRAM_COLUMNS):

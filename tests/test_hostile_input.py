@@ -92,8 +92,8 @@ def test_the_library_refuses_names_that_are_no_skill_names_and_templates_longer_
 def test_a_decision_file_that_breaks_the_checks_is_refused_and_the_others_are_kept(home, monkeypatch):
     """Not only a DecisionError: whatever a file does to the intake (a name that is not UTF-8,
     a check that fails for it), it ends in rejected/ with its reason and the rest goes on."""
-    import skillbank.review.decisions as annotations
-    from skillbank.review.decisions import AnnotationFolders, intake
+    import skillbank.review.store as store
+    from skillbank.review.store import AnnotationFolders, intake
     from test_annotations import decision, write_proposal
 
     proposal = write_proposal(home.lake)
@@ -102,14 +102,14 @@ def test_a_decision_file_that_breaks_the_checks_is_refused_and_the_others_are_ke
     odd = folders.inbox / os.fsdecode("M\xfcller.json".encode("latin-1"))
     odd.write_bytes(good.read_bytes().replace(b'"note": ""', b'"note": "odd"'))
     os.utime(odd, (1, 1))  # oldest, so taken first: it must not stop the one after it
-    real = annotations.check_decision
+    real = store.check_decision
 
     def breaks_on_the_odd_one(d, lake):
         if d.note == "odd":
             raise KeyError("proposal_id")
         return real(d, lake)
 
-    monkeypatch.setattr(annotations, "check_decision", breaks_on_the_odd_one)
+    monkeypatch.setattr(store, "check_decision", breaks_on_the_odd_one)  # where intake looks it up
     kept, refused = intake(folders, home.lake)
     assert len(kept) == 1 and list(refused) == ["M\\xfcller.json"]
     assert "could not be checked (KeyError: 'proposal_id')" in refused["M\\xfcller.json"]

@@ -77,7 +77,8 @@ def test_an_operator_decides_with_the_mouse(home, server, browser, tmp_path):
     from assets.resources import SkillbankHome
     from pipelines.io_managers import LakeIOManager
     from pipelines.sensors import annotations_sensor
-    from skillbank.review.decisions import AnnotationFolders, parse_decision
+    from skillbank.review.decisions import parse_decision
+    from skillbank.review.store import AnnotationFolders
 
     wait = WebDriverWait(browser, 20)
     browser.get(server + "/")

@@ -1,4 +1,4 @@
-"""A person's decision on a proposal, as a file: the format, its checks, and where it lives.
+"""A person's decision on a proposal: the format and its checks.
 
 The format (``skillbank.decision/1``, JSON; the JSON Schema is ``decision.schema.json``
 beside this file and ``decision_schema()``)::
@@ -20,30 +20,23 @@ skill of the same segment). "new" names a skill the library lacks, or one an ear
 created (the segment becomes one more template of it); an expert's skill is relabelled to,
 not re-declared.
 
-Files: a review tool writes ``annotations/inbox/<recording>.<time>.json`` atomically; the
-annotation sensor moves a valid one to ``annotations/decisions/<recording>/<sha>.json``
-(kept for ever: the history of every decision) and a refused one to
-``annotations/rejected/`` with ``<name>.reason.txt`` beside it.
+Where decision files live is ``skillbank.review.store``; the checks against the lake are
+``skillbank.review.tables``.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from datetime import datetime, timezone
+from datetime import datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal, Optional
+from typing import Literal, Optional
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from skillbank.errors import SkillbankError
-from skillbank.io import atomic_write_bytes, read_table
-from skillbank.lake import SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, SKILL_LIBRARY, table_path
-from skillbank.names import KEY_PATTERN, as_text, skill_name_problem
-
-if TYPE_CHECKING:
-    from upath import UPath
+from skillbank.names import KEY_PATTERN, skill_name_problem
 
 FORMAT = "skillbank.decision/1"
 REVIEWER = r"^[\w.@-][\w .@-]{0,63}$"  # a name, not blank
@@ -160,176 +153,3 @@ def predicted_over(proposal: dict, predicted_skills: list[str], a: float, b: flo
 
 def sha_of(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
-
-
-class AnnotationFolders:
-    """``annotations/`` of a home: inbox (waiting), decisions (kept), rejected (with reasons)."""
-
-    def __init__(self, root: Path):
-        self.root = Path(root)
-        self.inbox, self.decisions, self.rejected = self.root / "inbox", self.root / "decisions", self.root / "rejected"
-
-    def submit(self, decision: Decision) -> Path:
-        """Write a decision into the inbox atomically (the sensor picks it up)."""
-        stamp = decision.decided_at.astimezone(timezone.utc).strftime("%Y%m%dT%H%M%S%fZ")
-        data = decision.model_dump_json(indent=1).encode()
-        return atomic_write_bytes(self.inbox / f"{decision.recording_id}.{stamp}.json", data)
-
-    def waiting(self) -> list[Path]:
-        """Inbox files, oldest first (temporary files of writes in progress left out)."""
-        dated = []
-        for p in self.inbox.glob("*.json"):
-            try:
-                if p.is_file() and not p.name.startswith("."):
-                    dated.append((p.stat().st_mtime, p.name, p))
-            except OSError:  # taken away while listed
-                continue
-        return [p for _, _, p in sorted(dated)]
-
-    def keep(self, path: Path, decision: Decision, sha: str, resolved: list[dict], predicted: list[str]) -> Path:
-        """Move a valid inbox file to decisions/<recording>/<sha>.decision.json, its resolved
-        segments (and what the proposal predicted) written beside it first."""
-        target = self.decisions / decision.recording_id / f"{sha[:16]}.decision.json"
-        record = {"sha256": sha, "segments": resolved, "predicted": predicted}
-        atomic_write_bytes(target.with_name(f"{sha[:16]}.resolved.json"), json.dumps(record, indent=1).encode())
-        path.replace(target)
-        return target
-
-    def reject(self, path: Path, reason: str) -> Path:
-        """Move a refused inbox file aside with a readable reason beside it; never delete it."""
-        self.rejected.mkdir(parents=True, exist_ok=True)
-        target = self.rejected / path.name
-        n = 1
-        while target.exists():
-            target, n = self.rejected / f"{path.stem}.{n}{path.suffix}", n + 1
-        path.replace(target)
-        note = f"{as_text(path.name)} was refused at {datetime.now(timezone.utc).isoformat()}:\n{reason}\n"
-        atomic_write_bytes(target.with_name(target.name + ".reason.txt"), note.encode())
-        return target
-
-    def kept(self) -> list[Path]:
-        """Every kept decision file of every recording."""
-        return sorted(self.decisions.glob("*/*.decision.json"))
-
-    def decisions_of(self, recording_id: str) -> list[tuple[Path, Decision]]:
-        """Every kept decision of a recording, oldest first (by decided_at, then name)."""
-        found = [(p, parse_decision(p.read_bytes(), str(p))) for p in (self.decisions / recording_id).glob("*.decision.json")]
-        return sorted(found, key=lambda pd: (pd[1].decided_at, pd[0].name))
-
-    def latest(self, recording_id: str) -> tuple[Decision, dict] | None:
-        """The newest kept decision of a recording and its resolved record, or None."""
-        found = self.decisions_of(recording_id)
-        if not found:
-            return None
-        path, decision = found[-1]
-        return decision, json.loads(path.with_name(path.name.replace(".decision.json", ".resolved.json")).read_text())
-
-
-def current_proposal(lake: UPath, recording_id: str) -> tuple[dict, list[str]]:
-    """The proposal row of a recording and its predicted skill per segment, from the lake."""
-    from upath import UPath
-
-    path = table_path(UPath(lake), SEGMENT_PROPOSALS, recording_id)
-    if not path.exists():
-        # no path in the message: it is shown on the review page
-        raise UnknownRecording(f"{recording_id}: unknown recording (no proposal for recording {recording_id})")
-    proposal = read_table(path).iloc[0].to_dict()
-    predictions = read_table(table_path(UPath(lake), SEGMENT_PREDICTIONS, recording_id)).sort_values("segment")
-    return proposal, [str(s) for s in predictions["skill"]]
-
-
-def library_skills(lake: UPath) -> dict[str, str]:
-    """Skill -> "review" if every template of it comes from a person's decision, else "library"."""
-    from upath import UPath
-
-    path = table_path(UPath(lake), SKILL_LIBRARY)
-    if not path.exists():
-        return {}
-    table = read_table(path, columns=["skill", "source"])
-    reviewed = table["source"].str.startswith("review:").groupby(table["skill"]).all()
-    return {str(skill): "review" if by_review else "library" for skill, by_review in reviewed.items()}
-
-
-def check_decision(decision: Decision, lake: UPath) -> tuple[list[dict], list[str]]:
-    """``resolve`` against what the lake holds now: (the resolved segments, the skills the
-    proposal predicted per segment)."""
-    proposal, predicted = current_proposal(lake, decision.recording_id)
-    return resolve(decision, proposal, predicted, library_skills(lake)), predicted
-
-
-DECISION_COLUMNS = {
-    "recording_id": "the recording",
-    "decision_sha256": "hash of the decision file (kept under annotations/decisions/<recording>/)",
-    "proposal_id": "the proposal the decision answers",
-    "reviewer": "who decided",
-    "decided_at": "when (UTC)",
-    "segment": "0, 1, ... in time order",
-    "start_s": "segment start, s on the recording's clock",
-    "end_s": "segment end, s",
-    "skill": "the decided skill",
-    "decision": "accept (the proposal's skill), relabel (another library skill) or new (a skill the library lacked)",
-    "template": "the segment is a template of its skill in the library (declared new)",
-    "predicted": "what the proposal predicted there when the decision was made (by time overlap)",
-}
-
-
-def decision_table(decision: Decision, resolved: dict) -> "pd.DataFrame":
-    """One row per decided segment of a kept decision and its resolved record."""
-    import pandas as pd
-
-    rows = [{"recording_id": decision.recording_id, "decision_sha256": resolved["sha256"], "proposal_id": decision.proposal_id,
-             "reviewer": decision.reviewer, "decided_at": decision.decided_at.astimezone(timezone.utc).isoformat(),
-             **{k: s[k] for k in ("segment", "start_s", "end_s", "skill", "decision", "template")},
-             "predicted": s.get("predicted", "")} for s in resolved["segments"]]
-    return pd.DataFrame(rows, columns=list(DECISION_COLUMNS))
-
-
-def decided_segments(folders: AnnotationFolders) -> list["pd.DataFrame"]:
-    """The newest kept decision of every recording, as ``decision_table``s."""
-    tables = []
-    for folder in sorted(p for p in folders.decisions.glob("*") if p.is_dir()):
-        latest = folders.latest(folder.name)
-        if latest is not None:
-            tables.append(decision_table(*latest))
-    return tables
-
-
-def confirmed_table(decisions: "pd.DataFrame", proposal: dict, predictions: "pd.DataFrame") -> "pd.DataFrame":
-    """The decided segments with what the current proposal predicts over each (most overlap),
-    whether the decision answers the current proposal, and whether to review it again: the
-    proposal changed since (a re-trained model) and now disagrees with what was decided."""
-    out = decisions.copy()
-    out["predicted_now"] = [_most_overlap(predictions, a, b) for a, b in zip(out["start_s"], out["end_s"])]
-    out["proposal_current"] = out["proposal_id"] == proposal.get("proposal_id")
-    out["review_again"] = bool(len(out)) and not out["proposal_current"].all() and bool((out["predicted_now"] != out["skill"]).any())
-    return out
-
-
-def _most_overlap(predictions: "pd.DataFrame", a: float, b: float) -> str:
-    if len(predictions) == 0:
-        return ""
-    overlap = (predictions["end_s"].clip(upper=b) - predictions["start_s"].clip(lower=a)).clip(lower=0)
-    return str(predictions["skill"].iloc[int(overlap.to_numpy().argmax())])
-
-
-def intake(folders: AnnotationFolders, lake: UPath) -> tuple[list[Path], dict[str, str]]:
-    """Check every inbox file, oldest first, against the lake: a valid one is kept (with its
-    resolved segments), a refused one moved to rejected/ with its reason. Returns the kept
-    paths and {file name: reason} of the refused."""
-    kept, refused = [], {}
-    for path in folders.waiting():
-        name = as_text(path.name)
-        try:
-            data = path.read_bytes()
-            decision = parse_decision(data, name)
-            resolved, predicted = check_decision(decision, lake)
-            kept.append(folders.keep(path, decision, sha_of(data), resolved, predicted))
-        except FileNotFoundError:  # taken by another intake (the sensor and `skillbank run` at once)
-            continue
-        except Exception as exc:  # one file fails only itself: a DecisionError, or whatever else it does to the checks
-            refused[name] = str(exc) if isinstance(exc, DecisionError) else f"{name}: could not be checked ({type(exc).__name__}: {exc})"
-            try:
-                folders.reject(path, refused[name])
-            except OSError as moved:  # cannot be moved: left in the inbox, said, and the others go on
-                refused[name] += f"; could not be moved to {folders.rejected} ({moved})"
-    return kept, refused

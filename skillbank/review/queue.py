@@ -25,10 +25,9 @@ from skillbank.lake import (
     RAW_RECORDINGS, SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, figure_path, recording_tables, table_path,
 )
 from skillbank.learning.model_store import ModelError, read_manifest
-from skillbank.review.decisions import (
-    AnnotationFolders, Decision, DecisionError, SegmentDecision, check_decision, confirmed_table, current_proposal,
-    decision_table, library_skills, parse_decision, predicted_over,
-)
+from skillbank.review.decisions import Decision, DecisionError, SegmentDecision, parse_decision, predicted_over
+from skillbank.review.store import AnnotationFolders
+from skillbank.review.tables import check_decision, confirmed_table, current_proposal, decision_table, library_skills
 
 DETECTOR = "novelty_detector"  # skillbank.learning.recognition.DETECTOR (not imported here: it loads the classifier's code)
 

@@ -1,0 +1,103 @@
+"""Decisions and the lake: the current proposal and library a decision is checked against,
+and decisions as tables (the rows of the annotation assets)."""
+
+from __future__ import annotations
+
+from datetime import timezone
+from typing import TYPE_CHECKING
+
+from skillbank.io import read_table
+from skillbank.lake import SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, SKILL_LIBRARY, table_path
+from skillbank.review.decisions import Decision, UnknownRecording, resolve
+
+if TYPE_CHECKING:
+    from upath import UPath
+
+    from skillbank.review.store import AnnotationFolders
+
+
+def current_proposal(lake: UPath, recording_id: str) -> tuple[dict, list[str]]:
+    """The proposal row of a recording and its predicted skill per segment, from the lake."""
+    from upath import UPath
+
+    path = table_path(UPath(lake), SEGMENT_PROPOSALS, recording_id)
+    if not path.exists():
+        # no path in the message: it is shown on the review page
+        raise UnknownRecording(f"{recording_id}: unknown recording (no proposal for recording {recording_id})")
+    proposal = read_table(path).iloc[0].to_dict()
+    predictions = read_table(table_path(UPath(lake), SEGMENT_PREDICTIONS, recording_id)).sort_values("segment")
+    return proposal, [str(s) for s in predictions["skill"]]
+
+
+def library_skills(lake: UPath) -> dict[str, str]:
+    """Skill -> "review" if every template of it comes from a person's decision, else "library"."""
+    from upath import UPath
+
+    path = table_path(UPath(lake), SKILL_LIBRARY)
+    if not path.exists():
+        return {}
+    table = read_table(path, columns=["skill", "source"])
+    reviewed = table["source"].str.startswith("review:").groupby(table["skill"]).all()
+    return {str(skill): "review" if by_review else "library" for skill, by_review in reviewed.items()}
+
+
+def check_decision(decision: Decision, lake: UPath) -> tuple[list[dict], list[str]]:
+    """``resolve`` against what the lake holds now: (the resolved segments, the skills the
+    proposal predicted per segment)."""
+    proposal, predicted = current_proposal(lake, decision.recording_id)
+    return resolve(decision, proposal, predicted, library_skills(lake)), predicted
+
+
+DECISION_COLUMNS = {
+    "recording_id": "the recording",
+    "decision_sha256": "hash of the decision file (kept under annotations/decisions/<recording>/)",
+    "proposal_id": "the proposal the decision answers",
+    "reviewer": "who decided",
+    "decided_at": "when (UTC)",
+    "segment": "0, 1, ... in time order",
+    "start_s": "segment start, s on the recording's clock",
+    "end_s": "segment end, s",
+    "skill": "the decided skill",
+    "decision": "accept (the proposal's skill), relabel (another library skill) or new (a skill the library lacked)",
+    "template": "the segment is a template of its skill in the library (declared new)",
+    "predicted": "what the proposal predicted there when the decision was made (by time overlap)",
+}
+
+
+def decision_table(decision: Decision, resolved: dict) -> "pd.DataFrame":
+    """One row per decided segment of a kept decision and its resolved record."""
+    import pandas as pd
+
+    rows = [{"recording_id": decision.recording_id, "decision_sha256": resolved["sha256"], "proposal_id": decision.proposal_id,
+             "reviewer": decision.reviewer, "decided_at": decision.decided_at.astimezone(timezone.utc).isoformat(),
+             **{k: s[k] for k in ("segment", "start_s", "end_s", "skill", "decision", "template")},
+             "predicted": s.get("predicted", "")} for s in resolved["segments"]]
+    return pd.DataFrame(rows, columns=list(DECISION_COLUMNS))
+
+
+def decided_segments(folders: AnnotationFolders) -> list["pd.DataFrame"]:
+    """The newest kept decision of every recording, as ``decision_table``s."""
+    tables = []
+    for folder in sorted(p for p in folders.decisions.glob("*") if p.is_dir()):
+        latest = folders.latest(folder.name)
+        if latest is not None:
+            tables.append(decision_table(*latest))
+    return tables
+
+
+def confirmed_table(decisions: "pd.DataFrame", proposal: dict, predictions: "pd.DataFrame") -> "pd.DataFrame":
+    """The decided segments with what the current proposal predicts over each (most overlap),
+    whether the decision answers the current proposal, and whether to review it again: the
+    proposal changed since (a re-trained model) and now disagrees with what was decided."""
+    out = decisions.copy()
+    out["predicted_now"] = [_most_overlap(predictions, a, b) for a, b in zip(out["start_s"], out["end_s"])]
+    out["proposal_current"] = out["proposal_id"] == proposal.get("proposal_id")
+    out["review_again"] = bool(len(out)) and not out["proposal_current"].all() and bool((out["predicted_now"] != out["skill"]).any())
+    return out
+
+
+def _most_overlap(predictions: "pd.DataFrame", a: float, b: float) -> str:
+    if len(predictions) == 0:
+        return ""
+    overlap = (predictions["end_s"].clip(upper=b) - predictions["start_s"].clip(lower=a)).clip(lower=0)
+    return str(predictions["skill"].iloc[int(overlap.to_numpy().argmax())])
