@@ -1,5 +1,5 @@
 """Reports for analysts: Parquet under lake/reports/, figures beside them. Each refits its
-own models on the thesis' protocol (see skillbank.evaluate), never the production model
+own models on the thesis' protocol (see skillbank.evaluation.recognition), never the production model
 (the segmentation reports also score it). They rebuild nightly when something changed,
 with `skillbank run`, or from the UI."""
 
@@ -9,8 +9,8 @@ import pandas as pd
 from assets.automation import nightly
 from assets.partitions import all_partitions
 from assets.resources import SkillbankHome
-from skillbank.evaluate import classification, downsampling_sweep, novelty_leave_one_out, rocket_variants
-from skillbank.headline import HEADLINE_COLUMNS, headline_figures
+from skillbank.evaluation.headline import HEADLINE_COLUMNS, headline_figures
+from skillbank.evaluation.recognition import classification, downsampling_sweep, novelty_leave_one_out, rocket_variants
 from skillbank.io import write_lake_bytes
 from skillbank.plots import confusion_figure, markdown_image
 
@@ -98,7 +98,7 @@ def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome,
     """The thesis' segmentation tables on the task demonstrations, and every method scored
     against the true boundaries; skillbank's default, the online baseline and the segment
     classification use the current models (trained on the library, as in production)."""
-    from skillbank.evaluate_segmentation import (
+    from skillbank.evaluation.segmentation import (
         KernelSegmentations, segment_classification, segmentation_accuracy, segmentation_consistency,
         segmentation_downsampling, segmentations, true_boundaries,
     )
@@ -154,7 +154,7 @@ def foreign_library_report(context: dg.AssetExecutionContext) -> pd.DataFrame:
     flagging them new."""
     import os
 
-    from skillbank.foreign import foreign_library
+    from skillbank.evaluation.foreign import foreign_library
 
     per_class = int(os.environ.get(FOREIGN_PER_CLASS_ENV) or 0) or None
     classes = int(os.environ.get(FOREIGN_CLASSES_ENV) or 0) or None

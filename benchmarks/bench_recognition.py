@@ -117,7 +117,7 @@ def transforms_beside_sktime(X: np.ndarray, repeats: int, n_jobs: int) -> None:
     """ROCKET and MULTIROCKET features of X from sktime's transform and from our kernels,
     as many runs of each, alternating (so a busy machine slows both alike); medians, the
     ratio, and the features required equal in every run."""
-    from skillbank.evaluate import MULTIROCKET_KERNELS
+    from skillbank.evaluation.recognition import MULTIROCKET_KERNELS
     from skillbank.learning.rocket import multirocket, rocket
     from skillbank.learning.rocket.transforms import make_transform
 

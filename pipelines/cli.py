@@ -310,7 +310,7 @@ def cmd_figures(args) -> int:
     """The headline figures of the last run's reports, dev and held-out with their 95 %
     intervals, and every segmentation method side by side: the Markdown tables the README
     quotes."""
-    from skillbank.headline import foreign_markdown, headline_markdown, segmentation_methods_markdown
+    from skillbank.evaluation.headline import foreign_markdown, headline_markdown, segmentation_methods_markdown
     from skillbank.io import read_table
     from skillbank.lake import FOREIGN_LIBRARY, HEADLINE, SEGMENT_CLASSIFICATION, SEGMENTATION_ACCURACY, table_path
 

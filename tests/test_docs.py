@@ -56,7 +56,7 @@ def test_the_readme_quotes_measured_figures_as_skillbank_figures_prints_them():
     reports), never typed: each block has the renderer's own header."""
     import pandas as pd
 
-    from skillbank.headline import foreign_markdown, headline_markdown, segmentation_methods_markdown
+    from skillbank.evaluation.headline import foreign_markdown, headline_markdown, segmentation_methods_markdown
 
     readme = README
     empty = pd.DataFrame()

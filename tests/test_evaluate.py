@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 
-from skillbank.evaluate import CATEGORIES, bootstrap_interval, classification, protocol
+from skillbank.evaluation.recognition import CATEGORIES, bootstrap_interval, classification, protocol
 from skillbank.learning.augment import AugmentConfig
 from skillbank.learning.recognition import RecognitionConfig
 from skillbank.sim.skills import SKILLS
@@ -62,7 +62,7 @@ def test_bootstrap_interval_holds_the_figure_and_narrows_with_more_data():
 
 
 def test_headline_markdown_puts_dev_and_heldout_side_by_side():
-    from skillbank.headline import headline_figures, headline_markdown
+    from skillbank.evaluation.headline import headline_figures, headline_markdown
 
     classification = pd.DataFrame({"protocol": "every template", "split": ["dev", "dev", "heldout", "heldout"],
                                    "group": "non-expert", "correct": [True, False, True, True]})
@@ -75,7 +75,7 @@ def test_headline_markdown_puts_dev_and_heldout_side_by_side():
 
 
 def test_boundaries_next_to_short_skills_are_counted_and_matched_within_the_tolerance():
-    from skillbank.headline import short_skill_boundaries
+    from skillbank.evaluation.headline import short_skill_boundaries
 
     truth = pd.DataFrame({"parameter": "true boundaries", "recording_id": "t1", "segment": [0, 1, 2],
                           "start_s": [0.0, 2.5, 10.0], "end_s": [2.5, 10.0, 18.0]})  # a 2.5 s skill, then two long ones

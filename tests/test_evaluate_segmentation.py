@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from skillbank.evaluate_segmentation import (
+from skillbank.evaluation.segmentation import (
     DEFAULT, KernelSegmentations, segment_classification, segmentation_accuracy, segmentation_consistency,
     segmentation_downsampling, segmentations, true_boundaries,
 )

@@ -108,7 +108,7 @@ def test_the_default_library_is_of_positions():
 
 
 def test_the_foreign_library_report_on_a_few_basic_motions_and_lasa_shapes():
-    from skillbank.foreign import COLUMNS, NOVELTY_GROUPS, foreign_library, left_out_groups
+    from skillbank.evaluation.foreign import COLUMNS, NOVELTY_GROUPS, foreign_library, left_out_groups
 
     table, calibrated = foreign_library(per_class=3, classes=4, **SMALL)
     assert list(table.columns) == COLUMNS
@@ -135,7 +135,7 @@ def test_the_foreign_library_report_on_a_few_basic_motions_and_lasa_shapes():
 
 
 def test_lasa_shapes_are_left_out_in_seeded_groups():
-    from skillbank.foreign import left_out_groups
+    from skillbank.evaluation.foreign import left_out_groups
 
     skills = [f"s{i:02d}" for i in range(26)]
     groups = left_out_groups(skills, 5)

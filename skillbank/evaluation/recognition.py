@@ -80,7 +80,9 @@ def fit_evaluation_models(templates, preprocessed, library_config, augment, reco
     return library, clf, fit_novelty(clf, training, recognition, library, clf.training_kept_)
 
 
-def _series(tables, ids, length, alignment, channels=CHANNELS):
+def library_panel(tables, ids, length, alignment, channels=CHANNELS):
+    """The recordings ``ids`` of ``tables`` (recording id -> preprocessed table) as one panel
+    (n, channels, length) of library series, as the classifier takes them."""
     return np.stack([to_library_series(tables[i], length, alignment, channels).T for i in ids])
 
 
@@ -95,7 +97,7 @@ def _test_rows(clf, novelty, library, alignment, preprocessed, tests, protocol: 
         ids = [i for i in test["recording_id"] if i in preprocessed and len(preprocessed[i]) and i not in templates]
         if not ids:
             continue
-        series = _series(preprocessed, ids, length, alignment)
+        series = library_panel(preprocessed, ids, length, alignment)
         kept = clf.kept_features(series)
         predicted = clf.classes_[clf.decision_from_kept(kept).argmax(axis=1)]
         scores = novelty.score_demonstrations(series, kept)
@@ -144,7 +146,7 @@ def rocket_variants(catalogue, preprocessed, kinds=KINDS, recognition=Recognitio
     library = build_library([{**r, "source": "evaluation"} for r in templates.to_dict("records")], preprocessed, library_config)
     training = training_table(library, augment)
     length = int(library["length"].iloc[0])
-    series = {name: _series(preprocessed, list(test["recording_id"]), length, library_config.alignment) for name, test in tests}
+    series = {name: library_panel(preprocessed, list(test["recording_id"]), length, library_config.alignment) for name, test in tests}
     rows = []
     for kind in kinds:
         kernels = MULTIROCKET_KERNELS if kind == "multirocket" else recognition.num_kernels
@@ -208,7 +210,7 @@ def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig
                 continue  # nothing to leave out, or too little left to classify
             library, clf, novelty = fit_evaluation_models(kept_templates, preprocessed, LibraryConfig(alignment=alignment), augment,
                                                            replace(recognition, novelty_method=method))
-            series = _series(preprocessed, list(test["recording_id"]), int(library["length"].iloc[0]), alignment)
+            series = library_panel(preprocessed, list(test["recording_id"]), int(library["length"].iloc[0]), alignment)
             kept = clf.kept_features(series)
             for detector in getattr(novelty, "candidates_", {novelty.method: novelty}).values():
                 rows += _novelty_rows(detector, detector is novelty, detector.score_demonstrations(series, kept), test, skills,

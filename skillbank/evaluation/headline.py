@@ -2,7 +2,7 @@
 table the README's figures are read from (``reports/headline.parquet``).
 
 Each figure is a mean over test items (demonstrations, recordings or segments), so its
-interval resamples those items (``skillbank.evaluate.bootstrap_interval``). ``tuned_on``
+interval resamples those items (``skillbank.evaluation.recognition.bootstrap_interval``). ``tuned_on``
 says what the figure's parameters were chosen on: always the dev split (the default plan),
 never the held-out one.
 """
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from skillbank.evaluate import bootstrap_interval
+from skillbank.evaluation.recognition import bootstrap_interval
 
 HEADLINE_COLUMNS = {
     "report": "the report the figure comes from (reports/<report>.parquet)",
@@ -132,7 +132,7 @@ def segmentation_methods_markdown(accuracy: pd.DataFrame, segments: pd.DataFrame
 
 
 def foreign_markdown(table: pd.DataFrame) -> str:
-    """The foreign_library report (skillbank.foreign) as Markdown: per data set, accuracy on
+    """The foreign_library report (skillbank.evaluation.foreign) as Markdown: per data set, accuracy on
     the library's skills and, per group of skills left out, the F1 of flagging them new with
     the detector the library chose, beside the F1 each candidate would have given."""
     lines = ["| data set | test | left out | known skills recognised | novelty F1 | detector chosen | F1 dtw / lof |",

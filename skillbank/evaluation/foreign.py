@@ -54,7 +54,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from skillbank.evaluate import _series, bootstrap_interval, fit_evaluation_models, flag_scores
+from skillbank.evaluation.recognition import bootstrap_interval, fit_evaluation_models, flag_scores, library_panel
 from skillbank.home import Home
 from skillbank.io import sha256_of
 from skillbank.learning.augment import AugmentConfig
@@ -222,7 +222,7 @@ def _scored(templates, tables, tests, library_config, augment, recognition):
     (scores, threshold)} of the chosen detector and of each candidate, the library, the
     classifier, the chosen detector) of the ``tests`` recordings."""
     library, clf, novelty = fit_evaluation_models(templates, tables, library_config, augment, recognition)
-    series = _series(tables, list(tests["recording_id"]), int(library["length"].iloc[0]), library_config.alignment,
+    series = library_panel(tables, list(tests["recording_id"]), int(library["length"].iloc[0]), library_config.alignment,
                      library_config.channels)
     kept = clf.kept_features(series)
     predicted = clf.classes_[clf.decision_from_kept(kept).argmax(axis=1)].astype(str)
