@@ -163,8 +163,8 @@ def process(home: Home, instance, requests: list, limit: int) -> dict:
     """Execute the sensor's run requests in order, as the daemon would launch them, until
     ``limit`` recordings are processed: per run its recordings, seconds, seconds per asset
     and the peak RSS of this process (sampled)."""
+    from pipelines.app.runner import QUIET
     from pipelines.definitions import defs
-    from pipelines.runner import QUIET
 
     job = defs.resolve_implicit_global_asset_job_def()
     runs, done = [], 0

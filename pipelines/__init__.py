@@ -1,2 +1,3 @@
-"""The application: the Dagster code location (definitions, IO managers, sensors,
-automation) and the ``skillbank`` command. Wiring only; the maths lives in ``skillbank``."""
+"""The Dagster code location (definitions, environment, IO managers, sensors) and, in
+``app/``, the application on top of it: the ``skillbank`` command, its in-process runner and
+the review web app. Wiring only; the maths lives in ``skillbank``."""

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipelines import cli, runner
+from pipelines.app import cli, runner
 
 SKILLBANK = str(Path(sys.executable).parent / "skillbank")
 
@@ -327,6 +327,6 @@ def test_a_file_that_never_settles_is_left_for_the_next_run(home, monkeypatch, c
 
 
 def test_figures_without_a_run_is_one_line(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "pipelines.cli", "figures"], capture_output=True, text=True,
+    result = subprocess.run([sys.executable, "-m", "pipelines.app.cli", "figures"], capture_output=True, text=True,
                             env={**os.environ, "SKILLBANK_HOME": str(tmp_path)})
     assert result.returncode == 2 and "no headline report yet" in result.stderr and len(result.stderr.splitlines()) == 1

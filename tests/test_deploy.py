@@ -46,8 +46,8 @@ def two_recordings(small_session, home) -> list[str]:
 def materialise(home, instance) -> list[dg.ExecuteInProcessResult]:
     """What `skillbank run` starts with: register the recordings, their per-recording assets
     in one run, then the catalogue of all of them."""
+    from pipelines.app.runner import QUIET, register
     from pipelines.definitions import defs
-    from pipelines.runner import QUIET, register
 
     register(instance, home)
     keys = instance.get_dynamic_partitions("recordings")
@@ -239,7 +239,7 @@ def test_review_works_on_a_lake_in_object_storage(s3, tmp_path, monkeypatch):
     later is seen at once (no cached listing)."""
     from test_annotations import REC, write_proposal
 
-    from pipelines.review_app import _library_table, _recognised_counts
+    from pipelines.app.review_app import _library_table, _recognised_counts
     from skillbank.home import Home
     from skillbank.io import write_lake_bytes
     from skillbank.review.queue import Review

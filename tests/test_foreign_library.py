@@ -67,7 +67,7 @@ def test_an_import_of_sensor_channels_is_recorded_as_such_and_kept_whole(tmp_pat
 
 
 def test_the_import_command_takes_sensor_channels(tmp_path, monkeypatch, capsys):
-    from pipelines.cli import main
+    from pipelines.app.cli import main
 
     monkeypatch.setenv("SKILLBANK_HOME", str(tmp_path / "home"))
     path = tmp_path / "watch.csv"

@@ -49,7 +49,7 @@ def untouched():
 
 
 def _cli(argv, capsys):
-    from pipelines.cli import main
+    from pipelines.app.cli import main
 
     code = main(argv)
     out = capsys.readouterr()

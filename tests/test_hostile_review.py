@@ -47,7 +47,7 @@ def hostile_home(root):
 
 @pytest.fixture
 def hostile(tmp_path):
-    from pipelines.review_app import create_app
+    from pipelines.app.review_app import create_app
 
     home = hostile_home(tmp_path / "home")
     with serving(create_app(home)) as url:
@@ -104,7 +104,7 @@ def test_a_template_image_whose_id_has_a_hash_is_served(hostile):
 
 
 def test_skillbank_import_refuses_a_hostile_skill_label(home, tmp_path, capsys):
-    from pipelines.cli import main
+    from pipelines.app.cli import main
 
     t = np.arange(200) / 50.0
     table = pd.concat([pd.DataFrame({"demo_id": f"d{i}", "skill": label, "t": t, "x": 0.1 * np.cos(t), "y": 0.1 * np.sin(t)})

@@ -26,8 +26,8 @@ def trained(small_session, tmp_path_factory):
     preprocessed asset configured at 50 Hz: the home, the session's specs and results, each
     model asset's metadata, and ``run`` (assets, ops config, tags) -> success on the same
     instance."""
+    from pipelines.app.runner import QUIET, register
     from pipelines.definitions import defs
-    from pipelines.runner import QUIET, register
     from skillbank.home import Home
 
     _, specs, results = small_session
@@ -168,7 +168,7 @@ def _calibrated_model(home, version="model-1"):
 
 
 def test_review_show_says_what_the_model_was_calibrated_to(tmp_path, monkeypatch, capsys):
-    from pipelines import cli
+    from pipelines.app import cli
 
     home = make_home(tmp_path / "home")
     monkeypatch.setenv("SKILLBANK_HOME", str(home.root))
@@ -192,7 +192,7 @@ def test_review_show_says_what_the_model_was_calibrated_to(tmp_path, monkeypatch
 def test_the_review_page_shows_it_as_text(tmp_path):
     import urllib.request
 
-    from pipelines.review_app import create_app
+    from pipelines.app.review_app import create_app
     from skillbank.segmentation.change_points import SegmentConfig
     from skillbank.segmentation.proposals import proposal_tables
 

@@ -18,7 +18,7 @@ from skillbank.recordings.catalog import CATALOGUE_COLUMNS
 
 
 def test_run_registers_and_catalogues_every_recording(small_session, home):
-    from pipelines.runner import run_all
+    from pipelines.app.runner import run_all
 
     src, specs, results = small_session
     shutil.copytree(src.raw, home.raw)
@@ -107,7 +107,7 @@ demonstrators: {expert: {profile: expert}}
 recordings:
   - {demonstrators: [expert], skills: [line_px, circle_cw], repeats: 1, role: library}
 """)
-    sim = subprocess.run([sys.executable, "-m", "pipelines.cli", "simulate", "--plan", str(plan), "--json"], capture_output=True, text=True)
+    sim = subprocess.run([sys.executable, "-m", "pipelines.app.cli", "simulate", "--plan", str(plan), "--json"], capture_output=True, text=True)
     assert sim.returncode == 0, sim.stderr
     summary = json.loads(sim.stdout)
     assert summary["recordings"] == 2 and summary["simulated"] == 2
@@ -115,7 +115,7 @@ recordings:
 
     # a first `skillbank run` killed while the library-wide run writes: no table or model is
     # half-visible, and the next run completes and marks the killed runs failed
-    killed = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "run"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    killed = subprocess.Popen([sys.executable, "-m", "pipelines.app.cli", "run"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
     while not (home.lake / "training_set.parquet").exists() and killed.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -127,7 +127,7 @@ recordings:
     for manifest in home.models.glob("*/current.json") if home.models.exists() else []:
         load_model(home.models, manifest.parent.name)  # hash checked: whole, or not there
 
-    run = subprocess.run([sys.executable, "-m", "pipelines.cli", "run", "--json"], capture_output=True, text=True)
+    run = subprocess.run([sys.executable, "-m", "pipelines.app.cli", "run", "--json"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
     assert out["ok"] and out["recordings"] == 2
@@ -141,7 +141,7 @@ recordings:
     # the fitted models answer `skillbank classify`: a library skill is recognised, and a
     # skill the library does not hold (simulated into another home) is flagged as new
     known = home.raw / "cli" / "cli-expert-line_px-01.mcap"
-    answer = subprocess.run([sys.executable, "-m", "pipelines.cli", "classify", str(known), "--json"], capture_output=True, text=True)
+    answer = subprocess.run([sys.executable, "-m", "pipelines.app.cli", "classify", str(known), "--json"], capture_output=True, text=True)
     assert answer.returncode == 0, answer.stderr
     (line,) = json.loads(answer.stdout)
     assert line["skill"] == "line_px" and not line["novel"] and set(line["scores"]) == {"line_px", "circle_cw"}
@@ -156,10 +156,10 @@ recordings:
   - {demonstrators: [expert], tasks: [two], repeats: 1}
 """)
     elsewhere = {**os.environ, "SKILLBANK_HOME": str(tmp_path / "elsewhere")}
-    assert subprocess.run([sys.executable, "-m", "pipelines.cli", "simulate", "--plan", str(other)], env=elsewhere,
+    assert subprocess.run([sys.executable, "-m", "pipelines.app.cli", "simulate", "--plan", str(other)], env=elsewhere,
                           capture_output=True).returncode == 0
     new = tmp_path / "elsewhere" / "raw" / "other" / "other-expert-updown_z-01.mcap"
-    answer = subprocess.run([sys.executable, "-m", "pipelines.cli", "classify", str(new), "--json"], capture_output=True, text=True)
+    answer = subprocess.run([sys.executable, "-m", "pipelines.app.cli", "classify", str(new), "--json"], capture_output=True, text=True)
     assert answer.returncode == 0, answer.stderr
     (updown,) = json.loads(answer.stdout)
     assert updown["novel"] and updown["novelty_score"] > line["novelty_score"], updown
@@ -169,7 +169,7 @@ recordings:
 
     task = tmp_path / "elsewhere" / "raw" / "other" / "other-expert-two-01.mcap"
     boundary = read_ground_truth(task)["skills"][1]["start_s"]
-    answer = subprocess.run([sys.executable, "-m", "pipelines.cli", "segment", str(task), "--method", "binseg",
+    answer = subprocess.run([sys.executable, "-m", "pipelines.app.cli", "segment", str(task), "--method", "binseg",
                              "--n-changes", "1", "--json"], capture_output=True, text=True)
     assert answer.returncode == 0, answer.stderr
     (cut,) = json.loads(answer.stdout)

@@ -92,7 +92,7 @@ def test_bad_plan_gets_one_clear_error_naming_plan_and_field(tmp_path, case):
 def test_simulate_writes_nothing_for_a_bad_plan(home, tmp_path):
     text, _, _ = BAD_PLANS["out of reach"]
     path = write_plan(tmp_path, text, "bad.yaml")
-    proc = subprocess.run([sys.executable, "-m", "pipelines.cli", "simulate", "--plan", str(path)], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "pipelines.app.cli", "simulate", "--plan", str(path)], capture_output=True, text=True)
     assert proc.returncode == 2
     assert str(path) in proc.stderr and "recordings[0]" in proc.stderr and "reach" in proc.stderr
     assert "Traceback" not in proc.stderr

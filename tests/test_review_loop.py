@@ -35,7 +35,7 @@ TASK, SECOND = "loop-expert-circle_then_lift-01", "loop-expert-updown_z-01"
 
 def skillbank(*args, home):
     env = {**os.environ, "SKILLBANK_HOME": str(home.root)}
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", *args], capture_output=True, text=True, env=env)
+    done = subprocess.run([sys.executable, "-m", "pipelines.app.cli", *args], capture_output=True, text=True, env=env)
     assert done.returncode == 0, done.stderr
     return done.stdout
 

@@ -45,7 +45,7 @@ def home(tmp_path):
 
 @pytest.fixture
 def server(home):
-    from pipelines.review_app import create_app
+    from pipelines.app.review_app import create_app
 
     with serving(create_app(home)) as url:
         yield url

@@ -10,8 +10,8 @@ import pandas as pd
 import pytest
 
 from conftest import serving
-from pipelines.cli import build_parser
-from pipelines.review_app import LOOPBACK_NAMES, create_app
+from pipelines.app.cli import build_parser
+from pipelines.app.review_app import LOOPBACK_NAMES, create_app
 from skillbank.recordings.registry import Registry
 from skillbank.review.decisions import DecisionError, parse_decision
 from test_annotations import REC, decision
@@ -130,7 +130,7 @@ def test_every_answer_forbids_inline_script_and_sniffing(page):
 def test_the_pages_hold_no_inline_script_handlers_or_styles(page):
     from html.parser import HTMLParser
 
-    from pipelines.review_app import PAGES
+    from pipelines.app.review_app import PAGES
 
     class Inline(HTMLParser):
         found: list = []
@@ -172,7 +172,7 @@ def test_a_decision_that_is_no_json_object_is_refused_with_a_reason(page, body, 
 def test_an_oversized_decision_is_refused_without_reading_it(page):
     import http.client
 
-    from pipelines.review_app import MAX_BODY_BYTES
+    from pipelines.app.review_app import MAX_BODY_BYTES
 
     url, _, home = page
     host, port = url.split("://")[1].split(":")

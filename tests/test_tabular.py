@@ -60,11 +60,11 @@ def test_planar_parquet_and_whole_file_errors(home, tmp_path):
 def test_import_command_then_run(home, tmp_path):
     csv = tmp_path / "demos.csv"
     pd.concat([_demo("one", "circle_ccw", n=400, rate=100.0), _demo("two", "circle_ccw", n=3)]).to_csv(csv, index=False)
-    proc = subprocess.run([sys.executable, "-m", "pipelines.cli", "import", str(csv), "--role", "library"], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "pipelines.app.cli", "import", str(csv), "--role", "library"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert "demos.csv [two]: 3 samples, fewer than 10" in proc.stderr
     assert "1 demonstrations imported, 1 refused" in proc.stdout
-    run = subprocess.run([sys.executable, "-m", "pipelines.cli", "run", "--json"], capture_output=True, text=True)
+    run = subprocess.run([sys.executable, "-m", "pipelines.app.cli", "run", "--json"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     library = pd.read_parquet(home.lake / "skill_library.parquet")
     assert list(library["template_id"]) == ["demos-one"] and library["source"].iloc[0] == "imported:demos-one.parquet"

@@ -36,7 +36,7 @@ def test_the_ui_path_end_to_end(small_session, home, tmp_path):
     port, review_port = free_port(), free_port()
     env = {k: v for k, v in os.environ.items() if k != "DAGSTER_HOME"}  # skillbank ui picks the home's own instance
     log = open(tmp_path / "ui.log", "w")
-    proc = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "ui", "--port", str(port), "--review-port", str(review_port)],
+    proc = subprocess.Popen([sys.executable, "-m", "pipelines.app.cli", "ui", "--port", str(port), "--review-port", str(review_port)],
                             cwd=REPO_ROOT, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:

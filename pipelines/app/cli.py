@@ -96,7 +96,7 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from pipelines import runner
+    from pipelines.app import runner
     from pipelines.environment import prepare_dagster_home
 
     home = Home.from_env()
@@ -254,7 +254,7 @@ def cmd_review(args) -> int:
     from skillbank.review.queue import Review, calibration_line, default_reviewer
 
     if args.action == "serve":
-        from pipelines.review_app import serve
+        from pipelines.app.review_app import serve
 
         print(f"review page on http://{args.host}:{args.port} (home {Home.from_env().root}); Ctrl-C stops it", flush=True)
         serve(Home.from_env(), args.host, args.port)
@@ -340,7 +340,7 @@ def cmd_ui(args) -> int:
     prepare_dagster_home(home)
     # started from a script, children inherit SIGINT ignored, and Ctrl-C would not stop dagster dev
     interruptible = dict(cwd=REPO_ROOT, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    page = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "review", "serve", "--host", args.host,
+    page = subprocess.Popen([sys.executable, "-m", "pipelines.app.cli", "review", "serve", "--host", args.host,
                              "--port", str(args.review_port)], **interruptible)
     print(f"Dagster UI on http://{args.host}:{args.port} (instance {os.environ['DAGSTER_HOME']}); "
           f"review page on http://{args.host}:{args.review_port}", flush=True)

@@ -1,7 +1,7 @@
 """The review page for operators: ``skillbank review serve`` (127.0.0.1 by default).
 
 A small Starlette app over SKILLBANK_HOME, no build step: the pages are plain HTML with a
-little JavaScript drawing SVG (pipelines/review_page/). It reads the lake and writes
+little JavaScript drawing SVG (pipelines/app/review_page/). It reads the lake and writes
 decision files through ``skillbank.review.queue.Review``, so a decision made here is checked and
 stored exactly as one made with ``skillbank review``; the annotation sensor takes it in.
 
