@@ -1,4 +1,4 @@
-"""People's decisions as assets, per recording (see skillbank.annotations for the format).
+"""People's decisions as assets, per recording (see skillbank.review.decisions for the format).
 
 annotation_decisions  the newest decision kept for a recording, one row per segment: what
                       the person decided. Materialised by the annotation sensor's runs only;
@@ -20,9 +20,10 @@ from assets.automation import where_decided
 from assets.partitions import as_batch, batch_output, per_recording
 from assets.resources import SkillbankHome
 from assets.segmentation import column_schema
-from skillbank.library import CHANNELS
-from skillbank.annotations import DECISION_COLUMNS, AnnotationFolders, confirmed_table, decision_table
-from skillbank.programs import PROGRAM_COLUMNS, task_program
+from skillbank.learning.library import CHANNELS
+from skillbank.review.programs import PROGRAM_COLUMNS, task_program
+from skillbank.review.store import AnnotationFolders
+from skillbank.review.tables import DECISION_COLUMNS, confirmed_table, decision_table
 
 group = dict(group_name="annotations", kinds={"parquet"}, **per_recording)
 

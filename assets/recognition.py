@@ -11,14 +11,14 @@ from assets.automation import retrain
 from assets.params import config_class
 from assets.resources import SkillbankHome
 from skillbank.io import atomic_write_bytes
-from skillbank.plots import markdown_image, sfd_figure
-from skillbank.calibration import segmentation_calibration
-from skillbank.preprocess import PreprocessConfig
-from skillbank.recognition import (
+from skillbank.learning.calibration import segmentation_calibration
+from skillbank.learning.preprocess import PreprocessConfig
+from skillbank.learning.recognition import (
     RecognitionConfig, Recognizer, fit_classifier, fit_novelty, load_classifier, model_version, panel, save_classifier,
     save_novelty,
 )
-from skillbank.review import calibration_line
+from skillbank.plots import markdown_image, sfd_figure
+from skillbank.review.queue import calibration_line
 
 
 RecognitionParams = config_class(RecognitionConfig, "RecognitionParams", "How the classifier and the novelty detector are fitted.")
@@ -93,7 +93,7 @@ def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParam
                      training_set: pd.DataFrame, skill_library: pd.DataFrame) -> dg.MaterializeResult:
     """Local Outlier Factor (novelty=True) on the current classifier's kept, standardised
     features of the training set, its threshold calibrated from the library; and the
-    segmentation calibrated from the library's templates (skillbank.calibration), stored
+    segmentation calibrated from the library's templates (skillbank.learning.calibration), stored
     with it: both become current with the classifier."""
     models = home.get().models
     settings = config.to_domain()

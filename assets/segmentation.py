@@ -13,10 +13,10 @@ from assets.resources import SkillbankHome
 from skillbank.errors import SkillbankError
 from skillbank.io import write_lake_bytes
 from skillbank.lake import figure_path
-from skillbank.library import CHANNELS
+from skillbank.learning.library import CHANNELS
 from skillbank.plots import markdown_image, segmentation_figure
-from skillbank.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
-from skillbank.segment import SegmentConfig
+from skillbank.segmentation.change_points import SegmentConfig
+from skillbank.segmentation.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
 
 def column_schema(columns: dict[str, str]) -> dict:
     """The documented columns, shown in the UI's asset catalogue."""
@@ -29,8 +29,8 @@ after_models = (after_upstream | can_be_made) & ~dg.AutomationCondition.any_deps
 
 SegmentParams = config_class(
     SegmentConfig, "SegmentParams", "How recordings are cut: the model's calibrated settings, or these.",
-    calibrated=(bool, Field(True, description="the model's own segmentation, calibrated from its library (skillbank.calibration); "
-                                             "false: the settings below")))
+    calibrated=(bool, Field(True, description="the model's own segmentation, calibrated from its library "
+                                             "(skillbank.learning.calibration); false: the settings below")))
 
 
 @dg.multi_asset(
@@ -50,7 +50,7 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
     """Each recording cut into skills (PELT on the standardised TCP path, neighbours the
     classifier names alike merged) and every segment recognised, with a figure of the path
     over time beside the Parquet."""
-    from skillbank.recognition import load_recognizer
+    from skillbank.learning.recognition import load_recognizer
 
     recognizer = load_recognizer(home.get().models)
     settings = recognizer.segmentation if config.calibrated and recognizer.segmentation else config.to_domain()

@@ -15,7 +15,7 @@ from assets.ingest import trajectories
 from assets.partitions import recordings
 from assets.preprocess import preprocessed
 from assets.raw import raw_recording
-from skillbank.annotations import AnnotationFolders, intake
+from skillbank.review.store import AnnotationFolders, intake
 from skillbank.recordings.registry import Registration, Registry
 
 BATCH = 200  # recordings per run: one run's start-up is paid per batch, not per file
@@ -90,7 +90,7 @@ def decision_run_requests(kept: list, requested: set[str]) -> list[dg.RunRequest
 
 def take_in_decisions(folders: AnnotationFolders, lake, requested: set[str]) -> tuple[list[dg.RunRequest], dict[str, str]]:
     """Check the decision files in the inbox against the current proposals and library
-    (``skillbank.annotations.intake``: a refused one is moved to rejected/ with its reason);
+    (``skillbank.review.store.intake``: a refused one is moved to rejected/ with its reason);
     a run for each kept decision not ``requested`` yet, and the refused ones' reasons."""
     _, refused = intake(folders, lake)
     return decision_run_requests(folders.kept(), requested), refused

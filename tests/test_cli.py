@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipelines import cli, runner
+from pipelines.app import cli, runner
 
 SKILLBANK = str(Path(sys.executable).parent / "skillbank")
 
@@ -33,13 +33,13 @@ def one_error_line(capsys, command: str) -> str:
 @pytest.fixture(scope="module")
 def models(small_session, tmp_path_factory):
     """A small model of the small session's library, fitted here: the pipeline takes minutes."""
-    from skillbank.augment import AugmentConfig, training_table
-    from skillbank.library import LibraryConfig, build_library
-    from skillbank.preprocess import PreprocessConfig, preprocess
-    from skillbank.recognition import (
+    from skillbank.learning.augment import AugmentConfig, training_table
+    from skillbank.learning.library import LibraryConfig, build_library
+    from skillbank.learning.preprocess import PreprocessConfig, preprocess
+    from skillbank.learning.recognition import (
         RecognitionConfig, fit_classifier, fit_novelty, model_version, save_classifier, save_novelty,
     )
-    from skillbank.recordings.mcap_io import read_recording
+    from skillbank.recordings.bag import read_recording
 
     _, specs, results = small_session
     templates, preprocessed = [], {}
@@ -67,7 +67,7 @@ def a_recording(small_session) -> Path:
 
 def _trajectory(path: Path):
     """(t, positions) of a recording, every 10th sample: a demonstration for a table."""
-    from skillbank.recordings.mcap_io import read_recording
+    from skillbank.recordings.bag import read_recording
 
     state = read_recording(path).state
     return state.t[::10], state.tcp_position[::10]
@@ -188,7 +188,7 @@ def test_options_that_do_not_apply_are_refused(home, monkeypatch, capsys, argv, 
 def test_pelt_still_has_its_default_penalty(home):
     assert cli.segment_config(cli.build_parser().parse_args(["segment", "f.mcap"])) is None  # the model's calibrated one
     args = cli.build_parser().parse_args(["segment", "f.mcap", "--method", "pelt"])
-    from skillbank.segment import SegmentConfig
+    from skillbank.segmentation.change_points import SegmentConfig
 
     assert cli.segment_config(args).penalty_s == SegmentConfig().penalty_s  # written once, on the dataclass
     assert cli.segment_config(cli.build_parser().parse_args(["segment", "f.mcap", "--method", "binseg"])).penalty_s is None
@@ -329,6 +329,6 @@ def test_a_file_that_never_settles_is_left_for_the_next_run(home, monkeypatch, c
 
 
 def test_figures_without_a_run_is_one_line(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "pipelines.cli", "figures"], capture_output=True, text=True,
+    result = subprocess.run([sys.executable, "-m", "pipelines.app.cli", "figures"], capture_output=True, text=True,
                             env={**os.environ, "SKILLBANK_HOME": str(tmp_path)})
     assert result.returncode == 2 and "no headline report yet" in result.stderr and len(result.stderr.splitlines()) == 1

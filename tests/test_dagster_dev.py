@@ -36,7 +36,7 @@ def assert_same_tables(home, other, names):
 
 @pytest.mark.slow
 def test_sensor_and_automation_under_dagster_dev(small_session, home, tmp_path, monkeypatch):
-    from pipelines.runner import run_all
+    from pipelines.app.runner import run_all
     from skillbank.home import Home
 
     src, specs, _ = small_session

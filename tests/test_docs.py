@@ -30,9 +30,9 @@ def test_readme_gives_the_commands_on_its_first_screen():
 
 
 def test_every_column_of_the_proposal_decision_and_program_tables_is_documented():
-    from skillbank.annotations import DECISION_COLUMNS
-    from skillbank.programs import PROGRAM_COLUMNS
-    from skillbank.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS
+    from skillbank.review.programs import PROGRAM_COLUMNS
+    from skillbank.review.tables import DECISION_COLUMNS
+    from skillbank.segmentation.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS
 
     for columns in (PROPOSAL_COLUMNS, PREDICTION_COLUMNS, DECISION_COLUMNS, PROGRAM_COLUMNS):
         for column in columns:
@@ -56,7 +56,7 @@ def test_the_readme_quotes_measured_figures_as_skillbank_figures_prints_them():
     reports), never typed: each block has the renderer's own header."""
     import pandas as pd
 
-    from skillbank.headline import foreign_markdown, headline_markdown, segmentation_methods_markdown
+    from skillbank.evaluation.headline import foreign_markdown, headline_markdown, segmentation_methods_markdown
 
     readme = README
     empty = pd.DataFrame()

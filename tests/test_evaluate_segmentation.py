@@ -4,12 +4,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from skillbank.evaluate_segmentation import (
+from skillbank.evaluation.segmentation import (
     DEFAULT, KernelSegmentations, segment_classification, segmentation_accuracy, segmentation_consistency,
     segmentation_downsampling, segmentations, true_boundaries,
 )
-from skillbank.preprocess import preprocess
-from skillbank.recordings.ingest import read_demonstrations
+from skillbank.learning.preprocess import preprocess
+from skillbank.recordings.trajectory import read_demonstrations
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +47,7 @@ def test_truth_and_the_thesis_tables(session):
 
 
 def test_the_tables_share_their_segmentations(session, monkeypatch):
-    from skillbank.segment import KernelSegmenter
+    from skillbank.segmentation.change_points import KernelSegmenter
 
     catalogue, trajectories, preprocessed = session
     alone = segmentation_consistency(catalogue, preprocessed), segmentation_downsampling(catalogue, trajectories)

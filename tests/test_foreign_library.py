@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from skillbank.augment import AugmentConfig, training_table
-from skillbank.library import SENSOR_ALIGNMENT, LibraryConfig, build_library, channels_of, series_of
-from skillbank.preprocess import preprocess
-from skillbank.recognition import RecognitionConfig, fit_classifier, fit_novelty, panel
+from skillbank.learning.augment import AugmentConfig, training_table
+from skillbank.learning.library import SENSOR_ALIGNMENT, LibraryConfig, build_library, channels_of, series_of
+from skillbank.learning.preprocess import preprocess
+from skillbank.learning.recognition import RecognitionConfig, fit_classifier, fit_novelty, panel
 from skillbank.recordings.tabular import (
     POSITIONS, check_tabular_recording, holds_positions, import_tabular, recorded_preprocess, recording_channels,
     tabular_meta,
@@ -67,7 +67,7 @@ def test_an_import_of_sensor_channels_is_recorded_as_such_and_kept_whole(tmp_pat
 
 
 def test_the_import_command_takes_sensor_channels(tmp_path, monkeypatch, capsys):
-    from pipelines.cli import main
+    from pipelines.app.cli import main
 
     monkeypatch.setenv("SKILLBANK_HOME", str(tmp_path / "home"))
     path = tmp_path / "watch.csv"
@@ -108,7 +108,7 @@ def test_the_default_library_is_of_positions():
 
 
 def test_the_foreign_library_report_on_a_few_basic_motions_and_lasa_shapes():
-    from skillbank.foreign import COLUMNS, NOVELTY_GROUPS, foreign_library, left_out_groups
+    from skillbank.evaluation.foreign import COLUMNS, NOVELTY_GROUPS, foreign_library, left_out_groups
 
     table, calibrated = foreign_library(per_class=3, classes=4, **SMALL)
     assert list(table.columns) == COLUMNS
@@ -135,7 +135,7 @@ def test_the_foreign_library_report_on_a_few_basic_motions_and_lasa_shapes():
 
 
 def test_lasa_shapes_are_left_out_in_seeded_groups():
-    from skillbank.foreign import left_out_groups
+    from skillbank.evaluation.foreign import left_out_groups
 
     skills = [f"s{i:02d}" for i in range(26)]
     groups = left_out_groups(skills, 5)

@@ -6,9 +6,9 @@ from mcap_ros2.writer import Writer as Ros2Writer
 
 from skillbank.errors import RecordingError
 from skillbank.recordings import ros2
-from skillbank.recordings.ingest import load_trajectory
-from skillbank.recordings.mcap_io import read_recording
-from skillbank.sim import fr3
+from skillbank.recordings.bag import read_recording
+from skillbank.recordings.trajectory import load_trajectory
+from skillbank.robot import fr3
 
 
 def write_bag(path, pose=True, namespace="/fr3", n=400, wrench=False):

@@ -26,8 +26,8 @@ def trained(small_session, tmp_path_factory):
     preprocessed asset configured at 50 Hz: the home, the session's specs and results, each
     model asset's metadata, and ``run`` (assets, ops config, tags) -> success on the same
     instance."""
+    from pipelines.app.runner import QUIET, register
     from pipelines.definitions import defs
-    from pipelines.runner import QUIET, register
     from skillbank.home import Home
 
     _, specs, results = small_session
@@ -60,7 +60,7 @@ def trained(small_session, tmp_path_factory):
 
 def _a_demonstration(specs, results):
     """(t, positions) at 1 kHz of the novice's circle: a recording no template comes from."""
-    from skillbank.recordings.mcap_io import read_recording
+    from skillbank.recordings.bag import read_recording
 
     (path,) = [r.path for s, r in zip(specs, results) if s.role != "library" and s.kind == "skill"]
     state = read_recording(path).state
@@ -68,10 +68,10 @@ def _a_demonstration(specs, results):
 
 
 def test_the_model_preprocesses_as_its_templates_were(trained):
-    from skillbank.library import SERIES_FORMAT
-    from skillbank.model_store import read_manifest
-    from skillbank.preprocess import PreprocessConfig, preprocess
-    from skillbank.recognition import load_recognizer
+    from skillbank.learning.library import SERIES_FORMAT
+    from skillbank.learning.model_store import read_manifest
+    from skillbank.learning.preprocess import PreprocessConfig, preprocess
+    from skillbank.learning.recognition import load_recognizer
 
     home, specs, results, metadata = trained.home, trained.specs, trained.results, trained.metadata
     fifty = PreprocessConfig(**FIFTY_HZ)
@@ -96,8 +96,8 @@ def test_the_model_preprocesses_as_its_templates_were(trained):
 def test_the_version_depends_on_the_preprocessing():
     import pandas as pd
 
-    from skillbank.preprocess import PreprocessConfig
-    from skillbank.recognition import RecognitionConfig, model_version
+    from skillbank.learning.preprocess import PreprocessConfig
+    from skillbank.learning.recognition import RecognitionConfig, model_version
 
     training = pd.DataFrame({"template_id": ["a"], "skill": ["s"], "template_version": ["v"], "x": [[0.0]], "y": [[0.0]], "z": [[0.0]]})
     config = RecognitionConfig()
@@ -107,9 +107,9 @@ def test_the_version_depends_on_the_preprocessing():
 
 
 def test_a_manifest_without_the_inputs_gives_the_defaults(trained, tmp_path):
-    from skillbank.model_store import ModelError, current_version
-    from skillbank.preprocess import PreprocessConfig
-    from skillbank.recognition import load_recognizer
+    from skillbank.learning.model_store import ModelError, current_version
+    from skillbank.learning.preprocess import PreprocessConfig
+    from skillbank.learning.recognition import load_recognizer
 
     models = tmp_path / "models"
     shutil.copytree(trained.home.models, models)
@@ -152,9 +152,9 @@ def test_the_novelty_detector_asset_says_what_it_was_calibrated_to(trained):
 def _calibrated_model(home, version="model-1"):
     """A real novelty detector, calibrated on small features of three skills of two templates,
     stored as the model ``version`` (the one the proposal of ``make_home`` names)."""
-    from skillbank.calibration import SegmentCalibration
-    from skillbank.novelty import NoveltyDetector
-    from skillbank.recognition import save_novelty
+    from skillbank.learning.calibration import SegmentCalibration
+    from skillbank.learning.novelty import NoveltyDetector
+    from skillbank.learning.recognition import save_novelty
 
     rng = np.random.default_rng(0)
     y = np.repeat(["line_px", "circle_cw", "updown_z"], 20)
@@ -168,7 +168,7 @@ def _calibrated_model(home, version="model-1"):
 
 
 def test_review_show_says_what_the_model_was_calibrated_to(tmp_path, monkeypatch, capsys):
-    from pipelines import cli
+    from pipelines.app import cli
 
     home = make_home(tmp_path / "home")
     monkeypatch.setenv("SKILLBANK_HOME", str(home.root))
@@ -192,9 +192,9 @@ def test_review_show_says_what_the_model_was_calibrated_to(tmp_path, monkeypatch
 def test_the_review_page_shows_it_as_text(tmp_path):
     import urllib.request
 
-    from pipelines.review_app import create_app
-    from skillbank.proposals import proposal_tables
-    from skillbank.segment import SegmentConfig
+    from pipelines.app.review_app import create_app
+    from skillbank.segmentation.change_points import SegmentConfig
+    from skillbank.segmentation.proposals import proposal_tables
 
     home = make_home(tmp_path / "home")
     detector = _calibrated_model(home)

@@ -10,12 +10,12 @@ from assets.library import AugmentParams, LibraryParams
 from assets.preprocess import PreprocessParams
 from assets.recognition import RecognitionParams
 from assets.segmentation import SegmentParams
-from skillbank.augment import AugmentConfig
-from skillbank.library import LibraryConfig
+from skillbank.learning.augment import AugmentConfig
+from skillbank.learning.library import LibraryConfig
 from skillbank.parameters import parameter_table, parameters, setting
-from skillbank.preprocess import PreprocessConfig
-from skillbank.recognition import RecognitionConfig
-from skillbank.segment import SegmentConfig
+from skillbank.learning.preprocess import PreprocessConfig
+from skillbank.learning.recognition import RecognitionConfig
+from skillbank.segmentation.change_points import SegmentConfig
 
 CONFIGS = [(PreprocessParams, PreprocessConfig), (LibraryParams, LibraryConfig), (AugmentParams, AugmentConfig),
            (RecognitionParams, RecognitionConfig), (SegmentParams, SegmentConfig)]

@@ -35,20 +35,20 @@ TASK, SECOND = "loop-expert-circle_then_lift-01", "loop-expert-updown_z-01"
 
 def skillbank(*args, home):
     env = {**os.environ, "SKILLBANK_HOME": str(home.root)}
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", *args], capture_output=True, text=True, env=env)
+    done = subprocess.run([sys.executable, "-m", "pipelines.app.cli", *args], capture_output=True, text=True, env=env)
     assert done.returncode == 0, done.stderr
     return done.stdout
 
 
 def current_classes(home):
-    from skillbank.recognition import load_recognizer
+    from skillbank.learning.recognition import load_recognizer
 
     return set(load_recognizer(home.models).classifier.classes_)
 
 
 @pytest.mark.slow
 def test_a_new_skill_named_by_a_person_is_learnt(home, tmp_path):
-    from skillbank.recordings.mcap_io import read_ground_truth
+    from skillbank.recordings.bag import read_ground_truth
     from skillbank.sim.plan import expand, load_plan
     from skillbank.sim.session import simulate_plan
 

@@ -45,7 +45,7 @@ def home(tmp_path):
 
 @pytest.fixture
 def server(home):
-    from pipelines.review_app import create_app
+    from pipelines.app.review_app import create_app
 
     with serving(create_app(home)) as url:
         yield url
@@ -77,7 +77,8 @@ def test_an_operator_decides_with_the_mouse(home, server, browser, tmp_path):
     from assets.resources import SkillbankHome
     from pipelines.io_managers import LakeIOManager
     from pipelines.sensors import annotations_sensor
-    from skillbank.annotations import AnnotationFolders, parse_decision
+    from skillbank.review.decisions import parse_decision
+    from skillbank.review.store import AnnotationFolders
 
     wait = WebDriverWait(browser, 20)
     browser.get(server + "/")

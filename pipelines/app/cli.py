@@ -1,0 +1,465 @@
+"""The ``skillbank`` command: simulate sessions, run the pipeline, open the UI.
+
+Every subcommand works on SKILLBANK_HOME (default: the repository's datasets/).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from skillbank import __version__
+from skillbank.errors import SkillbankError
+from skillbank.home import DEFAULT_PLAN, REPO_ROOT, Home
+
+def _print_json(obj) -> None:
+    json.dump(obj, sys.stdout, indent=2, default=_plain)
+    sys.stdout.write("\n")
+
+
+def _plain(value):
+    """What json cannot write by itself: numpy numbers and arrays as plain numbers and
+    lists, anything else (paths, times) as text."""
+    import numpy as np
+
+    if isinstance(value, (np.generic, np.ndarray)):
+        return value.tolist()
+    return str(value)
+
+
+def _number(kind, wanted: str, ok):
+    """An argparse type: ``kind(text)`` if ``ok`` of it, else an error saying what is wanted."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        if value is None or not ok(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {wanted}")
+        return value
+    return parse
+
+
+SECONDS = _number(float, "a number of seconds > 0", lambda v: math.isfinite(v) and v > 0)
+COUNT = _number(int, "a whole number >= 0", lambda v: v >= 0)
+WORKERS = _number(int, "a number of workers >= 1", lambda v: v >= 1)
+PORT = _number(int, "a port number (1 .. 65535)", lambda v: 1 <= v <= 65535)
+
+
+def cmd_simulate(args) -> int:
+    from tqdm import tqdm
+
+    from skillbank.sim.plan import expand, load_plan
+    from skillbank.sim.session import simulate_plan
+
+    home = Home.from_env()
+    plan = load_plan(home.find_plan(args.plan))
+    if args.seed is not None:
+        plan = plan.model_copy(update={"seed": args.seed})
+    specs = expand(plan)
+    started = time.perf_counter()
+    with tqdm(total=len(specs), desc=f"simulating {plan.name}", unit="rec", disable=args.json or None) as bar:
+        results = simulate_plan(specs, home.raw, workers=args.workers, on_done=lambda r: bar.update())
+    wall = time.perf_counter() - started
+    simulated = [r for r in results if not r.skipped]
+    sim_seconds = sum(r.duration_s for r in simulated)
+    violations = {r.recording_id: r.joint_limit_violations for r in results if r.joint_limit_violations}
+    summary = {
+        "plan": plan.name,
+        "seed": plan.seed,
+        "recordings": len(results),
+        "simulated": len(simulated),
+        "up_to_date": len(results) - len(simulated),
+        "simulated_seconds": round(sim_seconds, 3),
+        "wall_seconds": round(wall, 3),
+        "joint_limit_violations": violations,
+        "folder": str(home.raw / plan.name),
+    }
+    if args.json:
+        _print_json(summary)
+    else:
+        speed = f", {sim_seconds / wall:.0f}x real time" if simulated else ""
+        print(f"{len(results)} recordings of plan {plan.name!r} in {summary['folder']}")
+        print(f"  simulated {len(simulated)} ({sim_seconds:.1f} s of teaching in {wall:.1f} s{speed}), {summary['up_to_date']} already up to date")
+        for rid, n in violations.items():
+            print(f"  warning: {rid}: {n} samples beyond the FR3 joint limits")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from pipelines.app import runner
+    from pipelines.environment import prepare_dagster_home
+
+    home = Home.from_env()
+    prepare_dagster_home(home)
+    with runner.SignalStop() as stop:
+        try:
+            summary = runner.run_all(home, progress=not args.json, stop=stop)
+        except KeyboardInterrupt:
+            signum = stop.signum or signal.SIGINT
+            print(f"skillbank run: stopped by {signal.Signals(signum).name}: no further run started, the one it "
+                  "interrupted (if any) is marked canceled; `skillbank run` again goes on from there", file=sys.stderr)
+            return 128 + signum
+    if args.json:
+        _print_json(summary)
+    else:
+        print(f"{summary['recordings']} recordings registered ({summary['new']} new); "
+              f"{len(summary['runs'])} runs, all {'succeeded' if summary['ok'] else 'NOT successful'}; "
+              f"{summary['seconds'] / 60:.1f} min")
+        if not summary["runs"]:
+            print("  nothing new since the last run: nothing to materialise")
+        for rel, reason in summary["quarantined"].items():
+            print(f"  quarantined {rel}: {reason}")
+        for rel in summary["unsettled"]:
+            print(f"  left for the next run: {rel} (still being written after {runner.SETTLE_WAIT_MAX_S:g} s)")
+        print(f"Parquet lake: {summary['lake']}")
+        for name, path in summary["tables"].items():
+            print(f"  {name}: {path}")
+        if home.models.exists():
+            print(f"Models: {home.models}")
+        print(f"Dagster instance: {os.environ['DAGSTER_HOME']} (open it with `make ui`)")
+    return 0 if summary["ok"] else 1
+
+
+def _sensor_channels(text: str) -> list[str]:
+    from skillbank.recordings.tabular import sensor_channels_problem
+
+    names = [name.strip() for name in text.split(",")]
+    if problem := sensor_channels_problem(names):
+        raise argparse.ArgumentTypeError(problem)
+    return names
+
+
+def _import_conflict(args) -> str | None:
+    if args.sensor_channels and args.position_unit != "m":
+        return "--position-unit is the unit of positions: sensor channels (--sensor-channels) are imported as they are"
+    return None
+
+
+def cmd_import(args) -> int:
+    from skillbank.names import shown
+    from skillbank.recordings.tabular import import_tabular
+
+    home = Home.from_env()
+    result = import_tabular(args.files, home.raw, role=args.role, time_unit=args.time_unit, position_unit=args.position_unit,
+                            sensor_channels=args.sensor_channels)
+    if args.json:
+        _print_json({"imported": result.imported, "already": result.already, "rejected": result.rejected})
+    else:  # names and ids come from the files: shown quoted when not plain text (names.shown)
+        for item in result.imported:
+            print(f"imported {item['file']} [{shown(item['demo_id'])}] {item['skill'] or '(no skill)'}: {item['samples']} samples -> {item['path']}")
+        for item in result.already:
+            print(f"already imported {item['file']} [{shown(item['demo_id'])}] -> {item['path']}")
+        for item in result.rejected:
+            where = f"{item['file']} [{shown(item['demo_id'])}]" if item["demo_id"] else item["file"]
+            print(f"error: {where}: {item['reason']}", file=sys.stderr)
+        already = f", {len(result.already)} already imported" if result.already else ""
+        print(f"{len(result.imported)} demonstrations imported{already}, {len(result.rejected)} refused; `skillbank run` processes them")
+    return 0 if result.imported or result.already or not result.rejected else 1
+
+
+def _answer_each_demonstration(args, answer, show) -> int:
+    """The current model's ``answer(recognizer, t, xyz) -> dict`` for every demonstration in
+    ``args.file``: as one JSON list, or a few lines each by ``show(answer)``; a demonstration
+    that cannot be answered is an error line, the others go on (none answered: status 2)."""
+    from skillbank.learning.recognition import load_recognizer
+    from skillbank.names import shown
+    from skillbank.recordings.trajectory import read_demonstrations
+
+    home = Home.from_env()
+    demos, errors = read_demonstrations(args.file)  # the file first: what is wrong with it is the news
+    recognizer = load_recognizer(home.models)
+    answers = []
+    for demo_id, t, xyz in demos:
+        try:
+            answers.append({"demo_id": demo_id, **answer(recognizer, t, xyz)})
+        except SkillbankError as exc:
+            errors.append(f"{args.file} [{shown(demo_id)}]: {exc}")
+    for line in errors:
+        print(f"skillbank {args.command}: error: {line}", file=sys.stderr)
+    if not answers:
+        return 2
+    if args.json:
+        _print_json(answers)
+    else:
+        for a in answers:
+            show(a)
+        print(f"(model {recognizer.version} in {home.models})")
+    return 0
+
+
+def cmd_classify(args) -> int:
+    def show(a):
+        ranked = sorted(a["scores"].items(), key=lambda kv: -kv[1])[:3]
+        flag = "NEW (in no skill of the library)" if a["novel"] else "known"
+        print(f"{a['demo_id']}: {a['skill']}  [{', '.join(f'{k} {v:+.2f}' for k, v in ranked)}]  novelty {a['novelty_score']:.2f}: {flag}")
+
+    return _answer_each_demonstration(args, lambda recognizer, t, xyz: recognizer.classify(t, xyz), show)
+
+
+def segment_config(args):
+    from skillbank.segmentation.change_points import SegmentConfig
+
+    # Nothing asked for: the model's own segmentation, calibrated from its library (None).
+    # PELT cuts by the penalty (its default unless given); with a count, or binseg, there is none.
+    # A count asked for is given as asked: same-skill neighbours are merged only when the count is chosen
+    if args.method is None and args.penalty is None and args.n_changes is None:
+        return None
+    method = args.method or "pelt"
+    by_penalty = method == "pelt" and args.n_changes is None
+    return SegmentConfig(method=method, n_changes=args.n_changes,
+                         penalty_s=(SegmentConfig().penalty_s if args.penalty is None else args.penalty) if by_penalty else None,
+                         merge_same_skill=args.n_changes is None and not args.no_merge)
+
+
+def _segment_conflict(args) -> str | None:
+    if args.method == "binseg" and args.penalty is not None:
+        return ("--penalty applies to --method pelt only: binseg cuts at a number of change points "
+                "(--n-changes, or the elbow's count without it)")
+    return None
+
+
+def cmd_segment(args) -> int:
+    config = segment_config(args)
+
+    def answer(recognizer, t, xyz):
+        found = recognizer.segment(t, xyz, config)
+        return {"change_points_s": found["change_points_s"], "segments": found["segments"], "method": found["method"],
+                "penalty_s": found.get("penalty_s"), "n_changes": found.get("n_changes")}
+
+    def show(a):
+        cuts = ", ".join(f"{c:.2f} s" for c in a["change_points_s"])
+        print(f"{a['demo_id']}: " + (f"change points at {cuts}" if cuts else "no change point") + f" ({a['method']})")
+        for s in a["segments"]:
+            flag = "NEW" if s["novel"] else "known"
+            print(f"  {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} novelty {s['novelty_score']:.2f}: {flag}")
+
+    return _answer_each_demonstration(args, answer, show)
+
+
+def cmd_review(args) -> int:
+    from skillbank.review.queue import Review, calibration_line, default_reviewer
+
+    if args.action == "serve":
+        from pipelines.app.review_app import serve
+
+        print(f"review page on http://{args.host}:{args.port} (home {Home.from_env().root}); Ctrl-C stops it", flush=True)
+        serve(Home.from_env(), args.host, args.port)
+        return 0
+    review = Review(Home.from_env())
+    if args.action == "list":
+        queue = review.queue(everything=args.all)
+        if args.json:
+            _print_json(queue)
+        elif not queue:
+            print("nothing to review")
+        for r in [] if args.json else queue:
+            flagged = f", {r['flagged_new']} flagged new" if r["flagged_new"] else ""
+            print(f"{r['recording_id']:40s} {r['status']:13s} {' | '.join(r['skills'])}{flagged}")
+        return 0
+    if args.action == "show":
+        shown = review.show(args.id)
+        if args.json:
+            _print_json(shown)
+            return 0
+        cuts = ", ".join(f"{c:.2f}" for c in shown["change_points_s"]) or "none"
+        print(f"{shown['recording_id']} ({shown['status']}), proposal {shown['proposal_id']}, model {shown['model_version']}")
+        print(f"  {shown['start_s']:.2f} .. {shown['end_s']:.2f} s, change points at: {cuts}")
+        print(f"  model: {calibration_line(shown['model'])}")
+        for s in shown["segments"]:
+            others = ", ".join(f"{o['skill']} {o['score']:+.2f}" for o in s["runners_up"])
+            flag = "  NEW?" if s["novel"] else ""
+            print(f"  #{s['segment']} {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']} {s['decision_score']:+.2f} "
+                  f"(then {others})  novelty {s['novelty_score']:.2f}{flag}")
+        print(f"  figure: {shown['figure'] or '(none)'}")
+        print(f"  library: {', '.join(shown['library'])}")
+        return 0
+    reviewer, shown = args.reviewer or default_reviewer(), args.proposal
+    if args.action == "confirm":
+        path = review.confirm(args.id, reviewer, shown)
+    elif args.action == "move":
+        path = review.move(args.id, args.change_points, reviewer, shown)
+    elif args.action == "label":
+        path = review.label(args.id, args.segment, args.skill, reviewer, shown)
+    else:
+        path = review.new_skill(args.id, args.segment, args.name, reviewer, shown)
+    print(f"decision written to {path}; the annotation sensor (or the next `skillbank run`) takes it in")
+    return 0
+
+
+def _ui_conflict(args) -> str | None:
+    if args.port == args.review_port:
+        return f"--review-port must differ from --port (both {args.port}): the review page and the Dagster UI each need their own"
+    return None
+
+
+def cmd_figures(args) -> int:
+    """The headline figures of the last run's reports, dev and held-out with their 95 %
+    intervals, and every segmentation method side by side: the Markdown tables the README
+    quotes."""
+    from skillbank.evaluation.headline import foreign_markdown, headline_markdown, segmentation_methods_markdown
+    from skillbank.io import read_table
+    from skillbank.lake import FOREIGN_LIBRARY, HEADLINE, SEGMENT_CLASSIFICATION, SEGMENTATION_ACCURACY, table_path
+
+    lake = Home.from_env().lake
+    path = table_path(lake, HEADLINE)
+    if not path.exists():
+        raise SkillbankError(f"{path}: no headline report yet (run `skillbank run` first)")
+    print(headline_markdown(read_table(path)))
+    accuracy, segments = table_path(lake, SEGMENTATION_ACCURACY), table_path(lake, SEGMENT_CLASSIFICATION)
+    if accuracy.exists() and segments.exists():
+        print()
+        print(segmentation_methods_markdown(read_table(accuracy), read_table(segments)))
+    foreign = table_path(lake, FOREIGN_LIBRARY)
+    if foreign.exists():
+        print()
+        print(foreign_markdown(read_table(foreign)))
+    return 0
+
+
+def cmd_ui(args) -> int:
+    """`dagster dev` on this home's instance, and the review page beside it."""
+    import subprocess
+
+    from pipelines.environment import prepare_dagster_home
+
+    home = Home.from_env()
+    prepare_dagster_home(home)
+    # started from a script, children inherit SIGINT ignored, and Ctrl-C would not stop dagster dev
+    interruptible = dict(cwd=REPO_ROOT, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    page = subprocess.Popen([sys.executable, "-m", "pipelines.app.cli", "review", "serve", "--host", args.host,
+                             "--port", str(args.review_port)], **interruptible)
+    print(f"Dagster UI on http://{args.host}:{args.port} (instance {os.environ['DAGSTER_HOME']}); "
+          f"review page on http://{args.host}:{args.review_port}", flush=True)
+    try:
+        return subprocess.call([sys.executable, "-m", "dagster", "dev", "-w", str(REPO_ROOT / "workspace.yaml"),
+                                "-h", args.host, "-p", str(args.port)], **interruptible)
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        page.terminate()
+        page.wait(timeout=10)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="skillbank",
+        description="Learning from Demonstration on a Franka Research 3: simulate teaching "
+        "sessions, turn recordings into Parquet and models, review the results. "
+        "Data lives under SKILLBANK_HOME (default: the repository's datasets/).",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("simulate", help="simulate a session plan into SKILLBANK_HOME/raw/<plan>/")
+    p.add_argument("--plan", default=DEFAULT_PLAN, help="plan name (in plans/) or path to a plan YAML (default: %(default)s)")
+    p.add_argument("--seed", type=COUNT, help="override the plan's seed (>= 0)")
+    p.add_argument("--workers", type=WORKERS, help="worker processes (default: one per core)")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("run", help="register every recording under SKILLBANK_HOME and materialise all assets")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("import", help="import tabular demonstrations (Parquet or CSV) as recordings of their own")
+    p.add_argument("files", nargs="+", type=Path, help="Parquet or CSV files: columns demo_id, skill, t, x, y[, z], extra channels")
+    p.add_argument("--role", choices=["library", "demo"], default="demo", help="library: templates of the skill library (default: %(default)s)")
+    p.add_argument("--time-unit", choices=["s", "ms", "us", "ns", "timestamp"], default="s",
+                   help="unit of column t; timestamp: date-times or durations, counted from the first (default: %(default)s)")
+    p.add_argument("--position-unit", choices=["m", "mm"], default="m", help="unit of columns x, y, z (default: %(default)s)")
+    p.add_argument("--sensor-channels", type=_sensor_channels, metavar="NAME,NAME,...",
+                   help="the channels are these columns and they are not positions (accelerations, angular rates, forces): "
+                        "x, y are not required, no position unit is checked, idle ends are not trimmed by speed, and the rate is "
+                        "never interpolated up "
+                        "(default: columns x, y[, z] are positions in the base frame)")
+    p.add_argument("--json", action="store_true", help="print what was imported, already there and refused as JSON")
+    p.set_defaults(func=cmd_import, conflict=(p, _import_conflict))
+
+    p = sub.add_parser("classify", help="recognise the skill of each demonstration in a file, and flag new ones")
+    p.add_argument("file", type=Path, help="an MCAP recording, or a tabular file (Parquet or CSV, one or more demo_id)")
+    p.add_argument("--json", action="store_true", help="one JSON list: demo_id, skill, scores, novelty_score, novel")
+    p.set_defaults(func=cmd_classify)
+
+    from skillbank.segmentation.change_points import SegmentConfig
+
+    p = sub.add_parser("segment", help="cut each demonstration in a file into skills and recognise every segment")
+    p.add_argument("file", type=Path, help="an MCAP recording, or a tabular file (Parquet or CSV, one or more demo_id)")
+    p.add_argument("--method", choices=["pelt", "binseg"],
+                   help="pelt: by a penalty; binseg: binary segmentation by a number of change points "
+                        "(default: the model's segmentation, calibrated from its library)")
+    count = p.add_mutually_exclusive_group()
+    count.add_argument("--penalty", type=SECONDS,  # None when not given: only --method pelt takes one
+                       help=f"PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) (default: {SegmentConfig().penalty_s:g})")
+    count.add_argument("--n-changes", type=COUNT, help="exactly this many change points (default for binseg: chosen by the elbow of the cost)")
+    p.add_argument("--no-merge", action="store_true", help="keep neighbouring segments the classifier names alike apart")
+    p.add_argument("--json", action="store_true", help="one JSON list: demo_id, change_points_s, segments (start_s, end_s, skill, novelty_score, novel)")
+    p.set_defaults(func=cmd_segment, conflict=(p, _segment_conflict))
+
+    p = sub.add_parser("review", help="review proposals: list, show, and decide (confirm, move, label, new-skill)")
+    actions = p.add_subparsers(dest="action", required=True)
+    a = actions.add_parser("list", help="recordings waiting for review, oldest first")
+    a.add_argument("--all", action="store_true", help="the reviewed ones too")
+    a.add_argument("--json", action="store_true")
+    a = actions.add_parser("serve", help="the review page for operators, in a browser")
+    a.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")
+    a.add_argument("--port", type=PORT, default=8080)
+    a = actions.add_parser("show", help="one recording's proposal: segments, skills, scores, figure, what the model was calibrated to")
+    a.add_argument("id", help="recording id (see `review list`)")
+    a.add_argument("--json", action="store_true")
+    for name, text in (("confirm", "accept the proposal as it is (with the changes already decided on it)"),
+                       ("move", "set the change points"), ("label", "name a segment as another library skill"),
+                       ("new-skill", "declare a segment a new skill: it becomes its template")):
+        a = actions.add_parser(name, help=text)
+        a.add_argument("id", help="recording id")
+        if name == "move":
+            a.add_argument("--change-points", type=float, nargs="*", required=True, metavar="S",
+                           help="change points in s on the recording's clock, as `review show` prints them (none: one skill)")
+        if name in ("label", "new-skill"):
+            a.add_argument("segment", type=int, help="segment number (#0, #1, ... in `review show`)")
+            a.add_argument("skill" if name == "label" else "name", help="a library skill" if name == "label" else
+                           "the new skill's name (lower case, digits, _)")
+        a.add_argument("--reviewer", help="who decides (default: $SKILLBANK_REVIEWER or the login name)")
+        a.add_argument("--proposal", help="the proposal id `review show` printed: refused if it has been recomputed since")
+    p.set_defaults(func=cmd_review)
+
+    p = sub.add_parser("figures", help="the headline figures of the reports (dev and held-out, 95 %% intervals) as Markdown")
+    p.set_defaults(func=cmd_figures)
+
+    p = sub.add_parser("ui", help="the Dagster UI (dagster dev) on this home's instance")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")
+    p.add_argument("--port", type=PORT, default=3000)
+    p.add_argument("--review-port", type=PORT, default=8080, help="port of the review page (default: %(default)s)")
+    p.set_defaults(func=cmd_ui, conflict=(p, _ui_conflict))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `skillbank review list | head` ends quietly
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    # options argparse takes one by one but not together: refused by the command's parser
+    command_parser, conflict = getattr(args, "conflict", (parser, lambda args: None))
+    problem = conflict(args)
+    if problem:
+        command_parser.error(problem)
+    try:
+        return args.func(args)
+    except SkillbankError as exc:  # bad input, named by the message; anything else is a bug, shown whole
+        print(f"skillbank {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # about a path given or the home (missing, not a folder, no permission)
+        if exc.filename is None:  # no path to blame: shown whole
+            raise
+        print(f"skillbank {args.command}: error: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

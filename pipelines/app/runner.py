@@ -1,0 +1,371 @@
+"""``skillbank run``: what the daemon would do, now, in process, with the same definitions
+and instance the UI uses.
+
+It takes in what is new the way the sensors do (``pipelines.intake``): recordings become
+partitions and per-recording runs, decisions in the annotation inbox become annotation
+runs. Then it evaluates the assets' automation conditions (assets/automation.py), the ones
+the daemon's automation sensor evaluates, and materialises what they ask for, round after
+round, until they ask for nothing: one run per phase and contiguous range of partitions
+(their single-run backfill policy loops over the range), not one per recording. What
+changed since the last ``skillbank run`` (its cursor is kept in the instance) is what runs:
+nothing new, nothing runs. Files still being written are waited for before anything runs
+(``register``); SIGINT and SIGTERM stop it, within a run or between runs (``SignalStop``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import signal
+import sys
+import threading
+import time
+import warnings
+from dataclasses import dataclass
+
+import dagster as dg
+
+from assets.partitions import recordings
+from pipelines.intake import (
+    RecordingIntake, decisions_taken_in, recording_intake, take_in_decisions, unprocessed_recordings,
+)
+from pipelines.sensors import SETTLE_S
+from skillbank.home import Home
+from skillbank.lake import ROCKET_VARIANTS, table_folder, table_path
+from skillbank.recordings.registry import Registration, Registry
+from skillbank.review.store import AnnotationFolders
+
+
+def contiguous_ranges(ordered: list[str], wanted: set[str]) -> list[tuple[str, str]]:
+    """(first, last) of each run of consecutive ``ordered`` keys that are all ``wanted``."""
+    ranges, start, prev = [], None, None
+    for key in ordered:
+        if key in wanted:
+            start = key if start is None else start
+            prev = key
+        elif start is not None:
+            ranges.append((start, prev))
+            start = None
+    if start is not None:
+        ranges.append((start, prev))
+    return ranges
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class SignalStop:
+    """SIGINT (Ctrl-C) and SIGTERM stop `skillbank run` alike: the run in progress is
+    interrupted (Dagster marks it failed) and no further run starts; ``signum`` says which
+    came. The handler only notes the signal, and ``check`` (before and after each run) raises
+    KeyboardInterrupt: raised wherever the signal lands, it could break off a write to the
+    instance's database. While a run executes, Dagster takes both signals over and only fails
+    that run, so they are also read from the wakeup fd, where Python writes the number of
+    every signal whichever handler takes it. A signal whose handler raises inside a
+    garbage-collection callback is discarded by Python with a traceback on stderr and the run
+    would go on, so such an interrupt is raised once more (``_interrupt_lost``). Not entered,
+    it never stops."""
+
+    signum: int | None = None
+    _read: int | None = None
+    _handlers: dict = {}
+    _at_once = False
+
+    def __enter__(self) -> "SignalStop":
+        self._read, self._write = os.pipe()
+        for fd in (self._read, self._write):
+            os.set_blocking(fd, False)
+        self._wakeup = signal.set_wakeup_fd(self._write)
+        # a signal ignored on purpose (a shell's background job ignores SIGINT) stays ignored
+        self._handlers = {s: signal.signal(s, self._note) for s in STOP_SIGNALS
+                          if signal.getsignal(s) is not signal.SIG_IGN}
+        self._unraisablehook, sys.unraisablehook = sys.unraisablehook, self._interrupt_lost
+        return self
+
+    def _interrupt_lost(self, unraisable) -> None:
+        if not isinstance(unraisable.exc_value, (KeyboardInterrupt, dg.DagsterExecutionInterruptedError)):
+            return self._unraisablehook(unraisable)
+        self._read_wakeup()
+        # sent again from a thread, a little later: a handler that ran inside this hook would
+        # raise here, and Python would discard that too
+        threading.Timer(0.05, os.kill, (os.getpid(), self.signum or signal.SIGINT)).start()
+
+    def _note(self, signum, frame) -> None:
+        self.signum = self.signum or signum
+        if self._at_once:
+            raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def at_once(self):
+        """Within: a signal stops it where it lands (work on files only, each written whole)."""
+        self.check()
+        self._at_once = True
+        try:
+            yield
+        finally:
+            self._at_once = False
+
+    def _read_wakeup(self) -> None:
+        if self._read is not None:
+            try:
+                received = os.read(self._read, 1024)
+            except BlockingIOError:
+                received = b""
+            for signum in received:
+                if signum in self._handlers:
+                    self.signum = self.signum or signum
+
+    def check(self) -> None:
+        """KeyboardInterrupt if a stop signal has come."""
+        self._read_wakeup()
+        if self.signum:
+            raise KeyboardInterrupt
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self._handlers.items():
+            signal.signal(s, handler)
+        signal.set_wakeup_fd(self._wakeup)
+        sys.unraisablehook = self._unraisablehook
+        os.close(self._read)
+        os.close(self._write)
+
+
+# `make run` simulates just before `skillbank run`: files that changed in the last SETTLE_S
+# (perhaps still being copied in, as the sensor sees them) are waited for, this long at most;
+# one still changing then is left for the next run.
+SETTLE_WAIT_MAX_S = 60.0
+
+
+def register(instance: dg.DagsterInstance, home: Home, progress: bool = True,
+             stop: SignalStop | None = None) -> RecordingIntake:
+    """Update the registry, once every file has settled (see SETTLE_WAIT_MAX_S), add the new
+    keys to the instance, and say which per-recording runs to make (``recording_intake``,
+    as the recordings sensor would, and for partitions a stopped run left unprocessed)."""
+    stop = stop or SignalStop()
+    registry = Registry(home, settle_s=SETTLE_S)
+    deadline = time.monotonic() + SETTLE_WAIT_MAX_S
+    seen, told = Registration(), set()
+    while True:
+        with stop.at_once():
+            update = registry.update()
+        seen.added += update.added
+        seen.changed.update(update.changed)
+        seen.quarantined.update(update.quarantined)
+        seen.unsettled = update.unsettled
+        if not update.unsettled or time.monotonic() >= deadline:
+            break
+        fresh = [rel for rel in update.unsettled if rel not in told]
+        if progress and fresh:
+            more = f" and {len(fresh) - 3} more" if len(fresh) > 3 else ""
+            print(f"waiting for {', '.join(fresh[:3])}{more} to settle (changed in the last {SETTLE_S:g} s: "
+                  f"perhaps still being copied in)", flush=True)
+        told.update(fresh)
+        time.sleep(1.0)
+        stop.check()
+    known = set(instance.get_dynamic_partitions(recordings.name))
+    taken = recording_intake(seen, registry, known, unprocessed_recordings(instance))
+    if taken.new_partitions:
+        instance.add_dynamic_partitions(recordings.name, taken.new_partitions)
+    return taken
+
+
+def slow_variant_fits(home: Home) -> dict[str, float]:
+    """Fit seconds of ROCKET and MULTIROCKET in reports/rocket_variants (a comparison the
+    thesis made; the production model is MINIROCKET)."""
+    from skillbank.io import read_table
+
+    path = table_path(home.lake, ROCKET_VARIANTS)
+    if not path.exists():
+        return {}
+    table = read_table(path)
+    return {str(r.transform): round(float(r.fit_s), 1) for r in table.itertuples() if r.transform in ("rocket", "multirocket")}
+
+
+QUIET = {"loggers": {"console": {"config": {"log_level": "WARNING"}}}}
+LAUNCHED_BY = {"skillbank/launched_by": "skillbank run"}
+# where `skillbank run` keeps the automation's cursor between runs, in the instance (its
+# own: the daemon's automation sensor keeps another)
+CURSOR_KEY = "skillbank/run_automation_cursor"
+MAX_ROUNDS = 20  # evaluations of the automation in one run; the graph is a few levels deep
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def cancel_abandoned_runs(instance: dg.DagsterInstance) -> list[str]:
+    """Mark as canceled the runs of an earlier `skillbank run` whose process is gone (killed,
+    machine rebooted): an in-process run has no run worker for the daemon's run monitoring
+    to watch, so without this it would show as started for ever. Canceled, not failed: what
+    they were making is made again (``can_be_made``). Returns their run ids."""
+    abandoned = []
+    running = [dg.DagsterRunStatus.STARTED, dg.DagsterRunStatus.STARTING, dg.DagsterRunStatus.NOT_STARTED]
+    for run in instance.get_runs(filters=dg.RunsFilter(statuses=running, tags=LAUNCHED_BY)):
+        pid = int(run.tags.get("skillbank/pid", "0"))
+        if pid != os.getpid() and not (pid and _alive(pid)):
+            instance.report_run_canceled(run, f"the `skillbank run` process (pid {pid}) ended before the run did")
+            abandoned.append(run.run_id)
+    return abandoned
+
+
+@dataclass(frozen=True)
+class Launch:
+    """One run: assets, and the partitions (a contiguous range) or None."""
+
+    assets: tuple[dg.AssetKey, ...]
+    partitions: tuple[str, str] | None = None
+    tags: tuple[tuple[str, str], ...] = ()
+
+    def describe(self) -> str:
+        names = ", ".join(k.to_user_string() for k in self.assets)
+        where = f" for {self.partitions[0]} .. {self.partitions[1]}" if self.partitions else ""
+        return f"{names}{where}"
+
+
+def launches_of(requests: list[dg.RunRequest]) -> list[Launch]:
+    """The sensors' run requests as launches."""
+    out = []
+    for r in requests:
+        tags = dict(r.tags)
+        start, end = tags.pop("dagster/asset_partition_range_start", None), tags.pop("dagster/asset_partition_range_end", None)
+        partitions = (r.partition_key, r.partition_key) if r.partition_key else ((start, end) if start else None)
+        out.append(Launch(tuple(r.asset_selection), partitions, tuple(sorted(tags.items()))))
+    return out
+
+
+def automation_launches(requested: dict[dg.AssetKey, set[str] | None], graph, ordered: list[str]) -> list[Launch]:
+    """What one evaluation of the automation requested, as runs in an order that respects
+    the graph: assets are grouped by their phase (how often partitioning changes on the way
+    from a root: per-recording, then library-wide, then per-recording again), then by the
+    partitions asked for, one run per contiguous range of them."""
+    phase: dict[dg.AssetKey, int] = {}
+    for key in graph.toposorted_asset_keys:
+        partitioned = graph.get(key).partitions_def is not None
+        phase[key] = max((phase[p] + ((graph.get(p).partitions_def is not None) != partitioned)
+                          for p in graph.get(key).parent_keys if p in phase), default=0)
+    groups: dict[tuple[int, frozenset | None], list[dg.AssetKey]] = {}
+    for key in graph.toposorted_asset_keys:
+        if key in requested:
+            partitions = requested[key]
+            groups.setdefault((phase[key], None if partitions is None else frozenset(partitions)), []).append(key)
+    out = []
+    for (_, partitions), keys in sorted(groups.items(), key=lambda item: item[0][0]):
+        if partitions is None:
+            out.append(Launch(tuple(keys)))
+        else:
+            out += [Launch(tuple(keys), span) for span in contiguous_ranges(ordered, set(partitions))]
+    return out
+
+
+def _evaluate(defs, instance, cursor):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", dg.BetaWarning)
+        logging.getLogger("dagster.automation_condition_tester").setLevel(logging.WARNING)
+        return dg.evaluate_automation_conditions(defs=defs, instance=instance, cursor=cursor)
+
+
+def _requested(result, graph) -> dict[dg.AssetKey, set[str] | None]:
+    out = {}
+    for key in graph.materializable_asset_keys:
+        if result.get_num_requested(key):
+            out[key] = set(result.get_requested_partitions(key)) if graph.get(key).partitions_def else None
+    return out
+
+
+def _load_cursor(instance: dg.DagsterInstance):
+    stored = instance.run_storage.get_cursor_values({CURSOR_KEY}).get(CURSOR_KEY)
+    return dg.deserialize_value(stored) if stored else None
+
+
+def _save_cursor(instance: dg.DagsterInstance, cursor) -> None:
+    instance.run_storage.set_cursor_values({CURSOR_KEY: dg.serialize_value(cursor)})
+
+
+def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | None = None,
+            stop: SignalStop | None = None) -> dict:
+    """Take in what is new and materialise what the automation asks for (see the module's
+    docstring); the summary. With ``stop`` entered, a signal ends it with KeyboardInterrupt
+    and no further run starts."""
+    from pipelines.definitions import defs
+
+    stop = stop or SignalStop()
+    started = time.monotonic()
+    instance = instance or dg.DagsterInstance.get()
+    abandoned = cancel_abandoned_runs(instance)
+    if abandoned and progress:
+        print(f"{len(abandoned)} runs of an earlier `skillbank run` that was stopped are marked canceled", flush=True)
+    tags = {**LAUNCHED_BY, "skillbank/pid": str(os.getpid())}
+    job = defs.resolve_implicit_global_asset_job_def()
+    graph = defs.resolve_asset_graph()
+    cursor = _load_cursor(instance)
+    if cursor is None:  # the first run on this instance: what is there now is where changes count from
+        cursor = _evaluate(defs, instance, None).cursor
+        _save_cursor(instance, cursor)
+    runs = []
+
+    def execute(launch: Launch) -> None:
+        stop.check()
+        if progress:
+            print(f"materialising {launch.describe()}", flush=True)
+        run_tags = {**tags, **dict(launch.tags)}
+        if launch.partitions:
+            run_tags.update({"dagster/asset_partition_range_start": launch.partitions[0],
+                             "dagster/asset_partition_range_end": launch.partitions[1]})
+        result = job.execute_in_process(instance=instance, asset_selection=list(launch.assets), run_config=QUIET,
+                                        tags=run_tags, raise_on_error=False)
+        if stop.signum:  # a signal Dagster took during the run: canceled, not failed, and no further run
+            instance.report_run_canceled(instance.get_run_by_id(result.run_id), f"stopped by {signal.Signals(stop.signum).name}")
+            stop.check()
+        runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in launch.assets],
+                     "range": list(launch.partitions) if launch.partitions else None, "success": result.success})
+
+    taken = register(instance, home, progress, stop)
+    for launch in launches_of(taken.run_requests):
+        execute(launch)
+    folders = AnnotationFolders(home.annotations)
+    decisions, refused = take_in_decisions(folders, home.lake, decisions_taken_in(instance))
+    for name, reason in refused.items():
+        print(f"decision {name} refused, moved to {folders.rejected}: {reason}", flush=True)
+    for launch in launches_of(decisions):
+        execute(launch)
+    ordered = instance.get_dynamic_partitions(recordings.name)
+    for _ in range(MAX_ROUNDS):
+        result = _evaluate(defs, instance, cursor)
+        todo = automation_launches(_requested(result, graph), graph, ordered)
+        for launch in todo:
+            execute(launch)
+        cursor = result.cursor
+        if not todo:
+            break
+    ok = all(r["success"] for r in runs)
+    if ok:  # after a failure the next run evaluates from the last good cursor again: what failed is retried
+        _save_cursor(instance, cursor)
+    tables = {}
+    for key in graph.materializable_asset_keys:
+        name = key.to_user_string()
+        if graph.get(key).partitions_def is not None:
+            if table_folder(home.lake, name).exists():
+                tables[name] = str(table_folder(home.lake, name)) + "/"
+        elif table_path(home.lake, name).exists():  # models live in models/
+            tables[name] = str(table_path(home.lake, name))
+    return {
+        "seconds": round(time.monotonic() - started, 1),
+        "slow_variant_fits_s": slow_variant_fits(home),
+        "abandoned_runs_canceled": abandoned,
+        "recordings": len(taken.registered),
+        "new": len(taken.new_partitions),
+        "quarantined": taken.update.quarantined,
+        "unsettled": taken.update.unsettled,  # left for the next run
+        "decisions_refused": refused,
+        "runs": runs,
+        "ok": ok,
+        "lake": str(home.lake),
+        "tables": tables,
+    }

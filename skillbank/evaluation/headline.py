@@ -1,0 +1,146 @@
+"""The headline figures of the reports, per split, with bootstrap 95 % intervals: the one
+table the README's figures are read from (``reports/headline.parquet``).
+
+Each figure is a mean over test items (demonstrations, recordings or segments), so its
+interval resamples those items (``skillbank.evaluation.recognition.bootstrap_interval``). ``tuned_on``
+says what the figure's parameters were chosen on: always the dev split (the default plan),
+never the held-out one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from skillbank.evaluation.recognition import bootstrap_interval
+
+HEADLINE_COLUMNS = {
+    "report": "the report the figure comes from (reports/<report>.parquet)",
+    "figure": "what is measured",
+    "split": "dev (the default plan, where parameters are chosen) or heldout (never looked at for a choice)",
+    "value": "the figure: a fraction of the test items, or an F1 (0-1)",
+    "ci_low": "lower end of its bootstrap 95 % interval",
+    "ci_high": "upper end of its bootstrap 95 % interval",
+    "n": "test items it is a mean over",
+    "tuned_on": "what its parameters were chosen on",
+}
+TUNED_ON = "dev (default plan)"
+SHORT_SKILL_S = 3.0  # the issue's "short skill": the thesis' lines took ~2.6-4.5 s
+DEFAULT_METHOD = "same skill merged (default)"  # the parameter text of skillbank's default segmentation
+
+
+def _row(report: str, figure: str, split: str, values) -> dict:
+    values = np.asarray(values, dtype=float)
+    low, high = bootstrap_interval(values)
+    return {"report": report, "figure": figure, "split": split, "value": float(values.mean()) if len(values) else float("nan"),
+            "ci_low": low, "ci_high": high, "n": len(values), "tuned_on": TUNED_ON}
+
+
+def short_skill_boundaries(accuracy: pd.DataFrame, segments: pd.DataFrame) -> pd.DataFrame:
+    """One row per true task boundary with a skill shorter than SHORT_SKILL_S on either side
+    (the skills' spans from the true-boundaries rows of ``segments``), and whether one of
+    ``accuracy``'s proposed change points lies within its tolerance (columns split,
+    recording_id, boundary_s, found)."""
+    truth = segments[segments["parameter"] == "true boundaries"] if len(segments) else segments
+    rows = []
+    for r in accuracy[accuracy["kind"] == "task"].itertuples() if len(accuracy) else []:
+        spans = truth[truth["recording_id"] == r.recording_id].sort_values("segment")
+        durations = (spans["end_s"] - spans["start_s"]).to_numpy()
+        proposed = np.atleast_1d(np.asarray(r.change_points_s, dtype=float))
+        for i, boundary in enumerate(np.asarray(r.true_change_points_s, dtype=float)):
+            if i + 1 < len(durations) and min(durations[i], durations[i + 1]) < SHORT_SKILL_S:
+                found = bool(len(proposed) and np.abs(proposed - boundary).min() <= r.tolerance_s)
+                rows.append({"split": r.split, "recording_id": r.recording_id, "boundary_s": float(boundary), "found": found})
+    return pd.DataFrame(rows, columns=["split", "recording_id", "boundary_s", "found"])
+
+
+def headline_figures(classification: pd.DataFrame, novelty: pd.DataFrame, segmentation_accuracy: pd.DataFrame,
+                     segment_classification: pd.DataFrame) -> pd.DataFrame:
+    """One row per figure and split (columns HEADLINE_COLUMNS)."""
+    rows = []
+    default = (novelty["alignment"] == "centre") & novelty["chosen"].astype(bool) if len(novelty) else None
+    centred = novelty[default] if len(novelty) else novelty
+    for r in centred.itertuples():  # F1 is no mean over items: its interval comes from the novelty report
+        rows.append({"report": "novelty", "figure": f"novelty F1, {r.held_out} left out ({r.test_set})", "split": r.split,
+                     "value": r.f1, "ci_low": r.f1_ci_low, "ci_high": r.f1_ci_high, "n": r.test_demonstrations, "tuned_on": TUNED_ON})
+    for (protocol, split, group), part in classification.groupby(["protocol", "split", "group"]) if len(classification) else []:
+        rows.append(_row("classification", f"{group} single skills recognised ({protocol})", split, part["correct"]))
+    default = segmentation_accuracy[segmentation_accuracy["parameter"].str.endswith(DEFAULT_METHOD)] if len(segmentation_accuracy) else segmentation_accuracy
+    for split, part in default.groupby("split") if len(default) else []:
+        tasks, singles = part[part["kind"] == "task"], part[part["kind"] == "skill"]
+        if len(tasks):
+            rows.append(_row("segmentation_accuracy", "task boundaries: F1 within 1 s (mean per demonstration)", split, tasks["f1"]))
+        if len(singles):
+            rows.append(_row("segmentation_accuracy", "single skills left uncut", split, singles["count_right"]))
+    for split, found in short_skill_boundaries(default, segment_classification).groupby("split") if len(default) else []:
+        rows.append(_row("segmentation_accuracy", f"task boundaries next to a skill shorter than {SHORT_SKILL_S:g} s found within 1 s",
+                         split, found["found"]))
+    segments = segment_classification[segment_classification["parameter"].str.endswith(DEFAULT_METHOD)
+                                      & (segment_classification["kind"] == "task")] if len(segment_classification) else segment_classification
+    for split, part in segments.groupby("split") if len(segments) else []:
+        rows.append(_row("segment_classification", "task segments recognised", split, part["correct"]))
+    return pd.DataFrame(rows, columns=list(HEADLINE_COLUMNS))
+
+
+def _percent_or_f1(figure: str, value: float) -> str:
+    if not np.isfinite(value):
+        return "-"
+    return f"{value:.2f}" if "F1" in figure else f"{100 * value:.1f} %"
+
+
+def headline_markdown(table: pd.DataFrame) -> str:
+    """The headline table as Markdown, one row per figure, dev and held-out side by side
+    with their intervals: what the README quotes (``skillbank figures`` prints it)."""
+    lines = ["| report | figure | dev | held-out |", "|---|---|---|---|"]
+    for (report, figure), rows in table.groupby(["report", "figure"], sort=False):
+        cells = []
+        for split in ("dev", "heldout"):
+            r = rows[rows["split"] == split]
+            if not len(r):
+                cells.append("-")
+                continue
+            r = r.iloc[0]
+            cells.append(f"{_percent_or_f1(figure, r['value'])} [{_percent_or_f1(figure, r['ci_low'])}, "
+                         f"{_percent_or_f1(figure, r['ci_high'])}] (n={int(r['n'])})")
+        lines.append(f"| `{report}` | {figure} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
+
+
+def segmentation_methods_markdown(accuracy: pd.DataFrame, segments: pd.DataFrame) -> str:
+    """Every segmentation method of the reports side by side, per split: task count right,
+    boundary F1 within the tolerance, error of the boundaries found, single skills left
+    uncut, task segments recognised (means over demonstrations or segments)."""
+    lines = ["| method | split | task count right | boundary F1 | error of found boundaries | single skills uncut | task segments recognised |",
+             "|---|---|---|---|---|---|---|"]
+    keys = list(dict.fromkeys(zip(segments["method"], segments["parameter"]))) if len(segments) else []
+    keys += [k for k in dict.fromkeys(zip(accuracy["method"], accuracy["parameter"])) if k not in keys] if len(accuracy) else []
+    for method, parameter in keys:
+        for split in ("dev", "heldout"):
+            acc = accuracy[(accuracy["method"] == method) & (accuracy["parameter"] == parameter) & (accuracy["split"] == split)] if len(accuracy) else accuracy
+            seg = segments[(segments["method"] == method) & (segments["parameter"] == parameter) & (segments["split"] == split)
+                           & (segments["kind"] == "task")] if len(segments) else segments
+            if not len(acc) and not len(seg):
+                continue
+            tasks, singles = (acc[acc["kind"] == "task"], acc[acc["kind"] == "skill"]) if len(acc) else (acc, acc)
+            cells = [f"{100 * tasks['count_right'].mean():.0f} %" if len(tasks) else "",
+                     f"{tasks['f1'].mean():.2f}" if len(tasks) else "",
+                     f"{tasks['mean_abs_error_s'].mean():.2f} s" if len(tasks) and tasks["mean_abs_error_s"].notna().any() else "",
+                     f"{100 * singles['count_right'].mean():.0f} %" if len(singles) else "",
+                     f"{100 * seg['correct'].mean():.1f} %" if len(seg) else ""]
+            lines.append(f"| {method}: {parameter} | {split} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def foreign_markdown(table: pd.DataFrame) -> str:
+    """The foreign_library report (skillbank.evaluation.foreign) as Markdown: per data set, accuracy on
+    the library's skills and, per group of skills left out, the F1 of flagging them new with
+    the detector the library chose, beside the F1 each candidate would have given."""
+    lines = ["| data set | test | left out | known skills recognised | novelty F1 | detector chosen | F1 dtw / lof |",
+             "|---|---|---|---|---|---|---|"]
+    for r in table.itertuples():
+        f1 = f"{r.f1:.2f} [{r.f1_ci_low:.2f}, {r.f1_ci_high:.2f}]" if np.isfinite(r.f1) else ""
+        candidates = " / ".join(f"{v:.2f}" if np.isfinite(v) else "-" for v in (r.f1_dtw, r.f1_lof)) if r.test == "novelty" else ""
+        accuracy = f"{100 * r.accuracy:.1f} % [{100 * r.accuracy_ci_low:.1f} %, {100 * r.accuracy_ci_high:.1f} %] (n={int(r.n - r.n_held_out)})"
+        name = r.data_set if r.untouched else f"{r.data_set} (looked at)"
+        lines.append(f"| {name} | {r.test} | {r.held_out or '-'} | {accuracy} | {f1} | {r.novelty_method} | {candidates} |")
+    return "\n".join(lines)
