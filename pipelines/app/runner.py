@@ -320,9 +320,11 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
                              "dagster/asset_partition_range_end": launch.partitions[1]})
         result = job.execute_in_process(instance=instance, asset_selection=list(launch.assets), run_config=QUIET,
                                         tags=run_tags, raise_on_error=False)
-        if stop.signum:  # a signal Dagster took during the run: canceled, not failed, and no further run
+        try:
+            stop.check()  # a signal Dagster took during the run: no further run
+        except KeyboardInterrupt:  # and the run stopped is canceled, not failed: made again next time
             instance.report_run_canceled(instance.get_run_by_id(result.run_id), f"stopped by {signal.Signals(stop.signum).name}")
-            stop.check()
+            raise
         runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in launch.assets],
                      "range": list(launch.partitions) if launch.partitions else None, "success": result.success})
 
@@ -337,6 +339,7 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
         execute(launch)
     ordered = instance.get_dynamic_partitions(recordings.name)
     for _ in range(MAX_ROUNDS):
+        stop.check()
         result = _evaluate(defs, instance, cursor)
         todo = automation_launches(_requested(result, graph), graph, ordered)
         for launch in todo:
@@ -344,6 +347,7 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
         cursor = result.cursor
         if not todo:
             break
+    stop.check()
     ok = all(r["success"] for r in runs)
     if ok:  # after a failure the next run evaluates from the last good cursor again: what failed is retried
         _save_cursor(instance, cursor)
