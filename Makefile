@@ -11,7 +11,7 @@ export NUMBA_CACHE_DIR ?= $(CURDIR)/.cache/numba
 export SKILLBANK_CACHE_DIR ?= $(CURDIR)/.cache/skillbank
 export MUJOCO_GL ?= egl
 
-.PHONY: install run test ui bench lock clean
+.PHONY: install run test test-fast lint ui bench lock clean
 
 install: $(STAMP)
 
@@ -30,6 +30,15 @@ run: install  ## simulate the default and the held-out plan, materialise every a
 
 test: install  ## the whole test suite
 	$(BIN)/python -m pytest
+
+test-fast: install  ## the inner loop: every test not marked slow
+	$(BIN)/python -m pytest -m "not slow"
+
+lint: install  ## formatting, lint, the layering contracts and the types (.ci/run runs it before make test)
+	$(BIN)/ruff format --check .
+	$(BIN)/ruff check .
+	$(BIN)/lint-imports
+	$(BIN)/mypy
 
 ui: install  ## the Dagster UI (http://127.0.0.1:3000) and the review page (http://127.0.0.1:8080) on the same data
 	$(BIN)/skillbank ui

@@ -299,6 +299,7 @@ def test_run_waits_for_a_file_still_being_copied_in(small_session, home, capsys)
     assert f"waiting for raw/lab/{source.name}" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_a_file_that_never_settles_is_left_for_the_next_run(home, monkeypatch, capsys):
     monkeypatch.setattr(runner, "SETTLE_WAIT_MAX_S", 2.0, raising=False)
     monkeypatch.setenv("DAGSTER_HOME", str(home.dagster_home))

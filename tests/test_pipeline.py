@@ -10,6 +10,7 @@ import time
 
 import dagster as dg
 import pandas as pd
+import pytest
 import pyarrow.parquet as pq
 
 from conftest import write_plan
@@ -17,6 +18,7 @@ from skillbank.learning.model_store import load_model
 from skillbank.recordings.catalog import CATALOGUE_COLUMNS
 
 
+@pytest.mark.slow
 def test_run_registers_and_catalogues_every_recording(small_session, home):
     from pipelines.app.runner import run_all
 
@@ -99,6 +101,7 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
         pd.testing.assert_frame_equal(pd.read_parquet(home.lake / "raw_recordings.parquet"), table)
 
 
+@pytest.mark.slow
 def test_make_run_path_from_the_command_line(home, tmp_path):
     plan = write_plan(tmp_path, name="cli.yaml", text="""\
 name: cli

@@ -5,6 +5,7 @@ import sys
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from skillbank.recordings.tabular import import_tabular, tabular_meta
 
@@ -57,6 +58,7 @@ def test_planar_parquet_and_whole_file_errors(home, tmp_path):
     assert any(f == "absent.csv" and "cannot be read" in why for f, _, why in reasons)
 
 
+@pytest.mark.slow
 def test_import_command_then_run(home, tmp_path):
     csv = tmp_path / "demos.csv"
     pd.concat([_demo("one", "circle_ccw", n=400, rate=100.0), _demo("two", "circle_ccw", n=3)]).to_csv(csv, index=False)
