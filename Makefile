@@ -10,6 +10,8 @@ export NUMBA_CACHE_DIR ?= $(CURDIR)/.cache/numba
 # our MINIROCKET kernel, compiled with cc on first use, is kept here the same way
 export SKILLBANK_CACHE_DIR ?= $(CURDIR)/.cache/skillbank
 export MUJOCO_GL ?= egl
+# bash, for the benchmarks' `set -o pipefail` (a benchmark that fails must fail make)
+SHELL := /bin/bash
 
 .PHONY: install run test ui bench lock clean
 
@@ -34,12 +36,16 @@ test: install  ## the whole test suite
 ui: install  ## the Dagster UI (http://127.0.0.1:3000) and the review page (http://127.0.0.1:8080) on the same data
 	$(BIN)/skillbank ui
 
-bench: install  ## speed measurements, side by side with their baselines
-	$(BIN)/python benchmarks/bench_simulate.py
-	$(BIN)/python benchmarks/bench_ingest.py
-	$(BIN)/python benchmarks/bench_recognition.py
-	$(BIN)/python benchmarks/bench_segment.py
-	$(BIN)/python benchmarks/bench_load.py
+BENCHMARKS := simulate ingest recognition segment load
+
+bench: $(addprefix bench-,$(BENCHMARKS))  ## speed measurements, side by side with their baselines (docs/results/bench_NAME.txt)
+
+# each benchmark's output is kept as docs/results/bench_NAME.txt, which docs/benchmarks.md quotes
+# (`skillbank figures --docs`); a failed benchmark keeps the previous file
+bench-%: install
+	@mkdir -p docs/results
+	set -o pipefail; $(BIN)/python -u benchmarks/bench_$*.py | tee docs/results/.bench_$*.txt.tmp
+	mv docs/results/.bench_$*.txt.tmp docs/results/bench_$*.txt
 
 lock:  ## re-resolve the pinned set from pyproject.toml into requirements.lock
 	rm -rf .venv-lock && $(PYTHON) -m venv .venv-lock

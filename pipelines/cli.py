@@ -308,12 +308,21 @@ def _ui_conflict(args) -> str | None:
 
 def cmd_figures(args) -> int:
     """The headline figures of the last run's reports, dev and held-out with their 95 %
-    intervals, and every segmentation method side by side: the Markdown tables the README
-    quotes."""
+    intervals, every segmentation method side by side and the foreign libraries: the
+    Markdown tables the docs quote. ``--save`` copies what the docs quote from the home
+    (reports, the step times of its Dagster runs) into a snapshot folder; ``--docs``
+    rewrites every generated block of README.md and docs/*.md from a snapshot."""
     from skillbank.headline import foreign_markdown, headline_markdown, segmentation_methods_markdown
     from skillbank.io import read_table
     from skillbank.lake import FOREIGN_LIBRARY, HEADLINE, SEGMENT_CLASSIFICATION, SEGMENTATION_ACCURACY, table_path
 
+    if args.save:
+        print(f"snapshot of {Home.from_env().root} saved in {_save_snapshot(Home.from_env(), Path(args.save))}")
+    if args.docs:
+        for path in _rewrite_docs(Path(args.docs)):
+            print(f"rewrote the generated blocks of {path}")
+    if args.save or args.docs:
+        return 0
     lake = Home.from_env().lake
     path = table_path(lake, HEADLINE)
     if not path.exists():
@@ -330,6 +339,101 @@ def cmd_figures(args) -> int:
     return 0
 
 
+DOCS_SNAPSHOT = REPO_ROOT / "docs" / "results"
+
+
+def _runs_of_last_skillbank_run(home: Home):
+    """(runs, steps): the Dagster runs of the home's latest `skillbank run` (every run when
+    none was launched by it) with their wall times, and their step times summed per step."""
+    import dagster as dg
+    import pandas as pd
+
+    from pipelines.environment import prepare_dagster_home
+    from pipelines.runner import LAUNCHED_BY
+
+    prepare_dagster_home(home)
+    instance = dg.DagsterInstance.get()
+    runs = instance.get_runs()  # newest first
+    ours = [r for r in runs if all(r.tags.get(k) == v for k, v in LAUNCHED_BY.items())]
+    if ours:
+        runs = [r for r in ours if r.tags.get("skillbank/pid") == ours[0].tags.get("skillbank/pid")]
+    rows, steps = [], []
+    for run in reversed(runs):
+        stats = instance.get_run_stats(run.run_id)
+        if stats.start_time is None or stats.end_time is None:
+            continue
+        first, last = run.tags.get("dagster/asset_partition_range_start"), run.tags.get("dagster/asset_partition_range_end")
+        what = f"{len(run.asset_selection or [])} assets" + (f" of {first} .. {last}" if first else "")
+        rows.append({"run_id": run.run_id, "what": what, "start": stats.start_time,
+                     "seconds": stats.end_time - stats.start_time, "status": run.status.value})
+        for step in instance.get_run_step_stats(run.run_id):
+            if step.start_time is not None and step.end_time is not None:
+                steps.append({"step": step.step_key, "seconds": step.end_time - step.start_time})
+    if not rows:
+        raise SkillbankError(f"{home.dagster_home}: no finished Dagster run (run `skillbank run` first)")
+    made = min(r["start"] for r in rows)
+    runs = pd.DataFrame([{**r, "start": round(r["start"] - made, 3), "seconds": round(r["seconds"], 3)} for r in rows])
+    runs = runs.rename(columns={"start": "start_s"})
+    steps = pd.DataFrame(steps).groupby("step", sort=False)["seconds"].agg(runs="count", seconds="sum").reset_index()
+    steps["seconds"] = steps["seconds"].round(3)
+    return runs, steps, made
+
+
+def _save_snapshot(home: Home, folder: Path) -> Path:
+    """Copy what the docs quote from ``home`` into ``folder``: the reports' columns the
+    renderers read (skillbank.headline.SNAPSHOT_TABLES) as CSV, the runs and step times of
+    its latest `skillbank run`, and run.json (commit, dates, plans, recordings)."""
+    import datetime as dt
+    import subprocess
+
+    from skillbank.headline import RUN_FILE, RUNS_FILE, SNAPSHOT_TABLES, STEPS_FILE
+    from skillbank.io import read_table
+    from skillbank.lake import RAW_RECORDINGS, table_path
+
+    missing = [table for table, _ in SNAPSHOT_TABLES.values() if not table_path(home.lake, table).exists()]
+    if missing:
+        raise SkillbankError(f"{home.lake}: no {', '.join(missing)} yet (run `skillbank run` first)")
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, (table, columns) in SNAPSHOT_TABLES.items():
+        read_table(table_path(home.lake, table))[columns].to_csv(folder / name, index=False)
+    runs, steps, made = _runs_of_last_skillbank_run(home)
+    runs.to_csv(folder / RUNS_FILE, index=False)
+    steps.to_csv(folder / STEPS_FILE, index=False)
+    catalogue = read_table(table_path(home.lake, RAW_RECORDINGS))
+    written = [p.stat().st_mtime for p in home.raw.rglob("*") if p.is_file()]
+
+    def git(*command):
+        return subprocess.run(["git", *command], cwd=REPO_ROOT, capture_output=True, text=True).stdout.strip()
+
+    when = lambda t: dt.datetime.fromtimestamp(t, dt.timezone.utc).isoformat(timespec="seconds")  # noqa: E731
+    run = {"commit": git("rev-parse", "HEAD") or "unknown",
+           "code_changed_since_commit": bool(git("status", "--porcelain", "--untracked-files=no", "--", "skillbank", "assets",
+                                                 "pipelines", "datasets/plans")),
+           "made": when(made), "saved": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+           "plans": sorted(p for p in catalogue["plan"].unique() if p), "recordings": len(catalogue),
+           "simulate_s": round(max(written) - min(written), 1) if written else 0.0, "cpus": os.cpu_count()}
+    (folder / RUN_FILE).write_text(json.dumps(run, indent=2) + "\n")
+    return folder
+
+
+def _rewrite_docs(snapshot: Path) -> list[Path]:
+    """Rewrite the generated blocks of README.md and docs/*.md from ``snapshot``; the files changed."""
+    from skillbank.headline import BENCHMARK_BLOCK, FIGURES_BLOCK, RUN_FILE, benchmark_blocks, render_blocks, rewrite_blocks
+
+    if not (snapshot / RUN_FILE).exists():
+        raise SkillbankError(f"{snapshot}: no snapshot (make one with `skillbank figures --save {snapshot}`)")
+    figures, bench = render_blocks(snapshot), benchmark_blocks(snapshot)
+    changed = []
+    for path in [REPO_ROOT / "README.md", *sorted((REPO_ROOT / "docs").glob("*.md"))]:
+        text = path.read_text()
+        new, unknown = rewrite_blocks(text, FIGURES_BLOCK, figures)
+        new, no_output = rewrite_blocks(new, BENCHMARK_BLOCK, bench)
+        if unknown or no_output:
+            raise SkillbankError(f"{path}: no figures named {', '.join(unknown + no_output)} in {snapshot}")
+        if new != text:
+            path.write_text(new)
+            changed.append(path)
+    return changed
 def cmd_ui(args) -> int:
     """`dagster dev` on this home's instance, and the review page beside it."""
     import subprocess
@@ -435,6 +539,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_review)
 
     p = sub.add_parser("figures", help="the headline figures of the reports (dev and held-out, 95 %% intervals) as Markdown")
+    p.add_argument("--save", nargs="?", const=str(DOCS_SNAPSHOT), metavar="DIR",
+                   help="copy what the docs quote from the home's reports and Dagster runs into DIR (default: docs/results/)")
+    p.add_argument("--docs", nargs="?", const=str(DOCS_SNAPSHOT), metavar="DIR",
+                   help="rewrite the generated blocks of README.md and docs/*.md from the snapshot in DIR (default: docs/results/)")
     p.set_defaults(func=cmd_figures)
 
     p = sub.add_parser("ui", help="the Dagster UI (dagster dev) on this home's instance")

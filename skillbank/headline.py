@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from skillbank.evaluate import bootstrap_interval
+from skillbank.lake import FOREIGN_LIBRARY, HEADLINE, ROCKET_VARIANTS, SEGMENT_CLASSIFICATION, SEGMENTATION_ACCURACY
 
 HEADLINE_COLUMNS = {
     "report": "the report the figure comes from (reports/<report>.parquet)",
@@ -144,3 +145,126 @@ def foreign_markdown(table: pd.DataFrame) -> str:
         name = r.data_set if r.untouched else f"{r.data_set} (looked at)"
         lines.append(f"| {name} | {r.test} | {r.held_out or '-'} | {accuracy} | {f1} | {r.novelty_method} | {candidates} |")
     return "\n".join(lines)
+
+
+def rocket_variants_markdown(table: pd.DataFrame) -> str:
+    """The rocket_variants report as Markdown: each transform under Detach-ROCKET, per split,
+    its features before and after detachment, non-experts recognised and its fit time."""
+    lines = ["| transform | split | kernels | features | kept | validation accuracy | non-experts recognised | fit |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in table.itertuples():
+        lines.append(f"| {r.transform} | {r.split} | {int(r.kernels):,} | {int(r.features):,} | {int(r.kept_features):,} | "
+                     f"{100 * r.validation_accuracy:.1f} % | {100 * r.non_expert_accuracy:.1f} % | {r.fit_s:.1f} s |")
+    return "\n".join(lines)
+
+
+# -- the docs' snapshot: what the docs quote, copied from a home's reports ------------------
+
+# snapshot file -> (the lake table it copies, the columns the renderers read)
+SNAPSHOT_TABLES = {
+    "headline.csv": (HEADLINE, list(HEADLINE_COLUMNS)),
+    "segmentation_accuracy.csv": (SEGMENTATION_ACCURACY,
+                                  ["method", "parameter", "split", "kind", "count_right", "f1", "mean_abs_error_s"]),
+    "segment_classification.csv": (SEGMENT_CLASSIFICATION, ["method", "parameter", "split", "kind", "correct"]),
+    "foreign_library.csv": (FOREIGN_LIBRARY,
+                            ["data_set", "untouched", "test", "held_out", "n", "n_held_out", "accuracy", "accuracy_ci_low",
+                             "accuracy_ci_high", "f1", "f1_ci_low", "f1_ci_high", "f1_dtw", "f1_lof", "novelty_method"]),
+    "rocket_variants.csv": (ROCKET_VARIANTS,
+                            ["transform", "split", "kernels", "features", "kept_features", "validation_accuracy",
+                             "non_expert_accuracy", "fit_s", "transform_s", "sfd_s"]),
+}
+RUNS_FILE = "runs.csv"    # the Dagster runs of the `skillbank run` that made the reports (run_id, what, start_s, seconds, status)
+STEPS_FILE = "steps.csv"  # their step times summed per step (step, runs, seconds)
+RUN_FILE = "run.json"     # commit, dates, plans, recordings
+
+
+def load_snapshot(folder) -> dict:
+    """The snapshot's tables by file name (text columns with empty cells as ""), and run.json."""
+    import json
+    from pathlib import Path
+
+    folder = Path(folder)
+    tables = {}
+    for name in [*SNAPSHOT_TABLES, RUNS_FILE, STEPS_FILE]:
+        table = pd.read_csv(folder / name)
+        text = table.select_dtypes(include="object").columns
+        tables[name] = table.astype({c: object for c in text}).fillna({c: "" for c in text})
+    tables[RUN_FILE] = json.loads((folder / RUN_FILE).read_text())
+    return tables
+
+
+def _source(run: dict) -> str:
+    return (f"_(From the reports of a `make run` of commit {run['commit'][:7]} (plans {', '.join(run['plans'])}, "
+            f"{run['recordings']} recordings), saved {run['saved'][:10]} in `docs/results/`.)_")
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds / 60:.1f} min"
+
+
+def run_time_line(runs: pd.DataFrame, run: dict) -> str:
+    """How long the `make run` of the snapshot took, in one sentence."""
+    total = runs["start_s"].add(runs["seconds"]).max() - runs["start_s"].min()
+    return (f"The `make run` the docs' figures come from simulated its {run['recordings']} recordings in "
+            f"{_minutes(run['simulate_s'])} (first to last file written) and `skillbank run` took {_minutes(total)} "
+            f"in {len(runs)} Dagster runs, on a {run['cpus']}-core machine.")
+
+
+def step_times_markdown(steps: pd.DataFrame) -> str:
+    """Seconds per step (an asset, or an asset's checks) over the runs of one `skillbank run`, slowest first."""
+    lines = ["| step | runs | seconds | share |", "|---|---|---|---|"]
+    total = steps["seconds"].sum()
+    for r in steps.sort_values("seconds", ascending=False).itertuples():
+        lines.append(f"| `{r.step}` | {int(r.runs)} | {r.seconds:.1f} | {100 * r.seconds / total:.1f} % |")
+    lines.append(f"| all steps | | {total:.1f} | |")
+    return "\n".join(lines)
+
+
+def render_blocks(snapshot) -> dict[str, str]:
+    """Every ``<!-- skillbank figures: NAME -->`` block's text, rendered from a snapshot folder."""
+    s = load_snapshot(snapshot)
+    run, source = s[RUN_FILE], _source(s[RUN_FILE])
+    return {
+        "headline": headline_markdown(s["headline.csv"]) + "\n\n" + source,
+        "segmentation methods": segmentation_methods_markdown(s["segmentation_accuracy.csv"], s["segment_classification.csv"])
+                                + "\n\n" + source,
+        "foreign library": foreign_markdown(s["foreign_library.csv"]) + "\n\n" + source,
+        "rocket variants": rocket_variants_markdown(s["rocket_variants.csv"]) + "\n\n" + source,
+        "step times": step_times_markdown(s[STEPS_FILE]) + "\n\n" + source,
+        "make run time": run_time_line(s[RUNS_FILE], run),
+    }
+
+
+FIGURES_BLOCK = "skillbank figures"   # <!-- skillbank figures: NAME --> ... <!-- end -->
+BENCHMARK_BLOCK = "benchmark output"  # <!-- benchmark output: NAME --> ... <!-- end -->, NAME's text is bench_NAME.txt
+
+
+def benchmark_blocks(snapshot) -> dict[str, str]:
+    """Each saved benchmark output (``bench_NAME.txt`` in the snapshot) as the block that quotes it."""
+    from pathlib import Path
+
+    return {p.stem.removeprefix("bench_"): "```text\n" + p.read_text().rstrip("\n") + "\n```"
+            for p in sorted(Path(snapshot).glob("bench_*.txt"))}
+
+
+def doc_blocks(text: str, kind: str) -> list[tuple[str, str]]:
+    """(NAME, body) of every ``<!-- KIND: NAME -->`` ... ``<!-- end -->`` block of a document."""
+    import re
+
+    return re.findall(rf"<!-- {kind}: ([^>]+?) -->\n(.*?)\n?<!-- end -->", text, flags=re.S)
+
+
+def rewrite_blocks(text: str, kind: str, blocks: dict[str, str]) -> tuple[str, list[str]]:
+    """``text`` with every KIND block's body replaced by ``blocks[NAME]``; the names it has no text for."""
+    import re
+
+    missing = []
+
+    def body(match):
+        name = match.group(1)
+        if name not in blocks:
+            missing.append(name)
+            return match.group(0)
+        return f"<!-- {kind}: {name} -->\n{blocks[name]}\n<!-- end -->"
+
+    return re.sub(rf"<!-- {kind}: ([^>]+?) -->\n.*?<!-- end -->", body, text, flags=re.S), missing

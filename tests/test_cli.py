@@ -330,3 +330,12 @@ def test_figures_without_a_run_is_one_line(tmp_path):
     result = subprocess.run([sys.executable, "-m", "pipelines.cli", "figures"], capture_output=True, text=True,
                             env={**os.environ, "SKILLBANK_HOME": str(tmp_path)})
     assert result.returncode == 2 and "no headline report yet" in result.stderr and len(result.stderr.splitlines()) == 1
+
+
+def test_figures_save_and_docs_without_a_run_or_a_snapshot_are_one_line(tmp_path):
+    env = {**os.environ, "SKILLBANK_HOME": str(tmp_path / "home")}
+    for flags, message in ((["--save", str(tmp_path / "snapshot")], "yet (run `skillbank run` first)"),
+                           (["--docs", str(tmp_path / "nothing")], "no snapshot")):
+        result = subprocess.run([sys.executable, "-m", "pipelines.cli", "figures", *flags], capture_output=True, text=True, env=env)
+        assert result.returncode == 2 and message in result.stderr and len(result.stderr.splitlines()) == 1, result.stderr
+    assert not (tmp_path / "snapshot").exists()
