@@ -406,9 +406,12 @@ def _save_snapshot(home: Home, folder: Path) -> Path:
         return subprocess.run(["git", *command], cwd=REPO_ROOT, capture_output=True, text=True).stdout.strip()
 
     when = lambda t: dt.datetime.fromtimestamp(t, dt.timezone.utc).isoformat(timespec="seconds")  # noqa: E731
-    run = {"commit": git("rev-parse", "HEAD") or "unknown",
-           "code_changed_since_commit": bool(git("status", "--porcelain", "--untracked-files=no", "--", "skillbank", "assets",
-                                                 "pipelines", "datasets/plans")),
+    # the home's code: the newest commit of HEAD's history older than its first run (right for a
+    # run on a clean checkout that HEAD has only moved on from since), and what differs from it now
+    code = ("skillbank", "assets", "pipelines", "datasets/plans")
+    commit = git("rev-list", "-1", f"--before={int(made)}", "HEAD") or git("rev-parse", "HEAD") or "unknown"
+    run = {"commit": commit, "saved_at_commit": git("rev-parse", "HEAD") or "unknown",
+           "code_changed_since": git("diff", "--name-only", commit, "--", *code).split(),
            "made": when(made), "saved": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
            "plans": sorted(p for p in catalogue["plan"].unique() if p), "recordings": len(catalogue),
            "simulate_s": round(max(written) - min(written), 1) if written else 0.0, "cpus": os.cpu_count()}

@@ -198,15 +198,15 @@ def _source(run: dict) -> str:
             f"{run['recordings']} recordings), saved {run['saved'][:10]} in `docs/results/`.)_")
 
 
-def _minutes(seconds: float) -> str:
-    return f"{seconds / 60:.1f} min"
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.1f} min"
 
 
 def run_time_line(runs: pd.DataFrame, run: dict) -> str:
     """How long the `make run` of the snapshot took, in one sentence."""
     total = runs["start_s"].add(runs["seconds"]).max() - runs["start_s"].min()
     return (f"The `make run` the docs' figures come from simulated its {run['recordings']} recordings in "
-            f"{_minutes(run['simulate_s'])} (first to last file written) and `skillbank run` took {_minutes(total)} "
+            f"{_duration(run['simulate_s'])} (first to last file written) and `skillbank run` took {_duration(total)} "
             f"in {len(runs)} Dagster runs, on a {run['cpus']}-core machine.")
 
 
