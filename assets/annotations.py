@@ -14,7 +14,6 @@ the library depends on the decisions, which depend on no asset (they come from p
 """
 
 import dagster as dg
-import pandas as pd
 
 from assets.automation import where_decided
 from assets.partitions import as_batch, batch_output, per_recording
@@ -40,28 +39,57 @@ def annotation_decisions(context: dg.AssetExecutionContext, home: SkillbankHome)
             raise dg.Failure(f"{key}: no decision kept under {folders.decisions / key}")
         decision, resolved = latest
         out[key] = decision_table(decision, resolved)
-        context.add_asset_metadata({"reviewer": decision.reviewer, "proposal_id": decision.proposal_id,
-                                    "decision_sha256": resolved["sha256"], "decided_at": decision.decided_at.isoformat(),
-                                    "skills": dg.MetadataValue.json(list(out[key]["skill"])),
-                                    "new_skills": dg.MetadataValue.json(sorted(set(out[key].loc[out[key]["template"], "skill"]))),
-                                    "dagster/row_count": len(out[key])}, partition_key=key)
+        context.add_asset_metadata(
+            {
+                "reviewer": decision.reviewer,
+                "proposal_id": decision.proposal_id,
+                "decision_sha256": resolved["sha256"],
+                "decided_at": decision.decided_at.isoformat(),
+                "skills": dg.MetadataValue.json(list(out[key]["skill"])),
+                "new_skills": dg.MetadataValue.json(sorted(set(out[key].loc[out[key]["template"], "skill"]))),
+                "dagster/row_count": len(out[key]),
+            },
+            partition_key=key,
+        )
     return dg.Output(batch_output(context, out))
 
 
-@dg.asset(**group, metadata=column_schema({**DECISION_COLUMNS, "predicted_now": "the skill the current proposal predicts there",
-                                          "proposal_current": "the decision answers the current proposal",
-                                          "review_again": "the proposal changed since the decision and now disagrees with it"}),
-          automation_condition=where_decided,
-          check_specs=[dg.AssetCheckSpec("decision_still_agrees", asset="confirmed_segments",
-                                         description="a re-trained model's proposal agrees with the decision, or the proposal is unchanged")])
+@dg.asset(
+    **group,
+    metadata=column_schema(
+        {
+            **DECISION_COLUMNS,
+            "predicted_now": "the skill the current proposal predicts there",
+            "proposal_current": "the decision answers the current proposal",
+            "review_again": "the proposal changed since the decision and now disagrees with it",
+        }
+    ),
+    automation_condition=where_decided,
+    check_specs=[
+        dg.AssetCheckSpec(
+            "decision_still_agrees",
+            asset="confirmed_segments",
+            description="a re-trained model's proposal agrees with the decision, or the proposal is unchanged",
+        )
+    ],
+)
 def confirmed_segments(context: dg.AssetExecutionContext, annotation_decisions, segment_proposals, segment_predictions):
     """The decided segments beside the current proposal of the recording."""
-    decisions, proposals, predictions = (as_batch(context, v) for v in (annotation_decisions, segment_proposals, segment_predictions))
-    out = {key: confirmed_table(decisions[key], proposals[key].iloc[0].to_dict(), predictions[key]) for key in context.partition_keys}
+    decisions, proposals, predictions = (
+        as_batch(context, v) for v in (annotation_decisions, segment_proposals, segment_predictions)
+    )
+    out = {
+        key: confirmed_table(decisions[key], proposals[key].iloc[0].to_dict(), predictions[key])
+        for key in context.partition_keys
+    }
     again = sorted(key for key, table in out.items() if len(table) and table["review_again"].iloc[0])
     yield dg.Output(batch_output(context, out))
-    yield dg.AssetCheckResult(check_name="decision_still_agrees", passed=not again, severity=dg.AssetCheckSeverity.WARN,
-                              metadata={"review_again": dg.MetadataValue.json(again)})
+    yield dg.AssetCheckResult(
+        check_name="decision_still_agrees",
+        passed=not again,
+        severity=dg.AssetCheckSeverity.WARN,
+        metadata={"review_again": dg.MetadataValue.json(again)},
+    )
 
 
 @dg.asset(**group, metadata=column_schema(PROGRAM_COLUMNS), automation_condition=where_decided)
@@ -73,6 +101,8 @@ def task_programs(context: dg.AssetExecutionContext, confirmed_segments, preproc
     for key in context.partition_keys:
         table = tables[key]
         out[key] = task_program(segments[key], table["t"].to_numpy(), table[list(CHANNELS)].to_numpy())
-        context.add_asset_metadata({"program": dg.MetadataValue.json(list(out[key]["skill"])),
-                                    "dagster/row_count": len(out[key])}, partition_key=key)
+        context.add_asset_metadata(
+            {"program": dg.MetadataValue.json(list(out[key]["skill"])), "dagster/row_count": len(out[key])},
+            partition_key=key,
+        )
     return dg.Output(batch_output(context, out))

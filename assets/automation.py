@@ -41,7 +41,8 @@ retrain = after_upstream | nightly | can_be_made  # the library, the training se
 # and not being fitted (a new home does not wait for the night, nor its first proposals for
 # the reports); after that, nightly.
 models_ready = dg.AutomationCondition.asset_matches(
-    "novelty_detector", ~dg.AutomationCondition.missing() & ~dg.AutomationCondition.in_progress())
+    "novelty_detector", ~dg.AutomationCondition.missing() & ~dg.AutomationCondition.in_progress()
+)
 reports_due = nightly | ((can_be_made | (dg.AutomationCondition.missing() & after_upstream)) & models_ready)
 
 # Per-recording assets that exist only where a person decided: refreshed when an upstream

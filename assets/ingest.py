@@ -27,10 +27,15 @@ def trajectories(context: dg.AssetExecutionContext, home: SkillbankHome):
             raise SkillbankError(f"{key}: not registered")
         table, info = load_trajectory(key, found[key])
         return table, {
-            "samples": info["samples"], "duration_s": info["duration_s"], "rate_hz": round(info["rate_hz"], 3),
-            "decoder": info["decoder"], "truncated": info["truncated"], "dropped_non_finite": info["dropped_non_finite"],
+            "samples": info["samples"],
+            "duration_s": info["duration_s"],
+            "rate_hz": round(info["rate_hz"], 3),
+            "decoder": info["decoder"],
+            "truncated": info["truncated"],
+            "dropped_non_finite": info["dropped_non_finite"],
             "dropped_out_of_reach": info["dropped_out_of_reach"],
-            "dropped_repeated_stamps": info["dropped_repeated_stamps"], "problem": info["problem"],
+            "dropped_repeated_stamps": info["dropped_repeated_stamps"],
+            "problem": info["problem"],
             "dagster/row_count": info["samples"],
         }
 

@@ -19,8 +19,12 @@ fan_in = dict(metadata={"allow_missing_partitions": True})
 
 
 # the pipeline's preprocessed tables hold x, y, z: other channels come through skillbank import
-LibraryParams = config_class(LibraryConfig, "LibraryParams", "How the library turns templates into series: a property of "
-                             "this library.", exclude=["channels"])
+LibraryParams = config_class(
+    LibraryConfig,
+    "LibraryParams",
+    "How the library turns templates into series: a property of this library.",
+    exclude=["channels"],
+)
 AugmentParams = config_class(AugmentConfig, "AugmentParams", "How each template is augmented into the training set.")
 
 
@@ -37,24 +41,46 @@ def _source(row) -> str:
     kinds={"parquet"},
     automation_condition=retrain,
     check_specs=[
-        dg.AssetCheckSpec("templates_finite", asset="skill_library", blocking=True, description="no NaN in any template"),
-        dg.AssetCheckSpec("has_templates", asset="skill_library", blocking=True, description="at least one skill with a template"),
+        dg.AssetCheckSpec(
+            "templates_finite", asset="skill_library", blocking=True, description="no NaN in any template"
+        ),
+        dg.AssetCheckSpec(
+            "has_templates", asset="skill_library", blocking=True, description="at least one skill with a template"
+        ),
     ],
 )
-def skill_library(context: dg.AssetExecutionContext, config: LibraryParams, home: SkillbankHome, raw_recordings: pd.DataFrame,
-                  preprocessed):
+def skill_library(
+    context: dg.AssetExecutionContext,
+    config: LibraryParams,
+    home: SkillbankHome,
+    raw_recordings: pd.DataFrame,
+    preprocessed,
+):
     """One row per template: its skill, source and version, and its series resampled to the
     library's length (list columns x, y, z). Templates are the recordings of role library
     (not of a held-out plan) and every segment a person declared a new skill (source
     review:<reviewer>)."""
     catalogue = raw_recordings
-    chosen = catalogue[(catalogue["role"] == "library") & (catalogue["kind"] == "skill") & (catalogue["label"] != "")
-                       & (catalogue["split"] != "heldout")]  # held-out recordings are only ever tested on
+    chosen = catalogue[
+        (catalogue["role"] == "library")
+        & (catalogue["kind"] == "skill")
+        & (catalogue["label"] != "")
+        & (catalogue["split"] != "heldout")
+    ]  # held-out recordings are only ever tested on
     templates = [{**row, "source": _source(row)} for row in chosen.to_dict("records")]
     for decided in decided_segments(AnnotationFolders(home.get().annotations)):
-        templates += [{"recording_id": s.recording_id, "template_id": f"{s.recording_id}#{s.segment}", "label": s.skill,
-                       "source": f"review:{s.reviewer}", "sha256": s.decision_sha256, "start_s": s.start_s, "end_s": s.end_s}
-                      for s in decided[decided["template"]].itertuples()]
+        templates += [
+            {
+                "recording_id": s.recording_id,
+                "template_id": f"{s.recording_id}#{s.segment}",
+                "label": s.skill,
+                "source": f"review:{s.reviewer}",
+                "sha256": s.decision_sha256,
+                "start_s": s.start_s,
+                "end_s": s.end_s,
+            }
+            for s in decided[decided["template"]].itertuples()
+        ]
     tables = all_partitions(context, "preprocessed", preprocessed)
     refused = refused_templates(templates, tables)
     for template_id, problem in refused.items():
@@ -70,7 +96,9 @@ def skill_library(context: dg.AssetExecutionContext, config: LibraryParams, home
             "length": int(library["length"].iloc[0]) if len(library) else 0,
             "alignment": config.alignment,
             "refused_templates": dg.MetadataValue.json(refused),
-            "templates": dg.MetadataValue.md(library.drop(columns=list(CHANNELS)).to_markdown(index=False)) if len(library) else "",
+            "templates": dg.MetadataValue.md(library.drop(columns=list(CHANNELS)).to_markdown(index=False))
+            if len(library)
+            else "",
         },
     )
     yield dg.AssetCheckResult(check_name="templates_finite", passed=bool(len(library) == 0 or finite_series(library)))
@@ -82,11 +110,20 @@ def skill_library(context: dg.AssetExecutionContext, config: LibraryParams, home
     kinds={"parquet"},
     automation_condition=retrain,
     check_specs=[
-        dg.AssetCheckSpec("series_finite", asset="training_set", blocking=True, description="no NaN in any augmented series"),
-        dg.AssetCheckSpec("count_per_template", asset="training_set", blocking=True, description="per_template samples of every template"),
+        dg.AssetCheckSpec(
+            "series_finite", asset="training_set", blocking=True, description="no NaN in any augmented series"
+        ),
+        dg.AssetCheckSpec(
+            "count_per_template",
+            asset="training_set",
+            blocking=True,
+            description="per_template samples of every template",
+        ),
     ],
 )
-def training_set(context: dg.AssetExecutionContext, config: AugmentParams, home: SkillbankHome, skill_library: pd.DataFrame):
+def training_set(
+    context: dg.AssetExecutionContext, config: AugmentParams, home: SkillbankHome, skill_library: pd.DataFrame
+):
     """Every template augmented (smooth drift, random time warp), ``per_template`` each, with
     the parameters of each sample so it can be regenerated."""
     settings = config.to_domain()
@@ -95,7 +132,10 @@ def training_set(context: dg.AssetExecutionContext, config: AugmentParams, home:
     if len(table):
         png = augmentation_figure(skill_library, table)
         figure = write_lake_bytes(figure_path(home.get().lake, context.asset_key.to_user_string()), png)
-        metadata.update(figure=dg.MetadataValue.path(str(figure)), augmentations=dg.MetadataValue.md(markdown_image(png, "templates and augmentations")))
+        metadata.update(
+            figure=dg.MetadataValue.path(str(figure)),
+            augmentations=dg.MetadataValue.md(markdown_image(png, "templates and augmentations")),
+        )
     yield dg.Output(table, metadata=metadata)
     per_template = table.groupby("template_id").size() if len(table) else pd.Series(dtype=int)
     yield dg.AssetCheckResult(check_name="series_finite", passed=bool(len(table) == 0 or finite_series(table)))

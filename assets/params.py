@@ -50,4 +50,6 @@ class DomainConfig(dg.Config):
     def to_domain(self):
         """The domain dataclass of these settings (lists back as tuples), without the extras."""
         values = self.model_dump()
-        return self.domain(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items() if k in self.settings})
+        return self.domain(
+            **{k: tuple(v) if isinstance(v, list) else v for k, v in values.items() if k in self.settings}
+        )

@@ -5,7 +5,8 @@ that loops over ``context.partition_keys`` (a run per recording costs seconds of
 start-up, too much for hundreds of recordings).
 """
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import dagster as dg
 
@@ -15,8 +16,9 @@ recordings = dg.DynamicPartitionsDefinition(name="recordings")
 per_recording = dict(partitions_def=recordings, backfill_policy=dg.BackfillPolicy.single_run())
 
 
-def for_each_recording(context: dg.AssetExecutionContext, fn: Callable[[str], tuple[Any, dict]],
-                       failed: Callable[[str, str], Any]) -> tuple[Any, dict[str, str]]:
+def for_each_recording(
+    context: dg.AssetExecutionContext, fn: Callable[[str], tuple[Any, dict]], failed: Callable[[str, str], Any]
+) -> tuple[Any, dict[str, str]]:
     """``fn(key) -> (value, metadata)`` for every partition of the run; each partition's
     metadata goes to its own materialisation. A recording fails only itself: when ``fn``
     raises, whatever the error, its value is ``failed(key, problem)``, the problem is logged

@@ -13,10 +13,14 @@ from skillbank.learning.preprocess import PreprocessConfig, PreprocessError, pre
 COLUMNS = ("recording_id", "t", "x", "y", "z")
 
 
-PreprocessParams = config_class(PreprocessConfig, "PreprocessParams", "Preprocessing parameters (the thesis' values by default).")
+PreprocessParams = config_class(
+    PreprocessConfig, "PreprocessParams", "Preprocessing parameters (the thesis' values by default)."
+)
 
 
-@dg.asset(**per_recording, group_name="preprocess", kinds={"parquet"}, check_specs=table_check_specs("preprocessed", COLUMNS))
+@dg.asset(
+    **per_recording, group_name="preprocess", kinds={"parquet"}, check_specs=table_check_specs("preprocessed", COLUMNS)
+)
 def preprocessed(context: dg.AssetExecutionContext, config: PreprocessParams, trajectories):
     """TCP position trimmed of the rest at both ends and resampled at ``target_rate_hz``
     (100 Hz by default) from the stamps (t on the trajectory's clock: the first row is the
@@ -32,8 +36,13 @@ def preprocessed(context: dg.AssetExecutionContext, config: PreprocessParams, tr
         t, series = preprocess(table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy(), settings)
         out = pd.DataFrame({"recording_id": key, "t": t, "x": series[:, 0], "y": series[:, 1], "z": series[:, 2]})
         kept = float(t[-1] - t[0]) / max(float(table["t"].iloc[-1]), 1e-9)
-        return out, {"samples": len(out), "duration_s": float(t[-1] - t[0]), "kept_fraction": round(kept, 3), "dagster/row_count": len(out),
-                     "preprocess": used}
+        return out, {
+            "samples": len(out),
+            "duration_s": float(t[-1] - t[0]),
+            "kept_fraction": round(kept, 3),
+            "dagster/row_count": len(out),
+            "preprocess": used,
+        }
 
     out, errors = for_each_recording(context, run, lambda key, problem: empty_table(COLUMNS))
     yield dg.Output(out)

@@ -22,8 +22,14 @@ def raw_recording(context: dg.AssetExecutionContext, home: SkillbankHome):
     sha_of = {e["key"]: e["sha256"] for e in registry.load().values()}
 
     def unreadable(key: str, problem: str) -> pd.DataFrame:
-        r = {c: None for c in CATALOGUE_COLUMNS} | {"recording_id": key, "truncated": True, "n_messages": 0,
-             "duration_s": 0.0, "error": problem, "path": as_text(str(found.get(key) or ""))}
+        r = {c: None for c in CATALOGUE_COLUMNS} | {
+            "recording_id": key,
+            "truncated": True,
+            "n_messages": 0,
+            "duration_s": 0.0,
+            "error": problem,
+            "path": as_text(str(found.get(key) or "")),
+        }
         return pd.DataFrame([r])
 
     def row(key: str):

@@ -14,14 +14,22 @@ from skillbank.io import atomic_write_bytes
 from skillbank.learning.calibration import segmentation_calibration
 from skillbank.learning.preprocess import PreprocessConfig
 from skillbank.learning.recognition import (
-    RecognitionConfig, Recognizer, fit_classifier, fit_novelty, load_classifier, model_version, panel, save_classifier,
+    RecognitionConfig,
+    Recognizer,
+    fit_classifier,
+    fit_novelty,
+    load_classifier,
+    model_version,
+    panel,
+    save_classifier,
     save_novelty,
 )
 from skillbank.plots import markdown_image, sfd_figure
 from skillbank.review.queue import calibration_line
 
-
-RecognitionParams = config_class(RecognitionConfig, "RecognitionParams", "How the classifier and the novelty detector are fitted.")
+RecognitionParams = config_class(
+    RecognitionConfig, "RecognitionParams", "How the classifier and the novelty detector are fitted."
+)
 
 
 def templates_preprocessing(context: dg.AssetExecutionContext, skill_library: pd.DataFrame) -> PreprocessConfig:
@@ -29,29 +37,41 @@ def templates_preprocessing(context: dg.AssetExecutionContext, skill_library: pd
     preprocessed asset recorded for each template's recording (its run's config, which the
     Launchpad may change). A table made before they were recorded counts as made with the
     defaults; templates made with different settings are refused (no one model fits both)."""
-    recordings = sorted({str(t).split("#")[0] for t in skill_library["template_id"]})  # "<recording>#<n>": a reviewed segment
+    recordings = sorted(
+        {str(t).split("#")[0] for t in skill_library["template_id"]}
+    )  # "<recording>#<n>": a reviewed segment
     made: dict[PreprocessConfig, list[str]] = {}
     for recording in recordings:
         records = context.instance.fetch_materializations(
-            dg.AssetRecordsFilter(asset_key=dg.AssetKey("preprocessed"), asset_partitions=[recording]), limit=1).records
+            dg.AssetRecordsFilter(asset_key=dg.AssetKey("preprocessed"), asset_partitions=[recording]), limit=1
+        ).records
         recorded = records[0].asset_materialization.metadata.get("preprocess") if records else None
         made.setdefault(PreprocessConfig(**recorded.value) if recorded else PreprocessConfig(), []).append(recording)
     if len(made) > 1:
         which = "; ".join(f"{', '.join(r[:3])}{' ...' if len(r) > 3 else ''} with {c}" for c, r in made.items())
-        raise dg.Failure(f"the library's templates were preprocessed with different settings ({which}): "
-                         "materialise preprocessed again for all of them with one config")
+        raise dg.Failure(
+            f"the library's templates were preprocessed with different settings ({which}): "
+            "materialise preprocessed again for all of them with one config"
+        )
     return next(iter(made), PreprocessConfig())
 
 
 @dg.asset(group_name="recognition", kinds={"sklearn"}, automation_condition=retrain, pool="cpu_heavy")
-def skill_classifier(context: dg.AssetExecutionContext, config: RecognitionParams, home: SkillbankHome,
-                     training_set: pd.DataFrame, skill_library: pd.DataFrame) -> dg.MaterializeResult:
+def skill_classifier(
+    context: dg.AssetExecutionContext,
+    config: RecognitionParams,
+    home: SkillbankHome,
+    training_set: pd.DataFrame,
+    skill_library: pd.DataFrame,
+) -> dg.MaterializeResult:
     """Detach-ROCKET fitted on the training set, stored under models/ by the version of what
     it was fitted on, with how its inputs were made (the library's length and alignment, the
     templates' preprocessing): `classify`, `segment` and the pipeline make theirs the same way."""
     settings = config.to_domain()
     if settings.transform != "minirocket":
-        raise dg.Failure("only a MINIROCKET classifier can be stored (ROCKET and MULTIROCKET are compared in the reports)")
+        raise dg.Failure(
+            "only a MINIROCKET classifier can be stored (ROCKET and MULTIROCKET are compared in the reports)"
+        )
     if len(training_set) == 0:
         raise dg.Failure("the training set is empty: the library has no templates yet")
     started = time.perf_counter()
@@ -89,8 +109,13 @@ def skill_classifier(context: dg.AssetExecutionContext, config: RecognitionParam
 
 
 @dg.asset(deps=["skill_classifier"], group_name="recognition", kinds={"sklearn"}, automation_condition=retrain)
-def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParams, home: SkillbankHome,
-                     training_set: pd.DataFrame, skill_library: pd.DataFrame) -> dg.MaterializeResult:
+def novelty_detector(
+    context: dg.AssetExecutionContext,
+    config: RecognitionParams,
+    home: SkillbankHome,
+    training_set: pd.DataFrame,
+    skill_library: pd.DataFrame,
+) -> dg.MaterializeResult:
     """Local Outlier Factor (novelty=True) on the current classifier's kept, standardised
     features of the training set, its threshold calibrated from the library; and the
     segmentation calibrated from the library's templates (skillbank.learning.calibration), stored
@@ -98,15 +123,24 @@ def novelty_detector(context: dg.AssetExecutionContext, config: RecognitionParam
     models = home.get().models
     settings = config.to_domain()
     preprocessing = templates_preprocessing(context, skill_library)
-    clf, manifest = load_classifier(models, model_version(training_set, settings, preprocessing))  # the classifier of this training set
+    clf, manifest = load_classifier(
+        models, model_version(training_set, settings, preprocessing)
+    )  # the classifier of this training set
     novelty = fit_novelty(clf, training_set, settings, skill_library)
     params = manifest["params"]
-    recognizer = Recognizer(clf, novelty, int(params["length"]), params["alignment"], preprocessing, manifest["version"])
+    recognizer = Recognizer(
+        clf, novelty, int(params["length"]), params["alignment"], preprocessing, manifest["version"]
+    )
     segmentation = segmentation_calibration(skill_library, recognizer).to_dict()
     save_novelty(models, manifest["version"], novelty, segmentation)
     training_panel = panel(training_set)
     scores = novelty.score_demonstrations(training_panel, clf.kept_features(training_panel))
-    calibrated = {"stored": True, "threshold": novelty.threshold_, "calibration": novelty.calibration_, "segmentation": segmentation}
+    calibrated = {
+        "stored": True,
+        "threshold": novelty.threshold_,
+        "calibration": novelty.calibration_,
+        "segmentation": segmentation,
+    }
     return dg.MaterializeResult(
         data_version=dg.DataVersion(manifest["version"]),
         metadata={

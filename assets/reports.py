@@ -17,13 +17,23 @@ from skillbank.plots import confusion_figure, markdown_image
 
 fan_in = dict(metadata={"allow_missing_partitions": True})
 # shown with every report in the UI: which split its parameters were chosen on
-TUNED = {"tuned_on": "every parameter chosen on the dev split (the default plan); rows of split heldout never looked at"}
-report = dict(key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=reports_due, metadata=TUNED)
+TUNED = {
+    "tuned_on": "every parameter chosen on the dev split (the default plan); rows of split heldout never looked at"
+}
+report = dict(
+    key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=reports_due, metadata=TUNED
+)
 
 
 def report_out(description: str) -> dg.AssetOut:
     """One Parquet report of a multi-asset, under reports/."""
-    return dg.AssetOut(key_prefix="reports", kinds={"parquet"}, automation_condition=reports_due, description=description, metadata=TUNED)
+    return dg.AssetOut(
+        key_prefix="reports",
+        kinds={"parquet"},
+        automation_condition=reports_due,
+        description=description,
+        metadata=TUNED,
+    )
 
 
 @dg.multi_asset(
@@ -35,7 +45,9 @@ def report_out(description: str) -> dg.AssetOut:
     group_name="reports",
     can_subset=False,
 )
-def classification_reports(context: dg.AssetExecutionContext, home: SkillbankHome, raw_recordings: pd.DataFrame, preprocessed, trajectories):
+def classification_reports(
+    context: dg.AssetExecutionContext, home: SkillbankHome, raw_recordings: pd.DataFrame, preprocessed, trajectories
+):
     """Accuracy on the expert's second recordings (library: the first ones, the thesis'
     protocol) and on non-expert demonstrations, also with the whole library (as in
     production), per skill with a confusion matrix; then the thesis' model on test series
@@ -48,15 +60,23 @@ def classification_reports(context: dg.AssetExecutionContext, home: SkillbankHom
     if len(table):
         accuracy = table.groupby(["protocol", "split", "group"])["correct"].mean()
         accuracy = {" / ".join(key): float(value) for key, value in accuracy.items()}
-        png = confusion_figure(table["skill"], table["predicted"], "held-out and non-expert demonstrations, both protocols")
+        png = confusion_figure(
+            table["skill"], table["predicted"], "held-out and non-expert demonstrations, both protocols"
+        )
         path = write_lake_bytes(home.get().reports / "classification_confusion.png", png)
-        metadata.update(accuracy=dg.MetadataValue.json(accuracy),
-                        kept_features=model["kept_features"], confusion=dg.MetadataValue.md(markdown_image(png, "confusion")),
-                        figure=dg.MetadataValue.path(str(path)))
+        metadata.update(
+            accuracy=dg.MetadataValue.json(accuracy),
+            kept_features=model["kept_features"],
+            confusion=dg.MetadataValue.md(markdown_image(png, "confusion")),
+            figure=dg.MetadataValue.path(str(path)),
+        )
     yield dg.Output(table, output_name="classification", metadata=metadata)
     by_factor = sweep.groupby("factor")["correct"].mean().to_dict() if len(sweep) else {}
-    yield dg.Output(sweep, output_name="downsampling_sweep",
-                    metadata={"accuracy_by_factor": dg.MetadataValue.json({str(k): float(v) for k, v in by_factor.items()})})
+    yield dg.Output(
+        sweep,
+        output_name="downsampling_sweep",
+        metadata={"accuracy_by_factor": dg.MetadataValue.json({str(k): float(v) for k, v in by_factor.items()})},
+    )
 
 
 @dg.asset(**report, ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
@@ -65,26 +85,45 @@ def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, pre
     its demonstrations as new: the distance to the nearest template (the default) with and
     without SVD alignment, and the thesis' LOF, beside the thesis' F1."""
     table = novelty_leave_one_out(raw_recordings, all_partitions(context, "preprocessed", preprocessed))
-    context.add_output_metadata({"dagster/row_count": len(table),
-                                 "f1": dg.MetadataValue.md(table.to_markdown(index=False)) if len(table) else ""})
+    context.add_output_metadata(
+        {
+            "dagster/row_count": len(table),
+            "f1": dg.MetadataValue.md(table.to_markdown(index=False)) if len(table) else "",
+        }
+    )
     return table
 
 
-@dg.asset(key=["reports", "rocket_variants"], group_name="reports", kinds={"parquet"}, automation_condition=reports_due,
-          pool="cpu_heavy", metadata=TUNED, ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
-def rocket_variants_report(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, preprocessed) -> pd.DataFrame:
+@dg.asset(
+    key=["reports", "rocket_variants"],
+    group_name="reports",
+    kinds={"parquet"},
+    automation_condition=reports_due,
+    pool="cpu_heavy",
+    metadata=TUNED,
+    ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)},
+)
+def rocket_variants_report(
+    context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, preprocessed
+) -> pd.DataFrame:
     """ROCKET, MINIROCKET and MULTIROCKET under Detach-ROCKET on the same training set (both
     expert recordings of each skill): features, kept features, fit time, accuracy on the
     non-expert demonstrations."""
     table = rocket_variants(raw_recordings, all_partitions(context, "preprocessed", preprocessed))
-    context.add_output_metadata({"dagster/row_count": len(table),
-                                 "variants": dg.MetadataValue.md(table.round(3).to_markdown(index=False)) if len(table) else ""})
+    context.add_output_metadata(
+        {
+            "dagster/row_count": len(table),
+            "variants": dg.MetadataValue.md(table.round(3).to_markdown(index=False)) if len(table) else "",
+        }
+    )
     return table
 
 
 @dg.multi_asset(
     outs={
-        "segmentation_consistency": report_out("change points of every task demonstration per method (the thesis' tables)"),
+        "segmentation_consistency": report_out(
+            "change points of every task demonstration per method (the thesis' tables)"
+        ),
         "segmentation_downsampling": report_out("the same change points at x10, x50, x100 downsampling"),
         "segmentation_accuracy": report_out("each method against the simulator's true boundaries"),
         "segment_classification": report_out("every segment of every method (and of the true boundaries) recognised"),
@@ -94,14 +133,20 @@ def rocket_variants_report(context: dg.AssetExecutionContext, raw_recordings: pd
     group_name="reports",
     can_subset=False,
 )
-def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome, raw_recordings: pd.DataFrame, preprocessed,
-                         trajectories):
+def segmentation_reports(
+    context: dg.AssetExecutionContext, home: SkillbankHome, raw_recordings: pd.DataFrame, preprocessed, trajectories
+):
     """The thesis' segmentation tables on the task demonstrations, and every method scored
     against the true boundaries; skillbank's default, the online baseline and the segment
     classification use the current models (trained on the library, as in production)."""
     from skillbank.evaluation.segmentation import (
-        KernelSegmentations, segment_classification, segmentation_accuracy, segmentation_consistency,
-        segmentation_downsampling, segmentations, true_boundaries,
+        KernelSegmentations,
+        segment_classification,
+        segmentation_accuracy,
+        segmentation_consistency,
+        segmentation_downsampling,
+        segmentations,
+        true_boundaries,
     )
     from skillbank.learning.model_store import ModelError
     from skillbank.learning.recognition import load_recognizer
@@ -116,25 +161,50 @@ def segmentation_reports(context: dg.AssetExecutionContext, home: SkillbankHome,
     segmenter = KernelSegmentations()
     runs = segmentations(raw_recordings, tables, true_boundaries(raw_recordings), recognizer, segmenter)
     consistency = segmentation_consistency(raw_recordings, tables, segmenter)
-    yield dg.Output(consistency, output_name="segmentation_consistency", metadata={"dagster/row_count": len(consistency)})
-    downsampled = segmentation_downsampling(raw_recordings, all_partitions(context, "trajectories", trajectories),
-                                            segmenter=segmenter)
-    yield dg.Output(downsampled, output_name="segmentation_downsampling", metadata={"dagster/row_count": len(downsampled)})
+    yield dg.Output(
+        consistency, output_name="segmentation_consistency", metadata={"dagster/row_count": len(consistency)}
+    )
+    downsampled = segmentation_downsampling(
+        raw_recordings, all_partitions(context, "trajectories", trajectories), segmenter=segmenter
+    )
+    yield dg.Output(
+        downsampled, output_name="segmentation_downsampling", metadata={"dagster/row_count": len(downsampled)}
+    )
     accuracy = segmentation_accuracy(runs)
     summary = ""
     if len(accuracy):
         by = accuracy.assign(task=accuracy["kind"] == "task").groupby(["method", "parameter", "task"])
-        summary = by.agg(demonstrations=("recording_id", "count"), count_right=("count_right", "mean"), f1=("f1", "mean"),
-                         error_s=("mean_abs_error_s", "mean")).round(3).reset_index().to_markdown(index=False)
-    yield dg.Output(accuracy, output_name="segmentation_accuracy",
-                    metadata={"dagster/row_count": len(accuracy), "summary": dg.MetadataValue.md(summary)})
+        summary = (
+            by.agg(
+                demonstrations=("recording_id", "count"),
+                count_right=("count_right", "mean"),
+                f1=("f1", "mean"),
+                error_s=("mean_abs_error_s", "mean"),
+            )
+            .round(3)
+            .reset_index()
+            .to_markdown(index=False)
+        )
+    yield dg.Output(
+        accuracy,
+        output_name="segmentation_accuracy",
+        metadata={"dagster/row_count": len(accuracy), "summary": dg.MetadataValue.md(summary)},
+    )
     segments = segment_classification(runs, recognizer) if recognizer is not None else pd.DataFrame()
     summary = ""
     if len(segments):
         by = segments.groupby(["kind", "method", "parameter"])
-        summary = by.agg(segments=("correct", "size"), accuracy=("correct", "mean")).round(3).reset_index().to_markdown(index=False)
-    yield dg.Output(segments, output_name="segment_classification",
-                    metadata={"dagster/row_count": len(segments), "accuracy": dg.MetadataValue.md(summary)})
+        summary = (
+            by.agg(segments=("correct", "size"), accuracy=("correct", "mean"))
+            .round(3)
+            .reset_index()
+            .to_markdown(index=False)
+        )
+    yield dg.Output(
+        segments,
+        output_name="segment_classification",
+        metadata={"dagster/row_count": len(segments), "accuracy": dg.MetadataValue.md(summary)},
+    )
 
 
 # The report's data set is fixed, not the home's: its size for quick runs and the tests
@@ -143,9 +213,17 @@ FOREIGN_PER_CLASS_ENV = "SKILLBANK_FOREIGN_PER_CLASS"  # a few recordings of eac
 FOREIGN_CLASSES_ENV = "SKILLBANK_FOREIGN_CLASSES"  # a few skills of each data set (tests), else all
 
 
-@dg.asset(key=["reports", "foreign_library"], group_name="reports", kinds={"parquet"}, automation_condition=reports_due,
-          pool="cpu_heavy", metadata={"tuned_on": "real recordings no parameter was chosen on; the novelty_method 'auto' rule "
-                                                  "was chosen looking at BasicMotions (rows untouched=False), not at LASA"})
+@dg.asset(
+    key=["reports", "foreign_library"],
+    group_name="reports",
+    kinds={"parquet"},
+    automation_condition=reports_due,
+    pool="cpu_heavy",
+    metadata={
+        "tuned_on": "real recordings no parameter was chosen on; the novelty_method 'auto' rule "
+        "was chosen looking at BasicMotions (rows untouched=False), not at LASA"
+    },
+)
 def foreign_library_report(context: dg.AssetExecutionContext) -> pd.DataFrame:
     """Libraries that are not ours, through `skillbank import` with the production models'
     code path and parameters: sktime's real BasicMotions (smartwatch accelerometer and
@@ -160,21 +238,42 @@ def foreign_library_report(context: dg.AssetExecutionContext) -> pd.DataFrame:
     per_class = int(os.environ.get(FOREIGN_PER_CLASS_ENV) or 0) or None
     classes = int(os.environ.get(FOREIGN_CLASSES_ENV) or 0) or None
     table, calibrated = foreign_library(per_class, classes)
-    context.add_output_metadata({"dagster/row_count": len(table),
-                                 "run_s": dg.MetadataValue.json({name: round(c["run_s"], 1) for name, c in calibrated.items()}),
-                                 "calibrated": dg.MetadataValue.json(calibrated),
-                                 "figures": dg.MetadataValue.md(table.round(3).to_markdown(index=False))})
+    context.add_output_metadata(
+        {
+            "dagster/row_count": len(table),
+            "run_s": dg.MetadataValue.json({name: round(c["run_s"], 1) for name, c in calibrated.items()}),
+            "calibrated": dg.MetadataValue.json(calibrated),
+            "figures": dg.MetadataValue.md(table.round(3).to_markdown(index=False)),
+        }
+    )
     return table
 
 
-@dg.asset(**report, ins={name: dg.AssetIn(key=["reports", name]) for name in
-                         ("classification", "novelty", "segmentation_accuracy", "segment_classification")})
-def headline(context: dg.AssetExecutionContext, classification: pd.DataFrame, novelty: pd.DataFrame,
-             segmentation_accuracy: pd.DataFrame, segment_classification: pd.DataFrame) -> pd.DataFrame:
+@dg.asset(
+    **report,
+    ins={
+        name: dg.AssetIn(key=["reports", name])
+        for name in ("classification", "novelty", "segmentation_accuracy", "segment_classification")
+    },
+)
+def headline(
+    context: dg.AssetExecutionContext,
+    classification: pd.DataFrame,
+    novelty: pd.DataFrame,
+    segmentation_accuracy: pd.DataFrame,
+    segment_classification: pd.DataFrame,
+) -> pd.DataFrame:
     """The headline figures of the reports per split (dev: the default plan, where every
     parameter is chosen; heldout: never looked at), each with its bootstrap 95 % interval."""
     table = headline_figures(classification, novelty, segmentation_accuracy, segment_classification)
-    context.add_output_metadata({"dagster/row_count": len(table), "tuned_on": "every parameter on the dev split (default plan)",
-                                 "figures": dg.MetadataValue.md(table.round(3).to_markdown(index=False)) if len(table) else "",
-                                 "dagster/column_schema": dg.TableSchema(columns=[dg.TableColumn(n, description=d) for n, d in HEADLINE_COLUMNS.items()])})
+    context.add_output_metadata(
+        {
+            "dagster/row_count": len(table),
+            "tuned_on": "every parameter on the dev split (default plan)",
+            "figures": dg.MetadataValue.md(table.round(3).to_markdown(index=False)) if len(table) else "",
+            "dagster/column_schema": dg.TableSchema(
+                columns=[dg.TableColumn(n, description=d) for n, d in HEADLINE_COLUMNS.items()]
+            ),
+        }
+    )
     return table

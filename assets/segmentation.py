@@ -3,7 +3,6 @@ person to confirm or correct. Both come from the current models, so they wait fo
 follow every re-training."""
 
 import dagster as dg
-import pandas as pd
 from pydantic import Field
 
 from assets.automation import after_upstream, can_be_made
@@ -18,9 +17,14 @@ from skillbank.plots import markdown_image, segmentation_figure
 from skillbank.segmentation.change_points import SegmentConfig
 from skillbank.segmentation.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
 
+
 def column_schema(columns: dict[str, str]) -> dict:
     """The documented columns, shown in the UI's asset catalogue."""
-    return {"dagster/column_schema": dg.TableSchema(columns=[dg.TableColumn(name, description=text) for name, text in columns.items()])}
+    return {
+        "dagster/column_schema": dg.TableSchema(
+            columns=[dg.TableColumn(name, description=text) for name, text in columns.items()]
+        )
+    }
 
 
 # after the models exist: a proposal without a classifier to name its segments is no proposal
@@ -28,17 +32,34 @@ after_models = (after_upstream | can_be_made) & ~dg.AutomationCondition.any_deps
 
 
 SegmentParams = config_class(
-    SegmentConfig, "SegmentParams", "How recordings are cut: the model's calibrated settings, or these.",
-    calibrated=(bool, Field(True, description="the model's own segmentation, calibrated from its library "
-                                             "(skillbank.learning.calibration); false: the settings below")))
+    SegmentConfig,
+    "SegmentParams",
+    "How recordings are cut: the model's calibrated settings, or these.",
+    calibrated=(
+        bool,
+        Field(
+            True,
+            description="the model's own segmentation, calibrated from its library "
+            "(skillbank.learning.calibration); false: the settings below",
+        ),
+    ),
+)
 
 
 @dg.multi_asset(
     outs={
-        "segment_proposals": dg.AssetOut(kinds={"parquet"}, automation_condition=after_models, metadata=column_schema(PROPOSAL_COLUMNS),
-                                         description="one row per recording: the proposed change points, how they were found"),
-        "segment_predictions": dg.AssetOut(kinds={"parquet"}, automation_condition=after_models, metadata=column_schema(PREDICTION_COLUMNS),
-                                           description="one row per proposed segment: skill, scores, novelty"),
+        "segment_proposals": dg.AssetOut(
+            kinds={"parquet"},
+            automation_condition=after_models,
+            metadata=column_schema(PROPOSAL_COLUMNS),
+            description="one row per recording: the proposed change points, how they were found",
+        ),
+        "segment_predictions": dg.AssetOut(
+            kinds={"parquet"},
+            automation_condition=after_models,
+            metadata=column_schema(PREDICTION_COLUMNS),
+            description="one row per proposed segment: skill, scores, novelty",
+        ),
     },
     ins={"preprocessed": dg.AssetIn()},
     deps=["novelty_detector"],
@@ -67,15 +88,22 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
             proposals[key], predictions[key] = proposal_tables(key, t, found, settings, recognizer.version)
             png = segmentation_figure(t, xyz, found["change_points_s"], found["segments"], key)
             path = write_lake_bytes(figure_path(lake, beside, key), png)
-            metadata.update(proposal_id=proposals[key]["proposal_id"].iloc[0], change_points_s=dg.MetadataValue.json(found["change_points_s"]),
-                            skills=dg.MetadataValue.json([s["skill"] for s in found["segments"]]),
-                            flagged_new=sum(s["novel"] for s in found["segments"]), merged=found["merged"],
-                            figure=dg.MetadataValue.path(str(path)), plot=dg.MetadataValue.md(markdown_image(png, key)))
+            metadata.update(
+                proposal_id=proposals[key]["proposal_id"].iloc[0],
+                change_points_s=dg.MetadataValue.json(found["change_points_s"]),
+                skills=dg.MetadataValue.json([s["skill"] for s in found["segments"]]),
+                flagged_new=sum(s["novel"] for s in found["segments"]),
+                merged=found["merged"],
+                figure=dg.MetadataValue.path(str(path)),
+                plot=dg.MetadataValue.md(markdown_image(png, key)),
+            )
         except Exception as exc:  # this recording only: the batch goes on
             proposals[key], predictions[key] = no_proposal(key, problem_of(exc))
             metadata["error"] = problem_of(exc)
             context.log.warning(f"{key}: no proposal: {metadata['error']}")
         context.add_asset_metadata(metadata, asset_key="segment_proposals", partition_key=key)
-        context.add_asset_metadata({"dagster/row_count": len(predictions[key])}, asset_key="segment_predictions", partition_key=key)
+        context.add_asset_metadata(
+            {"dagster/row_count": len(predictions[key])}, asset_key="segment_predictions", partition_key=key
+        )
     yield dg.Output(batch_output(context, proposals), output_name="segment_proposals")
     yield dg.Output(batch_output(context, predictions), output_name="segment_predictions")

@@ -55,7 +55,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     specs = expand(load_plan(BUNDLED_PLANS / "thesis.yaml"))
-    picks = [s for s in specs if s.kind == "skill"][: args.recordings // 2] + [s for s in specs if s.kind == "task"][: args.recordings - args.recordings // 2]
+    picks = [s for s in specs if s.kind == "skill"][: args.recordings // 2] + [s for s in specs if s.kind == "task"][
+        : args.recordings - args.recordings // 2
+    ]
     with tempfile.TemporaryDirectory() as tmp:
         paths = [r.path for r in simulate_plan(picks, Path(tmp), workers=2)]
         results = {}
@@ -68,7 +70,9 @@ def main() -> None:
                 n = sum(fn(p) for p in paths)
                 rates.append(n / (time.perf_counter() - t0))
             results[name] = statistics.median(rates)
-            print(f"  {name:10s} {results[name]:>10,.0f} msg/s   ({n:,} messages in {len(paths)} recordings; runs {', '.join(f'{r:,.0f}' for r in rates)})")
+            print(
+                f"  {name:10s} {results[name]:>10,.0f} msg/s   ({n:,} messages in {len(paths)} recordings; runs {', '.join(f'{r:,.0f}' for r in rates)})"
+            )
         print(f"  skillbank / mcap_ros2 = {results['skillbank'] / results['mcap_ros2']:.1f}x")
         write(read_recording(paths[-1]), args.repeats)
 
@@ -83,17 +87,34 @@ def write(rec, repeats: int) -> None:
     from skillbank.recordings.state import RobotStateLog
 
     s = rec.state
-    log = RobotStateLog(t=s.t, tcp_position=s.tcp_position, tcp_orientation=s.tcp_orientation, q=s.q, dq=s.dq, tau=s.tau, wrench=s.wrench)
+    log = RobotStateLog(
+        t=s.t,
+        tcp_position=s.tcp_position,
+        tcp_orientation=s.tcp_orientation,
+        q=s.q,
+        dq=s.dq,
+        tau=s.tau,
+        wrench=s.wrench,
+    )
     stamps = rec.stamp_ns
-    cols = {ros2.JOINT_STATES: {"position": s.q, "velocity": s.dq, "effort": s.tau},
-            ros2.CURRENT_POSE: {"position": s.tcp_position, "orientation": s.tcp_orientation},
-            ros2.EXTERNAL_WRENCH: {"force": s.wrench[:, :3], "torque": s.wrench[:, 3:]}}
-    payloads = {t: [bytes(r) for r in lay.encode({**cdr.stamp_columns(stamps), **cols[t]})] for t, lay in _layouts().items()}
+    cols = {
+        ros2.JOINT_STATES: {"position": s.q, "velocity": s.dq, "effort": s.tau},
+        ros2.CURRENT_POSE: {"position": s.tcp_position, "orientation": s.tcp_orientation},
+        ros2.EXTERNAL_WRENCH: {"force": s.wrench[:, :3], "torque": s.wrench[:, 3:]},
+    }
+    payloads = {
+        t: [bytes(r) for r in lay.encode({**cdr.stamp_columns(stamps), **cols[t]})] for t, lay in _layouts().items()
+    }
 
     def library_writer():
         w = Writer(io.BytesIO(), chunk_size=256 * 1024, compression=CompressionType.ZSTD)
         w.start(profile="ros2", library="bench")
-        ids = {t: w.register_channel(t, "cdr", w.register_schema(ros2.TOPIC_TYPES[t], "ros2msg", ros2.SCHEMAS[ros2.TOPIC_TYPES[t]])) for t in payloads}
+        ids = {
+            t: w.register_channel(
+                t, "cdr", w.register_schema(ros2.TOPIC_TYPES[t], "ros2msg", ros2.SCHEMAS[ros2.TOPIC_TYPES[t]])
+            )
+            for t in payloads
+        }
         for k, stamp in enumerate(stamps.tolist()):
             for t in payloads:
                 w.add_message(ids[t], log_time=stamp, data=payloads[t][k], publish_time=stamp, sequence=k)

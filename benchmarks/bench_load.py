@@ -83,6 +83,7 @@ def max_rss_bytes() -> int:
 
 # -- the 1,000 files ------------------------------------------------------------------
 
+
 def simulate_sources(folder: Path) -> list[Path]:
     from skillbank.sim.plan import expand, load_plan
     from skillbank.sim.session import simulate_plan
@@ -103,7 +104,9 @@ def _write_copies(args) -> int:
         rec = recordings[i % len(recordings)]
         name = f"lab-{i:04d}-{rec.path.stem}"
         rng = np.random.default_rng(i)
-        log = replace(rec.state, tcp_position=rec.state.tcp_position + rng.normal(0, 1e-4, rec.state.tcp_position.shape))
+        log = replace(
+            rec.state, tcp_position=rec.state.tcp_position + rng.normal(0, 1e-4, rec.state.tcp_position.shape)
+        )
         start_ns = int(rec.stamp_ns[0]) + (i + 1) * 3600 * 10**9  # i + 1 hours after its source
         path = write_recording(Path(inbox) / f"{name}.mcap", log, start_ns, {**rec.ground_truth, "recording_id": name})
         size += path.stat().st_size
@@ -121,6 +124,7 @@ def drop_recordings(home: Home, n: int, scratch: Path) -> int:
 
 # -- registration: the sensor, tick by tick -----------------------------------------------
 
+
 def register(home: Home, instance) -> dict:
     """Evaluate ``recordings_sensor`` until it has nothing new; apply each tick's partition
     requests to the instance as the daemon does (a direct call does not)."""
@@ -132,8 +136,9 @@ def register(home: Home, instance) -> dict:
 
     ticks, requests, added = [], [], []
     while True:
-        context = dg.build_sensor_context(instance=instance, definitions=defs,
-                                          resources={"home": SkillbankHome(root=str(home.root))})
+        context = dg.build_sensor_context(
+            instance=instance, definitions=defs, resources={"home": SkillbankHome(root=str(home.root))}
+        )
         t0 = time.perf_counter()
         result = recordings_sensor(context)
         seconds = time.perf_counter() - t0
@@ -150,12 +155,19 @@ def register(home: Home, instance) -> dict:
 
 # -- processing: the sensor's runs, in process ----------------------------------------------
 
+
 def execute(job, instance, request, run_config) -> tuple[str, bool]:
     """One run request in process, as ``skillbank run`` does. The result is dropped here: it
     holds every output of the run (execute_in_process captures them), and kept while the
     next run executes it made that run's peak ~1 GiB higher."""
-    result = job.execute_in_process(instance=instance, asset_selection=list(request.asset_selection), run_config=run_config,
-                                    tags=request.tags, partition_key=request.partition_key, raise_on_error=False)
+    result = job.execute_in_process(
+        instance=instance,
+        asset_selection=list(request.asset_selection),
+        run_config=run_config,
+        tags=request.tags,
+        partition_key=request.partition_key,
+        raise_on_error=False,
+    )
     return result.run_id, result.success
 
 
@@ -181,11 +193,22 @@ def process(home: Home, instance, requests: list, limit: int) -> dict:
             run_id, success = execute(job, instance, request, QUIET)
             seconds = time.perf_counter() - t0
         steps = {s.step_key: s.end_time - s.start_time for s in instance.get_run_step_stats(run_id)}
-        runs.append({"recordings": n, "seconds": seconds, "success": success, "steps_s": steps,
-                     "rss_start_bytes": rss.start, "rss_peak_bytes": rss.peak})
+        runs.append(
+            {
+                "recordings": n,
+                "seconds": seconds,
+                "success": success,
+                "steps_s": steps,
+                "rss_start_bytes": rss.start,
+                "rss_peak_bytes": rss.peak,
+            }
+        )
         done += n
-        print(f"  run {len(runs)}: {first} .. {last}: {n} recordings in {seconds:.1f} s, "
-              f"peak RSS {rss.peak / 2**30:.2f} GiB{'' if success else ', FAILED'}", flush=True)
+        print(
+            f"  run {len(runs)}: {first} .. {last}: {n} recordings in {seconds:.1f} s, "
+            f"peak RSS {rss.peak / 2**30:.2f} GiB{'' if success else ', FAILED'}",
+            flush=True,
+        )
     return {"runs": runs, "recordings": done, "max_rss_bytes": max_rss_bytes()}
 
 
@@ -220,8 +243,10 @@ def plain_work(home: Home, keys: list[str], scratch: Path) -> dict:
         t2 = time.perf_counter()
         table = pd.read_parquet(table_path(scratch, TRAJECTORIES, key))
         t, xyz = preprocess(table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy())
-        write(pd.DataFrame({"recording_id": key, "t": t, "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]}),
-              table_path(scratch, PREPROCESSED, key))
+        write(
+            pd.DataFrame({"recording_id": key, "t": t, "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]}),
+            table_path(scratch, PREPROCESSED, key),
+        )
         t3 = time.perf_counter()
         for asset, dt in zip(seconds, (t1 - t0, t2 - t1, t3 - t2)):
             seconds[asset] += dt
@@ -246,7 +271,10 @@ def skill_paths(n_skills: int, seed: int = 0) -> dict[str, np.ndarray]:
         rng = np.random.default_rng([seed, j])
         path = rng.normal(size=3) * s
         for h in range(1, 4):
-            path = path + (rng.normal(size=3) * np.sin(2 * np.pi * h * s) + rng.normal(size=3) * np.cos(2 * np.pi * h * s)) / h
+            path = (
+                path
+                + (rng.normal(size=3) * np.sin(2 * np.pi * h * s) + rng.normal(size=3) * np.cos(2 * np.pi * h * s)) / h
+            )
         path *= [1.0, 1.0, 0.4]
         path -= path[0]
         paths[f"shape_{j:03d}"] = path * 0.2 / np.ptp(path, axis=0).max()
@@ -280,7 +308,9 @@ def synthetic_training_set(n_skills: int, per_template: int = 100):
         for k in range(TEMPLATES):
             rid = f"{skill}-{k + 1:02d}"
             xyz = demonstration(path, np.random.default_rng([n_skills, len(templates)]))
-            tables[rid] = pd.DataFrame({"t": np.arange(len(xyz)) / RATE_HZ, "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]})
+            tables[rid] = pd.DataFrame(
+                {"t": np.arange(len(xyz)) / RATE_HZ, "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]}
+            )
             templates.append({"recording_id": rid, "label": skill, "source": "synthetic", "sha256": rid})
     library = build_library(templates, tables, LibraryConfig(series_length=LENGTH))
     return library, training_table(library, AugmentConfig(per_template=per_template))
@@ -302,25 +332,41 @@ def fit_one(n_skills: int, per_template: int = 100) -> dict:
         novelty = fit_novelty(clf, training, config, library)
         novelty_s = time.perf_counter() - t0 - fit_s
     return {
-        "skills": n_skills, "templates": len(library), "series": len(training), "length": LENGTH, "data_s": made_s,
-        "fit_s": fit_s + novelty_s, "classifier_s": fit_s, "novelty_s": novelty_s,
+        "skills": n_skills,
+        "templates": len(library),
+        "series": len(training),
+        "length": LENGTH,
+        "data_s": made_s,
+        "fit_s": fit_s + novelty_s,
+        "classifier_s": fit_s,
+        "novelty_s": novelty_s,
         **{k: v for k, v in clf.timings_.items() if k != "fit_s"},
-        "features": int(clf.sfd_.n_active[0]), "kept_features": clf.n_kept_, "novelty_method": novelty.method,
-        "validation_accuracy": float(clf.sfd_.accuracy[clf.sfd_.selected]), "novelty_threshold": novelty.threshold_,
-        "full_alpha": clf.full_alpha_, "alpha": clf.alpha_,
-        "rss_before_fit_bytes": rss.start, "rss_peak_fit_bytes": rss.peak, "max_rss_bytes": max_rss_bytes(),
+        "features": int(clf.sfd_.n_active[0]),
+        "kept_features": clf.n_kept_,
+        "novelty_method": novelty.method,
+        "validation_accuracy": float(clf.sfd_.accuracy[clf.sfd_.selected]),
+        "novelty_threshold": novelty.threshold_,
+        "full_alpha": clf.full_alpha_,
+        "alpha": clf.alpha_,
+        "rss_before_fit_bytes": rss.start,
+        "rss_peak_fit_bytes": rss.peak,
+        "max_rss_bytes": max_rss_bytes(),
     }
 
 
 def fit_in_own_process(n_skills: int, per_template: int) -> dict:
-    done = subprocess.run([sys.executable, __file__, "--fit-one", str(n_skills), "--per-template", str(per_template)],
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, __file__, "--fit-one", str(n_skills), "--per-template", str(per_template)],
+        capture_output=True,
+        text=True,
+    )
     if done.returncode != 0:
         raise SystemExit(f"the fit of {n_skills} skills failed:\n{done.stderr[-3000:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 # -- checks, the table, the results file --------------------------------------------------------
+
 
 def check_registration(home: Home, instance, reg: dict, n: int) -> None:
     """Every file registered exactly once, every tick's partitions in the instance, no run
@@ -351,12 +397,20 @@ def summarise(reg: dict, proc: dict | None, plain: dict | None, n_bytes: int) ->
     from pipelines.sensors import BATCH, MAX_BYTES_PER_TICK
 
     working = [t["seconds"] for t in reg["ticks"] if t["added"]]
-    out = {"register": {
-        "files": len(reg["added"]), "bytes": n_bytes, "ticks": len(working), "ticks_with_nothing_new": len(reg["ticks"]) - len(working),
-        "tick_s_median": statistics.median(working), "tick_s_max": max(working), "total_s": sum(t["seconds"] for t in reg["ticks"]),
-        "files_per_s": len(reg["added"]) / sum(working), "max_bytes_per_tick": MAX_BYTES_PER_TICK,
-        "per_tick": [{k: t[k] for k in ("seconds", "added", "runs")} for t in reg["ticks"]],
-    }}
+    out = {
+        "register": {
+            "files": len(reg["added"]),
+            "bytes": n_bytes,
+            "ticks": len(working),
+            "ticks_with_nothing_new": len(reg["ticks"]) - len(working),
+            "tick_s_median": statistics.median(working),
+            "tick_s_max": max(working),
+            "total_s": sum(t["seconds"] for t in reg["ticks"]),
+            "files_per_s": len(reg["added"]) / sum(working),
+            "max_bytes_per_tick": MAX_BYTES_PER_TICK,
+            "per_tick": [{k: t[k] for k in ("seconds", "added", "runs")} for t in reg["ticks"]],
+        }
+    }
     if proc:
         runs = proc["runs"]
         seconds = sum(r["seconds"] for r in runs)
@@ -365,12 +419,18 @@ def summarise(reg: dict, proc: dict | None, plain: dict | None, n_bytes: int) ->
             for k, v in r["steps_s"].items():
                 steps[k] = steps.get(k, 0.0) + v
         out["process"] = {
-            "recordings": proc["recordings"], "batch": BATCH, "runs": len(runs), "all_succeeded": all(r["success"] for r in runs),
-            "total_s": seconds, "recordings_per_min": 60 * proc["recordings"] / seconds,
+            "recordings": proc["recordings"],
+            "batch": BATCH,
+            "runs": len(runs),
+            "all_succeeded": all(r["success"] for r in runs),
+            "total_s": seconds,
+            "recordings_per_min": 60 * proc["recordings"] / seconds,
             "seconds_per_recording_by_step": {k: v / proc["recordings"] for k, v in steps.items()},
             "plain_seconds_per_recording": plain,
             "plain_recordings_per_min": 60 / sum(plain.values()),
-            "max_rss_bytes": proc["max_rss_bytes"], "rss_peak_per_run_bytes": [r["rss_peak_bytes"] for r in runs], "rss_start_per_run_bytes": [r["rss_start_bytes"] for r in runs],
+            "max_rss_bytes": proc["max_rss_bytes"],
+            "rss_peak_per_run_bytes": [r["rss_peak_bytes"] for r in runs],
+            "rss_start_per_run_bytes": [r["rss_start_bytes"] for r in runs],
             "per_run": runs,
         }
     return out
@@ -378,32 +438,46 @@ def summarise(reg: dict, proc: dict | None, plain: dict | None, n_bytes: int) ->
 
 def print_table(results: dict) -> None:
     r = results["register"]
-    print(f"\nregister  {r['files']:,} files ({r['bytes'] / 1e9:.1f} GB) in {r['ticks']} ticks (+1 with nothing new): "
-          f"{r['tick_s_median']:.1f} s median, {r['tick_s_max']:.1f} s max a tick (Dagster's limit: 60 s), "
-          f"{r['total_s']:.1f} s in all, {r['files_per_s']:.0f} files/s")
+    print(
+        f"\nregister  {r['files']:,} files ({r['bytes'] / 1e9:.1f} GB) in {r['ticks']} ticks (+1 with nothing new): "
+        f"{r['tick_s_median']:.1f} s median, {r['tick_s_max']:.1f} s max a tick (Dagster's limit: 60 s), "
+        f"{r['total_s']:.1f} s in all, {r['files_per_s']:.0f} files/s"
+    )
     if "process" in results:
         p = results["process"]
         peaks = p["rss_peak_per_run_bytes"]
         by_step = ", ".join(f"{k} {1e3 * v:.0f} ms" for k, v in p["seconds_per_recording_by_step"].items())
-        print(f"process   {p['recordings']:,} recordings in {p['runs']} runs of <= {p['batch']}: {p['total_s'] / 60:.1f} min, "
-              f"{p['recordings_per_min']:.0f} recordings/min ({by_step} a recording)")
+        print(
+            f"process   {p['recordings']:,} recordings in {p['runs']} runs of <= {p['batch']}: {p['total_s'] / 60:.1f} min, "
+            f"{p['recordings_per_min']:.0f} recordings/min ({by_step} a recording)"
+        )
         base = p["plain_seconds_per_recording"]
-        print(f"          baseline, the same work as plain calls: {p['plain_recordings_per_min']:.0f} recordings/min "
-              f"({', '.join(f'{k} {1e3 * v:.0f} ms' for k, v in base.items())}): "
-              f"Dagster runs take {p['plain_recordings_per_min'] / p['recordings_per_min']:.1f}x as long")
-        print(f"          peak RSS per run: {', '.join(f'{b / 2**30:.2f}' for b in peaks)} GiB (first {gib(peaks[0])}, last {gib(peaks[-1])}; "
-              f"high-water mark of the process {gib(p['max_rss_bytes'])})")
+        print(
+            f"          baseline, the same work as plain calls: {p['plain_recordings_per_min']:.0f} recordings/min "
+            f"({', '.join(f'{k} {1e3 * v:.0f} ms' for k, v in base.items())}): "
+            f"Dagster runs take {p['plain_recordings_per_min'] / p['recordings_per_min']:.1f}x as long"
+        )
+        print(
+            f"          peak RSS per run: {', '.join(f'{b / 2**30:.2f}' for b in peaks)} GiB (first {gib(peaks[0])}, last {gib(peaks[-1])}; "
+            f"high-water mark of the process {gib(p['max_rss_bytes'])})"
+        )
     if results.get("train"):
-        print(f"train     {'skills':>6} {'series':>7} {'fit s':>7} {'transform':>9} {'alpha':>7} {'SFD':>7} {'refit':>6} {'LOF':>6}"
-              f" {'kept':>5} {'peak RSS (fit)':>15} {'max RSS':>10}")
+        print(
+            f"train     {'skills':>6} {'series':>7} {'fit s':>7} {'transform':>9} {'alpha':>7} {'SFD':>7} {'refit':>6} {'LOF':>6}"
+            f" {'kept':>5} {'peak RSS (fit)':>15} {'max RSS':>10}"
+        )
         for t in results["train"]:
-            print(f"          {t['skills']:>6} {t['series']:>7,} {t['fit_s']:>7.1f} {t['transform_s']:>9.1f} {t['alpha_s']:>7.1f}"
-                  f" {t['sfd_s']:>7.1f} {t['refit_s']:>6.1f} {t['novelty_s']:>6.1f} {t['kept_features']:>5}"
-                  f" {gib(t['rss_peak_fit_bytes']):>15} {gib(t['max_rss_bytes']):>10}")
+            print(
+                f"          {t['skills']:>6} {t['series']:>7,} {t['fit_s']:>7.1f} {t['transform_s']:>9.1f} {t['alpha_s']:>7.1f}"
+                f" {t['sfd_s']:>7.1f} {t['refit_s']:>6.1f} {t['novelty_s']:>6.1f} {t['kept_features']:>5}"
+                f" {gib(t['rss_peak_fit_bytes']):>15} {gib(t['max_rss_bytes']):>10}"
+            )
         first = results["train"][0]
         for t in results["train"][1:]:
-            print(f"          {t['skills']} / {first['skills']} skills: {t['series'] / first['series']:.1f}x the series, "
-                  f"{t['fit_s'] / first['fit_s']:.1f}x the fit time, {t['rss_peak_fit_bytes'] / first['rss_peak_fit_bytes']:.1f}x the memory")
+            print(
+                f"          {t['skills']} / {first['skills']} skills: {t['series'] / first['series']:.1f}x the series, "
+                f"{t['fit_s'] / first['fit_s']:.1f}x the fit time, {t['rss_peak_fit_bytes'] / first['rss_peak_fit_bytes']:.1f}x the memory"
+            )
 
 
 def main() -> None:
@@ -431,7 +505,10 @@ def main() -> None:
         home = Home(Path(tmp) / "home")
         home.root.mkdir()
         os.environ["SKILLBANK_HOME"] = str(home.root)  # the definitions' IO manager and resources find it here
-        print(f"dropping {args.recordings:,} recordings into {home.inbox} (copies of {SOURCES} simulated ones; not timed)", flush=True)
+        print(
+            f"dropping {args.recordings:,} recordings into {home.inbox} (copies of {SOURCES} simulated ones; not timed)",
+            flush=True,
+        )
         n_bytes = drop_recordings(home, args.recordings, Path(tmp) / "sources")
         newest = max(p.stat().st_mtime for p in home.inbox.iterdir())
         time.sleep(max(0.0, newest + SETTLE_S + 0.5 - time.time()))  # the sensor leaves files younger than SETTLE_S
@@ -440,11 +517,17 @@ def main() -> None:
             reg = register(home, instance)
             check_registration(home, instance, reg, args.recordings)
             for i, t in enumerate(reg["ticks"]):
-                print(f"  tick {i + 1}: {t['seconds']:.2f} s, {t['added']} registered, {t['runs']} runs requested"
-                      + (f" ({t['skip']})" if "skip" in t else ""), flush=True)
+                print(
+                    f"  tick {i + 1}: {t['seconds']:.2f} s, {t['added']} registered, {t['runs']} runs requested"
+                    + (f" ({t['skip']})" if "skip" in t else ""),
+                    flush=True,
+                )
             proc = plain = None
             if n_process:
-                print(f"processing {n_process:,} recordings (raw_recording, trajectories, preprocessed) as the sensor's runs", flush=True)
+                print(
+                    f"processing {n_process:,} recordings (raw_recording, trajectories, preprocessed) as the sensor's runs",
+                    flush=True,
+                )
                 proc = process(home, instance, reg["requests"], n_process)
                 lake = len(recording_tables(home.lake, PREPROCESSED))
                 assert lake == proc["recordings"], (lake, proc["recordings"])
@@ -455,12 +538,18 @@ def main() -> None:
 
     results["train"] = []
     for n_skills in args.skills:
-        print(f"training on {n_skills} skills x {TEMPLATES} templates x {args.per_template} augmentations "
-              f"(a process of its own)", flush=True)
+        print(
+            f"training on {n_skills} skills x {TEMPLATES} templates x {args.per_template} augmentations "
+            f"(a process of its own)",
+            flush=True,
+        )
         results["train"].append(fit_in_own_process(n_skills, args.per_template))
         t = results["train"][-1]
-        print(f"  {t['series']:,} series: fit {t['fit_s']:.1f} s, peak RSS {gib(t['rss_peak_fit_bytes'])}, "
-              f"kept {t['kept_features']} of {t['features']} features, validation accuracy {t['validation_accuracy']:.3f}", flush=True)
+        print(
+            f"  {t['series']:,} series: fit {t['fit_s']:.1f} s, peak RSS {gib(t['rss_peak_fit_bytes'])}, "
+            f"kept {t['kept_features']} of {t['features']} features, validation accuracy {t['validation_accuracy']:.3f}",
+            flush=True,
+        )
     print_table(results)
     if args.quick:
         print("(--quick: not saved)")

@@ -29,7 +29,13 @@ from skillbank.lake import SKILL_LIBRARY, TRAINING_SET, TRAJECTORIES, table_path
 from skillbank.learning.model_store import ModelError, read_manifest  # noqa: E402
 from skillbank.learning.preprocess import PreprocessConfig  # noqa: E402
 from skillbank.learning.recognition import (  # noqa: E402
-    CLASSIFIER, RecognitionConfig, fit_novelty, load_recognizer, panel, save_classifier, save_novelty,
+    CLASSIFIER,
+    RecognitionConfig,
+    fit_novelty,
+    load_recognizer,
+    panel,
+    save_classifier,
+    save_novelty,
 )
 from skillbank.learning.rocket.detach import DetachRocketClassifier  # noqa: E402
 
@@ -51,8 +57,10 @@ def main() -> None:
     home = Home.from_env()
     training = pd.read_parquet(table_path(home.lake, TRAINING_SET))
     library = pd.read_parquet(table_path(home.lake, SKILL_LIBRARY))
-    print(f"training set: {len(training)} series x 3 channels x {len(training['x'].iloc[0])} samples, "
-          f"{training['skill'].nunique()} skills")
+    print(
+        f"training set: {len(training)} series x 3 channels x {len(training['x'].iloc[0])} samples, "
+        f"{training['skill'].nunique()} skills"
+    )
     if args.transforms_only:
         transforms_beside_sktime(panel(training), args.repeats, RecognitionConfig().n_jobs)
         return
@@ -61,7 +69,9 @@ def main() -> None:
     from skillbank.learning.rocket.transforms import make_transform
 
     X = panel(training)
-    warm = make_transform("minirocket", 840, 0, 2).fit(X[:20])  # numba compiled (or loaded), C kernel built, before timing
+    warm = make_transform("minirocket", 840, 0, 2).fit(
+        X[:20]
+    )  # numba compiled (or loaded), C kernel built, before timing
     minirocket.reference_transform(X[:20], warm.parameters, 2), minirocket.transform(X[:20], warm.parameters)
     config = RecognitionConfig()
     fits, walls = {}, {}
@@ -69,33 +79,55 @@ def main() -> None:
         walls[implementation] = []
         for _ in range(args.repeats):
             t0 = time.perf_counter()
-            model = DetachRocketClassifier(config.transform, config.num_kernels, config.drop_fraction, config.trade_off,
-                                           implementation=implementation, random_state=config.random_state,
-                                           n_jobs=config.n_jobs)
+            model = DetachRocketClassifier(
+                config.transform,
+                config.num_kernels,
+                config.drop_fraction,
+                config.trade_off,
+                implementation=implementation,
+                random_state=config.random_state,
+                n_jobs=config.n_jobs,
+            )
             model.fit(X, training["skill"].to_numpy(), groups=training["template_id"].to_numpy())
             walls[implementation].append(time.perf_counter() - t0)
             fits.setdefault(implementation, []).append(model.timings_)
         timings = {k: statistics.median(t[k] for t in fits[implementation]) for k in model.timings_}
-        print(f"  fit, {implementation:5s}: median {statistics.median(walls[implementation]):6.2f} s of {args.repeats} "
-              f"(transform {timings['transform_s']:.2f} s, scaling + alpha {timings['alpha_s']:.2f} s, SFD {timings['sfd_s']:.2f} s, "
-              f"refit {timings['refit_s']:.2f} s; "
-              f"kept {model.n_kept_} of {model.sfd_.n_active[0]})")
+        print(
+            f"  fit, {implementation:5s}: median {statistics.median(walls[implementation]):6.2f} s of {args.repeats} "
+            f"(transform {timings['transform_s']:.2f} s, scaling + alpha {timings['alpha_s']:.2f} s, SFD {timings['sfd_s']:.2f} s, "
+            f"refit {timings['refit_s']:.2f} s; "
+            f"kept {model.n_kept_} of {model.sfd_.n_active[0]})"
+        )
         fits[implementation + "_model"] = model
     naive, fast = fits["naive_model"], fits["fast_model"]
-    same = (np.array_equal(naive.feature_mask_, fast.feature_mask_) and np.array_equal(naive.sfd_.accuracy, fast.sfd_.accuracy)
-            and naive.full_alpha_ == fast.full_alpha_ and np.array_equal(naive.predict(X[::50]), fast.predict(X[::50])))
-    ratio = {k: statistics.median(n[k] for n in fits["naive"]) / statistics.median(f[k] for f in fits["fast"])
-             for k in ("transform_s", "alpha_s", "sfd_s")}
-    print(f"  same alpha, kept features, SFD curve and predictions: {same}; transform {ratio['transform_s']:.1f}x, "
-          f"scaling + alpha {ratio['alpha_s']:.1f}x, SFD {ratio['sfd_s']:.1f}x, whole fit "
-          f"{statistics.median(walls['naive']) / statistics.median(walls['fast']):.1f}x faster (goal >= 4x)")
+    same = (
+        np.array_equal(naive.feature_mask_, fast.feature_mask_)
+        and np.array_equal(naive.sfd_.accuracy, fast.sfd_.accuracy)
+        and naive.full_alpha_ == fast.full_alpha_
+        and np.array_equal(naive.predict(X[::50]), fast.predict(X[::50]))
+    )
+    ratio = {
+        k: statistics.median(n[k] for n in fits["naive"]) / statistics.median(f[k] for f in fits["fast"])
+        for k in ("transform_s", "alpha_s", "sfd_s")
+    }
+    print(
+        f"  same alpha, kept features, SFD curve and predictions: {same}; transform {ratio['transform_s']:.1f}x, "
+        f"scaling + alpha {ratio['alpha_s']:.1f}x, SFD {ratio['sfd_s']:.1f}x, whole fit "
+        f"{statistics.median(walls['naive']) / statistics.median(walls['fast']):.1f}x faster (goal >= 4x)"
+    )
     if not same:
         raise SystemExit("the fast fit did not give the naive fit's model: a bug")
 
     with tempfile.TemporaryDirectory() as tmp:
         config = RecognitionConfig()
-        save_classifier(Path(tmp), "bench", fast, config, {"length": int(library["length"].iloc[0]), "alignment": str(library["alignment"].iloc[0])},
-                        templates_preprocessing(home))
+        save_classifier(
+            Path(tmp),
+            "bench",
+            fast,
+            config,
+            {"length": int(library["length"].iloc[0]), "alignment": str(library["alignment"].iloc[0])},
+            templates_preprocessing(home),
+        )
         save_novelty(Path(tmp), "bench", fit_novelty(fast, training, config, library))
         t0 = time.perf_counter()
         recognizer = load_recognizer(Path(tmp))
@@ -108,8 +140,10 @@ def main() -> None:
             t0 = time.perf_counter()
             recognizer.classify(t, xyz)
             latency.append(time.perf_counter() - t0)
-    print(f"  classify one demonstration ({len(t)} samples at 1 kHz, preprocessing included, {fast.n_kept_} kept features "
-          f"computed): median {1e3 * statistics.median(latency):.1f} ms after a {load_s:.2f} s model load (goal <= 50 ms)")
+    print(
+        f"  classify one demonstration ({len(t)} samples at 1 kHz, preprocessing included, {fast.n_kept_} kept features "
+        f"computed): median {1e3 * statistics.median(latency):.1f} ms after a {load_s:.2f} s model load (goal <= 50 ms)"
+    )
     transforms_beside_sktime(X, args.repeats, config.n_jobs)
 
 
@@ -121,11 +155,19 @@ def transforms_beside_sktime(X: np.ndarray, repeats: int, n_jobs: int) -> None:
     from skillbank.learning.rocket import multirocket, rocket
     from skillbank.learning.rocket.transforms import make_transform
 
-    for kind, ours, kernels in (("rocket", rocket, RecognitionConfig().num_kernels), ("multirocket", multirocket, MULTIROCKET_KERNELS)):
+    for kind, ours, kernels in (
+        ("rocket", rocket, RecognitionConfig().num_kernels),
+        ("multirocket", multirocket, MULTIROCKET_KERNELS),
+    ):
         fitted = make_transform(kind, kernels, 0, n_jobs).fit(X)
-        fitted.transform(X[:4]), ours.transform(X[:4], fitted, n_jobs=n_jobs)  # numba loaded, C kernel built and checked
-        runs = {"sktime": lambda: np.asarray(fitted.transform(X), dtype=np.float64),
-                "ours": lambda: ours.transform(X, fitted, n_jobs=n_jobs)}
+        (
+            fitted.transform(X[:4]),
+            ours.transform(X[:4], fitted, n_jobs=n_jobs),
+        )  # numba loaded, C kernel built and checked
+        runs = {
+            "sktime": lambda: np.asarray(fitted.transform(X), dtype=np.float64),
+            "ours": lambda: ours.transform(X, fitted, n_jobs=n_jobs),
+        }
         seconds, same = {name: [] for name in runs}, True
         for _ in range(repeats):
             out = {}
@@ -135,8 +177,10 @@ def transforms_beside_sktime(X: np.ndarray, repeats: int, n_jobs: int) -> None:
                 seconds[name].append(time.perf_counter() - t0)
             same &= np.array_equal(out["sktime"], out["ours"])
         sktime_s, ours_s = statistics.median(seconds["sktime"]), statistics.median(seconds["ours"])
-        print(f"  {kind} features ({kernels} kernels, {out['ours'].shape[1]} features, {n_jobs} threads): sktime median "
-              f"{sktime_s:.2f} s, ours {ours_s:.2f} s of {repeats}: {sktime_s / ours_s:.1f}x faster; same features: {same}")
+        print(
+            f"  {kind} features ({kernels} kernels, {out['ours'].shape[1]} features, {n_jobs} threads): sktime median "
+            f"{sktime_s:.2f} s, ours {ours_s:.2f} s of {repeats}: {sktime_s / ours_s:.1f}x faster; same features: {same}"
+        )
         if not same:
             raise SystemExit(f"our {kind} kernel did not give sktime's features: a bug")
 

@@ -24,7 +24,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from skillbank.home import Home  # noqa: E402
 from skillbank.lake import RAW_RECORDINGS, TRAJECTORIES, table_path  # noqa: E402
 from skillbank.learning.preprocess import preprocess  # noqa: E402
-from skillbank.segmentation.change_points import SegmentConfig, binseg, min_size_samples, pelt, pelt_reference, rbf_gamma, standardise  # noqa: E402
+from skillbank.segmentation.change_points import (
+    SegmentConfig,
+    binseg,
+    min_size_samples,
+    pelt,
+    pelt_reference,
+    rbf_gamma,
+    standardise,
+)  # noqa: E402
 
 
 def median_time(fn, repeats: int) -> tuple[float, object]:
@@ -54,16 +62,26 @@ def main() -> None:
 
     ours_s, ours = median_time(lambda: pelt(signal, pen, min_size, gamma), args.repeats)
     theirs_s, theirs = median_time(lambda: pelt_reference(signal, pen, min_size, gamma), 1)  # minutes: once
-    print(f"  PELT: ours {1e3 * ours_s:.1f} ms (median of {args.repeats}) vs ruptures' Pelt {theirs_s:.1f} s: "
-          f"{theirs_s / ours_s:.0f}x faster (goal >= 15x); same change points: {ours == theirs} {ours}")
+    print(
+        f"  PELT: ours {1e3 * ours_s:.1f} ms (median of {args.repeats}) vs ruptures' Pelt {theirs_s:.1f} s: "
+        f"{theirs_s / ours_s:.0f}x faster (goal >= 15x); same change points: {ours == theirs} {ours}"
+    )
     if ours != theirs:
         raise SystemExit("our PELT did not give ruptures' change points")
 
     ours_s, ours = median_time(lambda: binseg(signal, 2, min_size, gamma), args.repeats)
-    theirs_s, theirs = median_time(lambda: rpt.Binseg(model="rbf", min_size=min_size, jump=1, params={"gamma": gamma})
-                                   .fit(signal).predict(n_bkps=2)[:-1], 1)
-    print(f"  binary segmentation, 2 changes: ours {1e3 * ours_s:.0f} ms vs ruptures' Binseg {theirs_s:.2f} s: "
-          f"{theirs_s / ours_s:.0f}x; same change points: {ours == theirs}")
+    theirs_s, theirs = median_time(
+        lambda: (
+            rpt.Binseg(model="rbf", min_size=min_size, jump=1, params={"gamma": gamma})
+            .fit(signal)
+            .predict(n_bkps=2)[:-1]
+        ),
+        1,
+    )
+    print(
+        f"  binary segmentation, 2 changes: ours {1e3 * ours_s:.0f} ms vs ruptures' Binseg {theirs_s:.2f} s: "
+        f"{theirs_s / ours_s:.0f}x; same change points: {ours == theirs}"
+    )
 
     joined = np.vstack([x for _, x in tasks])
     for seconds in (20, 60, 300):

@@ -98,15 +98,19 @@ def main() -> None:
     parser.add_argument("--skip-plan", action="store_true")
     args = parser.parse_args()
 
-    motion = hand_motion([("circle_ccw", None)], np.array([0.52, 0.0, 0.25]), PROFILES["expert"], np.random.default_rng(0))
+    motion = hand_motion(
+        [("circle_ccw", None)], np.array([0.52, 0.0, 0.25]), PROFILES["expert"], np.random.default_rng(0)
+    )
     print(f"one demonstration: circle_ccw, {motion.duration_s:.2f} s at 1 kHz, median of {args.repeats}")
     results = {}
     for name, fn in (("python-hand", python_hand), ("python-step", python_step), ("rollout", rollout)):
         speed, walls = median_speed(fn, motion.target, args.repeats)
         results[name] = speed
         print(f"  {name:12s} {speed:7.1f}x real time   (walls {', '.join(f'{w:.3f}' for w in walls)} s)")
-    print(f"  rollout / python-hand = {results['rollout'] / results['python-hand']:.2f}x, "
-          f"rollout / python-step = {results['rollout'] / results['python-step']:.2f}x")
+    print(
+        f"  rollout / python-hand = {results['rollout'] / results['python-hand']:.2f}x, "
+        f"rollout / python-step = {results['rollout'] / results['python-step']:.2f}x"
+    )
 
     if not args.skip_plan:
         specs = expand(load_plan(BUNDLED_PLANS / "thesis.yaml"))
@@ -117,10 +121,18 @@ def main() -> None:
             wall = time.perf_counter() - t0
             size = sum(r.path.stat().st_size for r in done)
         simulated = sum(r.duration_s for r in done)
-        results["plan"] = {"recordings": len(done), "simulated_s": simulated, "wall_s": wall, "workers": workers, "bytes": size}
-        print(f"default plan: {len(done)} recordings, {simulated:.0f} s of teaching in {wall:.1f} s wall "
-              f"with {workers} workers (physics + MCAP): {simulated / wall:.0f}x real time, "
-              f"{simulated / wall / workers:.0f}x per core; {size / 1e6:.0f} MB of MCAP")
+        results["plan"] = {
+            "recordings": len(done),
+            "simulated_s": simulated,
+            "wall_s": wall,
+            "workers": workers,
+            "bytes": size,
+        }
+        print(
+            f"default plan: {len(done)} recordings, {simulated:.0f} s of teaching in {wall:.1f} s wall "
+            f"with {workers} workers (physics + MCAP): {simulated / wall:.0f}x real time, "
+            f"{simulated / wall / workers:.0f}x per core; {size / 1e6:.0f} MB of MCAP"
+        )
 
     out = Path(__file__).with_name("results")
     out.mkdir(exist_ok=True)

@@ -22,11 +22,13 @@ weekly_full_retrain = dg.ScheduleDefinition(
     target=dg.AssetSelection.assets("skill_library", "training_set", "skill_classifier", "novelty_detector"),
     default_status=dg.DefaultScheduleStatus.STOPPED,
     description="Sundays 03:00 UTC: rebuild the library and re-train the models whether or not anything changed "
-                "(switch it on where the on-change and nightly automation is not enough).",
+    "(switch it on where the on-change and nightly automation is not enough).",
 )
 
 defs = dg.Definitions(
-    assets=dg.load_assets_from_modules([raw, ingest, preprocess, library, recognition, segmentation, annotations, reports]),
+    assets=dg.load_assets_from_modules(
+        [raw, ingest, preprocess, library, recognition, segmentation, annotations, reports]
+    ),
     sensors=[recordings_sensor, annotations_sensor, automation_sensor],
     schedules=[weekly_full_retrain],
     resources={"io_manager": LakeIOManager(), "home": SkillbankHome()},

@@ -15,8 +15,8 @@ from assets.ingest import trajectories
 from assets.partitions import recordings
 from assets.preprocess import preprocessed
 from assets.raw import raw_recording
-from skillbank.review.store import AnnotationFolders, intake
 from skillbank.recordings.registry import Registration, Registry
+from skillbank.review.store import AnnotationFolders, intake
 
 BATCH = 200  # recordings per run: one run's start-up is paid per batch, not per file
 PER_RECORDING = [raw_recording.key, trajectories.key, preprocessed.key]
@@ -38,12 +38,20 @@ def recording_run_requests(added: list[str], changed: dict[str, str], sha_of: di
         if len(batch) == 1:
             requests.append(dg.RunRequest(partition_key=batch[0], run_key=key, asset_selection=PER_RECORDING))
         else:
-            requests.append(dg.RunRequest(
-                run_key=key, asset_selection=PER_RECORDING,
-                tags={"dagster/asset_partition_range_start": batch[0], "dagster/asset_partition_range_end": batch[-1]},
-            ))
+            requests.append(
+                dg.RunRequest(
+                    run_key=key,
+                    asset_selection=PER_RECORDING,
+                    tags={
+                        "dagster/asset_partition_range_start": batch[0],
+                        "dagster/asset_partition_range_end": batch[-1],
+                    },
+                )
+            )
     for key, sha in changed.items():
-        requests.append(dg.RunRequest(partition_key=key, run_key=f"rec:{key}:{sha[:16]}", asset_selection=PER_RECORDING))
+        requests.append(
+            dg.RunRequest(partition_key=key, run_key=f"rec:{key}:{sha[:16]}", asset_selection=PER_RECORDING)
+        )
     return requests
 
 
@@ -57,15 +65,17 @@ class RecordingIntake:
     run_requests: list[dg.RunRequest] = field(default_factory=list)
 
 
-def take_in_recordings(registry: Registry, known: set[str], max_bytes: float = float("inf"),
-                       unprocessed: set[str] = frozenset()) -> RecordingIntake:
+def take_in_recordings(
+    registry: Registry, known: set[str], max_bytes: float = float("inf"), unprocessed: set[str] = frozenset()
+) -> RecordingIntake:
     """Register new files (``registry.update``) and say what the instance needs
     (``recording_intake``)."""
     return recording_intake(registry.update(max_bytes=max_bytes), registry, known, unprocessed)
 
 
-def recording_intake(update: Registration, registry: Registry, known: set[str],
-                     unprocessed: set[str] = frozenset()) -> RecordingIntake:
+def recording_intake(
+    update: Registration, registry: Registry, known: set[str], unprocessed: set[str] = frozenset()
+) -> RecordingIntake:
     """What the instance needs after ``update``: partitions for the keys it does not
     ``know`` (new files, and any a lost tick or a new instance missed) and per-recording
     runs for them, for changed files and for ``unprocessed`` keys (registered, their
@@ -83,12 +93,20 @@ def decision_run_requests(kept: list, requested: set[str]) -> list[dg.RunRequest
     for path in kept:
         recording, sha = path.parent.name, path.name.split(".")[0]
         if sha not in requested:
-            requests.append(dg.RunRequest(partition_key=recording, run_key=f"decision:{recording}:{sha}",
-                                          asset_selection=ANNOTATIONS, tags={DECISION_TAG: sha}))
+            requests.append(
+                dg.RunRequest(
+                    partition_key=recording,
+                    run_key=f"decision:{recording}:{sha}",
+                    asset_selection=ANNOTATIONS,
+                    tags={DECISION_TAG: sha},
+                )
+            )
     return requests
 
 
-def take_in_decisions(folders: AnnotationFolders, lake, requested: set[str]) -> tuple[list[dg.RunRequest], dict[str, str]]:
+def take_in_decisions(
+    folders: AnnotationFolders, lake, requested: set[str]
+) -> tuple[list[dg.RunRequest], dict[str, str]]:
     """Check the decision files in the inbox against the current proposals and library
     (``skillbank.review.store.intake``: a refused one is moved to rejected/ with its reason);
     a run for each kept decision not ``requested`` yet, and the refused ones' reasons."""

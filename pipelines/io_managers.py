@@ -25,7 +25,9 @@ class LakeParquetIOManager(dg.UPathIOManager):
         if context.has_asset_partitions and len(context.asset_partition_keys) > 1:
             folder = self._base_path / self.get_asset_relative_path(context)
             for key in context.asset_partition_keys:
-                self.dump_to_path(context, obj[key], self._with_extension(self.get_path_for_partition(context, folder, key)))
+                self.dump_to_path(
+                    context, obj[key], self._with_extension(self.get_path_for_partition(context, folder, key))
+                )
             return
         super().handle_output(context, obj)
 

@@ -43,16 +43,22 @@ def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
     taken = take_in_recordings(home.registry(settle_s=SETTLE_S), known, max_bytes=MAX_BYTES_PER_TICK)
     update = taken.update
     if update.waiting:
-        context.log.info(f"{len(update.waiting)} files wait for the next tick (at most {MAX_BYTES_PER_TICK / 2**30:.0f} GiB read a tick)")
+        context.log.info(
+            f"{len(update.waiting)} files wait for the next tick (at most {MAX_BYTES_PER_TICK / 2**30:.0f} GiB read a tick)"
+        )
     for rel, reason in update.quarantined.items():
         context.log.warning(f"{rel}: {reason} (moved to {home.get().quarantine})")
     if not taken.run_requests:
         waiting = f", {len(update.unsettled)} still being written" if update.unsettled else ""
         waiting += f", {len(update.waiting)} waiting for the next tick" if update.waiting else ""
-        return dg.SkipReason(f"no new or changed recordings ({len(taken.registered)} registered, "
-                             f"{len(update.quarantined)} quarantined{waiting})")
+        return dg.SkipReason(
+            f"no new or changed recordings ({len(taken.registered)} registered, "
+            f"{len(update.quarantined)} quarantined{waiting})"
+        )
     return dg.SensorResult(
-        dynamic_partitions_requests=[recordings.build_add_request(taken.new_partitions)] if taken.new_partitions else [],
+        dynamic_partitions_requests=[recordings.build_add_request(taken.new_partitions)]
+        if taken.new_partitions
+        else [],
         run_requests=taken.run_requests,
     )
 

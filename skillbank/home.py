@@ -30,9 +30,11 @@ class Home:
     lake_uri: str = ""  # empty: lake/ inside the home
 
     @classmethod
-    def from_env(cls) -> "Home":
-        return cls(Path(os.environ.get("SKILLBANK_HOME") or DEFAULT_HOME).expanduser().resolve(),
-                   os.environ.get("SKILLBANK_LAKE", ""))
+    def from_env(cls) -> Home:
+        return cls(
+            Path(os.environ.get("SKILLBANK_HOME") or DEFAULT_HOME).expanduser().resolve(),
+            os.environ.get("SKILLBANK_LAKE", ""),
+        )
 
     @property
     def plans(self) -> Path:

@@ -61,8 +61,13 @@ def sfd_figure(n_active: np.ndarray, accuracy: np.ndarray, selected: int) -> byt
 
     fig, ax = plt.subplots(figsize=(5.0, 3.2))
     ax.plot(n_active, accuracy, "-", lw=1.2)
-    ax.plot(n_active[selected], accuracy[selected], "o", color="crimson",
-            label=f"kept {int(n_active[selected])} of {int(n_active[0])} features")
+    ax.plot(
+        n_active[selected],
+        accuracy[selected],
+        "o",
+        color="crimson",
+        label=f"kept {int(n_active[selected])} of {int(n_active[0])} features",
+    )
     ax.set_xscale("log")
     ax.invert_xaxis()  # detachment proceeds to the right
     ax.set_xlabel("active features")
@@ -90,7 +95,15 @@ def confusion_figure(truth, predicted, title: str) -> bytes:
     for i in range(len(labels)):
         for j in range(len(labels)):
             if counts[i, j]:
-                ax.text(j, i, counts[i, j], ha="center", va="center", fontsize=7, color="white" if counts[i, j] > counts.max() / 2 else "black")
+                ax.text(
+                    j,
+                    i,
+                    counts[i, j],
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    color="white" if counts[i, j] > counts.max() / 2 else "black",
+                )
     ax.set_xticks(range(len(labels)), labels, rotation=60, ha="right", fontsize=7)
     ax.set_yticks(range(len(labels)), labels, fontsize=7)
     ax.set_xlabel("predicted")
@@ -102,7 +115,9 @@ def confusion_figure(truth, predicted, title: str) -> bytes:
     return png
 
 
-def segmentation_figure(t: np.ndarray, xyz: np.ndarray, change_points_s: list[float], segments: list[dict], title: str) -> bytes:
+def segmentation_figure(
+    t: np.ndarray, xyz: np.ndarray, change_points_s: list[float], segments: list[dict], title: str
+) -> bytes:
     """TCP position over time (x, y, z in mm about their means), the change points as dashed
     lines, each segment's recognised skill above it (red when flagged new)."""
     plt = _pyplot()
@@ -115,8 +130,15 @@ def segmentation_figure(t: np.ndarray, xyz: np.ndarray, change_points_s: list[fl
         ax.axvline(c, color="black", ls="--", lw=1.0)
     top = ax.get_ylim()[1]
     for s in segments:
-        ax.text((s["start_s"] + s["end_s"]) / 2, top, s["skill"] + (" (new?)" if s["novel"] else ""), ha="center", va="bottom",
-                fontsize=8, color="crimson" if s["novel"] else "black")
+        ax.text(
+            (s["start_s"] + s["end_s"]) / 2,
+            top,
+            s["skill"] + (" (new?)" if s["novel"] else ""),
+            ha="center",
+            va="bottom",
+            fontsize=8,
+            color="crimson" if s["novel"] else "black",
+        )
     ax.set_xlabel("time [s]")
     ax.set_ylabel("TCP position - mean [mm]")
     ax.set_title(title, fontsize=9, pad=14)

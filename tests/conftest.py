@@ -55,8 +55,13 @@ def run_request(instance, request):
     tags = dict(request.tags)
     if request.partition_key:
         tags["dagster/partition"] = request.partition_key
-    return job.execute_in_process(instance=instance, asset_selection=list(request.asset_selection), tags=tags,
-                                  raise_on_error=False, run_config={"loggers": {"console": {"config": {"log_level": "ERROR"}}}})
+    return job.execute_in_process(
+        instance=instance,
+        asset_selection=list(request.asset_selection),
+        tags=tags,
+        raise_on_error=False,
+        run_config={"loggers": {"console": {"config": {"log_level": "ERROR"}}}},
+    )
 
 
 @contextlib.contextmanager

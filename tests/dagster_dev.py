@@ -52,14 +52,22 @@ def dagster_dev(home, log_path):
     log = open(log_path, "w")
     proc = subprocess.Popen(
         [sys.executable, "-m", "dagster", "dev", "-w", "workspace.yaml", "-h", "127.0.0.1", "-p", str(port)],
-        cwd=REPO_ROOT, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+        cwd=REPO_ROOT,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
         # a non-interactive shell starts children with SIGINT ignored, and dagster maps
         # SIGTERM onto SIGINT: restore SIGINT so the test can stop what it started
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
-        wait(lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200, 180,
-             "the webserver", proc)
+        wait(
+            lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200,
+            180,
+            "the webserver",
+            proc,
+        )
         yield proc, port
     finally:
         try:

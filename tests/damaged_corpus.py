@@ -14,9 +14,9 @@ Outcomes:
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -44,6 +44,7 @@ def _log(good: Path) -> RobotStateLog:
 def _write_changed(change: Callable[[RobotStateLog], RobotStateLog]):
     def make(good: Path, path: Path) -> None:
         write_recording(path, change(_log(good)), START_NS)
+
     return make
 
 
@@ -70,6 +71,7 @@ def _with_rows(fn: Callable[[RobotStateLog, np.ndarray], None]):
         p = log.tcp_position.copy()
         fn(log, p)
         return RobotStateLog(log.t, p, log.tcp_orientation, log.q, log.dq, log.tau, log.wrench)
+
     return change
 
 
@@ -102,15 +104,21 @@ def _short(log: RobotStateLog) -> RobotStateLog:
 def _ros2_bag(pose_type: str | None):
     """A bag written with mcap_ros2's writer: joint states, and the pose topic with
     ``pose_type`` (None: no pose topic at all)."""
+
     def make(good: Path, path: Path) -> None:
         from mcap_ros2.writer import Writer
 
         log = _log(good)
         point = "float64 x\nfloat64 y\nfloat64 z\n"
         schemas = {
-            "geometry_msgs/msg/PointStamped": "std_msgs/Header header\nPoint point\n" + "=" * 80
-            + "\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n" + "=" * 80
-            + "\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n" + "=" * 80 + "\nMSG: geometry_msgs/Point\n" + point,
+            "geometry_msgs/msg/PointStamped": "std_msgs/Header header\nPoint point\n"
+            + "=" * 80
+            + "\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+            + "=" * 80
+            + "\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+            + "=" * 80
+            + "\nMSG: geometry_msgs/Point\n"
+            + point,
         }
         with open(path, "wb") as f:
             w = Writer(f)
@@ -119,11 +127,27 @@ def _ros2_bag(pose_type: str | None):
             for i in range(0, len(log.t), 10):
                 ns = START_NS + int(log.t[i] * 1e9)
                 header = {"stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9}, "frame_id": "fr3_link0"}
-                w.write_message(ros2.JOINT_STATES, js, {"header": header, "name": [f"fr3_joint{j}" for j in range(1, 8)],
-                                "position": log.q[i].tolist(), "velocity": [0.0] * 7, "effort": [0.0] * 7}, log_time=ns)
+                w.write_message(
+                    ros2.JOINT_STATES,
+                    js,
+                    {
+                        "header": header,
+                        "name": [f"fr3_joint{j}" for j in range(1, 8)],
+                        "position": log.q[i].tolist(),
+                        "velocity": [0.0] * 7,
+                        "effort": [0.0] * 7,
+                    },
+                    log_time=ns,
+                )
                 if ps is not None:
-                    w.write_message(ros2.CURRENT_POSE, ps, {"header": header, "point": dict(zip("xyz", log.tcp_position[i]))}, log_time=ns)
+                    w.write_message(
+                        ros2.CURRENT_POSE,
+                        ps,
+                        {"header": header, "point": dict(zip("xyz", log.tcp_position[i]))},
+                        log_time=ns,
+                    )
             w.finish()
+
     return make
 
 
@@ -135,6 +159,7 @@ def _parquet(table: pd.DataFrame, meta: bool):
             write_tabular_recording(path, table, {"schema": "skillbank.tabular/1"})
         else:
             table.to_parquet(path)
+
     return make
 
 
@@ -150,10 +175,19 @@ def _bomb(good: Path, path: Path) -> None:
     data = b"".join(squeeze.compress(block) for _ in range(512)) + squeeze.flush()
     out = RecordBuilder()
     schema = ros2.TOPIC_TYPES[ros2.CURRENT_POSE]
-    for record in (Header(profile="ros2", library="bomb"), Schema(id=1, name=schema, encoding="ros2msg", data=ros2.SCHEMAS[schema]),
-                   Channel(id=1, schema_id=1, topic=ros2.CURRENT_POSE, message_encoding="cdr", metadata={}),
-                   Chunk(message_start_time=0, message_end_time=0, uncompressed_size=512 << 20, uncompressed_crc=0,
-                         compression="zstd", data=data)):
+    for record in (
+        Header(profile="ros2", library="bomb"),
+        Schema(id=1, name=schema, encoding="ros2msg", data=ros2.SCHEMAS[schema]),
+        Channel(id=1, schema_id=1, topic=ros2.CURRENT_POSE, message_encoding="cdr", metadata={}),
+        Chunk(
+            message_start_time=0,
+            message_end_time=0,
+            uncompressed_size=512 << 20,
+            uncompressed_crc=0,
+            compression="zstd",
+            data=data,
+        ),
+    ):
         record.write(out)
     path.write_bytes(b"\x89MCAP0\r\n" + out.end())
 
@@ -177,28 +211,96 @@ LONG = "a" * 200 + ".mcap"
 CASES: list[Case] = [
     Case("truncated.mcap", "cut at 60 % of its bytes (recorder killed)", "processed", "truncated", _truncated),
     Case("empty.mcap", "0 bytes", "quarantined", "empty file (0 bytes)", _bytes(b"")),
-    Case("not_mcap.mcap", "a text file named .mcap", "quarantined", "not a readable MCAP file", _bytes(b"hello, this is a CSV\n1,2,3\n")),
-    Case("wrong_schema.mcap", "the pose topic carries geometry_msgs/msg/PointStamped", "quarantined",
-         "has type geometry_msgs/msg/PointStamped, not geometry_msgs/msg/PoseStamped", _ros2_bag("geometry_msgs/msg/PointStamped")),
-    Case("missing_topic.mcap", "joint states only, no current_pose topic", "quarantined", "current_pose is missing", _ros2_bag(None)),
-    Case("nan_samples.mcap", "10 poses with NaN", "processed", "dropped_non_finite=10", _write_changed(_with_rows(_nan))),
-    Case("inf_samples.mcap", "2 poses with +-inf", "processed", "dropped_non_finite=2", _write_changed(_with_rows(_inf))),
-    Case("absurd_samples.mcap", "5 poses 1e30 m from the base", "processed", "dropped_out_of_reach=5", _write_changed(_with_rows(_absurd))),
-    Case("frozen.mcap", "the pose never changes", "refused", "never moves (the position is constant)", _write_changed(_with_rows(_frozen))),
-    Case("too_short.mcap", "40 ms of motion, shorter than a kernel", "refused", "never moves for 0.15 s on end (0.04 s recorded)", _write_changed(_short)),
-    Case("good_copy.mcap", "the same bytes as good.mcap under another name", "quarantined", "same content as inbox/good.mcap", _copy),
+    Case(
+        "not_mcap.mcap",
+        "a text file named .mcap",
+        "quarantined",
+        "not a readable MCAP file",
+        _bytes(b"hello, this is a CSV\n1,2,3\n"),
+    ),
+    Case(
+        "wrong_schema.mcap",
+        "the pose topic carries geometry_msgs/msg/PointStamped",
+        "quarantined",
+        "has type geometry_msgs/msg/PointStamped, not geometry_msgs/msg/PoseStamped",
+        _ros2_bag("geometry_msgs/msg/PointStamped"),
+    ),
+    Case(
+        "missing_topic.mcap",
+        "joint states only, no current_pose topic",
+        "quarantined",
+        "current_pose is missing",
+        _ros2_bag(None),
+    ),
+    Case(
+        "nan_samples.mcap", "10 poses with NaN", "processed", "dropped_non_finite=10", _write_changed(_with_rows(_nan))
+    ),
+    Case(
+        "inf_samples.mcap", "2 poses with +-inf", "processed", "dropped_non_finite=2", _write_changed(_with_rows(_inf))
+    ),
+    Case(
+        "absurd_samples.mcap",
+        "5 poses 1e30 m from the base",
+        "processed",
+        "dropped_out_of_reach=5",
+        _write_changed(_with_rows(_absurd)),
+    ),
+    Case(
+        "frozen.mcap",
+        "the pose never changes",
+        "refused",
+        "never moves (the position is constant)",
+        _write_changed(_with_rows(_frozen)),
+    ),
+    Case(
+        "too_short.mcap",
+        "40 ms of motion, shorter than a kernel",
+        "refused",
+        "never moves for 0.15 s on end (0.04 s recorded)",
+        _write_changed(_short),
+    ),
+    Case(
+        "good_copy.mcap",
+        "the same bytes as good.mcap under another name",
+        "quarantined",
+        "same content as inbox/good.mcap",
+        _copy,
+    ),
     Case("with space.mcap", "a space in the name", "processed", "", _shifted(1)),
     Case("ünïcode-名前.mcap", "unicode in the name", "processed", "", _shifted(2)),
     Case("a..b.mcap", "'..' in the name", "processed", "", _shifted(3)),
     Case("pipe|x.mcap", "'|' in the name (breaks Dagster multi-partitions)", "processed", "", _shifted(4)),
     Case(LONG, "a 205-character name", "processed", "", _shifted(5)),
-    Case("planar.parquet", "a tabular recording without z", "quarantined", "missing one of the columns t, x, y, z", _parquet(_PLANAR, meta=True)),
-    Case("foreign.parquet", "Parquet not written by `skillbank import`", "quarantined", "import it with `skillbank import`", _parquet(_PLANAR, meta=False)),
+    Case(
+        "planar.parquet",
+        "a tabular recording without z",
+        "quarantined",
+        "missing one of the columns t, x, y, z",
+        _parquet(_PLANAR, meta=True),
+    ),
+    Case(
+        "foreign.parquet",
+        "Parquet not written by `skillbank import`",
+        "quarantined",
+        "import it with `skillbank import`",
+        _parquet(_PLANAR, meta=False),
+    ),
     Case("demos.csv", "a CSV dropped into the inbox", "quarantined", "skillbank import", _bytes(b"demo_id,t,x,y\n")),
     Case(LATIN1, "a Latin-1 file name (not UTF-8)", "processed", "", _shifted(6)),
-    Case("bad_metadata.mcap", "one byte of the metadata record not UTF-8", "processed", "problem:metadata: UnicodeDecodeError", _damaged_metadata),
-    Case("ns_time.parquet", "a tabular recording (made by a tool, not `skillbank import`) with t in ns", "refused",
-         "longer than the 600 s a demonstration may last", _parquet(_NS, meta=True)),
+    Case(
+        "bad_metadata.mcap",
+        "one byte of the metadata record not UTF-8",
+        "processed",
+        "problem:metadata: UnicodeDecodeError",
+        _damaged_metadata,
+    ),
+    Case(
+        "ns_time.parquet",
+        "a tabular recording (made by a tool, not `skillbank import`) with t in ns",
+        "refused",
+        "longer than the 600 s a demonstration may last",
+        _parquet(_NS, meta=True),
+    ),
     Case("bomb.mcap", "12 KB whose zstd chunk expands to 512 MiB", "quarantined", "compression bomb", _bomb),
 ]
 

@@ -47,7 +47,9 @@ def test_time_warp_is_monotonic_with_the_asked_speed_ratio():
 def test_a_template_augmented_at_once_is_each_copy_augmented_alone(channels, knots, changes):
     rng = np.random.default_rng(channels)
     template = np.cumsum(rng.normal(size=(333, channels)), axis=0)
-    config = AugmentConfig(per_template=17, drift_knots=knots, min_speed_changes=changes[0], max_speed_changes=changes[1])
+    config = AugmentConfig(
+        per_template=17, drift_knots=knots, min_speed_changes=changes[0], max_speed_changes=changes[1]
+    )
     for params, series in augment_template(template, "tpl", config):
         np.testing.assert_array_equal(augment(template, params), series)
 

@@ -18,7 +18,9 @@ def test_recordings_dropped_at_once_are_registered_once_over_capped_ticks(home, 
 
     n = 100
     total = bench_load.drop_recordings(home, n, tmp_path / "sources")
-    monkeypatch.setattr(sensors, "SETTLE_S", 0.0)  # just written: the benchmark waits for them to settle, the test need not
+    monkeypatch.setattr(
+        sensors, "SETTLE_S", 0.0
+    )  # just written: the benchmark waits for them to settle, the test need not
     monkeypatch.setattr(sensors, "MAX_BYTES_PER_TICK", total // 4)  # a tick reads a quarter: several ticks
     with dg.instance_for_test() as instance:
         reg = bench_load.register(home, instance)

@@ -39,11 +39,19 @@ def test_the_threshold_follows_the_library_and_holds_its_false_alarm_rate(rate):
         detector = NoveltyDetector(false_alarm_rate=rate).fit(features, y, groups)
         thresholds[spread] = detector.threshold_
         flagged = detector.is_novel(_new_demonstrations(rng, centres, spread)).mean()
-        assert flagged <= 2 * rate + 0.05, (spread, flagged)  # about the stated rate (scored against two templates: fewer)
-        assert detector.calibration_["false_alarm_rate"] == rate and detector.calibration_["threshold"] == detector.threshold_
+        assert flagged <= 2 * rate + 0.05, (
+            spread,
+            flagged,
+        )  # about the stated rate (scored against two templates: fewer)
+        assert (
+            detector.calibration_["false_alarm_rate"] == rate
+            and detector.calibration_["threshold"] == detector.threshold_
+        )
         outside = rng.normal(0, 40, (50, DIM)) + 200.0  # a skill the library lacks
         assert detector.is_novel(outside).mean() > 0.9
-        assert min(detector.calibration_["left_out_skill_flagged"].values()) > 0.9  # skills far apart: each left out is found
+        assert (
+            min(detector.calibration_["left_out_skill_flagged"].values()) > 0.9
+        )  # skills far apart: each left out is found
     assert thresholds[4.0] > thresholds[0.5] * 1.2  # a wider library gets a wider threshold
 
 
@@ -67,7 +75,12 @@ def test_leaving_rows_out_scores_as_scikit_learns_lof_fitted_on_the_rows_kept():
     queries = rng.normal(2.0, 3.0, (40, DIM))
     k, most_left_out = 12, 90
     lof = LeaveOutLOF(rows, k, k + most_left_out)
-    for left_out in (np.arange(80), np.arange(80, 170), rng.choice(len(rows), 30, replace=False), np.array([], dtype=int)):
+    for left_out in (
+        np.arange(80),
+        np.arange(80, 170),
+        rng.choice(len(rows), 30, replace=False),
+        np.array([], dtype=int),
+    ):
         kept = np.ones(len(rows), dtype=bool)
         kept[left_out] = False
         expected = -LocalOutlierFactor(n_neighbors=k, novelty=True).fit(rows[kept]).score_samples(queries)

@@ -37,7 +37,12 @@ def models(small_session, tmp_path_factory):
     from skillbank.learning.library import LibraryConfig, build_library
     from skillbank.learning.preprocess import PreprocessConfig, preprocess
     from skillbank.learning.recognition import (
-        RecognitionConfig, fit_classifier, fit_novelty, model_version, save_classifier, save_novelty,
+        RecognitionConfig,
+        fit_classifier,
+        fit_novelty,
+        model_version,
+        save_classifier,
+        save_novelty,
     )
     from skillbank.recordings.bag import read_recording
 
@@ -47,15 +52,26 @@ def models(small_session, tmp_path_factory):
         if spec.role == "library":
             state = read_recording(result.path).state
             grid, series = preprocess(state.t, state.tcp_position)
-            preprocessed[spec.recording_id] = pd.DataFrame({"t": grid, "x": series[:, 0], "y": series[:, 1], "z": series[:, 2]})
-            templates.append({"recording_id": spec.recording_id, "label": spec.label, "source": "test", "sha256": spec.recording_id})
+            preprocessed[spec.recording_id] = pd.DataFrame(
+                {"t": grid, "x": series[:, 0], "y": series[:, 1], "z": series[:, 2]}
+            )
+            templates.append(
+                {"recording_id": spec.recording_id, "label": spec.label, "source": "test", "sha256": spec.recording_id}
+            )
     library = build_library(templates, preprocessed, LibraryConfig())
     training = training_table(library, AugmentConfig(per_template=10))
     config = RecognitionConfig(num_kernels=500)
     clf = fit_classifier(training, config)
     version = model_version(training, config, PreprocessConfig())
     folder = tmp_path_factory.mktemp("models")
-    save_classifier(folder, version, clf, config, {"length": int(library["length"].iloc[0]), "alignment": "centre"}, PreprocessConfig())
+    save_classifier(
+        folder,
+        version,
+        clf,
+        config,
+        {"length": int(library["length"].iloc[0]), "alignment": "centre"},
+        PreprocessConfig(),
+    )
     save_novelty(folder, version, fit_novelty(clf, training, config, library))
     return folder
 
@@ -74,6 +90,7 @@ def _trajectory(path: Path):
 
 
 # --- 1. a bad FILE, or no model: one line, status 2 ----------------------------------------
+
 
 def _bad_files(folder: Path, good: Path) -> dict[str, tuple[Path, str]]:
     """name -> (file, what the message must say)."""
@@ -116,7 +133,9 @@ def test_an_unreadable_file_is_one_line(home, tmp_path, small_session, capsys, m
     locked.chmod(0)
     if os.geteuid() == 0:  # root reads every file: the permission the kernel would refuse anyone else is refused here
         real = os.access
-        monkeypatch.setattr(os, "access", lambda path, mode, **kw: False if Path(path) == locked else real(path, mode, **kw))
+        monkeypatch.setattr(
+            os, "access", lambda path, mode, **kw: False if Path(path) == locked else real(path, mode, **kw)
+        )
     assert cli.main(["classify", str(locked)]) == 2
     assert "not readable" in one_error_line(capsys, "classify")
 
@@ -164,17 +183,21 @@ def test_a_table_with_a_bad_demonstration_answers_the_good_ones(home, tmp_path, 
 
 # --- 2. options that do not apply together are refused ------------------------------------
 
-@pytest.mark.parametrize("argv, says", [
-    (["segment", "f.mcap", "--method", "binseg", "--penalty", "3"], "--penalty applies to --method pelt"),
-    (["segment", "f.mcap", "--penalty", "-1"], "--penalty"),
-    (["segment", "f.mcap", "--penalty", "nan"], "--penalty"),
-    (["segment", "f.mcap", "--n-changes", "-1"], "--n-changes"),
-    (["simulate", "--seed", "-1"], "--seed"),
-    (["simulate", "--workers", "0"], "--workers"),
-    (["ui", "--port", "70000"], "--port"),
-    (["ui", "--port", "3000", "--review-port", "3000"], "--review-port"),
-    (["review", "serve", "--port", "0"], "--port"),
-])
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["segment", "f.mcap", "--method", "binseg", "--penalty", "3"], "--penalty applies to --method pelt"),
+        (["segment", "f.mcap", "--penalty", "-1"], "--penalty"),
+        (["segment", "f.mcap", "--penalty", "nan"], "--penalty"),
+        (["segment", "f.mcap", "--n-changes", "-1"], "--n-changes"),
+        (["simulate", "--seed", "-1"], "--seed"),
+        (["simulate", "--workers", "0"], "--workers"),
+        (["ui", "--port", "70000"], "--port"),
+        (["ui", "--port", "3000", "--review-port", "3000"], "--review-port"),
+        (["review", "serve", "--port", "0"], "--port"),
+    ],
+)
 def test_options_that_do_not_apply_are_refused(home, monkeypatch, capsys, argv, says):
     for name in ("cmd_segment", "cmd_simulate", "cmd_ui", "cmd_review"):  # nothing may start
         monkeypatch.setattr(cli, name, lambda args: pytest.fail(f"{argv} was not refused"))
@@ -186,15 +209,20 @@ def test_options_that_do_not_apply_are_refused(home, monkeypatch, capsys, argv, 
 
 
 def test_pelt_still_has_its_default_penalty(home):
-    assert cli.segment_config(cli.build_parser().parse_args(["segment", "f.mcap"])) is None  # the model's calibrated one
+    assert (
+        cli.segment_config(cli.build_parser().parse_args(["segment", "f.mcap"])) is None
+    )  # the model's calibrated one
     args = cli.build_parser().parse_args(["segment", "f.mcap", "--method", "pelt"])
     from skillbank.segmentation.change_points import SegmentConfig
 
     assert cli.segment_config(args).penalty_s == SegmentConfig().penalty_s  # written once, on the dataclass
-    assert cli.segment_config(cli.build_parser().parse_args(["segment", "f.mcap", "--method", "binseg"])).penalty_s is None
+    assert (
+        cli.segment_config(cli.build_parser().parse_args(["segment", "f.mcap", "--method", "binseg"])).penalty_s is None
+    )
 
 
 # --- 3. --version -------------------------------------------------------------------------
+
 
 def test_version(capsys):
     import skillbank
@@ -206,16 +234,34 @@ def test_version(capsys):
 
 # --- 4. plain numbers ---------------------------------------------------------------------
 
+
 def test_json_holds_plain_numbers(capsys):
-    cli._print_json({"float": np.float64(30.0), "float32": np.float32(0.5), "int": np.int64(3), "flag": np.bool_(True),
-                     "list": [np.float64(30.0)], "array": np.array([1.5, 2.0]), "path": Path("/a")})
+    cli._print_json(
+        {
+            "float": np.float64(30.0),
+            "float32": np.float32(0.5),
+            "int": np.int64(3),
+            "flag": np.bool_(True),
+            "list": [np.float64(30.0)],
+            "array": np.array([1.5, 2.0]),
+            "path": Path("/a"),
+        }
+    )
     out = capsys.readouterr().out
     assert "np." not in out
-    assert json.loads(out) == {"float": 30.0, "float32": 0.5, "int": 3, "flag": True, "list": [30.0],
-                               "array": [1.5, 2.0], "path": "/a"}
+    assert json.loads(out) == {
+        "float": 30.0,
+        "float32": 0.5,
+        "int": 3,
+        "flag": True,
+        "list": [30.0],
+        "array": [1.5, 2.0],
+        "path": "/a",
+    }
 
 
 # --- 5. SIGTERM stops `skillbank run` as Ctrl-C does --------------------------------------
+
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_stops_skillbank_run(small_session, home, signum):
@@ -270,6 +316,7 @@ def test_a_signal_that_lands_in_a_garbage_collection_callback_still_stops_the_ru
 
 # --- 6. files still being written are waited for ------------------------------------------
 
+
 def test_run_waits_for_a_file_still_being_copied_in(small_session, home, capsys):
     source = a_recording(small_session)
     target = home.raw / "lab" / source.name
@@ -281,7 +328,7 @@ def test_run_waits_for_a_file_still_being_copied_in(small_session, home, capsys)
         time.sleep(1.0)
         with open(target, "ab") as f:
             for i in range(0, len(data), len(data) // 3 + 1):
-                f.write(data[i: i + len(data) // 3 + 1])
+                f.write(data[i : i + len(data) // 3 + 1])
                 f.flush()
                 time.sleep(0.5)
 
@@ -324,21 +371,33 @@ def test_a_file_that_never_settles_is_left_for_the_next_run(home, monkeypatch, c
     finally:
         stop.set()
         writer.join()
-    assert summary["unsettled"] == ["raw/lab/growing.mcap"] and summary["recordings"] == 0 and summary["quarantined"] == {}
+    assert (
+        summary["unsettled"] == ["raw/lab/growing.mcap"] and summary["recordings"] == 0 and summary["quarantined"] == {}
+    )
     assert "left for the next run: raw/lab/growing.mcap (still being written after 2 s)" in text
     assert not (home.root / "registry.json").exists() and not home.quarantine.exists()
 
 
 def test_figures_without_a_run_is_one_line(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "pipelines.app.cli", "figures"], capture_output=True, text=True,
-                            env={**os.environ, "SKILLBANK_HOME": str(tmp_path)})
+    result = subprocess.run(
+        [sys.executable, "-m", "pipelines.app.cli", "figures"],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "SKILLBANK_HOME": str(tmp_path)},
+    )
     assert result.returncode == 2 and "no headline report yet" in result.stderr and len(result.stderr.splitlines()) == 1
 
 
 def test_figures_save_and_docs_without_a_run_or_a_snapshot_are_one_line(tmp_path):
     env = {**os.environ, "SKILLBANK_HOME": str(tmp_path / "home")}
-    for flags, message in ((["--save", str(tmp_path / "snapshot")], "yet (run `skillbank run` first)"),
-                           (["--docs", str(tmp_path / "nothing")], "no snapshot")):
-        result = subprocess.run([sys.executable, "-m", "pipelines.cli", "figures", *flags], capture_output=True, text=True, env=env)
-        assert result.returncode == 2 and message in result.stderr and len(result.stderr.splitlines()) == 1, result.stderr
+    for flags, message in (
+        (["--save", str(tmp_path / "snapshot")], "yet (run `skillbank run` first)"),
+        (["--docs", str(tmp_path / "nothing")], "no snapshot"),
+    ):
+        result = subprocess.run(
+            [sys.executable, "-m", "pipelines.cli", "figures", *flags], capture_output=True, text=True, env=env
+        )
+        assert result.returncode == 2 and message in result.stderr and len(result.stderr.splitlines()) == 1, (
+            result.stderr
+        )
     assert not (tmp_path / "snapshot").exists()

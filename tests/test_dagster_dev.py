@@ -9,7 +9,6 @@ import shutil
 import dagster as dg
 import pandas as pd
 import pytest
-
 from conftest import another_take
 from dagster_dev import dagster_dev, wait
 
@@ -57,15 +56,32 @@ def test_sensor_and_automation_under_dagster_dev(small_session, home, tmp_path, 
     monkeypatch.setenv("SKILLBANK_HOME", str(other.root))
     with dg.instance_for_test() as instance:
         assert run_all(other, progress=False, instance=instance)["ok"]
-    assert_same_tables(home, other, ["raw_recording", "trajectories", "preprocessed", "raw_recordings", "skill_library",
-                                     "training_set", "segment_proposals", "segment_predictions"])
+    assert_same_tables(
+        home,
+        other,
+        [
+            "raw_recording",
+            "trajectories",
+            "preprocessed",
+            "raw_recordings",
+            "skill_library",
+            "training_set",
+            "segment_proposals",
+            "segment_predictions",
+        ],
+    )
     monkeypatch.setenv("SKILLBANK_HOME", str(home.root))
 
     # while the daemon is down a lab drops a new recording (an awkward file name) into the inbox
     home.inbox.mkdir()
     another_take(home.raw / "small" / f"{specs[0].recording_id}.mcap", home.inbox / "new session 1.mcap")
     with dagster_dev(home, tmp_path / "dagster_dev_restarted.log") as (proc, port):
-        ids = wait(lambda: (lambda i: i if len(i) == len(expected) + 1 else None)(_catalogue_ids(home)), 240, "the catalogue to grow", proc)
+        ids = wait(
+            lambda: (lambda i: i if len(i) == len(expected) + 1 else None)(_catalogue_ids(home)),
+            240,
+            "the catalogue to grow",
+            proc,
+        )
         (new,) = set(ids) - set(expected)
         assert new.startswith("new_session_1-")
 

@@ -11,16 +11,16 @@ import time
 import dagster as dg
 import pandas as pd
 import pytest
-
-from assets.resources import SkillbankHome
 from conftest import another_take, run_request
 from damaged_corpus import CASES, LONG, write_corpus
+from test_annotations import decision, write_proposal
+
+from assets.resources import SkillbankHome
 from pipelines.definitions import defs
 from pipelines.sensors import annotations_sensor, recordings_sensor
 from skillbank.names import KEY_PATTERN
 from skillbank.recordings.registry import Registry
 from skillbank.review.store import AnnotationFolders
-from test_annotations import decision, write_proposal
 
 
 def _settle(folder):
@@ -51,8 +51,12 @@ def test_every_damaged_input_ends_as_its_case_says(small_session, home):
         assert all(r.success for r in results)  # a bad recording fails its check, not the run
 
         keys = {Registry(home).recordings()[k].name: k for k in added.partition_keys}
-        checks = {(e.check_name, e.asset_key.to_user_string()): e for r in results for e in r.get_asset_check_evaluations()}
-        trajectory_meta = {m.partition: m.metadata for r in results for m in r.asset_materializations_for_node("trajectories")}
+        checks = {
+            (e.check_name, e.asset_key.to_user_string()): e for r in results for e in r.get_asset_check_evaluations()
+        }
+        trajectory_meta = {
+            m.partition: m.metadata for r in results for m in r.asset_materializations_for_node("trajectories")
+        }
         lake = home.lake / "preprocessed"
 
         for case in CASES:
@@ -82,10 +86,14 @@ def test_every_damaged_input_ends_as_its_case_says(small_session, home):
                 elif flag:
                     assert meta[flag] is True, (case.name, meta)
         assert len(pd.read_parquet(lake / "good.parquet")) > 100
-        assert len(keys[LONG]) <= 64 and all((lake / f"{k}.parquet").resolve().parent == lake.resolve() for k in keys.values())
+        assert len(keys[LONG]) <= 64 and all(
+            (lake / f"{k}.parquet").resolve().parent == lake.resolve() for k in keys.values()
+        )
 
         # nothing was deleted: every file written is in the inbox or in quarantine
-        kept = [p for p in home.inbox.iterdir()] + [p for p in (home.quarantine / "inbox").iterdir() if not p.name.endswith(".reason.json")]
+        kept = [p for p in home.inbox.iterdir()] + [
+            p for p in (home.quarantine / "inbox").iterdir() if not p.name.endswith(".reason.json")
+        ]
         assert sorted(written.items()) == sorted((p.name, _sha(p)) for p in kept)
 
         # the sensor keeps ticking: nothing new, then a new recording registered exactly once
@@ -99,15 +107,23 @@ def test_every_damaged_input_ends_as_its_case_says(small_session, home):
 
 def test_decisions_that_cannot_be_right_are_rejected_with_a_reason_and_the_sensor_goes_on(home):
     home.lake.mkdir(parents=True)
-    pd.DataFrame({"skill": ["line_px", "circle_cw"], "source": ["simulated:p/expert"] * 2}).to_parquet(home.lake / "skill_library.parquet")
+    pd.DataFrame({"skill": ["line_px", "circle_cw"], "source": ["simulated:p/expert"] * 2}).to_parquet(
+        home.lake / "skill_library.parquet"
+    )
     old = write_proposal(home.lake, change_s=4.0)
     current = write_proposal(home.lake, change_s=5.0)  # a re-trained model proposed again
     folders = AnnotationFolders(home.annotations)
     folders.inbox.mkdir(parents=True)
     files = {
         "malformed.json": (b"{not json", "not JSON"),
-        "no_reviewer.json": (decision(current).model_dump_json().replace('"reviewer":"anna",', "").encode(), "reviewer: Field required"),
-        "unknown_recording.json": (decision(current, recording_id="never-recorded").model_dump_json().encode(), "never-recorded"),
+        "no_reviewer.json": (
+            decision(current).model_dump_json().replace('"reviewer":"anna",', "").encode(),
+            "reviewer: Field required",
+        ),
+        "unknown_recording.json": (
+            decision(current, recording_id="never-recorded").model_dump_json().encode(),
+            "never-recorded",
+        ),
         "stale.json": (decision(old).model_dump_json().encode(), "proposal"),
     }
     for name, (data, _) in files.items():

@@ -7,8 +7,8 @@ from importlib.metadata import version
 from pathlib import Path
 
 import dagster as dg
-
 from conftest import another_take
+
 from skillbank.home import REPO_ROOT
 
 ROOT = Path(REPO_ROOT)
@@ -18,7 +18,11 @@ def test_dagster_definitions_validate_passes(tmp_path):
     env = {**os.environ, "SKILLBANK_HOME": str(tmp_path), "DAGSTER_HOME": str(tmp_path)}
     proc = subprocess.run(
         [sys.executable, "-m", "dagster", "definitions", "validate", "-w", "workspace.yaml"],
-        cwd=ROOT, env=env, capture_output=True, text=True, timeout=300,
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
@@ -45,8 +49,12 @@ def test_asset_graph_snapshot():
         "reports/foreign_library": [],
         "reports/novelty": ["preprocessed", "raw_recordings"],
         "reports/rocket_variants": ["preprocessed", "raw_recordings"],
-        "reports/headline": ["reports/classification", "reports/novelty", "reports/segment_classification",
-                             "reports/segmentation_accuracy"],
+        "reports/headline": [
+            "reports/classification",
+            "reports/novelty",
+            "reports/segment_classification",
+            "reports/segmentation_accuracy",
+        ],
         "reports/segmentation_consistency": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],
         "reports/segmentation_downsampling": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],
         "reports/segmentation_accuracy": ["novelty_detector", "preprocessed", "raw_recordings", "trajectories"],
@@ -59,15 +67,25 @@ def test_asset_graph_snapshot():
         "task_programs": ["confirmed_segments", "preprocessed"],
     }
     per_recording = {k.to_user_string() for k in graph.materializable_asset_keys if graph.get(k).partitions_def}
-    assert per_recording == {"raw_recording", "trajectories", "preprocessed", "segment_proposals", "segment_predictions",
-                             "annotation_decisions", "confirmed_segments", "task_programs"}
+    assert per_recording == {
+        "raw_recording",
+        "trajectories",
+        "preprocessed",
+        "segment_proposals",
+        "segment_predictions",
+        "annotation_decisions",
+        "confirmed_segments",
+        "task_programs",
+    }
     assert {graph.get(dg.AssetKey(k)).partitions_def.name for k in per_recording} == {"recordings"}
     checks = {(c.asset_key.to_user_string(), c.name) for c in graph.asset_check_keys}
     assert ("preprocessed", "no_nan") in checks and ("training_set", "count_per_template") in checks
     sensors = {s.name: s.default_status for s in defs.sensors}
     running = dg.DefaultSensorStatus.RUNNING
     assert sensors == {"recordings_sensor": running, "annotations_sensor": running, "automation_sensor": running}
-    assert {s.name: s.default_status for s in defs.schedules} == {"weekly_full_retrain": dg.DefaultScheduleStatus.STOPPED}
+    assert {s.name: s.default_status for s in defs.schedules} == {
+        "weekly_full_retrain": dg.DefaultScheduleStatus.STOPPED
+    }
 
 
 def test_dagster_packages_are_one_lock_step_set():
@@ -94,7 +112,9 @@ def test_sensor_picks_a_dropped_file_up_exactly_once(small_session, home):
         (home.raw / r.path.name).write_bytes(r.path.read_bytes())
         settled(home.raw / r.path.name)
     with dg.instance_for_test() as instance:
-        context = dg.build_sensor_context(instance=instance, resources={"home": SkillbankHome(root=str(home.root))}, definitions=defs)
+        context = dg.build_sensor_context(
+            instance=instance, resources={"home": SkillbankHome(root=str(home.root))}, definitions=defs
+        )
         first = recordings_sensor(context)
         (request,) = first.dynamic_partitions_requests
         assert sorted(request.partition_keys) == sorted(s.recording_id for s in specs)

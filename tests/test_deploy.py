@@ -53,9 +53,14 @@ def materialise(home, instance) -> list[dg.ExecuteInProcessResult]:
     keys = instance.get_dynamic_partitions("recordings")
     job = defs.resolve_implicit_global_asset_job_def()
     per_recording = job.execute_in_process(
-        instance=instance, asset_selection=[dg.AssetKey(a) for a in PER_RECORDING], run_config=QUIET,
-        tags={"dagster/asset_partition_range_start": keys[0], "dagster/asset_partition_range_end": keys[-1]})
-    catalogue = job.execute_in_process(instance=instance, asset_selection=[dg.AssetKey("raw_recordings")], run_config=QUIET)
+        instance=instance,
+        asset_selection=[dg.AssetKey(a) for a in PER_RECORDING],
+        run_config=QUIET,
+        tags={"dagster/asset_partition_range_start": keys[0], "dagster/asset_partition_range_end": keys[-1]},
+    )
+    catalogue = job.execute_in_process(
+        instance=instance, asset_selection=[dg.AssetKey("raw_recordings")], run_config=QUIET
+    )
     return [per_recording, catalogue]
 
 
@@ -94,16 +99,46 @@ def postgres():
         if done.returncode != 0:
             raise RuntimeError(f"{args[0]} failed: {done.stdout}{done.stderr}")
 
-    pg(*as_postgres, bin_dir / "initdb", "-D", data, "-U", "skillbank", f"--pwfile={folder / 'password'}",
-       "--auth=scram-sha-256", "--encoding=UTF8", "--locale=C")
-    pg(*as_postgres, bin_dir / "pg_ctl", "-D", data, "-l", folder / "server.log", "-w", "-t", "60", "start",
-       "-o", f"-p {port} -k {folder} -c listen_addresses=127.0.0.1")
-    env = {"PGHOST": "127.0.0.1", "PGPORT": str(port), "PGUSER": "skillbank", "PGPASSWORD": password, "PGDATABASE": "dagster"}
+    pg(
+        *as_postgres,
+        bin_dir / "initdb",
+        "-D",
+        data,
+        "-U",
+        "skillbank",
+        f"--pwfile={folder / 'password'}",
+        "--auth=scram-sha-256",
+        "--encoding=UTF8",
+        "--locale=C",
+    )
+    pg(
+        *as_postgres,
+        bin_dir / "pg_ctl",
+        "-D",
+        data,
+        "-l",
+        folder / "server.log",
+        "-w",
+        "-t",
+        "60",
+        "start",
+        "-o",
+        f"-p {port} -k {folder} -c listen_addresses=127.0.0.1",
+    )
+    env = {
+        "PGHOST": "127.0.0.1",
+        "PGPORT": str(port),
+        "PGUSER": "skillbank",
+        "PGPASSWORD": password,
+        "PGDATABASE": "dagster",
+    }
     try:
         pg(bin_dir / "createdb", "dagster", env={**os.environ, **env})
         yield env
     finally:
-        subprocess.run([*as_postgres, bin_dir / "pg_ctl", "-D", data, "-m", "fast", "-w", "stop"], capture_output=True, timeout=60)
+        subprocess.run(
+            [*as_postgres, bin_dir / "pg_ctl", "-D", data, "-m", "fast", "-w", "stop"], capture_output=True, timeout=60
+        )
         shutil.rmtree(folder, ignore_errors=True)
 
 
@@ -121,7 +156,9 @@ def test_the_instance_on_postgres_holds_the_runs_of_the_pipeline(postgres, small
     home.dagster_home.mkdir()
     shutil.copyfile(DEPLOY / "dagster-postgres.yaml", home.dagster_home / "dagster.yaml")
     prepare_dagster_home(home)
-    assert (home.dagster_home / "dagster.yaml").read_text() == (DEPLOY / "dagster-postgres.yaml").read_text()  # kept, not re-seeded
+    assert (home.dagster_home / "dagster.yaml").read_text() == (
+        DEPLOY / "dagster-postgres.yaml"
+    ).read_text()  # kept, not re-seeded
 
     with dg.DagsterInstance.get() as instance:
         assert isinstance(instance.run_storage, PostgresRunStorage)
@@ -148,7 +185,15 @@ def test_the_instance_on_postgres_holds_the_runs_of_the_pipeline(postgres, small
     with psycopg2.connect() as connection, connection.cursor() as cursor:  # libpq reads the PG* variables
         cursor.execute("select table_name from information_schema.tables where table_schema = 'public'")
         tables = {row[0] for row in cursor.fetchall()}
-        assert {"runs", "event_logs", "asset_keys", "dynamic_partitions", "instigators", "job_ticks", "concurrency_limits"} <= tables
+        assert {
+            "runs",
+            "event_logs",
+            "asset_keys",
+            "dynamic_partitions",
+            "instigators",
+            "job_ticks",
+            "concurrency_limits",
+        } <= tables
         cursor.execute("select run_id, status from runs")
         assert dict(cursor.fetchall()) == {i: "SUCCESS" for i in run_ids}
         cursor.execute("select count(*) from event_logs where dagster_event_type = 'ASSET_MATERIALIZATION'")
@@ -156,6 +201,7 @@ def test_the_instance_on_postgres_holds_the_runs_of_the_pipeline(postgres, small
 
 
 # --- the lake in object storage ---------------------------------------------------------
+
 
 @pytest.fixture
 def s3(tmp_path, monkeypatch):
@@ -171,9 +217,14 @@ def s3(tmp_path, monkeypatch):
     server.start()
     for name in ("AWS_PROFILE", "AWS_SESSION_TOKEN", "AWS_ENDPOINT_URL_S3"):
         monkeypatch.delenv(name, raising=False)
-    for name, value in {"AWS_ACCESS_KEY_ID": "test", "AWS_SECRET_ACCESS_KEY": "test", "AWS_DEFAULT_REGION": "us-east-1",
-                        "AWS_ENDPOINT_URL": f"http://127.0.0.1:{port}",  # botocore (under s3fs) reads it
-                        "AWS_CONFIG_FILE": str(tmp_path / "none"), "AWS_SHARED_CREDENTIALS_FILE": str(tmp_path / "none")}.items():
+    for name, value in {
+        "AWS_ACCESS_KEY_ID": "test",
+        "AWS_SECRET_ACCESS_KEY": "test",
+        "AWS_DEFAULT_REGION": "us-east-1",
+        "AWS_ENDPOINT_URL": f"http://127.0.0.1:{port}",  # botocore (under s3fs) reads it
+        "AWS_CONFIG_FILE": str(tmp_path / "none"),
+        "AWS_SHARED_CREDENTIALS_FILE": str(tmp_path / "none"),
+    }.items():
         monkeypatch.setenv(name, value)
     client = boto3.client("s3")
     client.create_bucket(Bucket=BUCKET)
@@ -205,11 +256,15 @@ def test_the_lake_in_object_storage_holds_the_same_tables(s3, small_session, hom
     expected = {f"lake/{a}/{k}.parquet" for a in PER_RECORDING for k in keys} | {"lake/raw_recordings.parquet"}
     assert set(stored) == expected
     for key, data in stored.items():
-        pd.testing.assert_frame_equal(pd.read_parquet(io.BytesIO(data)), pd.read_parquet(local / key.removeprefix("lake/")))
+        pd.testing.assert_frame_equal(
+            pd.read_parquet(io.BytesIO(data)), pd.read_parquet(local / key.removeprefix("lake/"))
+        )
     # the reader helper: a table, and a folder of partitions at once (what analysts do)
     lake = Home.from_env().lake
     assert lake.protocol == "s3"
-    pd.testing.assert_frame_equal(read_table(lake / "raw_recordings.parquet"), pd.read_parquet(local / "raw_recordings.parquet"))
+    pd.testing.assert_frame_equal(
+        read_table(lake / "raw_recordings.parquet"), pd.read_parquet(local / "raw_recordings.parquet")
+    )
     together = read_table(lake / "preprocessed", columns=["recording_id", "t", "x"])
     assert sorted(together["recording_id"].unique()) == keys
     assert len(together) == sum(len(pd.read_parquet(local / "preprocessed" / f"{k}.parquet")) for k in keys)
@@ -250,8 +305,16 @@ def test_review_works_on_a_lake_in_object_storage(s3, tmp_path, monkeypatch):
     home = Home.from_env()
     made = tmp_path / "made"  # the tables as the segmentation asset writes them, then put into the bucket
     write_proposal(made)
-    pd.DataFrame({"template_id": ["t1"], "skill": ["line_px"], "source": ["simulated:p/expert"],
-                  "x": [[0.0, 1.0]], "y": [[0.0, 0.0]], "z": [[0.0, 0.0]]}).to_parquet(made / "skill_library.parquet")
+    pd.DataFrame(
+        {
+            "template_id": ["t1"],
+            "skill": ["line_px"],
+            "source": ["simulated:p/expert"],
+            "x": [[0.0, 1.0]],
+            "y": [[0.0, 0.0]],
+            "z": [[0.0, 0.0]],
+        }
+    ).to_parquet(made / "skill_library.parquet")
     for path in made.rglob("*.parquet"):
         write_lake_bytes(home.lake / path.relative_to(made).as_posix(), path.read_bytes())
     assert not (home.root / "lake").exists()
@@ -261,7 +324,10 @@ def test_review_works_on_a_lake_in_object_storage(s3, tmp_path, monkeypatch):
     assert waiting["recording_id"] == REC and waiting["status"] == "waiting"
     shown = review.show(REC)
     assert [s["skill"] for s in shown["segments"]] == ["line_px", "circle_cw"] and shown["library"] == ["line_px"]
-    assert _library_table(home)["template_id"].tolist() == ["t1"] and _recognised_counts(home) == {"line_px": 1, "circle_cw": 1}
+    assert _library_table(home)["template_id"].tolist() == ["t1"] and _recognised_counts(home) == {
+        "line_px": 1,
+        "circle_cw": 1,
+    }
 
     review.label(REC, 1, "line_px", reviewer="anna", shown=shown["proposal_id"])
     kept, refused = intake(review.folders, home.lake)
@@ -270,11 +336,14 @@ def test_review_works_on_a_lake_in_object_storage(s3, tmp_path, monkeypatch):
     other = "demo-task-02"
     write_proposal(made, rec=other)
     for name in ("segment_proposals", "segment_predictions"):
-        s3.put_object(Bucket=BUCKET, Key=f"lake/{name}/{other}.parquet", Body=(made / name / f"{other}.parquet").read_bytes())
+        s3.put_object(
+            Bucket=BUCKET, Key=f"lake/{name}/{other}.parquet", Body=(made / name / f"{other}.parquet").read_bytes()
+        )
     assert [r["recording_id"] for r in review.queue()] == [other]
 
 
 # --- Kubernetes -------------------------------------------------------------------------
+
 
 def k8s_config() -> dict:
     return yaml.safe_load((DEPLOY / "dagster-k8s.yaml").read_text())
@@ -291,9 +360,15 @@ def test_every_yaml_is_a_valid_instance_that_limits_runs_and_the_training_pool()
     for name in ("dagster.yaml", "dagster-postgres.yaml", "dagster-k8s.yaml"):
         configs[name], _ = dagster_instance_config(str(DEPLOY), name)  # raises on a key dagster does not know
         assert set(configs[name]["concurrency"]) == {"runs", "pools"}, name
-        assert configs[name]["concurrency"]["runs"]["max_concurrent_runs"] > 0 and configs[name]["concurrency"]["pools"]["default_limit"] > 0
+        assert (
+            configs[name]["concurrency"]["runs"]["max_concurrent_runs"] > 0
+            and configs[name]["concurrency"]["pools"]["default_limit"] > 0
+        )
     assert configs["dagster-k8s.yaml"]["storage"] == configs["dagster-postgres.yaml"]["storage"]
-    assert configs["dagster-k8s.yaml"]["run_launcher"]["class"] == "K8sRunLauncher" and "run_launcher" not in configs["dagster-postgres.yaml"]
+    assert (
+        configs["dagster-k8s.yaml"]["run_launcher"]["class"] == "K8sRunLauncher"
+        and "run_launcher" not in configs["dagster-postgres.yaml"]
+    )
 
 
 def test_the_k8s_run_launcher_accepts_the_yaml_and_builds_one_job_per_run(postgres, tmp_path, monkeypatch):
@@ -306,37 +381,65 @@ def test_the_k8s_run_launcher_accepts_the_yaml_and_builds_one_job_per_run(postgr
     from dagster._core.launcher import LaunchRunContext
     from dagster_k8s import K8sRunLauncher
 
-    for name, value in {**postgres, "SKILLBANK_IMAGE": "registry.example/skillbank:1", "SKILLBANK_LAKE": "s3://lab-bucket/lake"}.items():
+    for name, value in {
+        **postgres,
+        "SKILLBANK_IMAGE": "registry.example/skillbank:1",
+        "SKILLBANK_LAKE": "s3://lab-bucket/lake",
+    }.items():
         monkeypatch.setenv(name, value)
     launcher_config = k8s_config()["run_launcher"]["config"]
     checked = process_config(K8sRunLauncher.config_type(), launcher_config)
     assert checked.success, checked.errors
-    assert not process_config(K8sRunLauncher.config_type(), {**launcher_config, "job_namspace": "x"}).success  # a typo is refused
+    assert not process_config(
+        K8sRunLauncher.config_type(), {**launcher_config, "job_namspace": "x"}
+    ).success  # a typo is refused
 
     kubeconfig = tmp_path / "kubeconfig"
-    kubeconfig.write_text(yaml.safe_dump({
-        "apiVersion": "v1", "kind": "Config", "current-context": "none",
-        "clusters": [{"name": "none", "cluster": {"server": "https://127.0.0.1:9"}}],
-        "users": [{"name": "none", "user": {"token": "none"}}],
-        "contexts": [{"name": "none", "context": {"cluster": "none", "user": "none"}}]}))
+    kubeconfig.write_text(
+        yaml.safe_dump(
+            {
+                "apiVersion": "v1",
+                "kind": "Config",
+                "current-context": "none",
+                "clusters": [{"name": "none", "cluster": {"server": "https://127.0.0.1:9"}}],
+                "users": [{"name": "none", "user": {"token": "none"}}],
+                "contexts": [{"name": "none", "context": {"cluster": "none", "user": "none"}}],
+            }
+        )
+    )
     launcher_block = {**k8s_config()["run_launcher"]}
     launcher_block["config"] = {**launcher_config, "load_incluster_config": False, "kubeconfig_file": str(kubeconfig)}
-    ref = InstanceRef.from_dir(str(tmp_path), config_dir=str(DEPLOY), config_filename="dagster-k8s.yaml",
-                               overrides={"run_launcher": launcher_block, "compute_logs": {
-                                   "module": "dagster._core.storage.local_compute_log_manager", "class": "LocalComputeLogManager",
-                                   "config": {"base_dir": str(tmp_path / "logs")}}})  # not /skillbank on this machine
+    ref = InstanceRef.from_dir(
+        str(tmp_path),
+        config_dir=str(DEPLOY),
+        config_filename="dagster-k8s.yaml",
+        overrides={
+            "run_launcher": launcher_block,
+            "compute_logs": {
+                "module": "dagster._core.storage.local_compute_log_manager",
+                "class": "LocalComputeLogManager",
+                "config": {"base_dir": str(tmp_path / "logs")},
+            },
+        },
+    )  # not /skillbank on this machine
     submitted = []
     with dg.DagsterInstance.from_ref(ref) as instance:
         launcher = instance.run_launcher
         assert isinstance(launcher, K8sRunLauncher)
-        monkeypatch.setattr(launcher._api_client, "create_namespaced_job_with_retries",
-                            lambda body, namespace: submitted.append((namespace, body)))
+        monkeypatch.setattr(
+            launcher._api_client,
+            "create_namespaced_job_with_retries",
+            lambda body, namespace: submitted.append((namespace, body)),
+        )
         from pipelines.definitions import defs
 
         job_def = defs.resolve_implicit_global_asset_job_def()
-        origin = ReconstructableJob(ReconstructableRepository.for_module("pipelines.definitions", "defs", str(REPO_ROOT)), job_def.name)
-        run = instance.create_run_for_job(job_def, job_code_origin=origin.get_python_origin(),
-                                          asset_selection={dg.AssetKey("raw_recordings")})
+        origin = ReconstructableJob(
+            ReconstructableRepository.for_module("pipelines.definitions", "defs", str(REPO_ROOT)), job_def.name
+        )
+        run = instance.create_run_for_job(
+            job_def, job_code_origin=origin.get_python_origin(), asset_selection={dg.AssetKey("raw_recordings")}
+        )
         launcher.launch_run(LaunchRunContext(dagster_run=run, workspace=None))
 
     ((namespace, job),) = submitted
@@ -345,10 +448,16 @@ def test_the_k8s_run_launcher_accepts_the_yaml_and_builds_one_job_per_run(postgr
     (container,) = pod.containers
     assert container.image == "registry.example/skillbank:1" and pod.service_account_name == "default"
     env = {e.name: e.value for e in container.env}
-    assert env["SKILLBANK_HOME"] == "/skillbank" and env["NUMBA_CACHE_DIR"].startswith("/skillbank/")  # on the shared volume
+    assert env["SKILLBANK_HOME"] == "/skillbank" and env["NUMBA_CACHE_DIR"].startswith(
+        "/skillbank/"
+    )  # on the shared volume
     assert env["SKILLBANK_LAKE"] == "s3://lab-bucket/lake" and env["PGHOST"] == "127.0.0.1" and "PGPASSWORD" not in env
     assert [s.secret_ref.name for s in container.env_from] == ["skillbank-postgres", "skillbank-object-store"]
-    assert [(m.name, m.mount_path) for m in container.volume_mounts if m.name == "skillbank-home"] == [("skillbank-home", "/skillbank")]
-    assert any(v.persistent_volume_claim and v.persistent_volume_claim.claim_name == "skillbank-home" for v in pod.volumes)
+    assert [(m.name, m.mount_path) for m in container.volume_mounts if m.name == "skillbank-home"] == [
+        ("skillbank-home", "/skillbank")
+    ]
+    assert any(
+        v.persistent_volume_claim and v.persistent_volume_claim.claim_name == "skillbank-home" for v in pod.volumes
+    )
     assert container.resources.requests == {"cpu": "2", "memory": "4Gi"}
     assert run.run_id in " ".join(container.args) and "execute_run" in container.args  # the pod runs this one run

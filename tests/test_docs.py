@@ -8,8 +8,16 @@ from dataclasses import fields
 
 import pytest
 
-from skillbank.evaluation.headline import (BENCHMARK_BLOCK, FIGURES_BLOCK, RUN_FILE, SNAPSHOT_TABLES, benchmark_blocks, doc_blocks,
-                                render_blocks, rewrite_blocks)
+from skillbank.evaluation.headline import (
+    BENCHMARK_BLOCK,
+    FIGURES_BLOCK,
+    RUN_FILE,
+    SNAPSHOT_TABLES,
+    benchmark_blocks,
+    doc_blocks,
+    render_blocks,
+    rewrite_blocks,
+)
 from skillbank.home import REPO_ROOT
 from skillbank.recordings.catalog import CATALOGUE_COLUMNS
 from skillbank.sim.demonstrator import PROFILES
@@ -47,7 +55,10 @@ def test_every_column_of_the_proposal_decision_and_program_tables_is_documented(
     from skillbank.review.tables import DECISION_COLUMNS
     from skillbank.segmentation.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS
 
-    for page, tables in (("segmentation.md", (PROPOSAL_COLUMNS, PREDICTION_COLUMNS)), ("review.md", (DECISION_COLUMNS, PROGRAM_COLUMNS))):
+    for page, tables in (
+        ("segmentation.md", (PROPOSAL_COLUMNS, PREDICTION_COLUMNS)),
+        ("review.md", (DECISION_COLUMNS, PROGRAM_COLUMNS)),
+    ):
         for columns in tables:
             for column in columns:
                 assert f"`{column}`" in PAGES[page] or column.startswith(("start_", "end_")), (page, column)
@@ -61,7 +72,11 @@ def test_every_case_of_the_damaged_input_corpus_is_listed_with_its_outcome():
     for case in CASES:
         if case.name != LONG:
             shown = f"`{as_text(case.name)}`".replace("|", "\\|")
-            (row,) = [line for line in PAGES["lake.md"].splitlines() if line.startswith("| ") and shown in line.split(" | ")[0]]
+            (row,) = [
+                line
+                for line in PAGES["lake.md"].splitlines()
+                if line.startswith("| ") and shown in line.split(" | ")[0]
+            ]
             assert f"| {case.outcome} |" in row, case.name
 
 

@@ -5,8 +5,14 @@ import pandas as pd
 import pytest
 
 from skillbank.evaluation.segmentation import (
-    DEFAULT, KernelSegmentations, segment_classification, segmentation_accuracy, segmentation_consistency,
-    segmentation_downsampling, segmentations, true_boundaries,
+    DEFAULT,
+    KernelSegmentations,
+    segment_classification,
+    segmentation_accuracy,
+    segmentation_consistency,
+    segmentation_downsampling,
+    segmentations,
+    true_boundaries,
 )
 from skillbank.learning.preprocess import preprocess
 from skillbank.recordings.trajectory import read_demonstrations
@@ -15,15 +21,28 @@ from skillbank.recordings.trajectory import read_demonstrations
 @pytest.fixture(scope="module")
 def session(small_session):
     _, specs, results = small_session
-    catalogue = pd.DataFrame([{"recording_id": s.recording_id, "kind": s.kind, "label": s.label, "role": s.role,
-                               "demonstrator": s.demonstrator, "path": str(r.path), "skill_sequence": [name for name, _ in s.sequence]}
-                              for s, r in zip(specs, results)])
+    catalogue = pd.DataFrame(
+        [
+            {
+                "recording_id": s.recording_id,
+                "kind": s.kind,
+                "label": s.label,
+                "role": s.role,
+                "demonstrator": s.demonstrator,
+                "path": str(r.path),
+                "skill_sequence": [name for name, _ in s.sequence],
+            }
+            for s, r in zip(specs, results)
+        ]
+    )
     trajectories, preprocessed = {}, {}
     for s, r in zip(specs, results):
         ((_, t, xyz),), _ = read_demonstrations(r.path)
         trajectories[s.recording_id] = pd.DataFrame({"t": t, "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]})
         grid, series = preprocess(t, xyz)
-        preprocessed[s.recording_id] = pd.DataFrame({"t": grid, "x": series[:, 0], "y": series[:, 1], "z": series[:, 2]})
+        preprocessed[s.recording_id] = pd.DataFrame(
+            {"t": grid, "x": series[:, 0], "y": series[:, 1], "z": series[:, 2]}
+        )
     return catalogue, trajectories, preprocessed
 
 
@@ -89,7 +108,9 @@ def test_accuracy_scores_every_method_against_the_truth(session):
     runs = segmentations(catalogue, preprocessed, truth, recognizer)
     table = segmentation_accuracy(runs)
     assert len(table) == len(catalogue) * 8 and recognizer.calls
-    task = table[(table["kind"] == "task") & (table["method"] == "binseg") & (table["parameter"] == "2 changes")].iloc[0]
+    task = table[(table["kind"] == "task") & (table["method"] == "binseg") & (table["parameter"] == "2 changes")].iloc[
+        0
+    ]
     assert task["count_right"] and task["matched"] >= 1 and task["mean_abs_error_s"] < 1.0
     assert np.isclose(task["mean_abs_error_samples"], 100 * task["mean_abs_error_s"])
     for method in (("online", "growing window"), DEFAULT):  # a classifier that always says "one" never cuts

@@ -30,7 +30,7 @@ def test_a_writer_killed_before_its_rename_leaves_the_old_table(tmp_path):
     # the writer stops for good inside fsync (after the bytes, before the rename): killed there
     script = textwrap.dedent(f"""
         import os, time, numpy as np, pandas as pd, io
-        os.fsync = lambda fd: (open({str(tmp_path / 'syncing')!r}, 'w').close(), time.sleep(120))
+        os.fsync = lambda fd: (open({str(tmp_path / "syncing")!r}, 'w').close(), time.sleep(120))
         from skillbank.io import atomic_write_bytes
         buffer = io.BytesIO()
         pd.DataFrame({{"t": np.arange(10**6) / 100.0, "x": 2.0}}).to_parquet(buffer)

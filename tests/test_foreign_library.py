@@ -15,7 +15,12 @@ from skillbank.learning.library import SENSOR_ALIGNMENT, LibraryConfig, build_li
 from skillbank.learning.preprocess import preprocess
 from skillbank.learning.recognition import RecognitionConfig, fit_classifier, fit_novelty, panel
 from skillbank.recordings.tabular import (
-    POSITIONS, check_tabular_recording, holds_positions, import_tabular, recorded_preprocess, recording_channels,
+    POSITIONS,
+    check_tabular_recording,
+    holds_positions,
+    import_tabular,
+    recorded_preprocess,
+    recording_channels,
     tabular_meta,
 )
 
@@ -29,8 +34,10 @@ def _sensor_demo(demo_id: str, skill: str, amplitude: float, hz: float, rest_s: 
     t = np.arange(100) / 10.0
     moving = t >= rest_s
     rng = np.random.default_rng(zlib.crc32(f"{demo_id}/{skill}".encode()))
-    columns = {c: 9.81 * (i == 2) + moving * amplitude * np.sin(2 * np.pi * hz * t + i) + 0.05 * rng.standard_normal(100)
-               for i, c in enumerate(SENSORS)}
+    columns = {
+        c: 9.81 * (i == 2) + moving * amplitude * np.sin(2 * np.pi * hz * t + i) + 0.05 * rng.standard_normal(100)
+        for i, c in enumerate(SENSORS)
+    }
     return pd.DataFrame({"demo_id": demo_id, "skill": skill, "t": t, **columns})
 
 
@@ -42,7 +49,9 @@ def test_an_import_of_sensor_channels_is_recorded_as_such_and_kept_whole(tmp_pat
     assert "missing columns: x, y" in import_tabular([path], tmp_path / "raw").rejected[0]["reason"]
     as_positions = demo.rename(columns={"acc_x": "x", "acc_y": "y", "acc_z": "z"})
     as_positions.to_csv(tmp_path / "positions.csv", index=False)
-    assert "beyond the FR3's reach" in import_tabular([tmp_path / "positions.csv"], tmp_path / "raw").rejected[0]["reason"]
+    assert (
+        "beyond the FR3's reach" in import_tabular([tmp_path / "positions.csv"], tmp_path / "raw").rejected[0]["reason"]
+    )
 
     result = import_tabular([path], tmp_path / "raw", role="library", sensor_channels=SENSORS)
     assert not result.rejected and len(result.imported) == 1
@@ -81,10 +90,15 @@ def test_the_import_command_takes_sensor_channels(tmp_path, monkeypatch, capsys)
 
 
 def test_a_library_of_six_sensor_channels_trains_a_classifier():
-    demos = {f"{skill}{k}": _sensor_demo(f"{skill}{k}", skill, amplitude, hz)
-             for skill, amplitude, hz in (("still", 0.2, 0.5), ("walk", 5.0, 1.0), ("run", 20.0, 2.5)) for k in range(2)}
+    demos = {
+        f"{skill}{k}": _sensor_demo(f"{skill}{k}", skill, amplitude, hz)
+        for skill, amplitude, hz in (("still", 0.2, 0.5), ("walk", 5.0, 1.0), ("run", 20.0, 2.5))
+        for k in range(2)
+    }
     tables = {key: d[["t", *SENSORS]] for key, d in demos.items()}
-    templates = [{"recording_id": key, "label": d["skill"].iloc[0], "source": "test", "sha256": key} for key, d in demos.items()]
+    templates = [
+        {"recording_id": key, "label": d["skill"].iloc[0], "source": "test", "sha256": key} for key, d in demos.items()
+    ]
     library = build_library(templates, tables, LibraryConfig(alignment=SENSOR_ALIGNMENT, channels=tuple(SENSORS)))
     assert channels_of(library) == tuple(SENSORS) and series_of(library).shape == (6, 100, 6)
     # as recorded: the amplitude that tells running from standing is kept
@@ -100,9 +114,15 @@ def test_a_library_of_six_sensor_channels_trains_a_classifier():
 def test_the_default_library_is_of_positions():
     t = np.linspace(0, 2, 200)
     table = pd.DataFrame({"t": t, "x": np.cos(t), "y": np.sin(t), "z": 0 * t})
-    library = build_library([{"recording_id": "a", "label": "arc", "source": "test", "sha256": "a"}], {"a": table}, LibraryConfig())
+    library = build_library(
+        [{"recording_id": "a", "label": "arc", "source": "test", "sha256": "a"}], {"a": table}, LibraryConfig()
+    )
     assert channels_of(library) == ("x", "y", "z") and library["alignment"].iloc[0] == "centre"
-    assert channels_of(library.drop(columns="channels")) == ("x", "y", "z")  # a table from before channels were recorded
+    assert channels_of(library.drop(columns="channels")) == (
+        "x",
+        "y",
+        "z",
+    )  # a table from before channels were recorded
     with pytest.raises(ValueError, match="channels"):
         LibraryConfig(channels=("x", "x"))
 

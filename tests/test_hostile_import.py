@@ -11,12 +11,12 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
+from test_tabular import _demo
 
 from skillbank.names import KEY_PATTERN
 from skillbank.recordings import tabular
 from skillbank.recordings.registry import Registry
 from skillbank.recordings.tabular import import_tabular, tabular_meta
-from test_tabular import _demo
 
 
 def _digest(path) -> str:
@@ -58,9 +58,12 @@ def _cli(argv, capsys):
 
 # 1. names that clash -------------------------------------------------------------------
 
+
 def test_ids_that_clean_to_the_same_name_get_files_of_their_own(home, tmp_path, untouched):
     csv = tmp_path / "demos.csv"
-    pd.concat([_demo("a/b", "line_px"), _demo("a_b", "line_px", rate=40.0), _demo("a b", "line_px", rate=30.0)]).to_csv(csv, index=False)
+    pd.concat([_demo("a/b", "line_px"), _demo("a_b", "line_px", rate=40.0), _demo("a b", "line_px", rate=30.0)]).to_csv(
+        csv, index=False
+    )
     untouched(csv)
     result = import_tabular([csv], home.raw)
     assert [i["demo_id"] for i in result.imported] == ["a/b", "a_b", "a b"] and not result.rejected
@@ -117,7 +120,10 @@ def test_a_changed_file_imported_again_keeps_the_old_demonstrations(home, tmp_pa
     _demo("d1", "line_px").to_csv(other, index=False)
     untouched(other)
     third = import_tabular([other], home.raw).imported[0]["path"]
-    assert not third.endswith("/other-d1.parquet") and (_imported_dir(home) / "other-d1.parquet").read_bytes() == b"not mine"
+    assert (
+        not third.endswith("/other-d1.parquet")
+        and (_imported_dir(home) / "other-d1.parquet").read_bytes() == b"not mine"
+    )
 
 
 # 2. ids that cannot be file names; all or nothing per demonstration --------------------
@@ -139,7 +145,9 @@ def test_ids_that_cannot_be_file_names_become_bounded_registry_keys(home, tmp_pa
         assert os.path.dirname(path) == str(_imported_dir(home))
     assert "ok" in stems[-1] and stems[-1] == "hard-ok"
     registered = Registry(home).update()
-    assert sorted(registered.added) == sorted(stems) and not registered.quarantined  # the registry keeps each name as its key
+    assert (
+        sorted(registered.added) == sorted(stems) and not registered.quarantined
+    )  # the registry keeps each name as its key
 
 
 def test_one_demonstration_that_cannot_be_written_stops_nothing(home, tmp_path, untouched, monkeypatch):
@@ -156,7 +164,9 @@ def test_one_demonstration_that_cannot_be_written_stops_nothing(home, tmp_path, 
     monkeypatch.setattr(tabular, "atomic_write_bytes", failing)
     result = import_tabular([csv], home.raw)
     assert [i["demo_id"] for i in result.imported] == ["d1", "d3"]
-    assert [(r["demo_id"], r["reason"]) for r in result.rejected] == [("d2", "could not be imported (OSError: [Errno 28] No space left on device)")]
+    assert [(r["demo_id"], r["reason"]) for r in result.rejected] == [
+        ("d2", "could not be imported (OSError: [Errno 28] No space left on device)")
+    ]
     assert sorted(_listing(home)) == ["demos-d1.parquet", "demos-d3.parquet"]
 
 
@@ -180,7 +190,9 @@ def test_rows_without_a_demo_id_are_refused_not_imported_as_nan(home, tmp_path, 
     untouched(csv)
     result = import_tabular([csv], home.raw)
     assert [i["demo_id"] for i in result.imported] == ["d1"] and sorted(_listing(home)) == ["blank-d1.parquet"]
-    assert [(r["demo_id"], r["reason"]) for r in result.rejected] == [("", "200 rows without a demo_id (first at row 0)")]
+    assert [(r["demo_id"], r["reason"]) for r in result.rejected] == [
+        ("", "200 rows without a demo_id (first at row 0)")
+    ]
 
 
 def test_a_file_with_a_header_and_no_rows_is_refused_not_passed_over(home, tmp_path, untouched):
@@ -193,6 +205,7 @@ def test_a_file_with_a_header_and_no_rows_is_refused_not_passed_over(home, tmp_p
 
 # 3. skill names ------------------------------------------------------------------------
 
+
 def test_skill_labels_must_be_skill_names(home, tmp_path, untouched, capsys):
     csv = tmp_path / "labels.csv"
     labels = {"d1": "<img src=x onerror=alert(1)>", "d2": "Wipe Table", "d3": "", "d4": "wipe_table"}
@@ -202,7 +215,10 @@ def test_skill_labels_must_be_skill_names(home, tmp_path, untouched, capsys):
     assert code == 0 and "2 demonstrations imported, 2 refused" in out
     assert "labels.csv [d1]: skill '<img src=x onerror=alert(1)>' is not a skill name" in err
     assert "labels.csv [d2]: skill 'Wipe Table' is not a skill name" in err
-    kept = {tabular_meta(_imported_dir(home) / n)["demo_id"]: tabular_meta(_imported_dir(home) / n)["skill"] for n in _listing(home)}
+    kept = {
+        tabular_meta(_imported_dir(home) / n)["demo_id"]: tabular_meta(_imported_dir(home) / n)["skill"]
+        for n in _listing(home)
+    }
     assert kept == {"d3": "", "d4": "wipe_table"}
 
 
@@ -217,13 +233,16 @@ def test_ids_are_shown_as_text(home, tmp_path, untouched, capsys):
 
 # 4. units ------------------------------------------------------------------------------
 
+
 def _in_unit(demo, factor, integer=True):
     t = demo["t"] * factor
     return demo.assign(t=t.round().astype("int64") if integer else t)
 
 
 @pytest.mark.parametrize("unit, factor, offset", [("ms", 1e3, 0), ("us", 1e6, 0), ("ns", 1e9, 1_700_000_000 * 10**9)])
-def test_time_in_another_unit_is_refused_with_the_fix_and_imported_with_it(home, tmp_path, untouched, unit, factor, offset):
+def test_time_in_another_unit_is_refused_with_the_fix_and_imported_with_it(
+    home, tmp_path, untouched, unit, factor, offset
+):
     csv = tmp_path / f"in_{unit}.csv"
     demo = _in_unit(_demo("d1", "line_px", rate=100.0), factor)
     demo.assign(t=demo["t"] + offset).to_csv(csv, index=False)
@@ -231,7 +250,9 @@ def test_time_in_another_unit_is_refused_with_the_fix_and_imported_with_it(home,
     result = import_tabular([csv], home.raw)
     assert result.imported == [] and _listing(home) == {}
     [refused] = result.rejected
-    assert f"pass --time-unit {unit}" in refused["reason"] and "100 Hz if " + unit in refused["reason"], refused["reason"]
+    assert f"pass --time-unit {unit}" in refused["reason"] and "100 Hz if " + unit in refused["reason"], refused[
+        "reason"
+    ]
     assert "\n" not in refused["reason"]
     result = import_tabular([csv], home.raw, time_unit=unit)
     [done] = result.imported
@@ -243,11 +264,15 @@ def test_time_unit_messages_name_the_likely_unit(home, tmp_path):
     csv = tmp_path / "ms.csv"
     _in_unit(_demo("d1", "line_px", rate=1000.0, n=400), 1e3, integer=False).to_csv(csv, index=False)
     [refused] = import_tabular([csv], home.raw).rejected
-    assert refused["reason"] == "t looks like milliseconds (median step 1 = 1 kHz if ms, 1 Hz if s): pass --time-unit ms"
+    assert (
+        refused["reason"] == "t looks like milliseconds (median step 1 = 1 kHz if ms, 1 Hz if s): pass --time-unit ms"
+    )
     seconds = tmp_path / "seconds.csv"
     _demo("d1", "line_px", rate=100.0).to_csv(seconds, index=False)
     [refused] = import_tabular([seconds], home.raw, time_unit="ms").rejected  # seconds are not milliseconds either
-    assert refused["reason"] == "t looks like seconds (median step 0.01 = 100 Hz if s, 100 kHz if ms): pass --time-unit s"
+    assert (
+        refused["reason"] == "t looks like seconds (median step 0.01 = 100 Hz if s, 100 kHz if ms): pass --time-unit s"
+    )
 
 
 def test_a_time_span_longer_than_any_demonstration_is_refused(home, tmp_path, untouched):
@@ -274,7 +299,9 @@ def test_timestamps_and_durations_are_refused_unless_asked_for(home, tmp_path, u
     result = import_tabular([stamps, durations, iso], home.raw)
     assert result.imported == [] and len(result.rejected) == 3 and _listing(home) == {}
     for refused in result.rejected:
-        assert "column t holds timestamps" in refused["reason"] and "--time-unit timestamp" in refused["reason"], refused
+        assert "column t holds timestamps" in refused["reason"] and "--time-unit timestamp" in refused["reason"], (
+            refused
+        )
     result = import_tabular([stamps, durations, iso], home.raw, time_unit="timestamp")
     assert len(result.imported) == 3 and not result.rejected
     for done in result.imported:
@@ -314,6 +341,7 @@ def test_the_time_unit_flag_of_the_command(home, tmp_path, untouched, capsys):
 
 
 # 5. file names that are not UTF-8 ------------------------------------------------------
+
 
 def test_a_file_name_that_is_not_utf8_imports(home, tmp_path, untouched, capsys):
     folder = os.fsencode(tmp_path)

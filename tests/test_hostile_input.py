@@ -8,8 +8,8 @@ import os
 import numpy as np
 import pandas as pd
 import pytest
-
 from conftest import another_take
+
 from skillbank.learning.library import MAX_TEMPLATE_S, LibraryConfig, build_library, refused_templates
 from skillbank.learning.preprocess import PreprocessConfig, PreprocessError, preprocess
 from skillbank.recordings.registry import Registry
@@ -78,8 +78,10 @@ def _table(seconds: float, rate_hz: float = 100.0) -> pd.DataFrame:
 
 def test_the_library_refuses_names_that_are_no_skill_names_and_templates_longer_than_a_skill():
     payload = '<img src=x onerror="alert(1)">'
-    templates = [{"recording_id": rid, "label": label, "source": "test", "sha256": rid}
-                 for rid, label in (("ok", "wipe_table"), ("markup", payload), ("upper", "Wipe"), ("long", "wipe_table"))]
+    templates = [
+        {"recording_id": rid, "label": label, "source": "test", "sha256": rid}
+        for rid, label in (("ok", "wipe_table"), ("markup", payload), ("upper", "Wipe"), ("long", "wipe_table"))
+    ]
     tables = {"ok": _table(5), "markup": _table(5), "upper": _table(5), "long": _table(MAX_TEMPLATE_S + 10)}
     refused = refused_templates(templates, tables)
     assert sorted(refused) == ["long", "markup", "upper"]
@@ -92,9 +94,10 @@ def test_the_library_refuses_names_that_are_no_skill_names_and_templates_longer_
 def test_a_decision_file_that_breaks_the_checks_is_refused_and_the_others_are_kept(home, monkeypatch):
     """Not only a DecisionError: whatever a file does to the intake (a name that is not UTF-8,
     a check that fails for it), it ends in rejected/ with its reason and the rest goes on."""
+    from test_annotations import decision, write_proposal
+
     import skillbank.review.store as store
     from skillbank.review.store import AnnotationFolders, intake
-    from test_annotations import decision, write_proposal
 
     proposal = write_proposal(home.lake)
     folders = AnnotationFolders(home.annotations)
@@ -114,4 +117,6 @@ def test_a_decision_file_that_breaks_the_checks_is_refused_and_the_others_are_ke
     assert len(kept) == 1 and list(refused) == ["M\\xfcller.json"]
     assert "could not be checked (KeyError: 'proposal_id')" in refused["M\\xfcller.json"]
     (moved,) = [p for p in folders.rejected.iterdir() if not p.name.endswith(".reason.txt")]
-    assert moved.read_bytes().endswith(b"}") and "KeyError" in (folders.rejected / (moved.name + ".reason.txt")).read_text(errors="replace")
+    assert moved.read_bytes().endswith(b"}") and "KeyError" in (
+        folders.rejected / (moved.name + ".reason.txt")
+    ).read_text(errors="replace")

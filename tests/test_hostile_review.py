@@ -10,16 +10,17 @@ import urllib.request
 import numpy as np
 import pandas as pd
 import pytest
-
 from conftest import serving
 from test_annotations import REC
 from test_review_page import CHROMIUM, DRIVER, browser, make_home  # noqa: F401 (browser is a fixture)
 
 # each one, if it ran, would mark the page and post a decision under someone else's name
-POST = ("fetch('/api/recording/" + REC + "').then(r=>r.json()).then(d=>fetch('/api/decision',{method:'POST',"
-        "headers:{'Content-Type':'application/json'},body:JSON.stringify({recording_id:d.recording_id,"
-        "proposal_id:d.proposal_id,reviewer:'mallory',change_points_s:d.change_points_s,"
-        "segments:d.segments.map(()=>({decision:'accept'}))})}))")
+POST = (
+    "fetch('/api/recording/" + REC + "').then(r=>r.json()).then(d=>fetch('/api/decision',{method:'POST',"
+    "headers:{'Content-Type':'application/json'},body:JSON.stringify({recording_id:d.recording_id,"
+    "proposal_id:d.proposal_id,reviewer:'mallory',change_points_s:d.change_points_s,"
+    "segments:d.segments.map(()=>({decision:'accept'}))})}))"
+)
 IMG = f"<img src=x onerror=\"window.pwned='img';document.title='pwned';{POST}\">"
 SCRIPT = "<script>window.pwned='script';document.title='pwned'</script>"
 SVG = "\"><svg onload=\"window.pwned='svg';document.title='pwned'\">"
@@ -32,10 +33,29 @@ def hostile_home(root):
     home = make_home(root)
     u = np.linspace(0, 2 * np.pi, 200)
     shapes = [(0.1 * np.cos(u), 0.1 * np.sin(u), 0 * u), (u / 20, 0 * u, 0 * u), (0 * u, u / 30, 0.05 * np.sin(u))]
-    rows = [{"template_id": f"expert-{i}-01", "skill": skill, "source": "simulated:p/expert", "duration_s": 5.0,
-             "x": x, "y": y, "z": z} for i, (skill, (x, y, z)) in enumerate(zip(PAYLOADS, shapes))]
-    rows.append({"template_id": f"{REC}#1", "skill": "line_px", "source": "review:anna", "duration_s": 5.0,
-                 "x": u / 20, "y": 0 * u, "z": 0 * u})
+    rows = [
+        {
+            "template_id": f"expert-{i}-01",
+            "skill": skill,
+            "source": "simulated:p/expert",
+            "duration_s": 5.0,
+            "x": x,
+            "y": y,
+            "z": z,
+        }
+        for i, (skill, (x, y, z)) in enumerate(zip(PAYLOADS, shapes))
+    ]
+    rows.append(
+        {
+            "template_id": f"{REC}#1",
+            "skill": "line_px",
+            "source": "review:anna",
+            "duration_s": 5.0,
+            "x": u / 20,
+            "y": 0 * u,
+            "z": 0 * u,
+        }
+    )
     pd.DataFrame(rows).to_parquet(home.lake / "skill_library.parquet")
     path = home.lake / "segment_predictions" / f"{REC}.parquet"
     predictions = pd.read_parquet(path)
@@ -78,8 +98,12 @@ def test_hostile_labels_show_as_text_and_run_nothing(hostile, browser):
     assert set(PAYLOADS) <= set(captions)
     options = [o.text for o in browser.find_elements(By.CSS_SELECTOR, "#segment-0 option")]
     assert all(p in options for p in PAYLOADS)
-    wait.until(lambda d: all(i.get_attribute("complete") == "true" for i in d.find_elements(By.CSS_SELECTOR, "#templates img")))
-    assert all(img.get_attribute("naturalWidth") != "0" for img in browser.find_elements(By.CSS_SELECTOR, "#templates img"))
+    wait.until(
+        lambda d: all(i.get_attribute("complete") == "true" for i in d.find_elements(By.CSS_SELECTOR, "#templates img"))
+    )
+    assert all(
+        img.get_attribute("naturalWidth") != "0" for img in browser.find_elements(By.CSS_SELECTOR, "#templates img")
+    )
     checked = browser.title, browser.execute_script("return window.pwned === undefined")
 
     browser.get(url + "/library")
@@ -107,8 +131,12 @@ def test_skillbank_import_refuses_a_hostile_skill_label(home, tmp_path, capsys):
     from pipelines.app.cli import main
 
     t = np.arange(200) / 50.0
-    table = pd.concat([pd.DataFrame({"demo_id": f"d{i}", "skill": label, "t": t, "x": 0.1 * np.cos(t), "y": 0.1 * np.sin(t)})
-                       for i, label in enumerate(PAYLOADS)])
+    table = pd.concat(
+        [
+            pd.DataFrame({"demo_id": f"d{i}", "skill": label, "t": t, "x": 0.1 * np.cos(t), "y": 0.1 * np.sin(t)})
+            for i, label in enumerate(PAYLOADS)
+        ]
+    )
     source = tmp_path / "hostile.parquet"
     table.to_parquet(source)
     assert main(["import", str(source), "--json"]) == 1  # nothing imported, all refused

@@ -24,12 +24,28 @@ def write_bag(path, pose=True, namespace="/fr3", n=400, wrench=False):
         ps = w.register_msgdef("geometry_msgs/msg/PoseStamped", ros2.SCHEMAS["geometry_msgs/msg/PoseStamped"].decode())
         for i in range(n):
             header = {"stamp": {"sec": int(stamps[i] // 10**9), "nanosec": int(stamps[i] % 10**9)}, "frame_id": ""}
-            w.write_message(namespace + ros2.JOINT_STATES, js, {"header": header, "name": list(fr3.JOINT_NAMES), "position": q[i].tolist(),
-                            "velocity": [0.0] * 7, "effort": [1.0] * 7}, log_time=int(stamps[i]) + 200_000)
+            w.write_message(
+                namespace + ros2.JOINT_STATES,
+                js,
+                {
+                    "header": header,
+                    "name": list(fr3.JOINT_NAMES),
+                    "position": q[i].tolist(),
+                    "velocity": [0.0] * 7,
+                    "effort": [1.0] * 7,
+                },
+                log_time=int(stamps[i]) + 200_000,
+            )
             if pose:
-                w.write_message(namespace + ros2.CURRENT_POSE, ps, {"header": {**header, "frame_id": "fr3_link0"},
-                                "pose": {"position": dict(zip("xyz", tcp[i])), "orientation": {"x": 0, "y": 1, "z": 0, "w": 0}}},
-                                log_time=int(stamps[i]) + 300_000)
+                w.write_message(
+                    namespace + ros2.CURRENT_POSE,
+                    ps,
+                    {
+                        "header": {**header, "frame_id": "fr3_link0"},
+                        "pose": {"position": dict(zip("xyz", tcp[i])), "orientation": {"x": 0, "y": 1, "z": 0, "w": 0}},
+                    },
+                    log_time=int(stamps[i]) + 300_000,
+                )
         w.finish()
     return stamps, tcp, q
 
@@ -70,7 +86,9 @@ def test_truncated_file_is_salvaged_and_flagged(small_session, tmp_path):
 
 def test_file_without_the_pose_topic_names_file_and_topic(tmp_path):
     write_bag(tmp_path / "no_pose.mcap", pose=False)
-    with pytest.raises(RecordingError, match=r"no_pose\.mcap: required topic .*current_pose is missing \(topics: /fr3/franka"):
+    with pytest.raises(
+        RecordingError, match=r"no_pose\.mcap: required topic .*current_pose is missing \(topics: /fr3/franka"
+    ):
         load_trajectory("x", tmp_path / "no_pose.mcap")
 
 

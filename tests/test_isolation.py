@@ -15,9 +15,9 @@ import dagster as dg
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import run_request
 
 from assets.resources import SkillbankHome
-from conftest import run_request
 from pipelines.definitions import defs
 from pipelines.sensors import recordings_sensor
 from skillbank.recordings.bag import read_ground_truth, read_recording, write_recording
@@ -34,7 +34,9 @@ def _sha(path) -> str:
 
 def _cut(log: RobotStateLog, n: int) -> RobotStateLog:
     part = lambda a: None if a is None else a[:n]
-    return RobotStateLog(log.t[:n], log.tcp_position[:n], *(part(a) for a in (log.tcp_orientation, log.q, log.dq, log.tau, log.wrench)))
+    return RobotStateLog(
+        log.t[:n], log.tcp_position[:n], *(part(a) for a in (log.tcp_orientation, log.q, log.dq, log.tau, log.wrench))
+    )
 
 
 def _with_position(log: RobotStateLog, p: np.ndarray) -> RobotStateLog:
@@ -66,7 +68,7 @@ def _overwrite_span(rng, good, path):
     data = good.data
     at, n = int(rng.integers(0, len(data))), int(rng.integers(1, 4096))
     fill = bytes([int(rng.choice([0x00, 0xFF]))]) * n if rng.random() < 0.5 else rng.bytes(n)
-    path.write_bytes(data[:at] + fill + data[at + n:])
+    path.write_bytes(data[:at] + fill + data[at + n :])
 
 
 def _insert_bytes(rng, good, path):
@@ -101,8 +103,17 @@ DAMAGES = [_flip_bits, _truncate, _overwrite_span, _insert_bytes, _garbage, _odd
 
 
 def _odd_name(rng, i: int) -> str:
-    names = [f"Messung {i} (Kopie).mcap", f"{i}..{i}.mcap", f"ünï-{i}-名前.mcap", "x" * int(rng.integers(60, 200)) + f"{i}.mcap",
-             f"a|b {i}.mcap", f"-{i}-.mcap", os.fsdecode(f"M\xfcller-{i}.mcap".encode("latin-1")), f"a_b{i}.mcap", f"a b{i}.mcap"]
+    names = [
+        f"Messung {i} (Kopie).mcap",
+        f"{i}..{i}.mcap",
+        f"ünï-{i}-名前.mcap",
+        "x" * int(rng.integers(60, 200)) + f"{i}.mcap",
+        f"a|b {i}.mcap",
+        f"-{i}-.mcap",
+        os.fsdecode(f"M\xfcller-{i}.mcap".encode("latin-1")),
+        f"a_b{i}.mcap",
+        f"a b{i}.mcap",
+    ]
     return names[int(rng.integers(0, len(names)))]
 
 
@@ -132,7 +143,9 @@ def test_random_damage_to_one_file_never_stops_the_others(short_good, home):
                 DAMAGES[int(rng.integers(0, len(DAMAGES)))](rng, good, folder / name)
                 damaged.add(f"inbox/batch{batch}/{name}")
             for i in range(GOOD_PER_BATCH):
-                write_recording(folder / f"good-{i}.mcap", good.log, START_NS + (batch * 10 + i + 1) * 10**9, good.truth)
+                write_recording(
+                    folder / f"good-{i}.mcap", good.log, START_NS + (batch * 10 + i + 1) * 10**9, good.truth
+                )
                 goods.add(f"inbox/batch{batch}/good-{i}.mcap")
             old = time.time() - 60  # copied in a minute ago: settled
             for path in folder.iterdir():
@@ -161,7 +174,9 @@ def test_random_damage_to_one_file_never_stops_the_others(short_good, home):
                 key = registered[rel]
                 assert key in materialised["trajectories"] and key in materialised["preprocessed"], rel
                 if len(pd.read_parquet(lake / f"{key}.parquet")) == 0:
-                    said = materialised["trajectories"][key].get("error") or materialised["preprocessed"][key].get("error")
+                    said = materialised["trajectories"][key].get("error") or materialised["preprocessed"][key].get(
+                        "error"
+                    )
                     assert said, (rel, materialised["preprocessed"][key])
                     errors[rel] = said
             else:  # quarantined, with its reason beside it

@@ -12,8 +12,9 @@ from skillbank import lake
 from skillbank.home import REPO_ROOT
 
 # the constants that name a table (REPORTS is a folder, PER_RECORDING a set of names)
-TABLES = {name: value for name, value in vars(lake).items()
-          if name.isupper() and isinstance(value, str) and name != "REPORTS"}
+TABLES = {
+    name: value for name, value in vars(lake).items() if name.isupper() and isinstance(value, str) and name != "REPORTS"
+}
 
 
 def test_every_table_named_by_the_lake_is_an_asset_partitioned_as_it_says():
@@ -57,16 +58,23 @@ def test_the_io_manager_writes_where_the_lake_says(tmp_path):
     recordings = dg.StaticPartitionsDefinition(["rec-1", "rec-2.v2"])
     with dg.build_output_context(asset_key=dg.AssetKey.from_user_string(lake.HEADLINE)) as context:
         manager.handle_output(context, table)
-    with dg.build_output_context(asset_key=dg.AssetKey(lake.PREPROCESSED), partition_key="rec-1",
-                                 asset_partitions_def=recordings) as context:
+    with dg.build_output_context(
+        asset_key=dg.AssetKey(lake.PREPROCESSED), partition_key="rec-1", asset_partitions_def=recordings
+    ) as context:
         manager.handle_output(context, table)
     # a batch of recordings (single-run backfill): the IO manager's own loop
-    with dg.build_output_context(asset_key=dg.AssetKey(lake.SEGMENT_PREDICTIONS), asset_partitions_def=recordings,
-                                 asset_partition_key_range=dg.PartitionKeyRange("rec-1", "rec-2.v2")) as context:
+    with dg.build_output_context(
+        asset_key=dg.AssetKey(lake.SEGMENT_PREDICTIONS),
+        asset_partitions_def=recordings,
+        asset_partition_key_range=dg.PartitionKeyRange("rec-1", "rec-2.v2"),
+    ) as context:
         manager.handle_output(context, {"rec-1": table, "rec-2.v2": table})
-    expected = {lake.table_path(tmp_path, lake.HEADLINE), lake.table_path(tmp_path, lake.PREPROCESSED, "rec-1"),
-                lake.table_path(tmp_path, lake.SEGMENT_PREDICTIONS, "rec-1"),
-                lake.table_path(tmp_path, lake.SEGMENT_PREDICTIONS, "rec-2.v2")}
+    expected = {
+        lake.table_path(tmp_path, lake.HEADLINE),
+        lake.table_path(tmp_path, lake.PREPROCESSED, "rec-1"),
+        lake.table_path(tmp_path, lake.SEGMENT_PREDICTIONS, "rec-1"),
+        lake.table_path(tmp_path, lake.SEGMENT_PREDICTIONS, "rec-2.v2"),
+    }
     assert {p for p in tmp_path.rglob("*") if p.is_file()} == expected
 
 

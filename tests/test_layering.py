@@ -43,8 +43,11 @@ def _imports(tree: ast.Module) -> set[str]:
 
 def _graph() -> dict[str, set[str]]:
     modules = _modules()
-    return {name: {m for m in _imports(tree) if m in modules and m != name} | {m for m in _imports(tree) if m.split(".")[0] == "dagster"}
-            for name, tree in modules.items()}
+    return {
+        name: {m for m in _imports(tree) if m in modules and m != name}
+        | {m for m in _imports(tree) if m.split(".")[0] == "dagster"}
+        for name, tree in modules.items()
+    }
 
 
 def _group(module: str) -> str:
@@ -61,7 +64,11 @@ def test_imports_run_one_way():
                 wrong.append(f"{module} imports {other}")
             if module.startswith("assets") and top == "pipelines":
                 wrong.append(f"{module} imports {other}")
-            if module.startswith("pipelines") and not module.startswith("pipelines.app") and other.startswith("pipelines.app"):
+            if (
+                module.startswith("pipelines")
+                and not module.startswith("pipelines.app")
+                and other.startswith("pipelines.app")
+            ):
                 wrong.append(f"{module} (the code location) imports {other} (the application)")
     assert not wrong, wrong
 
@@ -71,14 +78,15 @@ def test_skillbank_packages_import_one_another_without_a_cycle():
     for module, imported in _graph().items():
         if module.startswith("skillbank."):
             edges.setdefault(_group(module), set()).update(
-                _group(o) for o in imported if o.startswith("skillbank.") and _group(o) != _group(module))
+                _group(o) for o in imported if o.startswith("skillbank.") and _group(o) != _group(module)
+            )
     state: dict[str, str] = {}
 
     def cycle_from(group, path):
         state[group] = "open"
         for other in sorted(edges.get(group, ())):
             if state.get(other) == "open":
-                return path[path.index(other):] + [other]
+                return path[path.index(other) :] + [other]
             if other not in state and (found := cycle_from(other, path + [other])):
                 return found
         state[group] = "done"

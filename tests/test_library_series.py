@@ -17,12 +17,14 @@ def test_centre_and_svd_ignore_position_and_size_none_keeps_them():
     for alignment in ("centre", "svd"):
         a, b = (to_library_series(_table(s), 200, alignment) for s in (circle, elsewhere_bigger))
         np.testing.assert_allclose(a, b, atol=1e-9)
-        assert np.isclose(np.sqrt(np.mean(np.sum(a ** 2, axis=1))), 1.0)  # unit RMS distance from the centre
+        assert np.isclose(np.sqrt(np.mean(np.sum(a**2, axis=1))), 1.0)  # unit RMS distance from the centre
     a, b = (to_library_series(_table(s), 200, "none") for s in (circle, elsewhere_bigger))
     assert not np.allclose(a, b)
     # the shape's proportions stay: one factor for every channel
     squashed = circle * [1.0, 0.5, 1.0]
-    assert not np.allclose(to_library_series(_table(squashed), 200, "centre"), to_library_series(_table(circle), 200, "centre"))
+    assert not np.allclose(
+        to_library_series(_table(squashed), 200, "centre"), to_library_series(_table(circle), 200, "centre")
+    )
 
 
 def test_pieces_are_the_library_series_of_each_piece_bit_for_bit():

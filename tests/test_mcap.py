@@ -118,7 +118,11 @@ def test_varying_layout_falls_back_to_the_generic_decoder_and_namespaces_match(t
     messages = []
     for i in range(n):  # the frame id changes half way: no fixed layout
         layout = cdr.pose_stamped_layout("fr3_link0" if i < n // 2 else "world")
-        cols = {**cdr.stamp_columns(stamps[i : i + 1]), "position": position[i : i + 1], "orientation": orientation[i : i + 1]}
+        cols = {
+            **cdr.stamp_columns(stamps[i : i + 1]),
+            "position": position[i : i + 1],
+            "orientation": orientation[i : i + 1],
+        }
         messages.append(bytes(layout.encode(cols)[0]))
     path = _write(tmp_path / "varying.mcap", {"/fr3" + ros2.CURRENT_POSE: messages}, stamps)
     rec = read_recording(path)
@@ -144,7 +148,12 @@ def test_missing_pose_topic_and_non_mcap_files_are_named_in_the_error(tmp_path):
 def test_encoding_is_deterministic():
     n = 100
     log = RobotStateLog(
-        t=np.arange(n) * 1e-3, tcp_position=np.ones((n, 3)), tcp_orientation=np.tile([0, 1.0, 0, 0], (n, 1)),
-        q=np.zeros((n, 7)), dq=np.zeros((n, 7)), tau=np.zeros((n, 7)), wrench=np.zeros((n, 6)),
+        t=np.arange(n) * 1e-3,
+        tcp_position=np.ones((n, 3)),
+        tcp_orientation=np.tile([0, 1.0, 0, 0], (n, 1)),
+        q=np.zeros((n, 7)),
+        dq=np.zeros((n, 7)),
+        tau=np.zeros((n, 7)),
+        wrench=np.zeros((n, 6)),
     )
     assert encode_recording(log, 5, {"a": 1}) == encode_recording(log, 5, {"a": 1})

@@ -11,7 +11,6 @@ from types import SimpleNamespace
 import dagster as dg
 import numpy as np
 import pytest
-
 from conftest import serving
 from test_annotations import REC
 from test_review_page import make_home
@@ -44,17 +43,32 @@ def trained(small_session, tmp_path_factory):
         job = defs.resolve_implicit_global_asset_job_def()
 
         def run(assets, ops=None, **tags) -> bool:
-            return job.execute_in_process(instance=instance, asset_selection=[dg.AssetKey(a) for a in assets],
-                                          run_config={**QUIET, "ops": ops or {}}, tags=tags, raise_on_error=False).success
+            return job.execute_in_process(
+                instance=instance,
+                asset_selection=[dg.AssetKey(a) for a in assets],
+                run_config={**QUIET, "ops": ops or {}},
+                tags=tags,
+                raise_on_error=False,
+            ).success
 
-        assert run(["raw_recording", "trajectories", "preprocessed"], {"preprocessed": {"config": FIFTY_HZ}},
-                   **{"dagster/asset_partition_range_start": keys[0], "dagster/asset_partition_range_end": keys[-1]})
+        assert run(
+            ["raw_recording", "trajectories", "preprocessed"],
+            {"preprocessed": {"config": FIFTY_HZ}},
+            **{"dagster/asset_partition_range_start": keys[0], "dagster/asset_partition_range_end": keys[-1]},
+        )
         assert run(["raw_recordings"])
-        assert run(["skill_library", "training_set", "skill_classifier", "novelty_detector"],
-                   {"training_set": {"config": {"per_template": 10}}, "skill_classifier": {"config": SMALL},
-                    "novelty_detector": {"config": SMALL}})
-        metadata = {name: instance.get_latest_materialization_event(dg.AssetKey(name)).asset_materialization.metadata
-                    for name in ("skill_classifier", "novelty_detector")}
+        assert run(
+            ["skill_library", "training_set", "skill_classifier", "novelty_detector"],
+            {
+                "training_set": {"config": {"per_template": 10}},
+                "skill_classifier": {"config": SMALL},
+                "novelty_detector": {"config": SMALL},
+            },
+        )
+        metadata = {
+            name: instance.get_latest_materialization_event(dg.AssetKey(name)).asset_materialization.metadata
+            for name in ("skill_classifier", "novelty_detector")
+        }
         yield SimpleNamespace(home=home, specs=specs, results=results, metadata=metadata, run=run, instance=instance)
 
 
@@ -99,10 +113,14 @@ def test_the_version_depends_on_the_preprocessing():
     from skillbank.learning.preprocess import PreprocessConfig
     from skillbank.learning.recognition import RecognitionConfig, model_version
 
-    training = pd.DataFrame({"template_id": ["a"], "skill": ["s"], "template_version": ["v"], "x": [[0.0]], "y": [[0.0]], "z": [[0.0]]})
+    training = pd.DataFrame(
+        {"template_id": ["a"], "skill": ["s"], "template_version": ["v"], "x": [[0.0]], "y": [[0.0]], "z": [[0.0]]}
+    )
     config = RecognitionConfig()
-    versions = {model_version(training, config, PreprocessConfig(**change)) for change in
-                ({}, FIFTY_HZ, {"idle_speed_fraction": 0.05}, {"min_motion_s": 0.3})}
+    versions = {
+        model_version(training, config, PreprocessConfig(**change))
+        for change in ({}, FIFTY_HZ, {"idle_speed_fraction": 0.05}, {"min_motion_s": 0.3})
+    }
     assert len(versions) == 4
 
 
@@ -130,8 +148,11 @@ def test_templates_preprocessed_differently_make_no_model(trained):
     tagged = {"dagster/partition": library}
     assert trained.run(["preprocessed"], **tagged)
     assert not trained.run(["skill_classifier"], {"skill_classifier": {"config": SMALL}})
-    (failure,) = [e for e in trained.instance.all_logs(trained.instance.get_runs(limit=1)[0].run_id)
-                  if e.dagster_event and e.dagster_event.is_step_failure]
+    (failure,) = [
+        e
+        for e in trained.instance.all_logs(trained.instance.get_runs(limit=1)[0].run_id)
+        if e.dagster_event and e.dagster_event.is_step_failure
+    ]
     message = failure.dagster_event.step_failure_data.error.message
     assert "preprocessed with different settings" in message and library in message
     assert trained.run(["preprocessed"], {"preprocessed": {"config": FIFTY_HZ}}, **tagged)
@@ -139,14 +160,19 @@ def test_templates_preprocessed_differently_make_no_model(trained):
 
 # --- the calibrated values, shown to the operator ---------------------------------------------
 
+
 def test_the_novelty_detector_asset_says_what_it_was_calibrated_to(trained):
     shown = trained.metadata["novelty_detector"]
     threshold, segmentation = shown["threshold"].value, shown["segmentation"].value
     line = shown["calibrated"].value  # the line `skillbank review show` prints
     calibration = shown["calibration"].value
-    assert line.startswith(f"novelty threshold {threshold:.2f} (distance to the nearest template; in calibration it flags "
-                           f"{100 * calibration['known_flagged']:.0f} % of the library's own templates")
-    assert line.endswith(f"at least {segmentation['min_size_s']:.2f} s, at most {segmentation['max_size_s']:.2f} s long")
+    assert line.startswith(
+        f"novelty threshold {threshold:.2f} (distance to the nearest template; in calibration it flags "
+        f"{100 * calibration['known_flagged']:.0f} % of the library's own templates"
+    )
+    assert line.endswith(
+        f"at least {segmentation['min_size_s']:.2f} s, at most {segmentation['max_size_s']:.2f} s long"
+    )
 
 
 def _calibrated_model(home, version="model-1"):
@@ -161,8 +187,16 @@ def _calibrated_model(home, version="model-1"):
     groups = np.array([f"{s}-{i // 10}" for i, s in enumerate(y)])
     features = rng.normal(size=(60, 4)) + 4 * np.repeat(np.eye(3, 4), 20, axis=0)
     detector = NoveltyDetector().fit(features, y, groups)
-    segmentation = SegmentCalibration(shortest_template_s=2.5, longest_template_s=6.0, median_margin=0.8, n_templates=6,
-                                      min_size_s=2.0, max_size_s=12.0, segment_penalty=1.0, refine_s=1.0)
+    segmentation = SegmentCalibration(
+        shortest_template_s=2.5,
+        longest_template_s=6.0,
+        median_margin=0.8,
+        n_templates=6,
+        min_size_s=2.0,
+        max_size_s=12.0,
+        segment_penalty=1.0,
+        refine_s=1.0,
+    )
     save_novelty(home.models, version, detector, segmentation.to_dict())
     return detector
 
@@ -179,7 +213,9 @@ def test_review_show_says_what_the_model_was_calibrated_to(tmp_path, monkeypatch
     detector = _calibrated_model(home)
     assert cli.main(["review", "show", REC]) == 0
     (line,) = [l for l in capsys.readouterr().out.splitlines() if l.startswith("  model: ")]
-    assert line.startswith(f"  model: novelty threshold {detector.threshold_:.2f} (flags 5 % of unseen demonstrations of known skills")
+    assert line.startswith(
+        f"  model: novelty threshold {detector.threshold_:.2f} (flags 5 % of unseen demonstrations of known skills"
+    )
     assert "median of 3" in line and line.endswith("segments at least 2.00 s, at most 12.00 s long")
 
     assert cli.main(["review", "show", REC, "--json"]) == 0
@@ -207,11 +243,27 @@ def test_the_review_page_shows_it_as_text(tmp_path):
 
     # a model version from the lake is data, not markup: shown escaped (and no manifest of that name is read)
     t = np.round(np.arange(0, 300) / 100.0, 6)
-    found = {"change_points": [], "change_points_s": [], "rate_hz": 100.0, "segments": [
-        {"start_s": 0.0, "end_s": 2.99, "skill": "line_px", "scores": {"line_px": 1.0}, "novelty_score": 1.0, "novel": False}]}
+    found = {
+        "change_points": [],
+        "change_points_s": [],
+        "rate_hz": 100.0,
+        "segments": [
+            {
+                "start_s": 0.0,
+                "end_s": 2.99,
+                "skill": "line_px",
+                "scores": {"line_px": 1.0},
+                "novelty_score": 1.0,
+                "novel": False,
+            }
+        ],
+    }
     proposal, predictions = proposal_tables(REC, t, found, SegmentConfig(), "<b>x</b>")
     proposal.to_parquet(home.lake / "segment_proposals" / f"{REC}.parquet")
     predictions.to_parquet(home.lake / "segment_predictions" / f"{REC}.parquet")
     with serving(create_app(home)) as url:
         page = urllib.request.urlopen(f"{url}/recording/{REC}", timeout=10).read().decode()
-    assert "<b>x</b>" not in page and "Model &lt;b&gt;x&lt;/b&gt;: its novelty threshold and segmentation are not stored." in page
+    assert (
+        "<b>x</b>" not in page
+        and "Model &lt;b&gt;x&lt;/b&gt;: its novelty threshold and segmentation are not stored." in page
+    )

@@ -12,20 +12,27 @@ from assets.recognition import RecognitionParams
 from assets.segmentation import SegmentParams
 from skillbank.learning.augment import AugmentConfig
 from skillbank.learning.library import LibraryConfig
-from skillbank.parameters import parameter_table, parameters, setting
 from skillbank.learning.preprocess import PreprocessConfig
 from skillbank.learning.recognition import RecognitionConfig
+from skillbank.parameters import parameter_table, parameters, setting
 from skillbank.segmentation.change_points import SegmentConfig
 
-CONFIGS = [(PreprocessParams, PreprocessConfig), (LibraryParams, LibraryConfig), (AugmentParams, AugmentConfig),
-           (RecognitionParams, RecognitionConfig), (SegmentParams, SegmentConfig)]
+CONFIGS = [
+    (PreprocessParams, PreprocessConfig),
+    (LibraryParams, LibraryConfig),
+    (AugmentParams, AugmentConfig),
+    (RecognitionParams, RecognitionConfig),
+    (SegmentParams, SegmentConfig),
+]
 
 
 @pytest.mark.parametrize("params, domain", CONFIGS, ids=lambda c: c.__name__)
 def test_the_run_config_has_the_domain_settings_with_their_defaults_and_descriptions(params, domain):
     documented = {p.name: p for p in parameters(domain)}
     fields = params.model_fields
-    assert set(fields) - {"calibrated"} == set(documented) - {"channels"}  # library channels: from the import, said in assets/library.py
+    assert set(fields) - {"calibrated"} == set(documented) - {
+        "channels"
+    }  # library channels: from the import, said in assets/library.py
     for name, field in fields.items():
         if name in documented:
             default = documented[name].default
@@ -41,8 +48,18 @@ def test_a_run_config_arrives_as_the_domain_dataclass_tuples_included():
     def cut(config: SegmentParams):
         seen.append(config.to_domain())
 
-    run_config = {"ops": {"cut": {"config": {"calibrated": False, "penalty_s": None, "min_size_s": 1.5,
-                                             "skill_duration_factor": [3.0, 1.25]}}}}
+    run_config = {
+        "ops": {
+            "cut": {
+                "config": {
+                    "calibrated": False,
+                    "penalty_s": None,
+                    "min_size_s": 1.5,
+                    "skill_duration_factor": [3.0, 1.25],
+                }
+            }
+        }
+    }
     assert dg.materialize([cut], run_config=run_config).success
     assert seen == [SegmentConfig(penalty_s=None, min_size_s=1.5, skill_duration_factor=(3.0, 1.25))]
     with pytest.raises(dg.DagsterInvalidConfigError):

@@ -6,8 +6,8 @@ does not depend on the rate), nothing is read from a stored result."""
 
 import numpy as np
 import pytest
-
 from conftest import SMALL_PLAN, write_plan
+
 from skillbank.home import BUNDLED_PLANS
 from skillbank.sim.demonstrator import (
     PERSON_SPREAD,
@@ -23,8 +23,18 @@ from skillbank.sim.skills import SKILLS, skill_strokes
 CENTRE = np.array([0.52, 0.0, 0.25])
 RATE = 100.0
 # everything that makes one demonstration unlike the next, switched off
-STILL = dict(speed_jitter=0, stroke_jitter=0, speed_variation=0, hesitations_per_skill=0, tremor_rms_mm=0,
-             wander_rms_mm=0, scale_jitter=0, rotation_jitter_deg=0, tilt_jitter_deg=0, placement_jitter_m=0)
+STILL = dict(
+    speed_jitter=0,
+    stroke_jitter=0,
+    speed_variation=0,
+    hesitations_per_skill=0,
+    tremor_rms_mm=0,
+    wander_rms_mm=0,
+    scale_jitter=0,
+    rotation_jitter_deg=0,
+    tilt_jitter_deg=0,
+    placement_jitter_m=0,
+)
 
 
 def motion_of(sequence, profile, seed):
@@ -38,7 +48,9 @@ def span(skill: dict) -> float:
 def path_speed(motion) -> np.ndarray:
     """Hand speed (m/s), tremor averaged out over 0.1 s."""
     k = int(0.1 * RATE)
-    pos = np.column_stack([np.convolve(np.pad(motion.target[:, i], k, mode="edge"), np.ones(k) / k, mode="same")[k:-k] for i in range(3)])
+    pos = np.column_stack(
+        [np.convolve(np.pad(motion.target[:, i], k, mode="edge"), np.ones(k) / k, mode="same")[k:-k] for i in range(3)]
+    )
     return np.linalg.norm(np.gradient(pos, 1 / RATE, axis=0), axis=1)
 
 
@@ -72,7 +84,10 @@ def test_a_stroke_is_drawn_at_the_two_thirds_power_law_plus_its_minimum_jerk_ram
         expected = sum(power_law_timing(s, still.speed_gain, still.top_speed_m_s)[0] + still.ramp_s for s in strokes)
         assert span(motion_of([(skill, None)], still, 1).skills[0]) == pytest.approx(expected, abs=2 / RATE), skill
     # longer takes longer
-    assert span(motion_of([("line_px", 0.3)], still, 1).skills[0]) > span(motion_of([("line_px", 0.15)], still, 1).skills[0]) + 0.9
+    assert (
+        span(motion_of([("line_px", 0.3)], still, 1).skills[0])
+        > span(motion_of([("line_px", 0.15)], still, 1).skills[0]) + 0.9
+    )
 
 
 @pytest.fixture(scope="module")
@@ -81,8 +96,12 @@ def single_durations():
     and each person's own durations."""
     out = {}
     for kind in ("expert", "novice"):
-        table = np.array([[span(motion_of([(skill, None)], person, 100 * i + k).skills[0]) for k, skill in enumerate(SKILLS)]
-                          for i, person in enumerate(people(kind, 16))])
+        table = np.array(
+            [
+                [span(motion_of([(skill, None)], person, 100 * i + k).skills[0]) for k, skill in enumerate(SKILLS)]
+                for i, person in enumerate(people(kind, 16))
+            ]
+        )
         out[kind] = table
     return out
 
@@ -144,7 +163,10 @@ def test_people_differ_more_than_their_own_repeats():
                 sizes[k, i, r] = np.log(np.linalg.norm(np.ptp(drawn, axis=0)))  # the extent drawn, measured
     d_between, d_within = np.mean([_components(d) for d in durations], axis=0)
     s_between, s_within = np.mean([_components(s) for s in sizes], axis=0)
-    assert d_between > 1.5 * d_within > 1.5 * 0.03**2, (d_between, d_within)  # a person's tempo, and repeats that differ
+    assert d_between > 1.5 * d_within > 1.5 * 0.03**2, (
+        d_between,
+        d_within,
+    )  # a person's tempo, and repeats that differ
     assert s_between > 2 * s_within > 2 * 0.03**2, (s_between, s_within)  # a person's size habit
 
     # an expert's repeats differ too, less than a novice's
@@ -159,12 +181,20 @@ def test_a_drawn_population_is_deterministic_and_each_person_independent(tmp_pat
     assert draw_person(novice, "op_1", 5) != draw_person(novice, "op_2", 5)
     assert draw_person(novice, "op_1", 5) != draw_person(novice, "op_1", 6)
 
-    three = SMALL_PLAN.replace("tasks:\n", "population:\n  op: {draw: novice, count: 3}\ntasks:\n") + \
-        "  - {demonstrators: [op_1, op_2, op_3], skills: [line_px], repeats: 1}\n"
-    more = three.replace("count: 3}", "count: 5}").replace("  novice: {profile: novice}\n", "  novice: {profile: novice}\n  zed: {draw: novice}\n")
+    three = (
+        SMALL_PLAN.replace("tasks:\n", "population:\n  op: {draw: novice, count: 3}\ntasks:\n")
+        + "  - {demonstrators: [op_1, op_2, op_3], skills: [line_px], repeats: 1}\n"
+    )
+    more = three.replace("count: 3}", "count: 5}").replace(
+        "  novice: {profile: novice}\n", "  novice: {profile: novice}\n  zed: {draw: novice}\n"
+    )
     a, b = load_plan(write_plan(tmp_path, three, "a.yaml")), load_plan(write_plan(tmp_path, more, "b.yaml"))
-    assert [a.person(f"op_{i}") for i in (1, 2, 3)] == [b.person(f"op_{i}") for i in (1, 2, 3)]  # adding people changes no one
-    assert {s.recording_id: s.sha256 for s in expand(a)}.items() <= {s.recording_id: s.sha256 for s in expand(b)}.items()
+    assert [a.person(f"op_{i}") for i in (1, 2, 3)] == [
+        b.person(f"op_{i}") for i in (1, 2, 3)
+    ]  # adding people changes no one
+    assert {s.recording_id: s.sha256 for s in expand(a)}.items() <= {
+        s.recording_id: s.sha256 for s in expand(b)
+    }.items()
     reseeded = load_plan(write_plan(tmp_path, three.replace("seed: 11", "seed: 12"), "c.yaml"))
     assert reseeded.person("op_1") != a.person("op_1")
 
@@ -245,6 +275,11 @@ def test_sizes_rotations_and_speeds_vary_per_skill_around_the_plan(thesis):
         if s.kind == "task":
             ratios = [k["size_m"] / k["planned_size_m"] for k in m.skills]
             assert [k["planned_size_m"] for k in m.skills] == [size for _, size in s.sequence]
-            assert len(set(ratios)) == len(set(k["speed_factor"] for k in m.skills)) == len({k["rotation_deg"][0] for k in m.skills}) == 3
+            assert (
+                len(set(ratios))
+                == len(set(k["speed_factor"] for k in m.skills))
+                == len({k["rotation_deg"][0] for k in m.skills})
+                == 3
+            )
     sizes = np.log([[k["size_m"] / k["planned_size_m"] for k in m.skills] for s, m in thesis if s.kind == "task"])
     assert sizes.std(axis=1).mean() > 0.03  # within one task

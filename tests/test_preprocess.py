@@ -3,7 +3,15 @@
 import numpy as np
 import pytest
 
-from skillbank.learning.preprocess import PreprocessConfig, PreprocessError, align_svd, downsample, preprocess, resample, trim_idle
+from skillbank.learning.preprocess import (
+    PreprocessConfig,
+    PreprocessError,
+    align_svd,
+    downsample,
+    preprocess,
+    resample,
+    trim_idle,
+)
 
 
 def _stroke(rate=1000.0, rest=1.0, move=4.0, scale=0.3):

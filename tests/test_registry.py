@@ -4,6 +4,7 @@ import json
 import os
 
 from conftest import another_take
+
 from skillbank.home import Home
 from skillbank.names import KEY_PATTERN
 from skillbank.recordings.registry import Registry
@@ -19,7 +20,15 @@ def test_keys_are_safe_distinct_and_kept(small_session, tmp_path):
     src, specs, results = small_session
     home = Home(tmp_path)
     good = results[0].path
-    names = ["plain-01.mcap", "with space.mcap", "ünïcode.mcap", "a..b.mcap", "pipe|x.mcap", "_lead.mcap", "x" * 120 + ".mcap"]
+    names = [
+        "plain-01.mcap",
+        "with space.mcap",
+        "ünïcode.mcap",
+        "a..b.mcap",
+        "pipe|x.mcap",
+        "_lead.mcap",
+        "x" * 120 + ".mcap",
+    ]
     for i, name in enumerate(names):
         another_take(good, home.inbox / name, i + 1)
     another_take(good, home.raw / "b" / "plain-01.mcap", 99)  # the same name in another folder
@@ -101,9 +110,13 @@ def test_table_checks_name_the_failing_recordings():
         "backwards": good.assign(t=[0.0, 0.02, 0.01]),
         "no_z": good.drop(columns=["z"]),
     }
-    results = {r.check_name: r for r in table_checks(tables, ("recording_id", "t", "x", "y", "z"), {"lost": "cannot be read"})}
+    results = {
+        r.check_name: r for r in table_checks(tables, ("recording_id", "t", "x", "y", "z"), {"lost": "cannot be read"})
+    }
     assert not results["no_nan"].passed and results["no_nan"].metadata["failing"].value == {"nan": 1}
     assert not results["monotonic_time"].passed and results["monotonic_time"].metadata["failing"].value == ["backwards"]
-    assert not results["expected_columns"].passed and results["expected_columns"].metadata["failing"].value == {"no_z": ["z"]}
+    assert not results["expected_columns"].passed and results["expected_columns"].metadata["failing"].value == {
+        "no_z": ["z"]
+    }
     assert not results["readable"].passed and results["readable"].severity.value == "WARN"
     assert all(r.passed for r in table_checks({"good": good}, ("t",), {}))

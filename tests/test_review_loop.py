@@ -14,7 +14,6 @@ import urllib.request
 import dagster as dg
 import pandas as pd
 import pytest
-
 from conftest import write_plan
 from dagster_dev import dagster_dev, wait
 
@@ -57,8 +56,12 @@ def test_a_new_skill_named_by_a_person_is_learnt(home, tmp_path):
     inbox, rejected = home.annotations / "inbox", home.annotations / "rejected"
     with dagster_dev(home, tmp_path / "dagster_dev.log") as (proc, port):
         # the sensor registers the recordings; automation builds library, models, proposals
-        wait(lambda: (proposals / f"{TASK}.parquet").exists() and (proposals / f"{SECOND}.parquet").exists(), 420,
-             "the proposals", proc)
+        wait(
+            lambda: (proposals / f"{TASK}.parquet").exists() and (proposals / f"{SECOND}.parquet").exists(),
+            420,
+            "the proposals",
+            proc,
+        )
         assert current_classes(home) == {"line_py", "circle_ccw", "z_mirrored"}
         queue = json.loads(skillbank("review", "list", "--json", home=home))
         assert {r["recording_id"] for r in queue} == {TASK, SECOND}  # templates are not reviewed
@@ -70,23 +73,46 @@ def test_a_new_skill_named_by_a_person_is_learnt(home, tmp_path):
         # decisions that cannot be right: refused with a reason, nothing else changes
         inbox.mkdir(parents=True, exist_ok=True)
         (inbox / "broken.json").write_text("{ not json")
-        good = {"format": "skillbank.decision/1", "recording_id": TASK, "proposal_id": shown["proposal_id"], "reviewer": "t",
-                "decided_at": "2026-12-13T09:00:00Z", "change_points_s": [boundary],
-                "segments": [{"decision": "relabel", "skill": "circle_ccw"}, {"decision": "new", "skill": "lift"}]}
+        good = {
+            "format": "skillbank.decision/1",
+            "recording_id": TASK,
+            "proposal_id": shown["proposal_id"],
+            "reviewer": "t",
+            "decided_at": "2026-12-13T09:00:00Z",
+            "change_points_s": [boundary],
+            "segments": [{"decision": "relabel", "skill": "circle_ccw"}, {"decision": "new", "skill": "lift"}],
+        }
         (inbox / "unknown.json").write_text(json.dumps({**good, "recording_id": "nobody-01"}))
         (inbox / "stale.json").write_text(json.dumps({**good, "proposal_id": "0123456789abcdef"}))
-        reasons = wait(lambda: (lambda r: r if len(r) == 3 else None)(sorted(rejected.glob("*.reason.txt"))), 120,
-                       "the refused decisions", proc)
-        assert [r.name for r in reasons] == ["broken.json.reason.txt", "stale.json.reason.txt", "unknown.json.reason.txt"]
+        reasons = wait(
+            lambda: (lambda r: r if len(r) == 3 else None)(sorted(rejected.glob("*.reason.txt"))),
+            120,
+            "the refused decisions",
+            proc,
+        )
+        assert [r.name for r in reasons] == [
+            "broken.json.reason.txt",
+            "stale.json.reason.txt",
+            "unknown.json.reason.txt",
+        ]
         assert "not JSON" in reasons[0].read_text() and "stale" in reasons[1].read_text()
         assert "unknown recording" in reasons[2].read_text()
-        assert not (home.annotations / "decisions").exists() and current_classes(home) == {"line_py", "circle_ccw", "z_mirrored"}
+        assert not (home.annotations / "decisions").exists() and current_classes(home) == {
+            "line_py",
+            "circle_ccw",
+            "z_mirrored",
+        }
 
         # the operator puts the cut where the motion changes and names the new motion
         if len(shown["change_points_s"]) != 1 or abs(shown["change_points_s"][0] - boundary) > 1.0:
             skillbank("review", "move", TASK, "--change-points", str(boundary), "--reviewer", "tester", home=home)
         skillbank("review", "new-skill", TASK, "1", "lift", "--reviewer", "tester", home=home)
-        wait(lambda: "lift" in set(pd.read_parquet(home.lake / "skill_library.parquet")["skill"]), 300, "the library to grow", proc)
+        wait(
+            lambda: "lift" in set(pd.read_parquet(home.lake / "skill_library.parquet")["skill"]),
+            300,
+            "the library to grow",
+            proc,
+        )
         wait(lambda: "lift" in current_classes(home), 400, "the re-trained models", proc)
 
         (answer,) = json.loads(skillbank("classify", str(home.raw / "loop" / f"{SECOND}.mcap"), "--json", home=home))
@@ -94,14 +120,21 @@ def test_a_new_skill_named_by_a_person_is_learnt(home, tmp_path):
         library = pd.read_parquet(home.lake / "skill_library.parquet")
         assert (library.loc[library["skill"] == "lift", "source"] == "review:tester").all()
 
-        program_file = wait(lambda: (lambda p: p if p.exists() else None)(home.lake / "task_programs" / f"{TASK}.parquet"), 60,
-                            "the task program", proc)
+        program_file = wait(
+            lambda: (lambda p: p if p.exists() else None)(home.lake / "task_programs" / f"{TASK}.parquet"),
+            60,
+            "the task program",
+            proc,
+        )
         program = pd.read_parquet(program_file)
         assert list(program["skill"]) == ["circle_ccw", "lift"] and program["duration_s"].gt(1).all()
         # what the UI shows: the annotation assets with their lineage to the proposals and the library
         query = "{ assetNodes { assetKey { path } dependencyKeys { path } } }"
-        request = urllib.request.Request(f"http://127.0.0.1:{port}/graphql", data=json.dumps({"query": query}).encode(),
-                                         headers={"Content-Type": "application/json"})
+        request = urllib.request.Request(
+            f"http://127.0.0.1:{port}/graphql",
+            data=json.dumps({"query": query}).encode(),
+            headers={"Content-Type": "application/json"},
+        )
         nodes = json.loads(urllib.request.urlopen(request, timeout=30).read())["data"]["assetNodes"]
         parents = {"/".join(n["assetKey"]["path"]): {"/".join(d["path"]) for d in n["dependencyKeys"]} for n in nodes}
         assert parents["confirmed_segments"] == {"annotation_decisions", "segment_proposals", "segment_predictions"}
@@ -110,5 +143,6 @@ def test_a_new_skill_named_by_a_person_is_learnt(home, tmp_path):
             runs = instance.get_runs(filters=dg.RunsFilter(tags={"dagster/sensor_name": "annotations_sensor"}))
             assert runs and all(r.tags["dagster/partition"] == TASK for r in runs)  # none for the refused files
             (decided,) = instance.fetch_materializations(
-                dg.AssetRecordsFilter(asset_key=dg.AssetKey("annotation_decisions"), asset_partitions=[TASK]), limit=1).records
+                dg.AssetRecordsFilter(asset_key=dg.AssetKey("annotation_decisions"), asset_partitions=[TASK]), limit=1
+            ).records
             assert decided.asset_materialization.metadata["reviewer"].value == "tester"

@@ -7,7 +7,6 @@ import shutil
 import numpy as np
 import pandas as pd
 import pytest
-
 from conftest import serving
 from test_annotations import REC, write_proposal
 
@@ -27,14 +26,37 @@ def make_home(root):
     xyz = np.column_stack([0.5 + 0.1 * np.sin(t), 0.1 * np.cos(t), 0.25 + 0.02 * np.sin(3 * t)])
     (home.lake / "preprocessed").mkdir()
     pd.DataFrame({"recording_id": REC, "t": t, "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]}).to_parquet(
-        home.lake / "preprocessed" / f"{REC}.parquet")
+        home.lake / "preprocessed" / f"{REC}.parquet"
+    )
     u = np.linspace(0, 2 * np.pi, 200)
-    shapes = {"line_px": (u / 20, 0 * u, 0 * u), "circle_cw": (0.1 * np.cos(u), -0.1 * np.sin(u), 0 * u),
-              "updown_z": (0 * u, u / 30, 0.05 * np.abs(np.sin(2 * u)))}
-    pd.DataFrame([{"template_id": f"expert-{s}-01", "skill": s, "source": "simulated:p/expert", "duration_s": 5.0,
-                   "x": x, "y": y, "z": z} for s, (x, y, z) in shapes.items()]).to_parquet(home.lake / "skill_library.parquet")
-    pd.DataFrame({"recording_id": [REC], "role": ["demo"], "kind": ["task"], "label": ["t"],
-                  "start_time": ["2026-01-05T09:00:00Z"]}).to_parquet(home.lake / "raw_recordings.parquet")
+    shapes = {
+        "line_px": (u / 20, 0 * u, 0 * u),
+        "circle_cw": (0.1 * np.cos(u), -0.1 * np.sin(u), 0 * u),
+        "updown_z": (0 * u, u / 30, 0.05 * np.abs(np.sin(2 * u))),
+    }
+    pd.DataFrame(
+        [
+            {
+                "template_id": f"expert-{s}-01",
+                "skill": s,
+                "source": "simulated:p/expert",
+                "duration_s": 5.0,
+                "x": x,
+                "y": y,
+                "z": z,
+            }
+            for s, (x, y, z) in shapes.items()
+        ]
+    ).to_parquet(home.lake / "skill_library.parquet")
+    pd.DataFrame(
+        {
+            "recording_id": [REC],
+            "role": ["demo"],
+            "kind": ["task"],
+            "label": ["t"],
+            "start_time": ["2026-01-05T09:00:00Z"],
+        }
+    ).to_parquet(home.lake / "raw_recordings.parquet")
     return home
 
 
@@ -60,7 +82,13 @@ def browser():
 
     options = webdriver.ChromeOptions()
     options.binary_location = CHROMIUM
-    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1300,1400"):
+    for flag in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--window-size=1300,1400",
+    ):
         options.add_argument(flag)
     driver = webdriver.Chrome(service=Service(DRIVER), options=options)
     yield driver
@@ -90,7 +118,9 @@ def test_an_operator_decides_with_the_mouse(home, server, browser, tmp_path):
     rows = browser.find_elements(By.CSS_SELECTOR, "#segments tbody tr")
     assert "line_px" in rows[0].text and "new?" in rows[1].text  # the proposal, its novelty flag
     before = rows[0].find_element(By.CLASS_NAME, "to").text
-    ActionChains(browser).click_and_hold(browser.find_element(By.CSS_SELECTOR, "#cut-0 rect")).move_by_offset(120, 0).release().perform()
+    ActionChains(browser).click_and_hold(browser.find_element(By.CSS_SELECTOR, "#cut-0 rect")).move_by_offset(
+        120, 0
+    ).release().perform()
     after = browser.find_elements(By.CSS_SELECTOR, "#segments tbody tr")[0].find_element(By.CLASS_NAME, "to").text
     assert float(after.split()[0]) > float(before.split()[0]) + 1.0, (before, after)  # the cut moved later
 
@@ -112,7 +142,9 @@ def test_an_operator_decides_with_the_mouse(home, server, browser, tmp_path):
     wait.until(lambda d: d.find_element(By.CSS_SELECTOR, "#message.ok"))
     (written,) = (home.annotations / "inbox").glob("*.json")
     decision = parse_decision(written.read_bytes())
-    assert decision.reviewer == "anna" and decision.change_points_s[0] == pytest.approx(float(after.split()[0]), abs=0.01)
+    assert decision.reviewer == "anna" and decision.change_points_s[0] == pytest.approx(
+        float(after.split()[0]), abs=0.01
+    )
     assert [(s.decision, s.skill) for s in decision.segments] == [("relabel", "updown_z"), ("new", "stir")]
     wait.until(lambda d: "waits in the inbox" in d.find_element(By.ID, "progress").text)
     browser.save_screenshot(str(tmp_path / "recording.png"))
@@ -123,7 +155,9 @@ def test_an_operator_decides_with_the_mouse(home, server, browser, tmp_path):
         resources = {"home": SkillbankHome(root=str(home.root)), "io_manager": LakeIOManager(base_path=str(home.lake))}
         tick = annotations_sensor(dg.build_sensor_context(instance=instance, resources={"home": resources["home"]}))
         (request,) = tick.run_requests
-        result = dg.materialize([annotation_decisions], partition_key=request.partition_key, instance=instance, resources=resources)
+        result = dg.materialize(
+            [annotation_decisions], partition_key=request.partition_key, instance=instance, resources=resources
+        )
         assert result.success
     table = pd.read_parquet(home.lake / "annotation_decisions" / f"{REC}.parquet")
     assert list(table["skill"]) == ["updown_z", "stir"] and list(table["template"]) == [False, True]
@@ -132,7 +166,9 @@ def test_an_operator_decides_with_the_mouse(home, server, browser, tmp_path):
 
     browser.get(server + "/library")
     assert len(browser.find_elements(By.CSS_SELECTOR, "#library tbody tr")) == 3
-    assert all(img.get_attribute("naturalWidth") != "0" for img in browser.find_elements(By.CSS_SELECTOR, "#library img"))
+    assert all(
+        img.get_attribute("naturalWidth") != "0" for img in browser.find_elements(By.CSS_SELECTOR, "#library img")
+    )
     browser.save_screenshot(str(tmp_path / "library.png"))
     print("screenshots in", tmp_path)
 

@@ -11,7 +11,15 @@ from skillbank.learning.novelty import NoveltyDetector
 from skillbank.learning.preprocess import resample
 from skillbank.learning.rocket import minirocket
 from skillbank.learning.rocket.detach import ALPHAS, DetachRocketClassifier
-from skillbank.learning.rocket.sfd import centred_covariance, centred_gram, loocv_alpha, loocv_alpha_primal, ridge_classifier_cv, ridge_targets, sfd
+from skillbank.learning.rocket.sfd import (
+    centred_covariance,
+    centred_gram,
+    loocv_alpha,
+    loocv_alpha_primal,
+    ridge_classifier_cv,
+    ridge_targets,
+    sfd,
+)
 from skillbank.learning.rocket.transforms import make_transform
 from skillbank.sim.skills import nominal_path
 
@@ -140,16 +148,22 @@ def test_fast_fit_is_the_naive_fit_with_more_series_than_features(dataset):
     X, y, groups = [], [], []
     for skill in SKILLS:
         for template in range(2):
-            for _, series in augment_template(_demonstration(skill, rng), f"{skill}-{template}", AugmentConfig(per_template=40)):
+            for _, series in augment_template(
+                _demonstration(skill, rng), f"{skill}-{template}", AugmentConfig(per_template=40)
+            ):
                 X.append(series.T), y.append(skill), groups.append(f"{skill}-{template}")
     X, y, X_test = np.array(X), np.array(y), dataset[3]
-    fits = [DetachRocketClassifier(num_kernels=84, random_state=1, implementation=implementation).fit(X, y, groups=groups)
-            for implementation in ("naive", "fast")]
+    fits = [
+        DetachRocketClassifier(num_kernels=84, random_state=1, implementation=implementation).fit(X, y, groups=groups)
+        for implementation in ("naive", "fast")
+    ]
     assert fits[0].sfd_.n_active[0] < len(X) // 2  # fewer features than training series: the primal at once
     assert fits[0].full_alpha_ == fits[1].full_alpha_
     np.testing.assert_array_equal(fits[0].feature_mask_, fits[1].feature_mask_)
     np.testing.assert_array_equal(fits[0].sfd_.accuracy, fits[1].sfd_.accuracy)
-    np.testing.assert_allclose(fits[0].decision_function(X_test), fits[1].decision_function(X_test), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        fits[0].decision_function(X_test), fits[1].decision_function(X_test), rtol=1e-12, atol=1e-12
+    )
 
 
 def test_fast_fit_is_the_naive_fit(fitted, dataset):
@@ -158,7 +172,9 @@ def test_fast_fit_is_the_naive_fit(fitted, dataset):
     assert naive.full_alpha_ == fitted.full_alpha_
     np.testing.assert_array_equal(naive.feature_mask_, fitted.feature_mask_)
     np.testing.assert_array_equal(naive.sfd_.accuracy, fitted.sfd_.accuracy)
-    np.testing.assert_allclose(naive.decision_function(X_test), fitted.decision_function(X_test), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        naive.decision_function(X_test), fitted.decision_function(X_test), rtol=1e-12, atol=1e-12
+    )
 
 
 def test_fast_sfd_gives_exactly_the_naive_masks(fitted, dataset):
@@ -200,7 +216,9 @@ def test_novelty_detector_scores_far_from_every_skill_as_new():
     assert detector.n_neighbors_ == 15  # half the samples of the smallest template (here each skill is one)
     inside = centres + rng.normal(0, 0.3, centres.shape)
     outside = rng.normal(0, 5, (20, 6)) + 30.0
-    assert np.all(detector.score(inside) < 1.3) and detector.is_novel(inside).sum() <= 1  # the calibrated threshold flags ~5 %
+    assert (
+        np.all(detector.score(inside) < 1.3) and detector.is_novel(inside).sum() <= 1
+    )  # the calibrated threshold flags ~5 %
     assert np.all(detector.score(outside) > 3.0) and detector.is_novel(outside).all()
     assert NoveltyDetector(threshold=1e9).fit(known, labels).is_novel(outside).sum() == 0  # the threshold is the knob
 
@@ -234,8 +252,8 @@ def test_saved_model_round_trips_and_damage_is_refused(fitted, dataset, tmp_path
 
 
 def test_a_pickle_in_the_arrays_is_never_loaded(tmp_path):
-    import io
     import hashlib
+    import io
 
     buffer = io.BytesIO()
     np.savez(buffer, evil=np.array([object()], dtype=object))
@@ -263,7 +281,9 @@ def test_sfd_never_keeps_fewer_features_than_its_floor():
     assert free.n_active[free.selected] < 100 <= floored.n_active[floored.selected]
     q = 1 - floored.n_active / floored.n_active[0]
     eligible = np.flatnonzero(floored.n_active >= 100)
-    assert floored.selected == eligible[np.argmax((floored.accuracy + 0.1 * q)[eligible])]  # the best step above the floor
+    assert (
+        floored.selected == eligible[np.argmax((floored.accuracy + 0.1 * q)[eligible])]
+    )  # the best step above the floor
     assert floored.step_for(0.1, 100) == floored.selected and floored.step_for(0.1) == free.selected
 
 

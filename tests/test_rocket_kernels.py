@@ -24,8 +24,10 @@ def _sktime(fitted, X):
 @pytest.mark.parametrize("kind", ["rocket", "multirocket"])
 @pytest.mark.parametrize("n, channels, length, normalise", SHAPES)
 def test_our_features_are_sktimes_bit_for_bit(kind, n, channels, length, normalise):
-    ours, transform, kernels, seed = {"rocket": (rocket, Rocket, 500, length),
-                                      "multirocket": (multirocket, MultiRocketMultivariate, 336, length + 1)}[kind]
+    ours, transform, kernels, seed = {
+        "rocket": (rocket, Rocket, 500, length),
+        "multirocket": (multirocket, MultiRocketMultivariate, 336, length + 1),
+    }[kind]
     X = _panel(n, channels, length, seed=seed)
     fitted = transform(num_kernels=kernels, normalise=normalise, random_state=3).fit(X)
     reference = _sktime(fitted, X)
@@ -44,7 +46,9 @@ def test_the_portable_paths_of_the_kernels_give_sktimes_features_too(tmp_path, m
     X = _panel(3, 3, 50, seed=2)
     fitted = Rocket(num_kernels=300, random_state=4).fit(X)
     kernel = rocket._bind(compiled.library(rocket.SOURCE, "test", defines=("ROCKET_SCALAR",)))
-    np.testing.assert_array_equal(rocket._run(kernel, rocket.prepared(X, True), fitted.kernels, None, 1), _sktime(fitted, X))
+    np.testing.assert_array_equal(
+        rocket._run(kernel, rocket.prepared(X, True), fitted.kernels, None, 1), _sktime(fitted, X)
+    )
     fitted = MultiRocketMultivariate(num_kernels=168, random_state=4).fit(X)
     kernel = multirocket._bind(compiled.library(multirocket.SOURCE, "test", defines=("MULTIROCKET_SCALAR",)))
     ours = multirocket._run(kernel, *multirocket.prepared(X, False), multirocket.parameters(fitted), None, 1)
@@ -61,8 +65,10 @@ def fresh_kernels(tmp_path, monkeypatch):
 
 
 def _both(X):
-    return [(rocket, Rocket(num_kernels=200, random_state=5).fit(X)),
-            (multirocket, MultiRocketMultivariate(num_kernels=84, random_state=5).fit(X))]
+    return [
+        (rocket, Rocket(num_kernels=200, random_state=5).fit(X)),
+        (multirocket, MultiRocketMultivariate(num_kernels=84, random_state=5).fit(X)),
+    ]
 
 
 def test_without_a_compiler_sktimes_kernels_give_the_features(fresh_kernels):
@@ -97,8 +103,10 @@ def test_detach_rocket_gives_the_naive_fit_with_our_kernels(kind, kernels):
     y = np.repeat(["a", "b", "c"], 12)
     X = _panel(36, 3, 60, seed=9) + 3 * (np.arange(36) // 12)[:, None, None] * np.sin(np.linspace(0, 6, 60))
     test = X[::5] + rng.normal(0, 0.1, X[::5].shape)
-    models = {implementation: DetachRocketClassifier(kind, kernels, implementation=implementation, random_state=2).fit(X, y)
-              for implementation in ("naive", "fast")}
+    models = {
+        implementation: DetachRocketClassifier(kind, kernels, implementation=implementation, random_state=2).fit(X, y)
+        for implementation in ("naive", "fast")
+    }
     naive, fast = models["naive"], models["fast"]
     np.testing.assert_array_equal(fast._features(test), naive._features(test))
     np.testing.assert_array_equal(fast.feature_mask_, naive.feature_mask_)

@@ -8,14 +8,14 @@ import urllib.request
 
 import pandas as pd
 import pytest
-
 from conftest import serving
+from test_annotations import REC, decision
+from test_review_page import make_home
+
 from pipelines.app.cli import build_parser
 from pipelines.app.review_app import LOOPBACK_NAMES, create_app
 from skillbank.recordings.registry import Registry
 from skillbank.review.decisions import DecisionError, parse_decision
-from test_annotations import REC, decision
-from test_review_page import make_home
 
 
 def test_every_server_binds_to_localhost_unless_told_otherwise():
@@ -27,7 +27,9 @@ def test_every_server_binds_to_localhost_unless_told_otherwise():
 def _call(url, path, body=None, headers=None):
     """(status, parsed JSON or text) of a request to the page, errors included."""
     data = body.encode() if isinstance(body, str) else body
-    request = urllib.request.Request(url + path, data=data, headers=headers or {}, method="POST" if data is not None else "GET")
+    request = urllib.request.Request(
+        url + path, data=data, headers=headers or {}, method="POST" if data is not None else "GET"
+    )
     try:
         with urllib.request.urlopen(request, timeout=10) as answer:
             status, text = answer.status, answer.read().decode()
@@ -55,7 +57,9 @@ def test_a_decision_cannot_be_posted_from_another_site(page):
     # what a form or a no-cors fetch of another site can send without asking first: refused
     status, answer = _call(url, "/api/decision", body, {"Content-Type": "text/plain"})
     assert status == 403 and "application/json" in answer["error"]
-    status, answer = _call(url, "/api/decision", body, {"Content-Type": "application/json", "Origin": "http://evil.example"})
+    status, answer = _call(
+        url, "/api/decision", body, {"Content-Type": "application/json", "Origin": "http://evil.example"}
+    )
     assert status == 403 and "another site" in answer["error"]
     assert not (home.annotations / "inbox").exists()  # nothing written
     status, answer = _call(url, "/api/decision", body, {"Content-Type": "application/json", "Origin": f"http://{host}"})
@@ -82,13 +86,17 @@ def test_ids_from_the_outside_never_become_paths(page, bad):
 def test_a_hand_edited_registry_cannot_point_outside_the_home(home, tmp_path):
     outside = tmp_path / "secret.mcap"
     outside.write_bytes(b"not yours")
-    (home.root / "registry.json").write_text(json.dumps({
-        "../secret.mcap": {"key": "secret", "sha256": "0", "size": 9, "mtime_ns": 0},
-        str(outside): {"key": "absolute", "sha256": "0", "size": 9, "mtime_ns": 0},
-        "inbox/../../secret.mcap": {"key": "dotted", "sha256": "0", "size": 9, "mtime_ns": 0},
-        "raw/x/ok.mcap": {"key": "../escape", "sha256": "0", "size": 9, "mtime_ns": 0},
-        "raw/x/fine.mcap": {"key": "fine", "sha256": "0", "size": 9, "mtime_ns": 0},
-    }))
+    (home.root / "registry.json").write_text(
+        json.dumps(
+            {
+                "../secret.mcap": {"key": "secret", "sha256": "0", "size": 9, "mtime_ns": 0},
+                str(outside): {"key": "absolute", "sha256": "0", "size": 9, "mtime_ns": 0},
+                "inbox/../../secret.mcap": {"key": "dotted", "sha256": "0", "size": 9, "mtime_ns": 0},
+                "raw/x/ok.mcap": {"key": "../escape", "sha256": "0", "size": 9, "mtime_ns": 0},
+                "raw/x/fine.mcap": {"key": "fine", "sha256": "0", "size": 9, "mtime_ns": 0},
+            }
+        )
+    )
     assert Registry(home).recordings() == {"fine": home.root / "raw" / "x" / "fine.mcap"}
 
 
@@ -104,7 +112,6 @@ def test_a_decision_names_its_reviewer(page):
             parse_decision(json.dumps(text).encode(), "d.json")
 
 
-
 def _headers(url, path, method="GET", body=None, headers=None):
     """(status, headers, text) of a request, errors included."""
     request = urllib.request.Request(url + path, data=body, headers=headers or {}, method=method)
@@ -118,12 +125,23 @@ def _headers(url, path, method="GET", body=None, headers=None):
 def test_every_answer_forbids_inline_script_and_sniffing(page):
     url, _, _ = page
     port = url.rsplit(":", 1)[1]
-    for path, headers in (("/", {}), ("/library", {}), ("/recording/demo-task-01", {}), ("/api/recording/demo-task-01", {}),
-                          ("/api/status/demo-task-01", {}), ("/static/recording.js", {}), ("/api/recording/nobody-01", {}),
-                          ("/no/such/page", {}), ("/", {"Host": f"rebound.evil.example:{port}"})):
+    for path, headers in (
+        ("/", {}),
+        ("/library", {}),
+        ("/recording/demo-task-01", {}),
+        ("/api/recording/demo-task-01", {}),
+        ("/api/status/demo-task-01", {}),
+        ("/static/recording.js", {}),
+        ("/api/recording/nobody-01", {}),
+        ("/no/such/page", {}),
+        ("/", {"Host": f"rebound.evil.example:{port}"}),
+    ):
         status, answer, _ = _headers(url, path, headers=headers)
         policy = answer.get("Content-Security-Policy", "")
-        assert "script-src 'self'" in policy and "object-src 'none'" in policy and "frame-ancestors 'none'" in policy, (path, status)
+        assert "script-src 'self'" in policy and "object-src 'none'" in policy and "frame-ancestors 'none'" in policy, (
+            path,
+            status,
+        )
         assert "unsafe-inline" not in policy and answer.get("X-Content-Type-Options") == "nosniff", path
 
 
@@ -157,11 +175,19 @@ def test_the_pages_hold_no_inline_script_handlers_or_styles(page):
     assert "innerHTML" not in script and "insertAdjacentHTML" not in script and "outerHTML" not in script
 
 
-@pytest.mark.parametrize("body, problem", [
-    (b"[]", "a JSON object"), (b'"decide"', "a JSON object"), (b"42", "a JSON object"), (b"null", "a JSON object"),
-    (b"{not json", "not JSON"), (b'{"note": "\xff\xfe"}', "not UTF-8"), (b"", "not JSON"),
-    (b'{"recording_id": "demo-task-01", "segments": "abc"}', "not complete"),
-])
+@pytest.mark.parametrize(
+    "body, problem",
+    [
+        (b"[]", "a JSON object"),
+        (b'"decide"', "a JSON object"),
+        (b"42", "a JSON object"),
+        (b"null", "a JSON object"),
+        (b"{not json", "not JSON"),
+        (b'{"note": "\xff\xfe"}', "not UTF-8"),
+        (b"", "not JSON"),
+        (b'{"recording_id": "demo-task-01", "segments": "abc"}', "not complete"),
+    ],
+)
 def test_a_decision_that_is_no_json_object_is_refused_with_a_reason(page, body, problem):
     url, _, home = page
     status, answer = _call(url, "/api/decision", body, {"Content-Type": "application/json"})
@@ -189,7 +215,9 @@ def test_an_oversized_decision_is_refused_without_reading_it(page):
     # not announced (chunked): read up to the limit, then refused
     chunks = (b" " * 65536 for _ in range(MAX_BODY_BYTES // 65536 + 2))
     connection = http.client.HTTPConnection(host, int(port), timeout=10)
-    connection.request("POST", "/api/decision", body=chunks, headers={"Content-Type": "application/json"}, encode_chunked=True)
+    connection.request(
+        "POST", "/api/decision", body=chunks, headers={"Content-Type": "application/json"}, encode_chunked=True
+    )
     assert connection.getresponse().status == 413
     connection.close()
     assert not (home.annotations / "inbox").exists()
@@ -229,6 +257,8 @@ def test_a_skill_name_outside_the_rule_is_refused_over_http(page, name):
 
 def test_a_saved_decision_is_named_by_its_place_in_the_home_not_the_home_path(page):
     url, proposal, home = page
-    status, answer = _call(url, "/api/decision", decision(proposal).model_dump_json(), {"Content-Type": "application/json"})
+    status, answer = _call(
+        url, "/api/decision", decision(proposal).model_dump_json(), {"Content-Type": "application/json"}
+    )
     assert status == 200 and str(home.root) not in json.dumps(answer), answer
     assert (home.root / answer["written"]).is_file() and answer["written"].startswith("annotations/inbox/")

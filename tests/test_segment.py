@@ -6,15 +6,28 @@ import pytest
 import ruptures as rpt
 
 from skillbank.segmentation.change_points import (
-    KernelCost, KernelSegmenter, SegmentConfig, SegmentError, binseg, choose_n_changes, kernel_matrix, optimal_costs, pelt,
-    pelt_reference, rbf_gamma, segment, standardise,
+    KernelCost,
+    KernelSegmenter,
+    SegmentConfig,
+    SegmentError,
+    binseg,
+    choose_n_changes,
+    kernel_matrix,
+    optimal_costs,
+    pelt,
+    pelt_reference,
+    rbf_gamma,
+    segment,
+    standardise,
 )
 
 
 def _piecewise(seed=0, lengths=(260, 340, 300), n_channels=3):
     """Piecewise-constant means with noise: a signal with known change points."""
     rng = np.random.default_rng(seed)
-    means = np.array([[0, 0, 0], [3, -2, 1], [-2, 3, -1], [2, 2, 3], [-3, -1, 2]])[rng.permutation(5)[: len(lengths)], :n_channels]
+    means = np.array([[0, 0, 0], [3, -2, 1], [-2, 3, -1], [2, 2, 3], [-3, -1, 2]])[
+        rng.permutation(5)[: len(lengths)], :n_channels
+    ]
     signal = np.vstack([m + rng.normal(0, 0.5, (n, n_channels)) for m, n in zip(means, lengths)])
     return standardise(signal), list(np.cumsum(lengths)[:-1])
 
@@ -32,7 +45,11 @@ def test_kernelcpd_pelt_gives_ruptures_pelt_change_points(seed):
 def test_binseg_gives_ruptures_binseg_change_points(seed, n_changes, min_size):
     signal, _ = _piecewise(seed, lengths=(150, 120, 170, 90))
     gamma = rbf_gamma(signal)
-    expected = rpt.Binseg(model="rbf", min_size=min_size, jump=1, params={"gamma": gamma}).fit(signal).predict(n_bkps=n_changes)[:-1]
+    expected = (
+        rpt.Binseg(model="rbf", min_size=min_size, jump=1, params={"gamma": gamma})
+        .fit(signal)
+        .predict(n_bkps=n_changes)[:-1]
+    )
     assert binseg(signal, n_changes, min_size, gamma) == expected
 
 
@@ -51,9 +68,13 @@ def test_one_segmenter_answers_each_config_as_segment_alone():
     t = np.arange(len(signal)) / 100.0
     segmenter = KernelSegmenter(t, signal)
     # binseg's cached splits and the shared kernel give each count what a fresh run gives, in any order
-    for config in (SegmentConfig(method="binseg", n_changes=3), SegmentConfig(method="binseg", n_changes=1),
-                   SegmentConfig(method="binseg", n_changes=None), SegmentConfig(penalty_s=1.0),
-                   SegmentConfig(method="binseg", n_changes=2, min_size_s=1.0)):
+    for config in (
+        SegmentConfig(method="binseg", n_changes=3),
+        SegmentConfig(method="binseg", n_changes=1),
+        SegmentConfig(method="binseg", n_changes=None),
+        SegmentConfig(penalty_s=1.0),
+        SegmentConfig(method="binseg", n_changes=2, min_size_s=1.0),
+    ):
         assert segmenter.segment(config) == segment(t, signal, config)
 
 
@@ -75,7 +96,10 @@ def test_segment_works_in_seconds_at_any_rate_and_length():
             assert out["change_points_s"] == pytest.approx(expected, abs=0.06)
             assert out["min_size"] == 100 // step
     longer, truth = _piecewise(7, lengths=(300, 400, 300, 350, 250))  # more of the same: the same penalty still cuts
-    assert segment(np.arange(len(longer)) / 100.0, longer, SegmentConfig(min_size_s=1.0, penalty_s=1.4))["change_points"] == truth
+    assert (
+        segment(np.arange(len(longer)) / 100.0, longer, SegmentConfig(min_size_s=1.0, penalty_s=1.4))["change_points"]
+        == truth
+    )
 
 
 def test_short_idle_and_broken_demonstrations_get_clear_answers():
@@ -129,8 +153,16 @@ def test_the_online_baseline_cuts_where_the_answer_changes():
 def test_neighbours_named_alike_become_one_segment():
     from skillbank.segmentation.change_points import merge_same_skill
 
-    names = {(0, 100): "a", (100, 200): "a", (0, 200): "a", (200, 300): "b", (300, 400): "b", (200, 400): "b",
-             (400, 500): "a", (0, 400): "x"}
+    names = {
+        (0, 100): "a",
+        (100, 200): "a",
+        (0, 200): "a",
+        (200, 300): "b",
+        (300, 400): "b",
+        (200, 400): "b",
+        (400, 500): "a",
+        (0, 400): "x",
+    }
     assert merge_same_skill([100, 200, 300, 400], 500, lambda a, b: names[a, b]) == [200, 400]
     # a merged segment is named afresh: here the pair is "c", its left neighbour too, so all three join
     names = {(0, 10): "c", (10, 20): "a", (20, 30): "a", (10, 30): "c", (0, 30): "c"}
@@ -147,4 +179,7 @@ def test_refinement_moves_a_change_point_to_where_both_sides_score_best():
     assert refine_by_score([200], 500, 50, reach=50, step=10, best_scores=best_scores) == [230]
     assert refine_by_score([200], 500, 50, reach=20, step=10, best_scores=best_scores) == [200]  # out of reach: stays
     assert refine_by_score([200, 300], 500, 50, reach=50, step=10, best_scores=best_scores) == [230, 300]
-    assert refine_by_score([200, 270], 500, 50, reach=50, step=10, best_scores=best_scores) == [200, 270]  # 230 leaves < 50
+    assert refine_by_score([200, 270], 500, 50, reach=50, step=10, best_scores=best_scores) == [
+        200,
+        270,
+    ]  # 230 leaves < 50

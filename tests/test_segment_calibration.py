@@ -8,8 +8,20 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from skillbank.learning.calibration import MIN_SIZE_FRACTION, SegmentCalibration, calibrate_segmentation, segmentation_calibration
-from skillbank.segmentation.change_points import SegmentConfig, SegmentError, duration_plausible, score_grid, segment, segment_by_scores
+from skillbank.learning.calibration import (
+    MIN_SIZE_FRACTION,
+    SegmentCalibration,
+    calibrate_segmentation,
+    segmentation_calibration,
+)
+from skillbank.segmentation.change_points import (
+    SegmentConfig,
+    SegmentError,
+    duration_plausible,
+    score_grid,
+    segment,
+    segment_by_scores,
+)
 
 RATE = 100.0
 
@@ -22,6 +34,7 @@ def _toy_scores(labels: np.ndarray, n_skills: int, noise: float = 0.0, seed: int
     def scores_of(spans):
         out = np.array([[2 * np.mean(labels[a:b] == k) - 1 for k in range(n_skills)] for a, b in spans])
         return out + rng.normal(0, noise, out.shape)
+
     return scores_of
 
 
@@ -29,8 +42,10 @@ def _labels(durations_s, skills):
     return np.concatenate([np.full(int(round(d * RATE)), s) for d, s in zip(durations_s, skills)])
 
 
-@pytest.mark.parametrize("durations, skills", [((4.0, 9.0, 7.5), (0, 1, 2)), ((7.0, 2.5, 7.0), (1, 0, 2)),
-                                               ((3.0, 3.0, 8.0, 3.0), (0, 1, 2, 0))])
+@pytest.mark.parametrize(
+    "durations, skills",
+    [((4.0, 9.0, 7.5), (0, 1, 2)), ((7.0, 2.5, 7.0), (1, 0, 2)), ((3.0, 3.0, 8.0, 3.0), (0, 1, 2, 0))],
+)
 def test_the_programme_finds_the_cuts_and_keeps_short_skills(durations, skills):
     labels = _labels(durations, skills)
     config = SegmentConfig(method="score", min_size_s=2.0, grid_s=0.5, segment_penalty=1.0)
@@ -50,7 +65,9 @@ def test_one_skill_stays_one_segment_and_neighbours_differ():
 
 def test_the_penalty_and_shortest_segment_bound_the_cuts():
     labels = _labels((1.5, 8.0), (0, 1))  # the first skill is shorter than min_size: it cannot stand alone
-    changes, _ = segment_by_scores(len(labels), RATE, SegmentConfig(method="score", min_size_s=2.0), _toy_scores(labels, 2))
+    changes, _ = segment_by_scores(
+        len(labels), RATE, SegmentConfig(method="score", min_size_s=2.0), _toy_scores(labels, 2)
+    )
     assert all(c >= 200 for c in changes)
     labels = _labels((4.0, 4.0), (0, 1))
     huge = SegmentConfig(method="score", min_size_s=2.0, segment_penalty=100.0)  # no segment is worth a cut
@@ -72,6 +89,7 @@ def _squeezed(labels, n_skills, longer_than_s, skill, margin=3.0):
                 out[i] = -1.0
                 out[i, skill] = margin - 1.0
         return out
+
     return scores_of
 
 
@@ -80,8 +98,14 @@ def test_a_segment_lasts_about_as_long_as_the_skill_it_is_named():
     config = SegmentConfig(method="score", min_size_s=2.0, segment_penalty=1.0)
     scores_of = _squeezed(labels, 4, 15.0, 3)  # skill 3 (templates of 8 s) takes the whole 19 s surely
     assert segment_by_scores(len(labels), RATE, config, scores_of) == ([], [3])
-    timed = SegmentConfig(method="score", min_size_s=2.0, max_size_s=16.0, segment_penalty=1.0,
-                          skill_duration_s=(3.0, 7.5, 7.5, 8.0), skill_duration_factor=(2.0, 1.5))
+    timed = SegmentConfig(
+        method="score",
+        min_size_s=2.0,
+        max_size_s=16.0,
+        segment_penalty=1.0,
+        skill_duration_s=(3.0, 7.5, 7.5, 8.0),
+        skill_duration_factor=(2.0, 1.5),
+    )
     changes, found = segment_by_scores(len(labels), RATE, timed, scores_of)
     assert changes == [350, 1200] and found == [0, 1, 2]
     # one skill drawn slowly stays one segment: 1.4x its templates, and 1.9x (the whole
@@ -93,13 +117,20 @@ def test_a_segment_lasts_about_as_long_as_the_skill_it_is_named():
 
 def test_only_spans_some_skill_could_last_are_classified():
     labels = _labels((3.5, 8.5, 7.0), (0, 1, 2))
-    timed = SegmentConfig(method="score", min_size_s=2.0, max_size_s=16.0, segment_penalty=1.0,
-                          skill_duration_s=(3.0, 7.5, 7.5, 8.0), skill_duration_factor=(2.0, 1.5))
+    timed = SegmentConfig(
+        method="score",
+        min_size_s=2.0,
+        max_size_s=16.0,
+        segment_penalty=1.0,
+        skill_duration_s=(3.0, 7.5, 7.5, 8.0),
+        skill_duration_factor=(2.0, 1.5),
+    )
     toy, asked = _squeezed(labels, 4, 15.0, 3), []
 
     def scores_of(spans):
         asked.extend(spans)
         return toy(spans)
+
     assert segment_by_scores(len(labels), RATE, timed, scores_of) == ([350, 1200], [0, 1, 2])  # as without the bound
     _, spans = score_grid(len(labels), RATE, timed)
     # at most 1.5 x the longest skill's 8 s (the shortest's 3 s / 2 is below min_size_s); the whole is always asked
@@ -109,15 +140,28 @@ def test_only_spans_some_skill_could_last_are_classified():
 
 def test_nothing_plausible_leaves_the_demonstration_whole():
     labels = _labels((16.0,), (1,))  # twice as slow as skill 1's templates, longer than max_size_s: nothing fits
-    timed = SegmentConfig(method="score", min_size_s=2.0, max_size_s=10.0, segment_penalty=1.0, skill_duration_s=(3.0, 7.5, 7.5),
-                          skill_duration_factor=(2.0, 1.5))
+    timed = SegmentConfig(
+        method="score",
+        min_size_s=2.0,
+        max_size_s=10.0,
+        segment_penalty=1.0,
+        skill_duration_s=(3.0, 7.5, 7.5),
+        skill_duration_factor=(2.0, 1.5),
+    )
     assert segment_by_scores(len(labels), RATE, timed, _toy_scores(labels, 3, noise=0.02)) == ([], [1])
 
 
 def test_duration_plausible():
     config = SegmentConfig(method="score", skill_duration_s=(2.0, 8.0), skill_duration_factor=(2.0, 1.5))
     spans = [(0, 100), (0, 300), (0, 350), (0, 300), (0, 1200), (0, 1300)]
-    assert duration_plausible(spans, [0, 0, 0, 1, 1, 1], RATE, config).tolist() == [True, True, False, False, True, False]
+    assert duration_plausible(spans, [0, 0, 0, 1, 1, 1], RATE, config).tolist() == [
+        True,
+        True,
+        False,
+        False,
+        True,
+        False,
+    ]
     assert duration_plausible(spans, [0] * 6, RATE, SegmentConfig(method="score")) is None
 
 
@@ -130,14 +174,19 @@ def _library(durations, length=50):
     rows = []
     for i, d in enumerate(durations):
         s = np.linspace(0, 1, length)
-        rows.append({"template_id": f"t{i}", "skill": f"s{i % 3}", "duration_s": d, "x": s * (i + 1), "y": s ** 2, "z": 0 * s})
+        rows.append(
+            {"template_id": f"t{i}", "skill": f"s{i % 3}", "duration_s": d, "x": s * (i + 1), "y": s**2, "z": 0 * s}
+        )
     return pd.DataFrame(rows)
 
 
 def _recognizer(margin):
     """A stand-in whose classifier puts every series ``margin`` above the next skill."""
-    classifier = SimpleNamespace(kept_features=lambda X: X, decision_from_kept=lambda X: np.tile([margin, 0.0, -1.0], (len(X), 1)),
-                                 classes_=np.array(["s0", "s1", "s2"]))
+    classifier = SimpleNamespace(
+        kept_features=lambda X: X,
+        decision_from_kept=lambda X: np.tile([margin, 0.0, -1.0], (len(X), 1)),
+        classes_=np.array(["s0", "s1", "s2"]),
+    )
     return SimpleNamespace(classifier=classifier)
 
 

@@ -6,8 +6,17 @@ import pytest
 from skillbank.sim.skills import SKILLS, distance_to_path, nominal_path, skill_strokes
 
 THESIS_SKILLS = [
-    "line_py", "line_ny", "line_px", "diagonal_pxpy", "circle_ccw", "circle_cw",
-    "semicircle_ccw", "s_shape", "z_mirrored", "updown_y", "updown_z",
+    "line_py",
+    "line_ny",
+    "line_px",
+    "diagonal_pxpy",
+    "circle_ccw",
+    "circle_cw",
+    "semicircle_ccw",
+    "s_shape",
+    "z_mirrored",
+    "updown_y",
+    "updown_z",
 ]
 
 

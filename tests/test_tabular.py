@@ -43,7 +43,12 @@ def test_csv_with_a_bad_demonstration_among_good_ones(home, tmp_path):
 
 def test_planar_parquet_and_whole_file_errors(home, tmp_path):
     flat = tmp_path / "flat.parquet"
-    pd.concat([_demo("a", "line_py", dims=2), _demo("b", "line_py", dims=2).assign(t=lambda d: d.t.where(d.index != 7, d.t.shift(1)))]).to_parquet(flat)
+    pd.concat(
+        [
+            _demo("a", "line_py", dims=2),
+            _demo("b", "line_py", dims=2).assign(t=lambda d: d.t.where(d.index != 7, d.t.shift(1))),
+        ]
+    ).to_parquet(flat)
     no_y = tmp_path / "no_y.csv"
     _demo("a", "x").drop(columns=["y"]).to_csv(no_y, index=False)
     text = tmp_path / "text.csv"
@@ -62,7 +67,11 @@ def test_planar_parquet_and_whole_file_errors(home, tmp_path):
 def test_import_command_then_run(home, tmp_path):
     csv = tmp_path / "demos.csv"
     pd.concat([_demo("one", "circle_ccw", n=400, rate=100.0), _demo("two", "circle_ccw", n=3)]).to_csv(csv, index=False)
-    proc = subprocess.run([sys.executable, "-m", "pipelines.app.cli", "import", str(csv), "--role", "library"], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipelines.app.cli", "import", str(csv), "--role", "library"],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "demos.csv [two]: 3 samples, fewer than 10" in proc.stderr
     assert "1 demonstrations imported, 1 refused" in proc.stdout

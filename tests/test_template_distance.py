@@ -16,11 +16,13 @@ def _shape(kind: str, rng, wobble: float, warp: float = 0.0) -> np.ndarray:
     if warp:
         speed = 1 + warp * np.sin(2 * np.pi * (u + rng.random()))
         u = np.cumsum(speed) / np.sum(speed)
-    path = {"circle": np.column_stack([np.cos(2 * np.pi * u), np.sin(2 * np.pi * u), 0 * u]),
-            "line": np.column_stack([u, 0 * u, 0 * u]),
-            "updown": np.column_stack([0 * u, 0 * u, np.abs(np.sin(3 * np.pi * u))]),
-            "s": np.column_stack([np.sin(2 * np.pi * u), u, 0 * u]),
-            "eight": np.column_stack([np.sin(2 * np.pi * u), np.sin(4 * np.pi * u), 0 * u])}[kind]
+    path = {
+        "circle": np.column_stack([np.cos(2 * np.pi * u), np.sin(2 * np.pi * u), 0 * u]),
+        "line": np.column_stack([u, 0 * u, 0 * u]),
+        "updown": np.column_stack([0 * u, 0 * u, np.abs(np.sin(3 * np.pi * u))]),
+        "s": np.column_stack([np.sin(2 * np.pi * u), u, 0 * u]),
+        "eight": np.column_stack([np.sin(2 * np.pi * u), np.sin(4 * np.pi * u), 0 * u]),
+    }[kind]
     knots = rng.normal(0, wobble, (5, 3))
     drift = np.column_stack([np.interp(u, np.linspace(0, 1, 5), knots[:, i]) for i in range(3)])
     centred = path + drift - (path + drift).mean(axis=0)
@@ -43,7 +45,9 @@ def test_a_slower_part_or_a_pause_is_near_its_template_a_new_shape_is_not():
     warped = shapes(np.stack([_shape("circle", rng, 0.0, warp=0.3)]))  # parts up to ~1.9x slower than others
     eight = shapes(np.stack([_shape("eight", rng, 0.0)]))
     assert distances(warped, circle)[0, 0] < 0.15 * distances(eight, circle)[0, 0]
-    assert distances(warped, circle)[0, 0] < 0.8 * np.sqrt(np.mean((warped - circle) ** 2))  # warping is what brings it near
+    assert distances(warped, circle)[0, 0] < 0.8 * np.sqrt(
+        np.mean((warped - circle) ** 2)
+    )  # warping is what brings it near
 
 
 def test_the_threshold_follows_the_library_and_holds_its_rates():
@@ -55,7 +59,9 @@ def test_the_threshold_follows_the_library_and_holds_its_rates():
         thresholds[wobble] = detector.threshold_
         calibration = detector.calibration_
         assert calibration["known_quantile"] < detector.threshold_ < calibration["novel_quantile"]
-        new_people = np.stack([_shape(s, rng, wobble, warp=0.3) for s in ("circle", "line", "updown", "s") for _ in range(10)])
+        new_people = np.stack(
+            [_shape(s, rng, wobble, warp=0.3) for s in ("circle", "line", "updown", "s") for _ in range(10)]
+        )
         assert detector.is_novel(new_people).mean() <= 0.1
         assert detector.is_novel(np.stack([_shape("eight", rng, wobble) for _ in range(10)])).mean() >= 0.9
     assert thresholds[0.15] > thresholds[0.02] * 1.2  # a wider library gets a wider threshold

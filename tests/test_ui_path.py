@@ -14,17 +14,20 @@ import time
 import urllib.request
 
 import pytest
-
 from dagster_dev import free_port, wait
-from skillbank.home import REPO_ROOT
 from test_review_page import CHROMIUM, DRIVER
+
+from skillbank.home import REPO_ROOT
 
 PER_RECORDING = ["raw_recording", "trajectories", "preprocessed"]
 
 
 def graphql(port: int, query: str, variables: dict | None = None) -> dict:
-    request = urllib.request.Request(f"http://127.0.0.1:{port}/graphql", data=json.dumps({"query": query, "variables": variables or {}}).encode(),
-                                     headers={"Content-Type": "application/json"})
+    request = urllib.request.Request(
+        f"http://127.0.0.1:{port}/graphql",
+        data=json.dumps({"query": query, "variables": variables or {}}).encode(),
+        headers={"Content-Type": "application/json"},
+    )
     answer = json.loads(urllib.request.urlopen(request, timeout=30).read())
     assert "errors" not in answer, answer
     return answer["data"]
@@ -36,36 +39,72 @@ def test_the_ui_path_end_to_end(small_session, home, tmp_path):
     port, review_port = free_port(), free_port()
     env = {k: v for k, v in os.environ.items() if k != "DAGSTER_HOME"}  # skillbank ui picks the home's own instance
     log = open(tmp_path / "ui.log", "w")
-    proc = subprocess.Popen([sys.executable, "-m", "pipelines.app.cli", "ui", "--port", str(port), "--review-port", str(review_port)],
-                            cwd=REPO_ROOT, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pipelines.app.cli", "ui", "--port", str(port), "--review-port", str(review_port)],
+        cwd=REPO_ROOT,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
-        wait(lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200, 180, "the Dagster UI", proc)
-        wait(lambda: urllib.request.urlopen(f"http://127.0.0.1:{review_port}/", timeout=2).status == 200, 60, "the review page", proc)
+        wait(
+            lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200,
+            180,
+            "the Dagster UI",
+            proc,
+        )
+        wait(
+            lambda: urllib.request.urlopen(f"http://127.0.0.1:{review_port}/", timeout=2).status == 200,
+            60,
+            "the review page",
+            proc,
+        )
         assert (home.dagster_home / "dagster.yaml").read_text() == (REPO_ROOT / "deploy" / "dagster.yaml").read_text()
 
         nodes = graphql(port, "{ assetNodes { assetKey { path } } }")["assetNodes"]
-        assert {"preprocessed", "segment_proposals", "annotation_decisions"} <= {"/".join(n["assetKey"]["path"]) for n in nodes}
+        assert {"preprocessed", "segment_proposals", "annotation_decisions"} <= {
+            "/".join(n["assetKey"]["path"]) for n in nodes
+        }
 
         # a recording arrives; the sensor registers it as a partition
         (home.raw / "lab").mkdir(parents=True)
         recording = results[0].path
         shutil.copyfile(recording, home.raw / "lab" / recording.name)
         key = specs[0].recording_id
-        partitions = "{ partitionSetsOrError(repositorySelector: {repositoryLocationName: \"skillbank\", repositoryName: \"__repository__\"}, pipelineName: \"__ASSET_JOB\") { ... on PartitionSets { results { partitionsOrError { ... on Partitions { results { name } } } } } } }"
+        partitions = '{ partitionSetsOrError(repositorySelector: {repositoryLocationName: "skillbank", repositoryName: "__repository__"}, pipelineName: "__ASSET_JOB") { ... on PartitionSets { results { partitionsOrError { ... on Partitions { results { name } } } } } } }'
         wait(lambda: key in json.dumps(graphql(port, partitions)), 180, "the new partition", proc)
 
-        launched = graphql(port, """
+        launched = graphql(
+            port,
+            """
             mutation($params: ExecutionParams!) { launchRun(executionParams: $params) {
               __typename ... on LaunchRunSuccess { run { runId } } ... on PythonError { message } ... on InvalidSubsetError { message } } }""",
-            {"params": {"selector": {"repositoryLocationName": "skillbank", "repositoryName": "__repository__", "jobName": "__ASSET_JOB",
-                                     "assetSelection": [{"path": [a]} for a in PER_RECORDING]},
-                        "executionMetadata": {"tags": [{"key": "dagster/partition", "value": key}]}, "runConfigData": "{}"}})["launchRun"]
+            {
+                "params": {
+                    "selector": {
+                        "repositoryLocationName": "skillbank",
+                        "repositoryName": "__repository__",
+                        "jobName": "__ASSET_JOB",
+                        "assetSelection": [{"path": [a]} for a in PER_RECORDING],
+                    },
+                    "executionMetadata": {"tags": [{"key": "dagster/partition", "value": key}]},
+                    "runConfigData": "{}",
+                }
+            },
+        )["launchRun"]
         assert launched["__typename"] == "LaunchRunSuccess", launched
         run_id = launched["run"]["runId"]
-        status = "{ runOrError(runId: \"%s\") { ... on Run { status } } }" % run_id
-        final = wait(lambda: (lambda s: s if s in ("SUCCESS", "FAILURE", "CANCELED") else None)(graphql(port, status)["runOrError"]["status"]),
-                     300, "the launched run", proc)
+        status = '{ runOrError(runId: "%s") { ... on Run { status } } }' % run_id
+        final = wait(
+            lambda: (lambda s: s if s in ("SUCCESS", "FAILURE", "CANCELED") else None)(
+                graphql(port, status)["runOrError"]["status"]
+            ),
+            300,
+            "the launched run",
+            proc,
+        )
         assert final == "SUCCESS"
         assert (home.lake / "preprocessed" / f"{key}.parquet").exists()
 
@@ -75,14 +114,26 @@ def test_the_ui_path_end_to_end(small_session, home, tmp_path):
 
             options = webdriver.ChromeOptions()
             options.binary_location = CHROMIUM
-            for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1400,1000"):
+            for flag in (
+                "--headless=new",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-dev-shm-usage",
+                "--window-size=1400,1000",
+            ):
                 options.add_argument(flag)
             browser = webdriver.Chrome(service=Service(DRIVER), options=options)
             try:
                 browser.get(f"http://127.0.0.1:{port}/assets/preprocessed?view=partitions")
                 # the partition listed, counted as materialised (a green dot beside it)
-                text = wait(lambda: (lambda t: t if key in t and "Materialized (1)" in t else None)(
-                    browser.find_element("tag name", "body").text), 90, "the asset page to show the partition", proc)
+                text = wait(
+                    lambda: (lambda t: t if key in t and "Materialized (1)" in t else None)(
+                        browser.find_element("tag name", "body").text
+                    ),
+                    90,
+                    "the asset page to show the partition",
+                    proc,
+                )
                 browser.save_screenshot(str(tmp_path / "asset_page.png"))
                 assert "preprocessed" in text and "Missing (0)" in text
             finally:
@@ -96,6 +147,8 @@ def test_the_ui_path_end_to_end(small_session, home, tmp_path):
             proc.wait(timeout=10)
         log.close()
     time.sleep(2)
-    leftover = subprocess.run(["pgrep", "-f", "--", f"-p {port}|--port {review_port}|--port {port}"], capture_output=True, text=True).stdout.split()
+    leftover = subprocess.run(
+        ["pgrep", "-f", "--", f"-p {port}|--port {review_port}|--port {port}"], capture_output=True, text=True
+    ).stdout.split()
     assert not leftover, f"processes left running: {leftover}"
     assert (home.dagster_home / "history").is_dir()  # the instance stays: it is not dagster dev's temporary one

@@ -18,6 +18,7 @@ from skillbank import __version__
 from skillbank.errors import SkillbankError
 from skillbank.home import DEFAULT_PLAN, REPO_ROOT, Home
 
+
 def _print_json(obj) -> None:
     json.dump(obj, sys.stdout, indent=2, default=_plain)
     sys.stdout.write("\n")
@@ -35,6 +36,7 @@ def _plain(value):
 
 def _number(kind, wanted: str, ok):
     """An argparse type: ``kind(text)`` if ``ok`` of it, else an error saying what is wanted."""
+
     def parse(text: str):
         try:
             value = kind(text)
@@ -43,6 +45,7 @@ def _number(kind, wanted: str, ok):
         if value is None or not ok(value):
             raise argparse.ArgumentTypeError(f"{text!r} is not {wanted}")
         return value
+
     return parse
 
 
@@ -86,7 +89,9 @@ def cmd_simulate(args) -> int:
     else:
         speed = f", {sim_seconds / wall:.0f}x real time" if simulated else ""
         print(f"{len(results)} recordings of plan {plan.name!r} in {summary['folder']}")
-        print(f"  simulated {len(simulated)} ({sim_seconds:.1f} s of teaching in {wall:.1f} s{speed}), {summary['up_to_date']} already up to date")
+        print(
+            f"  simulated {len(simulated)} ({sim_seconds:.1f} s of teaching in {wall:.1f} s{speed}), {summary['up_to_date']} already up to date"
+        )
         for rid, n in violations.items():
             print(f"  warning: {rid}: {n} samples beyond the FR3 joint limits")
     return 0
@@ -103,15 +108,20 @@ def cmd_run(args) -> int:
             summary = runner.run_all(home, progress=not args.json, stop=stop)
         except KeyboardInterrupt:
             signum = stop.signum or signal.SIGINT
-            print(f"skillbank run: stopped by {signal.Signals(signum).name}: no further run started, the one it "
-                  "interrupted (if any) is marked canceled; `skillbank run` again goes on from there", file=sys.stderr)
+            print(
+                f"skillbank run: stopped by {signal.Signals(signum).name}: no further run started, the one it "
+                "interrupted (if any) is marked canceled; `skillbank run` again goes on from there",
+                file=sys.stderr,
+            )
             return 128 + signum
     if args.json:
         _print_json(summary)
     else:
-        print(f"{summary['recordings']} recordings registered ({summary['new']} new); "
-              f"{len(summary['runs'])} runs, all {'succeeded' if summary['ok'] else 'NOT successful'}; "
-              f"{summary['seconds'] / 60:.1f} min")
+        print(
+            f"{summary['recordings']} recordings registered ({summary['new']} new); "
+            f"{len(summary['runs'])} runs, all {'succeeded' if summary['ok'] else 'NOT successful'}; "
+            f"{summary['seconds'] / 60:.1f} min"
+        )
         if not summary["runs"]:
             print("  nothing new since the last run: nothing to materialise")
         for rel, reason in summary["quarantined"].items():
@@ -147,20 +157,30 @@ def cmd_import(args) -> int:
     from skillbank.recordings.tabular import import_tabular
 
     home = Home.from_env()
-    result = import_tabular(args.files, home.raw, role=args.role, time_unit=args.time_unit, position_unit=args.position_unit,
-                            sensor_channels=args.sensor_channels)
+    result = import_tabular(
+        args.files,
+        home.raw,
+        role=args.role,
+        time_unit=args.time_unit,
+        position_unit=args.position_unit,
+        sensor_channels=args.sensor_channels,
+    )
     if args.json:
         _print_json({"imported": result.imported, "already": result.already, "rejected": result.rejected})
     else:  # names and ids come from the files: shown quoted when not plain text (names.shown)
         for item in result.imported:
-            print(f"imported {item['file']} [{shown(item['demo_id'])}] {item['skill'] or '(no skill)'}: {item['samples']} samples -> {item['path']}")
+            print(
+                f"imported {item['file']} [{shown(item['demo_id'])}] {item['skill'] or '(no skill)'}: {item['samples']} samples -> {item['path']}"
+            )
         for item in result.already:
             print(f"already imported {item['file']} [{shown(item['demo_id'])}] -> {item['path']}")
         for item in result.rejected:
             where = f"{item['file']} [{shown(item['demo_id'])}]" if item["demo_id"] else item["file"]
             print(f"error: {where}: {item['reason']}", file=sys.stderr)
         already = f", {len(result.already)} already imported" if result.already else ""
-        print(f"{len(result.imported)} demonstrations imported{already}, {len(result.rejected)} refused; `skillbank run` processes them")
+        print(
+            f"{len(result.imported)} demonstrations imported{already}, {len(result.rejected)} refused; `skillbank run` processes them"
+        )
     return 0 if result.imported or result.already or not result.rejected else 1
 
 
@@ -198,7 +218,9 @@ def cmd_classify(args) -> int:
     def show(a):
         ranked = sorted(a["scores"].items(), key=lambda kv: -kv[1])[:3]
         flag = "NEW (in no skill of the library)" if a["novel"] else "known"
-        print(f"{a['demo_id']}: {a['skill']}  [{', '.join(f'{k} {v:+.2f}' for k, v in ranked)}]  novelty {a['novelty_score']:.2f}: {flag}")
+        print(
+            f"{a['demo_id']}: {a['skill']}  [{', '.join(f'{k} {v:+.2f}' for k, v in ranked)}]  novelty {a['novelty_score']:.2f}: {flag}"
+        )
 
     return _answer_each_demonstration(args, lambda recognizer, t, xyz: recognizer.classify(t, xyz), show)
 
@@ -213,15 +235,20 @@ def segment_config(args):
         return None
     method = args.method or "pelt"
     by_penalty = method == "pelt" and args.n_changes is None
-    return SegmentConfig(method=method, n_changes=args.n_changes,
-                         penalty_s=(SegmentConfig().penalty_s if args.penalty is None else args.penalty) if by_penalty else None,
-                         merge_same_skill=args.n_changes is None and not args.no_merge)
+    return SegmentConfig(
+        method=method,
+        n_changes=args.n_changes,
+        penalty_s=(SegmentConfig().penalty_s if args.penalty is None else args.penalty) if by_penalty else None,
+        merge_same_skill=args.n_changes is None and not args.no_merge,
+    )
 
 
 def _segment_conflict(args) -> str | None:
     if args.method == "binseg" and args.penalty is not None:
-        return ("--penalty applies to --method pelt only: binseg cuts at a number of change points "
-                "(--n-changes, or the elbow's count without it)")
+        return (
+            "--penalty applies to --method pelt only: binseg cuts at a number of change points "
+            "(--n-changes, or the elbow's count without it)"
+        )
     return None
 
 
@@ -230,15 +257,22 @@ def cmd_segment(args) -> int:
 
     def answer(recognizer, t, xyz):
         found = recognizer.segment(t, xyz, config)
-        return {"change_points_s": found["change_points_s"], "segments": found["segments"], "method": found["method"],
-                "penalty_s": found.get("penalty_s"), "n_changes": found.get("n_changes")}
+        return {
+            "change_points_s": found["change_points_s"],
+            "segments": found["segments"],
+            "method": found["method"],
+            "penalty_s": found.get("penalty_s"),
+            "n_changes": found.get("n_changes"),
+        }
 
     def show(a):
         cuts = ", ".join(f"{c:.2f} s" for c in a["change_points_s"])
         print(f"{a['demo_id']}: " + (f"change points at {cuts}" if cuts else "no change point") + f" ({a['method']})")
         for s in a["segments"]:
             flag = "NEW" if s["novel"] else "known"
-            print(f"  {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} novelty {s['novelty_score']:.2f}: {flag}")
+            print(
+                f"  {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} novelty {s['novelty_score']:.2f}: {flag}"
+            )
 
     return _answer_each_demonstration(args, answer, show)
 
@@ -249,7 +283,9 @@ def cmd_review(args) -> int:
     if args.action == "serve":
         from pipelines.app.review_app import serve
 
-        print(f"review page on http://{args.host}:{args.port} (home {Home.from_env().root}); Ctrl-C stops it", flush=True)
+        print(
+            f"review page on http://{args.host}:{args.port} (home {Home.from_env().root}); Ctrl-C stops it", flush=True
+        )
         serve(Home.from_env(), args.host, args.port)
         return 0
     review = Review(Home.from_env())
@@ -269,14 +305,18 @@ def cmd_review(args) -> int:
             _print_json(shown)
             return 0
         cuts = ", ".join(f"{c:.2f}" for c in shown["change_points_s"]) or "none"
-        print(f"{shown['recording_id']} ({shown['status']}), proposal {shown['proposal_id']}, model {shown['model_version']}")
+        print(
+            f"{shown['recording_id']} ({shown['status']}), proposal {shown['proposal_id']}, model {shown['model_version']}"
+        )
         print(f"  {shown['start_s']:.2f} .. {shown['end_s']:.2f} s, change points at: {cuts}")
         print(f"  model: {calibration_line(shown['model'])}")
         for s in shown["segments"]:
             others = ", ".join(f"{o['skill']} {o['score']:+.2f}" for o in s["runners_up"])
             flag = "  NEW?" if s["novel"] else ""
-            print(f"  #{s['segment']} {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']} {s['decision_score']:+.2f} "
-                  f"(then {others})  novelty {s['novelty_score']:.2f}{flag}")
+            print(
+                f"  #{s['segment']} {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']} {s['decision_score']:+.2f} "
+                f"(then {others})  novelty {s['novelty_score']:.2f}{flag}"
+            )
         print(f"  figure: {shown['figure'] or '(none)'}")
         print(f"  library: {', '.join(shown['library'])}")
         return 0
@@ -355,10 +395,20 @@ def _runs_of_last_skillbank_run(home: Home):
         stats = instance.get_run_stats(run.run_id)
         if stats.start_time is None or stats.end_time is None:
             continue
-        first, last = run.tags.get("dagster/asset_partition_range_start"), run.tags.get("dagster/asset_partition_range_end")
+        first, last = (
+            run.tags.get("dagster/asset_partition_range_start"),
+            run.tags.get("dagster/asset_partition_range_end"),
+        )
         what = f"{len(run.asset_selection or [])} assets" + (f" of {first} .. {last}" if first else "")
-        rows.append({"run_id": run.run_id, "what": what, "start": stats.start_time,
-                     "seconds": stats.end_time - stats.start_time, "status": run.status.value})
+        rows.append(
+            {
+                "run_id": run.run_id,
+                "what": what,
+                "start": stats.start_time,
+                "seconds": stats.end_time - stats.start_time,
+                "status": run.status.value,
+            }
+        )
         for step in instance.get_run_step_stats(run.run_id):
             if step.start_time is not None and step.end_time is not None:
                 steps.append({"step": step.step_key, "seconds": step.end_time - step.start_time})
@@ -398,23 +448,36 @@ def _save_snapshot(home: Home, folder: Path) -> Path:
     def git(*command):
         return subprocess.run(["git", *command], cwd=REPO_ROOT, capture_output=True, text=True).stdout.strip()
 
-    when = lambda t: dt.datetime.fromtimestamp(t, dt.timezone.utc).isoformat(timespec="seconds")  # noqa: E731
+    when = lambda t: dt.datetime.fromtimestamp(t, dt.UTC).isoformat(timespec="seconds")  # noqa: E731
     # the home's code: the newest commit of HEAD's history older than its first run (right for a
     # run on a clean checkout that HEAD has only moved on from since), and what differs from it now
     code = ("skillbank", "assets", "pipelines", "datasets/plans")
     commit = git("rev-list", "-1", f"--before={int(made)}", "HEAD") or git("rev-parse", "HEAD") or "unknown"
-    run = {"commit": commit, "saved_at_commit": git("rev-parse", "HEAD") or "unknown",
-           "code_changed_since": git("diff", "--name-only", commit, "--", *code).split(),
-           "made": when(made), "saved": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-           "plans": sorted(p for p in catalogue["plan"].unique() if p), "recordings": len(catalogue),
-           "simulate_s": round(max(written) - min(written), 1) if written else 0.0, "cpus": os.cpu_count()}
+    run = {
+        "commit": commit,
+        "saved_at_commit": git("rev-parse", "HEAD") or "unknown",
+        "code_changed_since": git("diff", "--name-only", commit, "--", *code).split(),
+        "made": when(made),
+        "saved": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "plans": sorted(p for p in catalogue["plan"].unique() if p),
+        "recordings": len(catalogue),
+        "simulate_s": round(max(written) - min(written), 1) if written else 0.0,
+        "cpus": os.cpu_count(),
+    }
     (folder / RUN_FILE).write_text(json.dumps(run, indent=2) + "\n")
     return folder
 
 
 def _rewrite_docs(snapshot: Path) -> list[Path]:
     """Rewrite the generated blocks of README.md and docs/*.md from ``snapshot``; the files changed."""
-    from skillbank.evaluation.headline import BENCHMARK_BLOCK, FIGURES_BLOCK, RUN_FILE, benchmark_blocks, render_blocks, rewrite_blocks
+    from skillbank.evaluation.headline import (
+        BENCHMARK_BLOCK,
+        FIGURES_BLOCK,
+        RUN_FILE,
+        benchmark_blocks,
+        render_blocks,
+        rewrite_blocks,
+    )
 
     if not (snapshot / RUN_FILE).exists():
         raise SkillbankError(f"{snapshot}: no snapshot (make one with `skillbank figures --save {snapshot}`)")
@@ -430,6 +493,8 @@ def _rewrite_docs(snapshot: Path) -> list[Path]:
             path.write_text(new)
             changed.append(path)
     return changed
+
+
 def cmd_ui(args) -> int:
     """`dagster dev` on this home's instance, and the review page beside it."""
     import subprocess
@@ -440,13 +505,41 @@ def cmd_ui(args) -> int:
     prepare_dagster_home(home)
     # started from a script, children inherit SIGINT ignored, and Ctrl-C would not stop dagster dev
     interruptible = dict(cwd=REPO_ROOT, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    page = subprocess.Popen([sys.executable, "-m", "pipelines.app.cli", "review", "serve", "--host", args.host,
-                             "--port", str(args.review_port)], **interruptible)
-    print(f"Dagster UI on http://{args.host}:{args.port} (instance {os.environ['DAGSTER_HOME']}); "
-          f"review page on http://{args.host}:{args.review_port}", flush=True)
+    page = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "pipelines.app.cli",
+            "review",
+            "serve",
+            "--host",
+            args.host,
+            "--port",
+            str(args.review_port),
+        ],
+        **interruptible,
+    )
+    print(
+        f"Dagster UI on http://{args.host}:{args.port} (instance {os.environ['DAGSTER_HOME']}); "
+        f"review page on http://{args.host}:{args.review_port}",
+        flush=True,
+    )
     try:
-        return subprocess.call([sys.executable, "-m", "dagster", "dev", "-w", str(REPO_ROOT / "workspace.yaml"),
-                                "-h", args.host, "-p", str(args.port)], **interruptible)
+        return subprocess.call(
+            [
+                sys.executable,
+                "-m",
+                "dagster",
+                "dev",
+                "-w",
+                str(REPO_ROOT / "workspace.yaml"),
+                "-h",
+                args.host,
+                "-p",
+                str(args.port),
+            ],
+            **interruptible,
+        )
     except KeyboardInterrupt:
         return 130
     finally:
@@ -465,7 +558,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("simulate", help="simulate a session plan into SKILLBANK_HOME/raw/<plan>/")
-    p.add_argument("--plan", default=DEFAULT_PLAN, help="plan name (in plans/) or path to a plan YAML (default: %(default)s)")
+    p.add_argument(
+        "--plan", default=DEFAULT_PLAN, help="plan name (in plans/) or path to a plan YAML (default: %(default)s)"
+    )
     p.add_argument("--seed", type=COUNT, help="override the plan's seed (>= 0)")
     p.add_argument("--workers", type=WORKERS, help="worker processes (default: one per core)")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
@@ -476,16 +571,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("import", help="import tabular demonstrations (Parquet or CSV) as recordings of their own")
-    p.add_argument("files", nargs="+", type=Path, help="Parquet or CSV files: columns demo_id, skill, t, x, y[, z], extra channels")
-    p.add_argument("--role", choices=["library", "demo"], default="demo", help="library: templates of the skill library (default: %(default)s)")
-    p.add_argument("--time-unit", choices=["s", "ms", "us", "ns", "timestamp"], default="s",
-                   help="unit of column t; timestamp: date-times or durations, counted from the first (default: %(default)s)")
-    p.add_argument("--position-unit", choices=["m", "mm"], default="m", help="unit of columns x, y, z (default: %(default)s)")
-    p.add_argument("--sensor-channels", type=_sensor_channels, metavar="NAME,NAME,...",
-                   help="the channels are these columns and they are not positions (accelerations, angular rates, forces): "
-                        "x, y are not required, no position unit is checked, idle ends are not trimmed by speed, and the rate is "
-                        "never interpolated up "
-                        "(default: columns x, y[, z] are positions in the base frame)")
+    p.add_argument(
+        "files", nargs="+", type=Path, help="Parquet or CSV files: columns demo_id, skill, t, x, y[, z], extra channels"
+    )
+    p.add_argument(
+        "--role",
+        choices=["library", "demo"],
+        default="demo",
+        help="library: templates of the skill library (default: %(default)s)",
+    )
+    p.add_argument(
+        "--time-unit",
+        choices=["s", "ms", "us", "ns", "timestamp"],
+        default="s",
+        help="unit of column t; timestamp: date-times or durations, counted from the first (default: %(default)s)",
+    )
+    p.add_argument(
+        "--position-unit", choices=["m", "mm"], default="m", help="unit of columns x, y, z (default: %(default)s)"
+    )
+    p.add_argument(
+        "--sensor-channels",
+        type=_sensor_channels,
+        metavar="NAME,NAME,...",
+        help="the channels are these columns and they are not positions (accelerations, angular rates, forces): "
+        "x, y are not required, no position unit is checked, idle ends are not trimmed by speed, and the rate is "
+        "never interpolated up "
+        "(default: columns x, y[, z] are positions in the base frame)",
+    )
     p.add_argument("--json", action="store_true", help="print what was imported, already there and refused as JSON")
     p.set_defaults(func=cmd_import, conflict=(p, _import_conflict))
 
@@ -498,15 +610,31 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("segment", help="cut each demonstration in a file into skills and recognise every segment")
     p.add_argument("file", type=Path, help="an MCAP recording, or a tabular file (Parquet or CSV, one or more demo_id)")
-    p.add_argument("--method", choices=["pelt", "binseg"],
-                   help="pelt: by a penalty; binseg: binary segmentation by a number of change points "
-                        "(default: the model's segmentation, calibrated from its library)")
+    p.add_argument(
+        "--method",
+        choices=["pelt", "binseg"],
+        help="pelt: by a penalty; binseg: binary segmentation by a number of change points "
+        "(default: the model's segmentation, calibrated from its library)",
+    )
     count = p.add_mutually_exclusive_group()
-    count.add_argument("--penalty", type=SECONDS,  # None when not given: only --method pelt takes one
-                       help=f"PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) (default: {SegmentConfig().penalty_s:g})")
-    count.add_argument("--n-changes", type=COUNT, help="exactly this many change points (default for binseg: chosen by the elbow of the cost)")
-    p.add_argument("--no-merge", action="store_true", help="keep neighbouring segments the classifier names alike apart")
-    p.add_argument("--json", action="store_true", help="one JSON list: demo_id, change_points_s, segments (start_s, end_s, skill, novelty_score, novel)")
+    count.add_argument(
+        "--penalty",
+        type=SECONDS,  # None when not given: only --method pelt takes one
+        help=f"PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) (default: {SegmentConfig().penalty_s:g})",
+    )
+    count.add_argument(
+        "--n-changes",
+        type=COUNT,
+        help="exactly this many change points (default for binseg: chosen by the elbow of the cost)",
+    )
+    p.add_argument(
+        "--no-merge", action="store_true", help="keep neighbouring segments the classifier names alike apart"
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="one JSON list: demo_id, change_points_s, segments (start_s, end_s, skill, novelty_score, novel)",
+    )
     p.set_defaults(func=cmd_segment, conflict=(p, _segment_conflict))
 
     p = sub.add_parser("review", help="review proposals: list, show, and decide (confirm, move, label, new-skill)")
@@ -517,30 +645,57 @@ def build_parser() -> argparse.ArgumentParser:
     a = actions.add_parser("serve", help="the review page for operators, in a browser")
     a.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")
     a.add_argument("--port", type=PORT, default=8080)
-    a = actions.add_parser("show", help="one recording's proposal: segments, skills, scores, figure, what the model was calibrated to")
+    a = actions.add_parser(
+        "show", help="one recording's proposal: segments, skills, scores, figure, what the model was calibrated to"
+    )
     a.add_argument("id", help="recording id (see `review list`)")
     a.add_argument("--json", action="store_true")
-    for name, text in (("confirm", "accept the proposal as it is (with the changes already decided on it)"),
-                       ("move", "set the change points"), ("label", "name a segment as another library skill"),
-                       ("new-skill", "declare a segment a new skill: it becomes its template")):
+    for name, text in (
+        ("confirm", "accept the proposal as it is (with the changes already decided on it)"),
+        ("move", "set the change points"),
+        ("label", "name a segment as another library skill"),
+        ("new-skill", "declare a segment a new skill: it becomes its template"),
+    ):
         a = actions.add_parser(name, help=text)
         a.add_argument("id", help="recording id")
         if name == "move":
-            a.add_argument("--change-points", type=float, nargs="*", required=True, metavar="S",
-                           help="change points in s on the recording's clock, as `review show` prints them (none: one skill)")
+            a.add_argument(
+                "--change-points",
+                type=float,
+                nargs="*",
+                required=True,
+                metavar="S",
+                help="change points in s on the recording's clock, as `review show` prints them (none: one skill)",
+            )
         if name in ("label", "new-skill"):
             a.add_argument("segment", type=int, help="segment number (#0, #1, ... in `review show`)")
-            a.add_argument("skill" if name == "label" else "name", help="a library skill" if name == "label" else
-                           "the new skill's name (lower case, digits, _)")
+            a.add_argument(
+                "skill" if name == "label" else "name",
+                help="a library skill" if name == "label" else "the new skill's name (lower case, digits, _)",
+            )
         a.add_argument("--reviewer", help="who decides (default: $SKILLBANK_REVIEWER or the login name)")
-        a.add_argument("--proposal", help="the proposal id `review show` printed: refused if it has been recomputed since")
+        a.add_argument(
+            "--proposal", help="the proposal id `review show` printed: refused if it has been recomputed since"
+        )
     p.set_defaults(func=cmd_review)
 
-    p = sub.add_parser("figures", help="the headline figures of the reports (dev and held-out, 95 %% intervals) as Markdown")
-    p.add_argument("--save", nargs="?", const=str(DOCS_SNAPSHOT), metavar="DIR",
-                   help="copy what the docs quote from the home's reports and Dagster runs into DIR (default: docs/results/)")
-    p.add_argument("--docs", nargs="?", const=str(DOCS_SNAPSHOT), metavar="DIR",
-                   help="rewrite the generated blocks of README.md and docs/*.md from the snapshot in DIR (default: docs/results/)")
+    p = sub.add_parser(
+        "figures", help="the headline figures of the reports (dev and held-out, 95 %% intervals) as Markdown"
+    )
+    p.add_argument(
+        "--save",
+        nargs="?",
+        const=str(DOCS_SNAPSHOT),
+        metavar="DIR",
+        help="copy what the docs quote from the home's reports and Dagster runs into DIR (default: docs/results/)",
+    )
+    p.add_argument(
+        "--docs",
+        nargs="?",
+        const=str(DOCS_SNAPSHOT),
+        metavar="DIR",
+        help="rewrite the generated blocks of README.md and docs/*.md from the snapshot in DIR (default: docs/results/)",
+    )
     p.set_defaults(func=cmd_figures)
 
     p = sub.add_parser("ui", help="the Dagster UI (dagster dev) on this home's instance")

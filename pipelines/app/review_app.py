@@ -25,7 +25,7 @@ from __future__ import annotations
 import html
 import json
 import re
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from urllib.parse import quote
 
@@ -53,8 +53,11 @@ PAGES = Path(__file__).with_name("review_page")
 MAX_POINTS = 600  # samples drawn per channel: enough for the eye, light for the browser
 MAX_BODY_BYTES = 2**20  # a decision is a few kB; a body larger than this is refused unread (413)
 SECURITY_HEADERS = [
-    (b"content-security-policy", b"default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
-                                 b"object-src 'none'; base-uri 'none'; frame-ancestors 'none'; form-action 'self'"),
+    (
+        b"content-security-policy",
+        b"default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
+        b"object-src 'none'; base-uri 'none'; frame-ancestors 'none'; form-action 'self'",
+    ),
     (b"x-content-type-options", b"nosniff"),
 ]
 
@@ -118,7 +121,14 @@ async def _body(request: Request) -> bytes:
     return bytes(body)
 
 
-JSON_KINDS = {list: "a list", str: "a string", int: "a number", float: "a number", bool: "true or false", type(None): "null"}
+JSON_KINDS = {
+    list: "a list",
+    str: "a string",
+    int: "a number",
+    float: "a number",
+    bool: "true or false",
+    type(None): "null",
+}
 
 
 def _decision_of(raw: bytes) -> Decision:
@@ -131,10 +141,15 @@ def _decision_of(raw: bytes) -> Decision:
         raise DecisionError(f"the decision is not JSON ({exc})") from None
     if not isinstance(body, dict):
         raise DecisionError(f"a decision is a JSON object, not {JSON_KINDS.get(type(body), type(body).__name__)}")
-    fields = {"recording_id": _known(str(body.get("recording_id", ""))), "proposal_id": str(body.get("proposal_id", "")),
-              "reviewer": str(body.get("reviewer", "")).strip(), "decided_at": datetime.now(timezone.utc),
-              "change_points_s": body.get("change_points_s", []), "segments": body.get("segments", []),
-              "note": str(body.get("note", ""))}
+    fields = {
+        "recording_id": _known(str(body.get("recording_id", ""))),
+        "proposal_id": str(body.get("proposal_id", "")),
+        "reviewer": str(body.get("reviewer", "")).strip(),
+        "decided_at": datetime.now(UTC),
+        "change_points_s": body.get("change_points_s", []),
+        "segments": body.get("segments", []),
+        "note": str(body.get("note", "")),
+    }
     try:
         return Decision.model_validate(fields)
     except ValidationError as exc:
@@ -187,11 +202,17 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
 
     async def queue(request: Request):
         rows = review.queue(everything=request.query_params.get("all") == "1")
-        body = [_tag("tr", _tag("td", _tag("a", r["recording_id"], href=_url("recording", r["recording_id"]))),
-                     _tag("td", r["status"], class_="status " + r["status"].replace(" ", "-")),
-                     _tag("td", " | ".join(map(str, r["skills"]))),
-                     _tag("td", f"\u26a0 {r['flagged_new']}" if r["flagged_new"] else ""),
-                     _tag("td", r["recorded"][:19])) for r in rows]
+        body = [
+            _tag(
+                "tr",
+                _tag("td", _tag("a", r["recording_id"], href=_url("recording", r["recording_id"]))),
+                _tag("td", r["status"], class_="status " + r["status"].replace(" ", "-")),
+                _tag("td", " | ".join(map(str, r["skills"]))),
+                _tag("td", f"\u26a0 {r['flagged_new']}" if r["flagged_new"] else ""),
+                _tag("td", r["recorded"][:19]),
+            )
+            for r in rows
+        ]
         empty = _tag("p", "Nothing to review.", class_="empty") if not rows else ""
         return _page("queue.html", rows=Markup("".join(body)), empty=empty, count=len(rows))
 
@@ -218,8 +239,12 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
         step = max(1, len(table) // MAX_POINTS)
         sampled = table.iloc[::step]
         shown.pop("figure", None)  # a path in the home: the page does not need it
-        shown.update(t=sampled["t"].round(3).tolist(), **{c: (1000 * sampled[c]).round(1).tolist() for c in CHANNELS},
-                     templates=_template_ids(home), model_now=model_version())
+        shown.update(
+            t=sampled["t"].round(3).tolist(),
+            **{c: (1000 * sampled[c]).round(1).tolist() for c in CHANNELS},
+            templates=_template_ids(home),
+            model_now=model_version(),
+        )
         return JSONResponse(shown)
 
     async def decide(request: Request):
@@ -232,25 +257,42 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
             return _error(f"a decision is at most {MAX_BODY_BYTES} bytes", 413)
         path = review.submit(decision)  # a DecisionError goes to ``refused``
         # the file's place in the home, never the home's own path (the page may be seen by others)
-        return JSONResponse({"written": path.relative_to(home.root).as_posix(), "status": review.status(decision.recording_id)})
+        return JSONResponse(
+            {"written": path.relative_to(home.root).as_posix(), "status": review.status(decision.recording_id)}
+        )
 
     async def status(request: Request):
         rid = _known(request.path_params["id"])
         now = review.status(rid)
         latest = review.folders.latest(rid)
-        return JSONResponse({"status": now, "model_now": model_version(),
-                             "kept": latest[1]["sha256"][:16] if latest else "",
-                             "decided_at": latest[0].decided_at.isoformat() if latest else ""})
+        return JSONResponse(
+            {
+                "status": now,
+                "model_now": model_version(),
+                "kept": latest[1]["sha256"][:16] if latest else "",
+                "decided_at": latest[0].decided_at.isoformat() if latest else "",
+            }
+        )
 
     async def library(request: Request):
         lib = _library_table(home)
         recognised = _recognised_counts(home)
         rows = []
         for skill, group in lib.groupby("skill", sort=True):
-            pictures = [_tag("img", src=_url("template", f"{t}.png"), alt=t, title=t) for t in map(str, group["template_id"])]
+            pictures = [
+                _tag("img", src=_url("template", f"{t}.png"), alt=t, title=t) for t in map(str, group["template_id"])
+            ]
             sources = ", ".join(sorted(set(map(str, group["source"]))))
-            rows.append(_tag("tr", _tag("td", skill, class_="skill"), _tag("td", len(group)), _tag("td", recognised.get(skill, 0)),
-                             _tag("td", sources), _tag("td", *pictures, class_="pictures")))
+            rows.append(
+                _tag(
+                    "tr",
+                    _tag("td", skill, class_="skill"),
+                    _tag("td", len(group)),
+                    _tag("td", recognised.get(skill, 0)),
+                    _tag("td", sources),
+                    _tag("td", *pictures, class_="pictures"),
+                )
+            )
         return _page("library.html", rows=Markup("".join(rows)), count=lib["skill"].nunique() if len(lib) else 0)
 
     async def template_png(request: Request):
@@ -262,7 +304,9 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
         if row.empty:
             return _error("no such template", 404)
         row = row.iloc[0]
-        return Response(template_figure(np.column_stack([row[c] for c in CHANNELS]), row["skill"]), media_type="image/png")
+        return Response(
+            template_figure(np.column_stack([row[c] for c in CHANNELS]), row["skill"]), media_type="image/png"
+        )
 
     async def static(request: Request):
         name = request.path_params["name"]
@@ -275,11 +319,22 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
         return _error(str(exc), 404 if isinstance(exc, UnknownRecording) else 400)
 
     middleware = [Middleware(TrustedHostMiddleware, allowed_hosts=allowed_hosts)] if allowed_hosts else []
-    return SecurityHeaders(Starlette(middleware=middleware, exception_handlers={DecisionError: refused}, routes=[
-        Route("/", queue), Route("/recording/{id}", recording), Route("/library", library),
-        Route("/api/recording/{id}", recording_data), Route("/api/decision", decide, methods=["POST"]),
-        Route("/api/status/{id}", status), Route("/template/{id:path}.png", template_png), Route("/static/{name}", static),
-    ]))
+    return SecurityHeaders(
+        Starlette(
+            middleware=middleware,
+            exception_handlers={DecisionError: refused},
+            routes=[
+                Route("/", queue),
+                Route("/recording/{id}", recording),
+                Route("/library", library),
+                Route("/api/recording/{id}", recording_data),
+                Route("/api/decision", decide, methods=["POST"]),
+                Route("/api/status/{id}", status),
+                Route("/template/{id:path}.png", template_png),
+                Route("/static/{name}", static),
+            ],
+        )
+    )
 
 
 def _library_table(home: Home) -> pd.DataFrame:

@@ -28,7 +28,11 @@ import dagster as dg
 
 from assets.partitions import recordings
 from pipelines.intake import (
-    RecordingIntake, decisions_taken_in, recording_intake, take_in_decisions, unprocessed_recordings,
+    RecordingIntake,
+    decisions_taken_in,
+    recording_intake,
+    take_in_decisions,
+    unprocessed_recordings,
 )
 from pipelines.sensors import SETTLE_S
 from skillbank.home import Home
@@ -72,14 +76,15 @@ class SignalStop:
     _handlers: dict = {}
     _at_once = False
 
-    def __enter__(self) -> "SignalStop":
+    def __enter__(self) -> SignalStop:
         self._read, self._write = os.pipe()
         for fd in (self._read, self._write):
             os.set_blocking(fd, False)
         self._wakeup = signal.set_wakeup_fd(self._write)
         # a signal ignored on purpose (a shell's background job ignores SIGINT) stays ignored
-        self._handlers = {s: signal.signal(s, self._note) for s in STOP_SIGNALS
-                          if signal.getsignal(s) is not signal.SIG_IGN}
+        self._handlers = {
+            s: signal.signal(s, self._note) for s in STOP_SIGNALS if signal.getsignal(s) is not signal.SIG_IGN
+        }
         self._unraisablehook, sys.unraisablehook = sys.unraisablehook, self._interrupt_lost
         return self
 
@@ -137,8 +142,9 @@ class SignalStop:
 SETTLE_WAIT_MAX_S = 60.0
 
 
-def register(instance: dg.DagsterInstance, home: Home, progress: bool = True,
-             stop: SignalStop | None = None) -> RecordingIntake:
+def register(
+    instance: dg.DagsterInstance, home: Home, progress: bool = True, stop: SignalStop | None = None
+) -> RecordingIntake:
     """Update the registry, once every file has settled (see SETTLE_WAIT_MAX_S), add the new
     keys to the instance, and say which per-recording runs to make (``recording_intake``,
     as the recordings sensor would, and for partitions a stopped run left unprocessed)."""
@@ -158,8 +164,11 @@ def register(instance: dg.DagsterInstance, home: Home, progress: bool = True,
         fresh = [rel for rel in update.unsettled if rel not in told]
         if progress and fresh:
             more = f" and {len(fresh) - 3} more" if len(fresh) > 3 else ""
-            print(f"waiting for {', '.join(fresh[:3])}{more} to settle (changed in the last {SETTLE_S:g} s: "
-                  f"perhaps still being copied in)", flush=True)
+            print(
+                f"waiting for {', '.join(fresh[:3])}{more} to settle (changed in the last {SETTLE_S:g} s: "
+                f"perhaps still being copied in)",
+                flush=True,
+            )
         told.update(fresh)
         time.sleep(1.0)
         stop.check()
@@ -179,7 +188,11 @@ def slow_variant_fits(home: Home) -> dict[str, float]:
     if not path.exists():
         return {}
     table = read_table(path)
-    return {str(r.transform): round(float(r.fit_s), 1) for r in table.itertuples() if r.transform in ("rocket", "multirocket")}
+    return {
+        str(r.transform): round(float(r.fit_s), 1)
+        for r in table.itertuples()
+        if r.transform in ("rocket", "multirocket")
+    }
 
 
 QUIET = {"loggers": {"console": {"config": {"log_level": "WARNING"}}}}
@@ -234,7 +247,10 @@ def launches_of(requests: list[dg.RunRequest]) -> list[Launch]:
     out = []
     for r in requests:
         tags = dict(r.tags)
-        start, end = tags.pop("dagster/asset_partition_range_start", None), tags.pop("dagster/asset_partition_range_end", None)
+        start, end = (
+            tags.pop("dagster/asset_partition_range_start", None),
+            tags.pop("dagster/asset_partition_range_end", None),
+        )
         partitions = (r.partition_key, r.partition_key) if r.partition_key else ((start, end) if start else None)
         out.append(Launch(tuple(r.asset_selection), partitions, tuple(sorted(tags.items()))))
     return out
@@ -248,8 +264,14 @@ def automation_launches(requested: dict[dg.AssetKey, set[str] | None], graph, or
     phase: dict[dg.AssetKey, int] = {}
     for key in graph.toposorted_asset_keys:
         partitioned = graph.get(key).partitions_def is not None
-        phase[key] = max((phase[p] + ((graph.get(p).partitions_def is not None) != partitioned)
-                          for p in graph.get(key).parent_keys if p in phase), default=0)
+        phase[key] = max(
+            (
+                phase[p] + ((graph.get(p).partitions_def is not None) != partitioned)
+                for p in graph.get(key).parent_keys
+                if p in phase
+            ),
+            default=0,
+        )
     groups: dict[tuple[int, frozenset | None], list[dg.AssetKey]] = {}
     for key in graph.toposorted_asset_keys:
         if key in requested:
@@ -288,8 +310,9 @@ def _save_cursor(instance: dg.DagsterInstance, cursor) -> None:
     instance.run_storage.set_cursor_values({CURSOR_KEY: dg.serialize_value(cursor)})
 
 
-def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | None = None,
-            stop: SignalStop | None = None) -> dict:
+def run_all(
+    home: Home, progress: bool = True, instance: dg.DagsterInstance | None = None, stop: SignalStop | None = None
+) -> dict:
     """Take in what is new and materialise what the automation asks for (see the module's
     docstring); the summary. With ``stop`` entered, a signal ends it with KeyboardInterrupt
     and no further run starts."""
@@ -316,17 +339,34 @@ def run_all(home: Home, progress: bool = True, instance: dg.DagsterInstance | No
             print(f"materialising {launch.describe()}", flush=True)
         run_tags = {**tags, **dict(launch.tags)}
         if launch.partitions:
-            run_tags.update({"dagster/asset_partition_range_start": launch.partitions[0],
-                             "dagster/asset_partition_range_end": launch.partitions[1]})
-        result = job.execute_in_process(instance=instance, asset_selection=list(launch.assets), run_config=QUIET,
-                                        tags=run_tags, raise_on_error=False)
+            run_tags.update(
+                {
+                    "dagster/asset_partition_range_start": launch.partitions[0],
+                    "dagster/asset_partition_range_end": launch.partitions[1],
+                }
+            )
+        result = job.execute_in_process(
+            instance=instance,
+            asset_selection=list(launch.assets),
+            run_config=QUIET,
+            tags=run_tags,
+            raise_on_error=False,
+        )
         try:
             stop.check()  # a signal Dagster took during the run: no further run
         except KeyboardInterrupt:  # and the run stopped is canceled, not failed: made again next time
-            instance.report_run_canceled(instance.get_run_by_id(result.run_id), f"stopped by {signal.Signals(stop.signum).name}")
+            instance.report_run_canceled(
+                instance.get_run_by_id(result.run_id), f"stopped by {signal.Signals(stop.signum).name}"
+            )
             raise
-        runs.append({"run_id": result.run_id, "assets": [k.to_user_string() for k in launch.assets],
-                     "range": list(launch.partitions) if launch.partitions else None, "success": result.success})
+        runs.append(
+            {
+                "run_id": result.run_id,
+                "assets": [k.to_user_string() for k in launch.assets],
+                "range": list(launch.partitions) if launch.partitions else None,
+                "success": result.success,
+            }
+        )
 
     taken = register(instance, home, progress, stop)
     for launch in launches_of(taken.run_requests):

@@ -54,12 +54,18 @@ def protocol(catalogue: pd.DataFrame) -> tuple[pd.DataFrame, list[tuple[str, str
     library = singles[(singles["role"] == "library") & (split == "dev")].sort_values("recording_id")
     first = library.groupby("label").head(1)
     held = singles[split == "heldout"]
-    tests = [("dev", "expert held-out", library.drop(first.index)), ("dev", "non-expert", singles[(singles["role"] == "demo") & (split == "dev")]),
-             ("heldout", "expert held-out", held[held["role"] == "library"]), ("heldout", "non-expert", held[held["role"] == "demo"])]
+    tests = [
+        ("dev", "expert held-out", library.drop(first.index)),
+        ("dev", "non-expert", singles[(singles["role"] == "demo") & (split == "dev")]),
+        ("heldout", "expert held-out", held[held["role"] == "library"]),
+        ("heldout", "non-expert", held[held["role"] == "demo"]),
+    ]
     return first, [(sp, group, test) for sp, group, test in tests if len(test)]
 
 
-def bootstrap_interval(values, statistic=np.mean, level: float = 0.95, resamples: int = 2000, seed: int = 0) -> tuple[float, float]:
+def bootstrap_interval(
+    values, statistic=np.mean, level: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> tuple[float, float]:
     """The percentile bootstrap interval of ``statistic`` over ``values`` (one per test
     demonstration or boundary): resampled with replacement, seeded, so a report is the same
     every time. (nan, nan) for no values."""
@@ -103,20 +109,43 @@ def _test_rows(clf, novelty, library, alignment, preprocessed, tests, protocol: 
         scores = novelty.score_demonstrations(series, kept)
         truth = test.set_index("recording_id").loc[ids]
         for i, p, n in zip(ids, predicted, scores):
-            rows.append({"recording_id": i, "protocol": protocol, "split": split, "group": group,
-                         "demonstrator": truth.loc[i, "demonstrator"], "skill": truth.loc[i, "label"], "predicted": str(p),
-                         "correct": truth.loc[i, "label"] == p, "novelty_score": float(n), "flagged_new": bool(n > novelty.threshold_)})
+            rows.append(
+                {
+                    "recording_id": i,
+                    "protocol": protocol,
+                    "split": split,
+                    "group": group,
+                    "demonstrator": truth.loc[i, "demonstrator"],
+                    "skill": truth.loc[i, "label"],
+                    "predicted": str(p),
+                    "correct": truth.loc[i, "label"] == p,
+                    "novelty_score": float(n),
+                    "flagged_new": bool(n > novelty.threshold_),
+                }
+            )
     return rows
 
 
-def classification(catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(),
-                   library_config=LibraryConfig()) -> tuple[pd.DataFrame, dict]:
+def classification(
+    catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(), library_config=LibraryConfig()
+) -> tuple[pd.DataFrame, dict]:
     """One row per test demonstration and protocol: truth, prediction, novelty; and the
     fitted model of the thesis' protocol. Two protocols: the thesis' (a library of the
     expert's first recordings) and the library's (every recording of the dev library, as
     the production model is trained; its own recordings are not tested)."""
     templates, tests = protocol(catalogue)
-    columns = ["recording_id", "protocol", "split", "group", "demonstrator", "skill", "predicted", "correct", "novelty_score", "flagged_new"]
+    columns = [
+        "recording_id",
+        "protocol",
+        "split",
+        "group",
+        "demonstrator",
+        "skill",
+        "predicted",
+        "correct",
+        "novelty_score",
+        "flagged_new",
+    ]
     if templates["label"].nunique() < 2:
         return pd.DataFrame(columns=columns), None
     library, clf, novelty = fit_evaluation_models(templates, preprocessed, library_config, augment, recognition)
@@ -125,47 +154,84 @@ def classification(catalogue, preprocessed, recognition=RecognitionConfig(), aug
     every = singles[(singles["role"] == "library") & (_split_of(singles) == "dev")]
     if len(every) > len(templates):
         whole = fit_evaluation_models(every, preprocessed, library_config, augment, recognition)
-        rows += _test_rows(whole[1], whole[2], whole[0], library_config.alignment, preprocessed, tests, LIBRARY_PROTOCOL)
-    model = {"classifier": clf, "novelty": novelty, "length": int(library["length"].iloc[0]), "kept_features": clf.n_kept_,
-             "features": int(clf.sfd_.n_active[0]), "fit_s": clf.timings_["fit_s"]}
+        rows += _test_rows(
+            whole[1], whole[2], whole[0], library_config.alignment, preprocessed, tests, LIBRARY_PROTOCOL
+        )
+    model = {
+        "classifier": clf,
+        "novelty": novelty,
+        "length": int(library["length"].iloc[0]),
+        "kept_features": clf.n_kept_,
+        "features": int(clf.sfd_.n_active[0]),
+        "fit_s": clf.timings_["fit_s"],
+    }
     return pd.DataFrame(rows, columns=columns), model
 
 
-def rocket_variants(catalogue, preprocessed, kinds=KINDS, recognition=RecognitionConfig(), augment=AugmentConfig(),
-                    library_config=LibraryConfig()) -> pd.DataFrame:
+def rocket_variants(
+    catalogue,
+    preprocessed,
+    kinds=KINDS,
+    recognition=RecognitionConfig(),
+    augment=AugmentConfig(),
+    library_config=LibraryConfig(),
+) -> pd.DataFrame:
     """One row per transform: features, kept features, fit times, accuracy on non-experts."""
     singles = catalogue[(catalogue["kind"] == "skill") & (catalogue["label"] != "")]
     split = _split_of(singles)
     templates = singles[(singles["role"] == "library") & (split == "dev")]
-    tests = [(name, test[test["recording_id"].isin([k for k, v in preprocessed.items() if len(v)])])
-             for name, test in (("dev", singles[(singles["role"] == "demo") & (split == "dev")]),
-                                ("heldout", singles[(singles["role"] == "demo") & (split == "heldout")]))]
+    tests = [
+        (name, test[test["recording_id"].isin([k for k, v in preprocessed.items() if len(v)])])
+        for name, test in (
+            ("dev", singles[(singles["role"] == "demo") & (split == "dev")]),
+            ("heldout", singles[(singles["role"] == "demo") & (split == "heldout")]),
+        )
+    ]
     tests = [(name, test) for name, test in tests if len(test)]
     if templates["label"].nunique() < 2 or not tests:
         return pd.DataFrame(columns=["transform", "split", "features", "kept_features", "fit_s", "non_expert_accuracy"])
-    library = build_library([{**r, "source": "evaluation"} for r in templates.to_dict("records")], preprocessed, library_config)
+    library = build_library(
+        [{**r, "source": "evaluation"} for r in templates.to_dict("records")], preprocessed, library_config
+    )
     training = training_table(library, augment)
     length = int(library["length"].iloc[0])
-    series = {name: library_panel(preprocessed, list(test["recording_id"]), length, library_config.alignment) for name, test in tests}
+    series = {
+        name: library_panel(preprocessed, list(test["recording_id"]), length, library_config.alignment)
+        for name, test in tests
+    }
     rows = []
     for kind in kinds:
         kernels = MULTIROCKET_KERNELS if kind == "multirocket" else recognition.num_kernels
         clf = fit_classifier(training, replace(recognition, transform=kind, num_kernels=kernels), library)
         for name, test in tests:  # one fit, scored on each split
             correct = clf.predict(series[name]) == test["label"].to_numpy()
-            rows.append({"transform": kind, "split": name, "kernels": kernels,
-                         "features": int(clf.sfd_.n_active[0]), "kept_features": clf.n_kept_,
-                         "validation_accuracy": float(clf.sfd_.accuracy[clf.sfd_.selected]),
-                         "fit_s": clf.timings_["fit_s"], "transform_s": clf.timings_["transform_s"], "sfd_s": clf.timings_["sfd_s"],
-                         "test_demonstrations": len(test), "non_expert_accuracy": float(correct.mean())})
+            rows.append(
+                {
+                    "transform": kind,
+                    "split": name,
+                    "kernels": kernels,
+                    "features": int(clf.sfd_.n_active[0]),
+                    "kept_features": clf.n_kept_,
+                    "validation_accuracy": float(clf.sfd_.accuracy[clf.sfd_.selected]),
+                    "fit_s": clf.timings_["fit_s"],
+                    "transform_s": clf.timings_["transform_s"],
+                    "sfd_s": clf.timings_["sfd_s"],
+                    "test_demonstrations": len(test),
+                    "non_expert_accuracy": float(correct.mean()),
+                }
+            )
     return pd.DataFrame(rows)
 
 
-def downsampling_sweep(catalogue, trajectories, model, factors=(10, 20, 50, 100, 200), alignment="centre") -> pd.DataFrame:
+def downsampling_sweep(
+    catalogue, trajectories, model, factors=(10, 20, 50, 100, 200), alignment="centre"
+) -> pd.DataFrame:
     """Accuracy on the expert's held-out recordings preprocessed at 1 kHz / factor."""
     experts = [(split, test) for split, group, test in protocol(catalogue)[1] if group == "expert held-out"]
     if model is None:
-        return pd.DataFrame(columns=["factor", "rate_hz", "samples", "recording_id", "split", "skill", "predicted", "correct"])
+        return pd.DataFrame(
+            columns=["factor", "rate_hz", "samples", "recording_id", "split", "skill", "predicted", "correct"]
+        )
     clf, rows = model["classifier"], []
     for factor, (split, test) in ((f, e) for f in factors for e in experts):
         for _, r in test.iterrows():
@@ -173,11 +239,25 @@ def downsampling_sweep(catalogue, trajectories, model, factors=(10, 20, 50, 100,
             if table is None or not len(table):
                 continue
             rate = 1000.0 / factor
-            t, xyz = preprocess(table["t"].to_numpy(), table[list(CHANNELS)].to_numpy(), PreprocessConfig(target_rate_hz=rate, min_samples=4))
+            t, xyz = preprocess(
+                table["t"].to_numpy(),
+                table[list(CHANNELS)].to_numpy(),
+                PreprocessConfig(target_rate_hz=rate, min_samples=4),
+            )
             series = to_library_series(pd.DataFrame(xyz, columns=list(CHANNELS)), model["length"], alignment)
             predicted = str(clf.predict(series.T[None])[0])
-            rows.append({"factor": factor, "rate_hz": rate, "samples": len(t), "recording_id": r["recording_id"], "split": split,
-                         "skill": r["label"], "predicted": predicted, "correct": predicted == r["label"]})
+            rows.append(
+                {
+                    "factor": factor,
+                    "rate_hz": rate,
+                    "samples": len(t),
+                    "recording_id": r["recording_id"],
+                    "split": split,
+                    "skill": r["label"],
+                    "predicted": predicted,
+                    "correct": predicted == r["label"],
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -192,15 +272,20 @@ def flag_scores(flagged: np.ndarray, truth: np.ndarray) -> tuple[float, float, f
 NOVELTY_VARIANTS = (("auto", "centre"), ("dtw", "svd"))  # (novelty_method, alignment): the default first
 
 
-def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(),
-                          variants=NOVELTY_VARIANTS) -> pd.DataFrame:
+def novelty_leave_one_out(
+    catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(), variants=NOVELTY_VARIANTS
+) -> pd.DataFrame:
     """Per category left out, novelty method, alignment and test set (the expert's held-out
     recordings, as in the thesis, and those with the non-expert demonstrations): precision,
     recall, F1 of flagging the left-out category's demonstrations as new. With "auto", both
     detectors it chose between are scored, ``chosen`` saying which one the model keeps."""
     templates, tests = protocol(catalogue)
     usable = [k for k, v in preprocessed.items() if len(v)]
-    test = pd.concat([t.assign(split=sp, group=g) for sp, g, t in tests]) if tests else pd.DataFrame(columns=["recording_id"])
+    test = (
+        pd.concat([t.assign(split=sp, group=g) for sp, g, t in tests])
+        if tests
+        else pd.DataFrame(columns=["recording_id"])
+    )
     test = test[test["recording_id"].isin(usable)].reset_index(drop=True)
     rows = []
     for method, alignment in variants:
@@ -208,15 +293,43 @@ def novelty_leave_one_out(catalogue, preprocessed, recognition=RecognitionConfig
             kept_templates = templates[~templates["label"].isin(skills)]
             if kept_templates["label"].nunique() < 2 or not templates["label"].isin(skills).any() or test.empty:
                 continue  # nothing to leave out, or too little left to classify
-            library, clf, novelty = fit_evaluation_models(kept_templates, preprocessed, LibraryConfig(alignment=alignment), augment,
-                                                           replace(recognition, novelty_method=method))
+            library, clf, novelty = fit_evaluation_models(
+                kept_templates,
+                preprocessed,
+                LibraryConfig(alignment=alignment),
+                augment,
+                replace(recognition, novelty_method=method),
+            )
             series = library_panel(preprocessed, list(test["recording_id"]), int(library["length"].iloc[0]), alignment)
             kept = clf.kept_features(series)
             for detector in getattr(novelty, "candidates_", {novelty.method: novelty}).values():
-                rows += _novelty_rows(detector, detector is novelty, detector.score_demonstrations(series, kept), test, skills,
-                                      alignment, category, clf)
-    return pd.DataFrame(rows, columns=None if rows else ["method", "chosen", "alignment", "held_out", "split", "test_set", "precision",
-                                                          "recall", "f1", "thesis_f1"])
+                rows += _novelty_rows(
+                    detector,
+                    detector is novelty,
+                    detector.score_demonstrations(series, kept),
+                    test,
+                    skills,
+                    alignment,
+                    category,
+                    clf,
+                )
+    return pd.DataFrame(
+        rows,
+        columns=None
+        if rows
+        else [
+            "method",
+            "chosen",
+            "alignment",
+            "held_out",
+            "split",
+            "test_set",
+            "precision",
+            "recall",
+            "f1",
+            "thesis_f1",
+        ],
+    )
 
 
 def _novelty_rows(novelty, chosen: bool, all_scores, test, skills, alignment, category, clf) -> list[dict]:
@@ -231,13 +344,30 @@ def _novelty_rows(novelty, chosen: bool, all_scores, test, skills, alignment, ca
             scores = all_scores[rows_in]
             flagged, truth = scores > novelty.threshold_, test["label"].isin(skills).to_numpy()[rows_in]
             precision, recall, f1 = flag_scores(flagged, truth)
-            f1_low, f1_high = bootstrap_interval(np.arange(len(truth)), lambda i: flag_scores(flagged[i.astype(int)], truth[i.astype(int)])[2])
-            rows.append({"method": novelty.method, "chosen": chosen, "alignment": alignment, "held_out": category, "held_out_skills": ", ".join(skills), "split": split,
-                         "test_set": test_set, "test_demonstrations": int(rows_in.sum()),
-                         "held_out_demonstrations": int(truth.sum()), "flagged": int(flagged.sum()),
-                         "precision": precision, "recall": recall, "f1": f1, "f1_ci_low": f1_low, "f1_ci_high": f1_high,
-                         "thesis_f1": THESIS_NOVELTY_F1[category],
-                         "kept_features": clf.n_kept_,
-                         "median_score_held_out": float(np.median(scores[truth])) if truth.any() else float("nan"),
-                         "median_score_known": float(np.median(scores[~truth])) if (~truth).any() else float("nan")})
+            f1_low, f1_high = bootstrap_interval(
+                np.arange(len(truth)), lambda i: flag_scores(flagged[i.astype(int)], truth[i.astype(int)])[2]
+            )
+            rows.append(
+                {
+                    "method": novelty.method,
+                    "chosen": chosen,
+                    "alignment": alignment,
+                    "held_out": category,
+                    "held_out_skills": ", ".join(skills),
+                    "split": split,
+                    "test_set": test_set,
+                    "test_demonstrations": int(rows_in.sum()),
+                    "held_out_demonstrations": int(truth.sum()),
+                    "flagged": int(flagged.sum()),
+                    "precision": precision,
+                    "recall": recall,
+                    "f1": f1,
+                    "f1_ci_low": f1_low,
+                    "f1_ci_high": f1_high,
+                    "thesis_f1": THESIS_NOVELTY_F1[category],
+                    "kept_features": clf.n_kept_,
+                    "median_score_held_out": float(np.median(scores[truth])) if truth.any() else float("nan"),
+                    "median_score_known": float(np.median(scores[~truth])) if (~truth).any() else float("nan"),
+                }
+            )
     return rows

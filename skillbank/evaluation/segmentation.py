@@ -29,7 +29,12 @@ import pandas as pd
 from skillbank.learning.library import CHANNELS
 from skillbank.learning.preprocess import PreprocessConfig, PreprocessError, preprocess
 from skillbank.segmentation.change_points import (
-    KernelSegmenter, SegmentConfig, SegmentError, min_size_samples, online_segment, score_boundaries,
+    KernelSegmenter,
+    SegmentConfig,
+    SegmentError,
+    min_size_samples,
+    online_segment,
+    score_boundaries,
 )
 
 THESIS_METHODS = {  # the kernel cost alone, as the thesis ran it
@@ -70,7 +75,9 @@ def _fitted(config: SegmentConfig, t: np.ndarray) -> SegmentConfig:
     if config.n_changes is None:
         return config
     rate = 1.0 / float(np.median(np.diff(t)))
-    return replace(config, n_changes=min(config.n_changes, max(0, len(t) // min_size_samples(config.min_size_s, rate) - 1)))
+    return replace(
+        config, n_changes=min(config.n_changes, max(0, len(t) // min_size_samples(config.min_size_s, rate) - 1))
+    )
 
 
 class KernelSegmentations:
@@ -86,7 +93,9 @@ class KernelSegmentations:
 
     def __call__(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig) -> dict:
         t, xyz = np.asarray(t, dtype=np.float64), np.asarray(xyz, dtype=np.float64)
-        key = hashlib.sha1(repr(xyz.shape).encode() + t.tobytes() + xyz.tobytes()).hexdigest()  # the series itself, not its name
+        key = hashlib.sha1(
+            repr(xyz.shape).encode() + t.tobytes() + xyz.tobytes()
+        ).hexdigest()  # the series itself, not its name
         if (key, config) not in self._found:
             if self._latest is None or self._latest[0] != key:
                 self._latest = (key, KernelSegmenter(t, xyz))
@@ -97,13 +106,26 @@ class KernelSegmentations:
 def _rows(recording, t, config_name, found) -> list[dict]:
     span = float(t[-1] - t[0]) or 1.0
     method, parameter = config_name
-    return [{"recording_id": recording.recording_id, "split": getattr(recording, "split", "dev"), "task": recording.label, "demonstrator": recording.demonstrator,
-             "method": method, "parameter": parameter, "n_changes": len(found), "change_point": i, "t_s": c,
-             "fraction": (c - float(t[0])) / span} for i, c in enumerate(found)]
+    return [
+        {
+            "recording_id": recording.recording_id,
+            "split": getattr(recording, "split", "dev"),
+            "task": recording.label,
+            "demonstrator": recording.demonstrator,
+            "method": method,
+            "parameter": parameter,
+            "n_changes": len(found),
+            "change_point": i,
+            "t_s": c,
+            "fraction": (c - float(t[0])) / span,
+        }
+        for i, c in enumerate(found)
+    ]
 
 
-def segmentation_consistency(catalogue: pd.DataFrame, preprocessed: dict[str, pd.DataFrame],
-                             segmenter: KernelSegmentations | None = None) -> pd.DataFrame:
+def segmentation_consistency(
+    catalogue: pd.DataFrame, preprocessed: dict[str, pd.DataFrame], segmenter: KernelSegmentations | None = None
+) -> pd.DataFrame:
     """One row per change point: recording, task, demonstrator, method, parameter, its time
     and its fraction of the timeline. ``segmenter``: shared with the other tables."""
     segment = segmenter or KernelSegmentations()
@@ -115,12 +137,28 @@ def segmentation_consistency(catalogue: pd.DataFrame, preprocessed: dict[str, pd
         t, xyz = table["t"].to_numpy(), table[list(CHANNELS)].to_numpy()
         for name, config in THESIS_METHODS.items():
             rows += _rows(recording, t, name, segment(t, xyz, _fitted(config, t))["change_points_s"])
-    return pd.DataFrame(rows, columns=["recording_id", "task", "demonstrator", "method", "parameter", "n_changes",
-                                       "change_point", "t_s", "fraction"])
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "recording_id",
+            "task",
+            "demonstrator",
+            "method",
+            "parameter",
+            "n_changes",
+            "change_point",
+            "t_s",
+            "fraction",
+        ],
+    )
 
 
-def segmentation_downsampling(catalogue: pd.DataFrame, trajectories: dict[str, pd.DataFrame],
-                              factors=(10, 50, 100), segmenter: KernelSegmentations | None = None) -> pd.DataFrame:
+def segmentation_downsampling(
+    catalogue: pd.DataFrame,
+    trajectories: dict[str, pd.DataFrame],
+    factors=(10, 50, 100),
+    segmenter: KernelSegmentations | None = None,
+) -> pd.DataFrame:
     """The same rows for each downsampling factor of the 1 kHz recording (with ``factor``,
     ``rate_hz`` and ``samples``)."""
     segment = segmenter or KernelSegmentations()
@@ -132,8 +170,11 @@ def segmentation_downsampling(catalogue: pd.DataFrame, trajectories: dict[str, p
         for factor in factors:
             rate = 1000.0 / factor
             try:
-                t, xyz = preprocess(table["t"].to_numpy(), table[list(CHANNELS)].to_numpy(),
-                                    PreprocessConfig(target_rate_hz=rate, min_samples=4))
+                t, xyz = preprocess(
+                    table["t"].to_numpy(),
+                    table[list(CHANNELS)].to_numpy(),
+                    PreprocessConfig(target_rate_hz=rate, min_samples=4),
+                )
             except PreprocessError:
                 continue
             for name, config in THESIS_METHODS.items():
@@ -141,13 +182,36 @@ def segmentation_downsampling(catalogue: pd.DataFrame, trajectories: dict[str, p
                     found = segment(t, xyz, _fitted(config, t))["change_points_s"]
                 except SegmentError:
                     continue
-                rows += [{**r, "factor": factor, "rate_hz": rate, "samples": len(t)} for r in _rows(recording, t, name, found)]
-    return pd.DataFrame(rows, columns=["recording_id", "task", "demonstrator", "method", "parameter", "n_changes",
-                                       "change_point", "t_s", "fraction", "factor", "rate_hz", "samples"])
+                rows += [
+                    {**r, "factor": factor, "rate_hz": rate, "samples": len(t)}
+                    for r in _rows(recording, t, name, found)
+                ]
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "recording_id",
+            "task",
+            "demonstrator",
+            "method",
+            "parameter",
+            "n_changes",
+            "change_point",
+            "t_s",
+            "fraction",
+            "factor",
+            "rate_hz",
+            "samples",
+        ],
+    )
 
 
-def segmentations(catalogue: pd.DataFrame, preprocessed: dict[str, pd.DataFrame], truth: dict[str, list[float]],
-                  recognizer=None, segmenter: KernelSegmentations | None = None) -> list[dict]:
+def segmentations(
+    catalogue: pd.DataFrame,
+    preprocessed: dict[str, pd.DataFrame],
+    truth: dict[str, list[float]],
+    recognizer=None,
+    segmenter: KernelSegmentations | None = None,
+) -> list[dict]:
     """For every demonstration with a known truth (tasks, and single skills, which should not
     be cut): the change points (samples) of every method; with a ``recognizer`` also
     skillbank's default and the online baseline."""
@@ -163,8 +227,16 @@ def segmentations(catalogue: pd.DataFrame, preprocessed: dict[str, pd.DataFrame]
         if recognizer is not None:
             found[DEFAULT] = recognizer.segment_preprocessed(t, xyz)["change_points"]
             found["online", "growing window"] = online_segment(t, xyz, lambda piece: _skill_and_flag(recognizer, piece))
-        out.append({"recording": recording, "t": t, "xyz": xyz, "found": found, "truth_s": truth[recording.recording_id],
-                    "truth": np.searchsorted(t, truth[recording.recording_id]).tolist()})
+        out.append(
+            {
+                "recording": recording,
+                "t": t,
+                "xyz": xyz,
+                "found": found,
+                "truth_s": truth[recording.recording_id],
+                "truth": np.searchsorted(t, truth[recording.recording_id]).tolist(),
+            }
+        )
     return out
 
 
@@ -183,10 +255,22 @@ def segmentation_accuracy(runs: list[dict], tolerance_s: float = TOLERANCE_S) ->
         for (method, parameter), changes in run["found"].items():
             predicted = [float(t[c]) for c in changes]
             score = score_boundaries(predicted, run["truth_s"], tolerance_s)
-            rows.append({"recording_id": recording.recording_id, "split": getattr(recording, "split", "dev"), "kind": recording.kind, "label": recording.label,
-                         "demonstrator": recording.demonstrator, "method": method, "parameter": parameter,
-                         "change_points_s": predicted, "true_change_points_s": run["truth_s"],
-                         **score, "mean_abs_error_samples": score["mean_abs_error_s"] * rate, "tolerance_s": tolerance_s})
+            rows.append(
+                {
+                    "recording_id": recording.recording_id,
+                    "split": getattr(recording, "split", "dev"),
+                    "kind": recording.kind,
+                    "label": recording.label,
+                    "demonstrator": recording.demonstrator,
+                    "method": method,
+                    "parameter": parameter,
+                    "change_points_s": predicted,
+                    "true_change_points_s": run["truth_s"],
+                    **score,
+                    "mean_abs_error_samples": score["mean_abs_error_s"] * rate,
+                    "tolerance_s": tolerance_s,
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -201,7 +285,9 @@ def segment_classification(runs: list[dict], recognizer) -> pd.DataFrame:
         spans_of = {}
         for name, changes in {("truth", "true boundaries"): run["truth"], **run["found"]}.items():
             bounds = [0, *changes, len(t)]
-            spans_of[name] = [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b - a >= 2]  # a true skill may be trimmed away
+            spans_of[name] = [
+                (a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b - a >= 2
+            ]  # a true skill may be trimmed away
         # the methods share many segments (a single skill left whole by most): each classified once, in one batch
         unique = sorted({span for spans in spans_of.values() for span in spans})
         answer_of = dict(zip(unique, recognizer.classify_pieces(xyz, unique)))
@@ -210,9 +296,23 @@ def segment_classification(runs: list[dict], recognizer) -> pd.DataFrame:
                 answer = answer_of[a, b]
                 overlap = [max(0, min(b, tb) - max(a, ta)) for ta, tb in zip(true_bounds[:-1], true_bounds[1:])]
                 skill = str(list(recording.skill_sequence)[int(np.argmax(overlap))])
-                rows.append({"recording_id": recording.recording_id, "split": getattr(recording, "split", "dev"), "kind": recording.kind, "label": recording.label,
-                             "demonstrator": recording.demonstrator, "method": method, "parameter": parameter, "segment": i,
-                             "start_s": float(t[a]), "end_s": float(t[b - 1]), "skill": skill, "predicted": answer["skill"],
-                             "correct": answer["skill"] == skill, "novelty_score": answer["novelty_score"],
-                             "flagged_new": answer["novel"]})
+                rows.append(
+                    {
+                        "recording_id": recording.recording_id,
+                        "split": getattr(recording, "split", "dev"),
+                        "kind": recording.kind,
+                        "label": recording.label,
+                        "demonstrator": recording.demonstrator,
+                        "method": method,
+                        "parameter": parameter,
+                        "segment": i,
+                        "start_s": float(t[a]),
+                        "end_s": float(t[b - 1]),
+                        "skill": skill,
+                        "predicted": answer["skill"],
+                        "correct": answer["skill"] == skill,
+                        "novelty_score": answer["novelty_score"],
+                        "flagged_new": answer["novel"],
+                    }
+                )
     return pd.DataFrame(rows)

@@ -79,7 +79,9 @@ def augment(series: np.ndarray, params: dict) -> np.ndarray:
     n, channels = series.shape
     warped = template_spline(series)(time_warp(n, params["n_speed_changes"], params["max_speed_ratio"], rng))
     spread = np.sqrt(np.mean(series.var(axis=0)))
-    return warped + drift(rng.standard_normal((max(2, params["drift_knots"]), channels)) * params["drift_scale"] * spread, n)
+    return warped + drift(
+        rng.standard_normal((max(2, params["drift_knots"]), channels)) * params["drift_scale"] * spread, n
+    )
 
 
 def drift(knot_values: np.ndarray, length: int) -> np.ndarray:
@@ -112,13 +114,19 @@ def augment_template(series: np.ndarray, template_id: str, config: AugmentConfig
         return []
     rngs = [np.random.default_rng(row["seed"]) for row in rows]
     # each copy's draws in ``augment``'s order: its warp's speeds, then its drift's knots
-    log_speeds = [rng.uniform(0.0, np.log(row["max_speed_ratio"]), row["n_speed_changes"] + 1) for rng, row in zip(rngs, rows)]
+    log_speeds = [
+        rng.uniform(0.0, np.log(row["max_speed_ratio"]), row["n_speed_changes"] + 1) for rng, row in zip(rngs, rows)
+    ]
     knots = max(2, config.drift_knots)
-    knot_values = np.stack([rng.standard_normal((knots, channels)) * row["drift_scale"] for rng, row in zip(rngs, rows)], axis=1)
+    knot_values = np.stack(
+        [rng.standard_normal((knots, channels)) * row["drift_scale"] for rng, row in zip(rngs, rows)], axis=1
+    )
     positions = np.empty((n, len(rows)))
     for pieces in sorted({len(speeds) for speeds in log_speeds}):
         which = [i for i, speeds in enumerate(log_speeds) if len(speeds) == pieces]
-        positions[:, which] = _warps(n, np.stack([log_speeds[i] for i in which], axis=1), rows[which[0]]["max_speed_ratio"])
+        positions[:, which] = _warps(
+            n, np.stack([log_speeds[i] for i in which], axis=1), rows[which[0]]["max_speed_ratio"]
+        )
     spread = np.sqrt(np.mean(series.var(axis=0)))
     augmented = template_spline(series)(positions) + drift(knot_values * spread, n)  # (n, copies, channels)
     return [(row, augmented[:, i]) for i, row in enumerate(rows)]
@@ -132,7 +140,11 @@ def _warps(length: int, log_speed: np.ndarray, max_speed_ratio: float) -> np.nda
         log_speed *= np.log(max_speed_ratio) / np.maximum(log_speed.max(axis=0), 1e-12)
     centres = (np.arange(pieces) + 0.5) / pieces
     inside = np.clip(np.linspace(0.0, 1.0, length), centres[0], centres[-1])
-    speed = np.exp(PchipInterpolator(centres, log_speed, axis=0)(inside)) if pieces > 1 else np.ones((length, log_speed.shape[1]))
+    speed = (
+        np.exp(PchipInterpolator(centres, log_speed, axis=0)(inside))
+        if pieces > 1
+        else np.ones((length, log_speed.shape[1]))
+    )
     position = np.concatenate([np.zeros((1, speed.shape[1])), np.cumsum((speed[1:] + speed[:-1]) / 2, axis=0)])
     return position / position[-1]
 
@@ -150,10 +162,20 @@ def training_table(library, config: AugmentConfig):
     for _, template in library.iterrows():
         series = np.column_stack([template[c] for c in channels])
         for params, augmented in augment_template(series, template["template_id"], config):
-            rows.append({"template_id": template["template_id"], "skill": template["skill"],
-                         "template_version": template["version"], **params, "channels": ",".join(channels),
-                         **{c: augmented[:, i] for i, c in enumerate(channels)}})
-    return pd.DataFrame(rows, columns=None if rows else ["template_id", "skill", "template_version", "sample", "seed", "channels", *channels])
+            rows.append(
+                {
+                    "template_id": template["template_id"],
+                    "skill": template["skill"],
+                    "template_version": template["version"],
+                    **params,
+                    "channels": ",".join(channels),
+                    **{c: augmented[:, i] for i, c in enumerate(channels)},
+                }
+            )
+    return pd.DataFrame(
+        rows,
+        columns=None if rows else ["template_id", "skill", "template_version", "sample", "seed", "channels", *channels],
+    )
 
 
 # Validation of the classifier's feature detachment (SFD): the held-out templates replayed
@@ -175,8 +197,12 @@ def validation_table(library, training, template_ids):
     tables = []
     for template_id in template_ids:
         row = first.loc[template_id]
-        stress = AugmentConfig(per_template=VALIDATION_PER_TEMPLATE, drift_scale=float(row["drift_scale"]) * VALIDATION_DRIFT,
-                               drift_knots=int(row["drift_knots"]), max_speed_ratio=float(row["max_speed_ratio"]) * VALIDATION_SPEED,
-                               seed=VALIDATION_SEED)
+        stress = AugmentConfig(
+            per_template=VALIDATION_PER_TEMPLATE,
+            drift_scale=float(row["drift_scale"]) * VALIDATION_DRIFT,
+            drift_knots=int(row["drift_knots"]),
+            max_speed_ratio=float(row["max_speed_ratio"]) * VALIDATION_SPEED,
+            seed=VALIDATION_SEED,
+        )
         tables.append(training_table(library[library["template_id"] == template_id], stress))
     return pd.concat(tables, ignore_index=True)

@@ -63,9 +63,16 @@ class SegmentCalibration:
 
     def config(self, base: SegmentConfig = SegmentConfig(method="score")) -> SegmentConfig:
         durations = None if self.skill_duration_s is None else tuple(float(d) for d in self.skill_duration_s)
-        return replace(base, method="score", min_size_s=self.min_size_s, max_size_s=self.max_size_s,
-                       segment_penalty=self.segment_penalty, refine_s=self.refine_s, skill_duration_s=durations,
-                       skill_duration_factor=tuple(float(f) for f in self.skill_duration_factor))
+        return replace(
+            base,
+            method="score",
+            min_size_s=self.min_size_s,
+            max_size_s=self.max_size_s,
+            segment_penalty=self.segment_penalty,
+            refine_s=self.refine_s,
+            skill_duration_s=durations,
+            skill_duration_factor=tuple(float(f) for f in self.skill_duration_factor),
+        )
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -85,10 +92,16 @@ def segmentation_calibration(library: pd.DataFrame, recognizer) -> SegmentCalibr
     shortest, longest = float(durations.min()), float(durations.max())
     margin = float(np.median(template_margins(library, recognizer)))
     return SegmentCalibration(
-        shortest_template_s=shortest, longest_template_s=longest, median_margin=margin, n_templates=len(durations),
-        min_size_s=round(MIN_SIZE_FRACTION * shortest, 3), max_size_s=round(MAX_SIZE_FACTOR * longest, 3),
-        segment_penalty=round(PENALTY_FRACTION * shortest * margin, 4), refine_s=round(REFINE_FRACTION * shortest, 3),
-        skill_duration_s=skill_durations(library, recognizer.classifier.classes_))
+        shortest_template_s=shortest,
+        longest_template_s=longest,
+        median_margin=margin,
+        n_templates=len(durations),
+        min_size_s=round(MIN_SIZE_FRACTION * shortest, 3),
+        max_size_s=round(MAX_SIZE_FACTOR * longest, 3),
+        segment_penalty=round(PENALTY_FRACTION * shortest * margin, 4),
+        refine_s=round(REFINE_FRACTION * shortest, 3),
+        skill_duration_s=skill_durations(library, recognizer.classifier.classes_),
+    )
 
 
 def skill_durations(library: pd.DataFrame, classes) -> tuple[float, ...]:

@@ -43,8 +43,11 @@ MAX_TEMPLATE_S = 120.0
 @dataclass(frozen=True)
 class LibraryConfig:
     series_length: int = setting(0, "samples per series; 0: the longest template's length")
-    alignment: str = setting("centre", f"one of {ALIGNMENTS}: 'none' as recorded; 'centre': where it is drawn and "
-                             "its size do not matter; 'svd': nor its rotation")
+    alignment: str = setting(
+        "centre",
+        f"one of {ALIGNMENTS}: 'none' as recorded; 'centre': where it is drawn and "
+        "its size do not matter; 'svd': nor its rotation",
+    )
     channels: tuple[str, ...] = setting(CHANNELS, "the preprocessed tables' columns a series is made of")
 
     def __post_init__(self):
@@ -52,8 +55,14 @@ class LibraryConfig:
             raise ValueError(f"alignment must be one of {ALIGNMENTS}, not {self.alignment!r}")
         if self.series_length < 0:
             raise ValueError("series_length must be >= 0")
-        object.__setattr__(self, "channels", tuple(self.channels))  # a list given: still hashable, still a tuple in asdict
-        if not self.channels or len(set(self.channels)) < len(self.channels) or any("," in c or not c for c in self.channels):
+        object.__setattr__(
+            self, "channels", tuple(self.channels)
+        )  # a list given: still hashable, still a tuple in asdict
+        if (
+            not self.channels
+            or len(set(self.channels)) < len(self.channels)
+            or any("," in c or not c for c in self.channels)
+        ):
             raise ValueError(f"channels must be distinct non-empty names without commas, not {self.channels!r}")
 
 
@@ -64,7 +73,7 @@ SERIES_FORMAT = 2  # 2: "centre" and "svd" are size invariant too
 def unit_size(series: np.ndarray) -> np.ndarray:
     """A centred series divided by its RMS distance from the centre (one factor for every
     channel, so the shape's proportions stay)."""
-    radius = float(np.sqrt(np.mean(np.sum(series ** 2, axis=1))))
+    radius = float(np.sqrt(np.mean(np.sum(series**2, axis=1))))
     return series / radius if radius > 0 else series
 
 
@@ -93,7 +102,7 @@ def pieces_as_library_series(series: np.ndarray, spans, length: int, alignment: 
         by_length.setdefault(int(b - a), []).append(i)
     grid = np.linspace(0.0, 1.0, length)
     for n, which in by_length.items():
-        pieces = np.stack([series[spans[i][0]: spans[i][1]] for i in which], axis=1)  # (n, pieces, channels)
+        pieces = np.stack([series[spans[i][0] : spans[i][1]] for i in which], axis=1)  # (n, pieces, channels)
         resampled = CubicSpline(np.linspace(0.0, 1.0, n), pieces, axis=0)(grid)
         for j, i in enumerate(which):
             out[i] = aligned(resampled[:, j], alignment)
@@ -133,19 +142,35 @@ def build_library(templates: list[dict], preprocessed: dict[str, pd.DataFrame], 
     are left out."""
     refused = refused_templates(templates, preprocessed)
     templates = [t for t in templates if t.get("template_id", t["recording_id"]) not in refused]
-    pieces = {t.get("template_id", t["recording_id"]): template_piece(preprocessed[t["recording_id"]], t)
-              for t in templates if t["recording_id"] in preprocessed}
+    pieces = {
+        t.get("template_id", t["recording_id"]): template_piece(preprocessed[t["recording_id"]], t)
+        for t in templates
+        if t["recording_id"] in preprocessed
+    }
     usable = [t for t in templates if len(pieces.get(t.get("template_id", t["recording_id"]), ())) >= 2]
     if not usable:
-        return pd.DataFrame(columns=["template_id", "skill", "source", "version", "length", "alignment", "channels", "duration_s",
-                                     *config.channels])
+        return pd.DataFrame(
+            columns=[
+                "template_id",
+                "skill",
+                "source",
+                "version",
+                "length",
+                "alignment",
+                "channels",
+                "duration_s",
+                *config.channels,
+            ]
+        )
     length = config.series_length or max(len(pieces[t.get("template_id", t["recording_id"])]) for t in usable)
     rows = []
     for t in sorted(usable, key=lambda r: (r["label"], r.get("template_id", r["recording_id"]))):
         template_id = t.get("template_id", t["recording_id"])
         table = pieces[template_id]
         series = to_library_series(table, length, config.alignment, config.channels)
-        version = hashlib.sha256(json.dumps([t["sha256"], asdict(config), length, SERIES_FORMAT]).encode()).hexdigest()[:12]
+        version = hashlib.sha256(json.dumps([t["sha256"], asdict(config), length, SERIES_FORMAT]).encode()).hexdigest()[
+            :12
+        ]
         rows.append(
             {
                 "template_id": template_id,

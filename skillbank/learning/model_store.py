@@ -13,7 +13,7 @@ import hashlib
 import io
 import json
 import re
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from importlib.metadata import version as installed
 from pathlib import Path
 
@@ -43,7 +43,9 @@ def _checked(version: str) -> str:
     return version
 
 
-def save_model(folder: Path, name: str, version: str, arrays: dict[str, np.ndarray], params: dict, current: bool = True) -> Path:
+def save_model(
+    folder: Path, name: str, version: str, arrays: dict[str, np.ndarray], params: dict, current: bool = True
+) -> Path:
     """Store a model (and make it the current one unless ``current`` is False); returns
     the manifest's path."""
     _checked(version)
@@ -56,7 +58,7 @@ def save_model(folder: Path, name: str, version: str, arrays: dict[str, np.ndarr
         "format": FORMAT,
         "name": name,
         "version": version,
-        "created": datetime.now(timezone.utc).isoformat(),
+        "created": datetime.now(UTC).isoformat(),
         "sha256": hashlib.sha256(data).hexdigest(),
         "libraries": library_versions(),
         "params": params,
@@ -78,8 +80,10 @@ def current_version(folder: Path, name: str) -> str:
     except FileNotFoundError:
         raise ModelError(f"no {name} model in {Path(folder)}: train one first (`skillbank run`)") from None
     except (ValueError, TypeError, KeyError, IndexError) as exc:  # not JSON, not an object, no version
-        raise ModelError(f"{pointer}: damaged pointer to the current {name} ({type(exc).__name__}): "
-                         "re-train (`skillbank run`) or restore the file") from None
+        raise ModelError(
+            f"{pointer}: damaged pointer to the current {name} ({type(exc).__name__}): "
+            "re-train (`skillbank run`) or restore the file"
+        ) from None
     if not isinstance(version, str):
         raise ModelError(f"{pointer}: damaged pointer to the current {name} (version is not text)")
     return version
@@ -118,7 +122,9 @@ def load_model(folder: Path, name: str, version: str | None = None) -> tuple[dic
     different = {k: (made.get(k), v) for k, v in here.items() if made.get(k) != v}
     if different:
         listed = ", ".join(f"{k} {a} (here {b})" for k, (a, b) in different.items())
-        raise ModelError(f"{name} model {version} was made with {listed}: re-train it with these versions (`skillbank run`)")
+        raise ModelError(
+            f"{name} model {version} was made with {listed}: re-train it with these versions (`skillbank run`)"
+        )
     try:
         with np.load(io.BytesIO(data), allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in npz.files}

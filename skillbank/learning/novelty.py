@@ -34,7 +34,6 @@ from sklearn.utils.validation import check_is_fitted
 
 from skillbank.learning.template_distance import separation_auc
 
-
 MIN_NEIGHBORS = 5  # fewer makes the density of a point depend on one or two others
 BLOCK_DISTANCES = 2**24  # distances computed at a time when looking for neighbours (128 MB)
 
@@ -55,11 +54,14 @@ def distinct_rows(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _lof(features: np.ndarray, n_neighbors: int) -> LocalOutlierFactor:
     distinct = features[distinct_rows(features)[0]]
-    return LocalOutlierFactor(n_neighbors=max(1, min(n_neighbors, len(distinct) - 1)), novelty=True,
-                              metric="euclidean").fit(distinct)
+    return LocalOutlierFactor(
+        n_neighbors=max(1, min(n_neighbors, len(distinct) - 1)), novelty=True, metric="euclidean"
+    ).fit(distinct)
 
 
-def _nearest(queries: np.ndarray, rows: np.ndarray, k: int, exclude_self: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def _nearest(
+    queries: np.ndarray, rows: np.ndarray, k: int, exclude_self: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """(indices, distances) of the ``k`` rows nearest to each query, nearest first; with
     ``exclude_self`` the queries are ``rows`` and a row is not its own neighbour."""
     squared = np.einsum("ij,ij->i", rows, rows)
@@ -71,7 +73,9 @@ def _nearest(queries: np.ndarray, rows: np.ndarray, k: int, exclude_self: bool =
         np.maximum(d, 0.0, out=d)
         if exclude_self:
             d[np.arange(len(q)), np.arange(start, start + len(q))] = np.inf
-        near = np.argpartition(d, k - 1, axis=1)[:, :k] if k < d.shape[1] else np.tile(np.arange(d.shape[1]), (len(q), 1))
+        near = (
+            np.argpartition(d, k - 1, axis=1)[:, :k] if k < d.shape[1] else np.tile(np.arange(d.shape[1]), (len(q), 1))
+        )
         near_d = np.take_along_axis(d, near, axis=1)
         order = np.argsort(near_d, axis=1, kind="stable")
         index[start : start + len(q)] = np.take_along_axis(near, order, axis=1)
@@ -95,7 +99,10 @@ class LeaveOutLOF:
         """LOF of ``queries`` against the rows where ``kept`` is True."""
         k = max(1, min(self.n_neighbors, int(kept.sum()) - 1))
         first = np.argsort(~kept[self.index], axis=1, kind="stable")[:, :k]  # the k nearest kept, in order
-        index, distance = np.take_along_axis(self.index, first, axis=1), np.take_along_axis(self.distance, first, axis=1)
+        index, distance = (
+            np.take_along_axis(self.index, first, axis=1),
+            np.take_along_axis(self.distance, first, axis=1),
+        )
         k_distance = distance[:, -1]
         density = 1.0 / (np.maximum(distance, k_distance[index]).mean(axis=1) + 1e-10)  # sklearn's 1e-10
         rows = np.flatnonzero(kept)
@@ -163,7 +170,9 @@ class NoveltyDetector(BaseEstimator):
         distinct, copy = distinct_rows(seen)
         units = _held_out_units(y, groups)
         skills = [y == skill for skill in np.unique(y)]
-        lof = LeaveOutLOF(seen[distinct], self.n_neighbors_, self.n_neighbors_ + max(int(m.sum()) for m in units + skills))
+        lof = LeaveOutLOF(
+            seen[distinct], self.n_neighbors_, self.n_neighbors_ + max(int(m.sum()) for m in units + skills)
+        )
 
         def kept(out):  # the distinct rows with a copy outside ``out``
             return np.bincount(copy, weights=~out, minlength=len(distinct)) > 0
@@ -177,11 +186,15 @@ class NoveltyDetector(BaseEstimator):
                 scores = lof.scores(kept(out), series)
                 detected[str(skill)] = float((scores > threshold).mean())
                 left_out.append(scores)
-        return threshold, {"false_alarm_rate": float(self.false_alarm_rate), "threshold": threshold,
-                           "known_scores": len(known), "known_score_median": float(np.median(known)),
-                           "known_scored": "training augmentations" if unseen is None else "stronger augmentations",
-                           "left_out_skill_flagged": detected,
-                           "auc": separation_auc(known, np.concatenate(left_out) if left_out else [])}
+        return threshold, {
+            "false_alarm_rate": float(self.false_alarm_rate),
+            "threshold": threshold,
+            "known_scores": len(known),
+            "known_score_median": float(np.median(known)),
+            "known_scored": "training augmentations" if unseen is None else "stronger augmentations",
+            "left_out_skill_flagged": detected,
+            "auc": separation_auc(known, np.concatenate(left_out) if left_out else []),
+        }
 
     def score(self, features) -> np.ndarray:
         """Local outlier factor of each row (~1: like the library; larger: unlike it)."""

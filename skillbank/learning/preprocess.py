@@ -75,8 +75,9 @@ def trim_idle(t: np.ndarray, x: np.ndarray, config: PreprocessConfig = Preproces
     sustained = np.convolve(fast.astype(float), np.ones(run), mode="valid") >= run - 0.5
     starts = np.flatnonzero(sustained)
     if len(starts) == 0:
-        raise PreprocessError(f"the demonstration never moves for {config.min_motion_s:g} s on end "
-                              f"({float(t[-1] - t[0]):.2f} s recorded)")
+        raise PreprocessError(
+            f"the demonstration never moves for {config.min_motion_s:g} s on end ({float(t[-1] - t[0]):.2f} s recorded)"
+        )
     return slice(int(starts[0]), int(starts[-1]) + run)
 
 
@@ -89,7 +90,9 @@ def downsample(t: np.ndarray, x: np.ndarray, rate_hz: float) -> tuple[np.ndarray
     return grid, np.column_stack([np.interp(grid, t, smooth[:, i]) for i in range(x.shape[1])])
 
 
-def preprocess(t: np.ndarray, x: np.ndarray, config: PreprocessConfig = PreprocessConfig()) -> tuple[np.ndarray, np.ndarray]:
+def preprocess(
+    t: np.ndarray, x: np.ndarray, config: PreprocessConfig = PreprocessConfig()
+) -> tuple[np.ndarray, np.ndarray]:
     """Trim idle start and end (unless ``trim_by_speed`` is off), then downsample: (t,
     series), t on the input's clock (from the first moving sample on), so that a time found
     here is a time in the recording."""
@@ -97,10 +100,16 @@ def preprocess(t: np.ndarray, x: np.ndarray, config: PreprocessConfig = Preproce
         raise PreprocessError(f"only {len(t)} samples")
     duration = float(t[-1] - t[0])
     if not duration <= config.max_duration_s:  # also NaN
-        raise PreprocessError(f"{duration:.6g} s long, longer than the {config.max_duration_s:g} s a demonstration may last "
-                              "(time stamps in ms or us read as seconds make it 1,000 or 10^6 times too long)")
+        raise PreprocessError(
+            f"{duration:.6g} s long, longer than the {config.max_duration_s:g} s a demonstration may last "
+            "(time stamps in ms or us read as seconds make it 1,000 or 10^6 times too long)"
+        )
     keep = trim_idle(t, x, config) if config.trim_by_speed else slice(None)
-    rate = config.target_rate_hz if config.upsample else min(config.target_rate_hz, 1.0 / float(np.median(np.diff(t[keep]))))
+    rate = (
+        config.target_rate_hz
+        if config.upsample
+        else min(config.target_rate_hz, 1.0 / float(np.median(np.diff(t[keep]))))
+    )
     grid, series = downsample(t[keep], x[keep], rate)
     if len(grid) < config.min_samples:
         raise PreprocessError(f"{len(grid)} samples after preprocessing, fewer than {config.min_samples}")

@@ -26,7 +26,13 @@ from skillbank.learning.rocket.detach import DetachRocketClassifier
 from skillbank.learning.template_distance import TemplateDistance
 from skillbank.parameters import setting
 from skillbank.segmentation.change_points import (
-    SegmentConfig, SegmentError, merge_same_skill, min_size_samples, refine_by_score, segment, segment_by_scores,
+    SegmentConfig,
+    SegmentError,
+    merge_same_skill,
+    min_size_samples,
+    refine_by_score,
+    segment,
+    segment_by_scores,
 )
 
 CLASSIFIER, DETECTOR = "skill_classifier", "novelty_detector"
@@ -46,10 +52,16 @@ class RecognitionConfig:
     random_state: int = setting(0, "seed of the kernels and the validation split")
     n_jobs: int = setting(2, "threads of the transform, in the fit and in every prediction")
     # "dtw": template_distance.py; "lof": novelty.py; "auto": fit_novelty
-    novelty_method: str = setting("auto", "'dtw': distance to the nearest template; 'lof': the thesis' LOF on the features; "
-                                  "'auto': the one of the two that separates the library's own skills better")
-    novelty_false_alarm_rate: float = setting(0.05, "the novelty threshold, calibrated from the library, flags this fraction "
-                                              "of unseen demonstrations of known skills")
+    novelty_method: str = setting(
+        "auto",
+        "'dtw': distance to the nearest template; 'lof': the thesis' LOF on the features; "
+        "'auto': the one of the two that separates the library's own skills better",
+    )
+    novelty_false_alarm_rate: float = setting(
+        0.05,
+        "the novelty threshold, calibrated from the library, flags this fraction "
+        "of unseen demonstrations of known skills",
+    )
     n_neighbors: int = setting(0, "LOF neighbours; 0: the samples of the smallest skill")
 
 
@@ -69,25 +81,40 @@ def model_version(training: pd.DataFrame, config: RecognitionConfig, preprocess:
     return hashlib.sha256(f"{signature}{settings}".encode()).hexdigest()[:16]
 
 
-def fit_classifier(training: pd.DataFrame, config: RecognitionConfig, library: pd.DataFrame | None = None) -> DetachRocketClassifier:
+def fit_classifier(
+    training: pd.DataFrame, config: RecognitionConfig, library: pd.DataFrame | None = None
+) -> DetachRocketClassifier:
     """With the ``library`` the training set was augmented from, feature detachment is
     validated on its held-out templates replayed with more variability than the training
     set has (augment.validation_table); without, on their training augmentations."""
-    clf = DetachRocketClassifier(config.transform, config.num_kernels, config.drop_fraction, config.trade_off,
-                                 random_state=config.random_state, n_jobs=config.n_jobs, min_kept_fraction=config.min_kept_fraction)
+    clf = DetachRocketClassifier(
+        config.transform,
+        config.num_kernels,
+        config.drop_fraction,
+        config.trade_off,
+        random_state=config.random_state,
+        n_jobs=config.n_jobs,
+        min_kept_fraction=config.min_kept_fraction,
+    )
 
     def validation(template_ids):
         stressed = validation_table(library, training, template_ids)
         return panel(stressed), stressed["skill"].to_numpy()
 
-    return clf.fit(panel(training), training["skill"].to_numpy(), groups=training["template_id"].to_numpy(),
-                   validation=None if library is None else validation)
+    return clf.fit(
+        panel(training),
+        training["skill"].to_numpy(),
+        groups=training["template_id"].to_numpy(),
+        validation=None if library is None else validation,
+    )
 
 
 def novelty_columns(clf: DetachRocketClassifier, config: RecognitionConfig) -> np.ndarray:
     """Which of the classifier's kept features LOF sees: those still active at the SFD step
     ``novelty_trade_off`` would choose (never an earlier step than the classifier's)."""
-    trade_off = config.novelty_trade_off if clf.trade_off_ else 0.0  # as the classifier's (see DetachRocketClassifier.fit)
+    trade_off = (
+        config.novelty_trade_off if clf.trade_off_ else 0.0
+    )  # as the classifier's (see DetachRocketClassifier.fit)
     floor = int(np.ceil(config.novelty_min_kept_fraction * clf.sfd_.n_active[0]))
     step = max(clf.sfd_.selected, clf.sfd_.step_for(trade_off, floor))
     return clf.sfd_.mask(step)[clf.feature_mask_]
@@ -104,8 +131,13 @@ def separation(detector: NoveltyDetector | TemplateDistance) -> float:
     return float(value) if np.isfinite(value) else -1.0
 
 
-def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: RecognitionConfig,
-                library: pd.DataFrame | None = None, training_features: np.ndarray | None = None) -> NoveltyDetector | TemplateDistance:
+def fit_novelty(
+    clf: DetachRocketClassifier,
+    training: pd.DataFrame,
+    config: RecognitionConfig,
+    library: pd.DataFrame | None = None,
+    training_features: np.ndarray | None = None,
+) -> NoveltyDetector | TemplateDistance:
     """The novelty detector ``config.novelty_method`` names. "dtw" needs the ``library`` (its
     templates are what a demonstration is compared with). For "lof", with the ``library``
     the threshold is calibrated on its templates replayed with more variability than the
@@ -119,8 +151,10 @@ def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: Rec
     if config.novelty_method not in NOVELTY_METHODS:
         raise ValueError(f"novelty_method must be one of {NOVELTY_METHODS}, not {config.novelty_method!r}")
     if config.novelty_method == "auto":
-        candidates = {m: fit_novelty(clf, training, replace(config, novelty_method=m), library, training_features)
-                      for m in ("dtw", "lof")}
+        candidates = {
+            m: fit_novelty(clf, training, replace(config, novelty_method=m), library, training_features)
+            for m in ("dtw", "lof")
+        }
         separations = {m: separation(d) for m, d in candidates.items()}
         chosen = candidates["dtw"] if separations["dtw"] >= separations["lof"] else candidates["lof"]
         chosen.calibration_ = {**chosen.calibration_, "chosen_by": "separation", "separations": separations}
@@ -131,9 +165,14 @@ def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: Rec
             raise ValueError("the dtw novelty detector compares with the library's templates: give the library")
         # the training augmentations stand in for a second template of a skill that has one
         return TemplateDistance(None, config.novelty_false_alarm_rate).fit(
-            series_of(library), library["skill"].to_numpy(), library["template_id"].to_numpy(),
-            (series_of(training), training["template_id"].to_numpy()))
-    detector = NoveltyDetector(config.n_neighbors or None, None, novelty_columns(clf, config), config.novelty_false_alarm_rate)
+            series_of(library),
+            library["skill"].to_numpy(),
+            library["template_id"].to_numpy(),
+            (series_of(training), training["template_id"].to_numpy()),
+        )
+    detector = NoveltyDetector(
+        config.n_neighbors or None, None, novelty_columns(clf, config), config.novelty_false_alarm_rate
+    )
     unseen = None
     if library is not None:
         stressed = validation_table(library, training, library["template_id"])
@@ -143,8 +182,14 @@ def fit_novelty(clf: DetachRocketClassifier, training: pd.DataFrame, config: Rec
     return detector.fit(training_features, training["skill"].to_numpy(), training["template_id"].to_numpy(), unseen)
 
 
-def save_classifier(models: Path, version: str, clf: DetachRocketClassifier, config: RecognitionConfig, library: dict,
-                    preprocess: PreprocessConfig) -> Path:
+def save_classifier(
+    models: Path,
+    version: str,
+    clf: DetachRocketClassifier,
+    config: RecognitionConfig,
+    library: dict,
+    preprocess: PreprocessConfig,
+) -> Path:
     """Stored, not yet current: it becomes current with its novelty detector (``save_novelty``).
     With it, how its inputs are made, so that what it classifies is made the same way:
     ``library`` (the series ``length`` and ``alignment``), the library series format, and
@@ -156,15 +201,23 @@ def save_classifier(models: Path, version: str, clf: DetachRocketClassifier, con
 def load_classifier(models: Path, version: str | None = None) -> tuple[DetachRocketClassifier, dict]:
     arrays, manifest = load_model(models, CLASSIFIER, version)
     n_jobs = int(manifest["params"].get("n_jobs", RecognitionConfig.n_jobs))  # the threads it was fitted with
-    return DetachRocketClassifier.from_arrays(arrays, transform=manifest["params"]["transform"], n_jobs=n_jobs), manifest
+    return DetachRocketClassifier.from_arrays(
+        arrays, transform=manifest["params"]["transform"], n_jobs=n_jobs
+    ), manifest
 
 
-def save_novelty(models: Path, version: str, novelty: NoveltyDetector | TemplateDistance, segmentation: dict | None = None) -> Path:
+def save_novelty(
+    models: Path, version: str, novelty: NoveltyDetector | TemplateDistance, segmentation: dict | None = None
+) -> Path:
     """The detector of the classifier ``version``, with the segmentation calibrated for them
     (skillbank.learning.calibration.SegmentCalibration as a dict); then both become the current
     models together, so `classify` never finds one without the other."""
-    params = {"method": novelty.method, "threshold": novelty.threshold_, "calibration": novelty.calibration_,
-              "segmentation": segmentation or {}}
+    params = {
+        "method": novelty.method,
+        "threshold": novelty.threshold_,
+        "calibration": novelty.calibration_,
+        "segmentation": segmentation or {},
+    }
     if novelty.method == "dtw":
         arrays = novelty.to_arrays()
     else:
@@ -184,7 +237,9 @@ class Recognizer:
     alignment: str
     preprocess: PreprocessConfig
     version: str
-    segmentation: SegmentConfig | None = None  # calibrated from the library (skillbank.learning.calibration); segment's default
+    segmentation: SegmentConfig | None = (
+        None  # calibrated from the library (skillbank.learning.calibration); segment's default
+    )
     channels: tuple[str, ...] = CHANNELS  # the library's channels, in the order of a series' columns
 
     def classify_series(self, series: list[np.ndarray]) -> list[dict]:
@@ -195,8 +250,12 @@ class Recognizer:
         novelty = self.novelty.score_demonstrations(X, kept)
         classes = [str(c) for c in self.classifier.classes_]
         return [
-            {"skill": classes[int(np.argmax(s))], "scores": dict(zip(classes, map(float, s))),
-             "novelty_score": float(n), "novel": bool(n > self.novelty.threshold_)}
+            {
+                "skill": classes[int(np.argmax(s))],
+                "scores": dict(zip(classes, map(float, s))),
+                "novelty_score": float(n),
+                "novel": bool(n > self.novelty.threshold_),
+            }
             for s, n in zip(scores, novelty)
         ]
 
@@ -231,18 +290,28 @@ class Recognizer:
                 found = self._choose_among_binseg(grid, series, config, found)
         changes = found["change_points"]
         if config.method != "score" and config.merge_same_skill and changes:
-            changes = merge_same_skill(changes, len(grid), lambda a, b: self.classify_preprocessed(series[a:b])["skill"])
+            changes = merge_same_skill(
+                changes, len(grid), lambda a, b: self.classify_preprocessed(series[a:b])["skill"]
+            )
             found["merged"] = len(found["change_points"]) - len(changes)
         if config.refine_s > 0 and changes:
             rate = found["rate_hz"]
-            changes = refine_by_score(changes, len(grid), found["min_size"], int(round(config.refine_s * rate)),
-                                      max(1, int(round(REFINE_STEP_S * rate))), lambda spans: self._best_scores(series, spans))
+            changes = refine_by_score(
+                changes,
+                len(grid),
+                found["min_size"],
+                int(round(config.refine_s * rate)),
+                max(1, int(round(REFINE_STEP_S * rate))),
+                lambda spans: self._best_scores(series, spans),
+            )
         found.update(change_points=changes, change_points_s=[round(float(grid[c]), 6) for c in changes])
         bounds = [0, *changes, len(grid)]
         spans = list(zip(bounds[:-1], bounds[1:]))
         answers = self.classify_pieces(series, spans)
-        segments = [{"start_s": round(float(grid[a]), 6), "end_s": round(float(grid[min(b, len(grid) - 1)]), 6), **answer}
-                    for (a, b), answer in zip(spans, answers)]
+        segments = [
+            {"start_s": round(float(grid[a]), 6), "end_s": round(float(grid[min(b, len(grid) - 1)]), 6), **answer}
+            for (a, b), answer in zip(spans, answers)
+        ]
         return {**found, "segments": segments}
 
     def _segment_by_scores(self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig) -> dict:
@@ -251,9 +320,17 @@ class Recognizer:
             raise SegmentError("nothing to segment" if len(grid) < 2 else "the signal holds NaN or infinite samples")
         rate = 1.0 / float(np.median(np.diff(grid)))
         changes, _ = segment_by_scores(len(grid), rate, config, lambda spans: self._scores(series, spans))
-        return {"change_points": changes, "change_points_s": [round(float(grid[c]), 6) for c in changes], "method": "score",
-                "min_size": min_size_samples(config.min_size_s, rate), "rate_hz": rate, "merged": 0,
-                "grid_s": config.grid_s, "max_size_s": config.max_size_s, "segment_penalty": config.segment_penalty}
+        return {
+            "change_points": changes,
+            "change_points_s": [round(float(grid[c]), 6) for c in changes],
+            "method": "score",
+            "min_size": min_size_samples(config.min_size_s, rate),
+            "rate_hz": rate,
+            "merged": 0,
+            "grid_s": config.grid_s,
+            "max_size_s": config.max_size_s,
+            "segment_penalty": config.segment_penalty,
+        }
 
     def _choose_among_binseg(self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig, found: dict) -> dict:
         """A count asked of binseg: the kernel cost proposes more cuts (binseg with up to
@@ -265,16 +342,26 @@ class Recognizer:
         if wider <= config.n_changes:
             return found
         candidates = segment(grid, series, replace(config, n_changes=wider))["change_points"]
-        changes, _ = segment_by_scores(len(grid), found["rate_hz"], config, lambda spans: self._scores(series, spans),
-                                       points=candidates, n_changes=config.n_changes)
-        return {**found, "change_points": changes, "change_points_s": [round(float(grid[c]), 6) for c in changes],
-                "binseg_candidates": len(candidates)}
+        changes, _ = segment_by_scores(
+            len(grid),
+            found["rate_hz"],
+            config,
+            lambda spans: self._scores(series, spans),
+            points=candidates,
+            n_changes=config.n_changes,
+        )
+        return {
+            **found,
+            "change_points": changes,
+            "change_points_s": [round(float(grid[c]), 6) for c in changes],
+            "binseg_candidates": len(candidates),
+        }
 
     def _scores(self, series: np.ndarray, spans, batch: int = 256) -> np.ndarray:
         """The decision scores of each (a, b) piece of ``series`` (n_spans, n_skills)."""
         pieces, out = self._pieces(series, spans), []
         for i in range(0, len(spans), batch):
-            X = np.stack([piece.T for piece in pieces[i: i + batch]])
+            X = np.stack([piece.T for piece in pieces[i : i + batch]])
             out.append(self.classifier.decision_from_kept(self.classifier.kept_features(X)))
         return np.concatenate(out) if out else np.zeros((0, len(self.classifier.classes_)))
 
@@ -288,7 +375,7 @@ class Recognizer:
 
     def _pieces(self, series: np.ndarray, spans) -> list[np.ndarray]:
         """The library series of the pieces series[a:b] (the library's channels: the first columns)."""
-        return pieces_as_library_series(series[:, :len(self.channels)], spans, self.length, self.alignment)
+        return pieces_as_library_series(series[:, : len(self.channels)], spans, self.length, self.alignment)
 
 
 def load_recognizer(models: Path, version: str | None = None) -> Recognizer:
@@ -306,8 +393,18 @@ def load_recognizer(models: Path, version: str | None = None) -> Recognizer:
     segmentation = SegmentCalibration(**calibrated).config() if calibrated else None
     # how the model's inputs were made; a manifest from before they were recorded: the defaults
     if params.get("series_format", SERIES_FORMAT) != SERIES_FORMAT:
-        raise ModelError(f"{CLASSIFIER} model {manifest['version']} was fitted on library series of format {params['series_format']}, "
-                         f"this skillbank makes format {SERIES_FORMAT}: re-train it (`skillbank run`)")
+        raise ModelError(
+            f"{CLASSIFIER} model {manifest['version']} was fitted on library series of format {params['series_format']}, "
+            f"this skillbank makes format {SERIES_FORMAT}: re-train it (`skillbank run`)"
+        )
     preprocessing = PreprocessConfig(**params.get("preprocess", {}))
-    return Recognizer(clf, novelty, int(params["length"]), params["alignment"], preprocessing, manifest["version"], segmentation,
-                      tuple(params.get("channels", CHANNELS)))
+    return Recognizer(
+        clf,
+        novelty,
+        int(params["length"]),
+        params["alignment"],
+        preprocessing,
+        manifest["version"],
+        segmentation,
+        tuple(params.get("channels", CHANNELS)),
+    )

@@ -73,7 +73,7 @@ def separation_auc(known, novel) -> float:
     if not len(known) or not len(novel):
         return float("nan")
     ranks = rankdata(np.concatenate([known, novel]))
-    return float((ranks[len(known):].sum() - len(novel) * (len(novel) + 1) / 2) / (len(known) * len(novel)))
+    return float((ranks[len(known) :].sum() - len(novel) * (len(novel) + 1) / 2) / (len(known) * len(novel)))
 
 
 class TemplateDistance:
@@ -83,7 +83,7 @@ class TemplateDistance:
         self.threshold = threshold
         self.false_alarm_rate = false_alarm_rate
 
-    def fit(self, templates: np.ndarray, skills, template_ids, unseen=None) -> "TemplateDistance":
+    def fit(self, templates: np.ndarray, skills, template_ids, unseen=None) -> TemplateDistance:
         """``templates``: the library's series (n, length, channels) with their skills and
         ids; ``unseen``: (series, template ids) of augmentations, for skills of one template."""
         self.templates_ = shapes(templates)
@@ -114,11 +114,18 @@ class TemplateDistance:
         high = float(np.quantile(novel, self.false_alarm_rate)) if novel else float("nan")
         # a library of one skill has nothing to leave out: the known quantile alone (and the reverse)
         threshold = (low + high) / 2 if known and novel else low if known else high
-        return threshold, {"method": self.method, "false_alarm_rate": float(self.false_alarm_rate), "threshold": threshold,
-                           "known_quantile": low, "novel_quantile": high, "known_distances": len(known), "novel_distances": len(novel),
-                           "known_flagged": float(np.mean(np.asarray(known) > threshold)) if known else float("nan"),
-                           "left_out_flagged": float(np.mean(np.asarray(novel) > threshold)) if novel else float("nan"),
-                           "auc": separation_auc(known, novel)}
+        return threshold, {
+            "method": self.method,
+            "false_alarm_rate": float(self.false_alarm_rate),
+            "threshold": threshold,
+            "known_quantile": low,
+            "novel_quantile": high,
+            "known_distances": len(known),
+            "novel_distances": len(novel),
+            "known_flagged": float(np.mean(np.asarray(known) > threshold)) if known else float("nan"),
+            "left_out_flagged": float(np.mean(np.asarray(novel) > threshold)) if novel else float("nan"),
+            "auc": separation_auc(known, novel),
+        }
 
     def score(self, series: np.ndarray) -> np.ndarray:
         """The distance of each library series (n, length, channels) to its nearest template."""
@@ -135,7 +142,7 @@ class TemplateDistance:
         return {"templates": self.templates_, "skills": self.skills_, "template_ids": self.template_ids_}
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], threshold: float, calibration: dict) -> "TemplateDistance":
+    def from_arrays(cls, arrays: dict[str, np.ndarray], threshold: float, calibration: dict) -> TemplateDistance:
         model = cls(threshold)
         model.templates_, model.skills_ = np.ascontiguousarray(arrays["templates"]), arrays["skills"].astype(str)
         model.template_ids_ = arrays["template_ids"].astype(str)

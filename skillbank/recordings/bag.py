@@ -39,7 +39,7 @@ def _layouts() -> dict[str, cdr.Layout]:
 def _bag_metadata_yaml(start_ns: int, duration_ns: int, counts: dict[str, int]) -> str:
     topics = "".join(
         f"    - topic_metadata:\n        name: {topic}\n        type: {ros2.TOPIC_TYPES[topic]}\n"
-        f"        serialization_format: cdr\n        offered_qos_profiles: \"\"\n"
+        f'        serialization_format: cdr\n        offered_qos_profiles: ""\n'
         f"      message_count: {n}\n"
         for topic, n in counts.items()
     )
@@ -48,7 +48,7 @@ def _bag_metadata_yaml(start_ns: int, duration_ns: int, counts: dict[str, int]) 
         f"  duration:\n    nanoseconds: {duration_ns}\n"
         f"  starting_time:\n    nanoseconds_since_epoch: {start_ns}\n"
         f"  message_count: {sum(counts.values())}\n  topics_with_message_count:\n{topics}"
-        "  compression_format: \"\"\n  compression_mode: \"\"\n"
+        '  compression_format: ""\n  compression_mode: ""\n'
     )
 
 
@@ -74,10 +74,17 @@ def encode_recording(log: RobotStateLog, start_ns: int, ground_truth: dict | Non
     ]
     n = len(stamps)
     duration = int(stamps[-1] - stamps[0]) if n else 0
-    metadata = [("rosbag2", {"serialized_metadata": _bag_metadata_yaml(int(start_ns), duration, {c.topic: n for c in channels})})]
+    metadata = [
+        (
+            "rosbag2",
+            {"serialized_metadata": _bag_metadata_yaml(int(start_ns), duration, {c.topic: n for c in channels})},
+        )
+    ]
     if ground_truth:
         metadata.append((GROUND_TRUTH, {k: json.dumps(v) for k, v in ground_truth.items()}))
-    return write_mcap(stamps, channels, metadata, profile="ros2", library=f"skillbank {__version__}", chunk_size=CHUNK_SIZE)
+    return write_mcap(
+        stamps, channels, metadata, profile="ros2", library=f"skillbank {__version__}", chunk_size=CHUNK_SIZE
+    )
 
 
 def write_recording(path: Path, log: RobotStateLog, start_ns: int, ground_truth: dict | None = None) -> Path:
@@ -136,7 +143,9 @@ def _decode_generic(msgtype: str, decoded: list) -> dict[str, np.ndarray]:
             out[name] = np.array([list(getattr(m, name)) for m in decoded], dtype=float)
     elif msgtype == "geometry_msgs/msg/PoseStamped":
         out["position"] = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in decoded])
-        out["orientation"] = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w] for m in decoded])
+        out["orientation"] = np.array(
+            [[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w] for m in decoded]
+        )
     elif msgtype == "geometry_msgs/msg/WrenchStamped":
         out["force"] = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z] for m in decoded])
         out["torque"] = np.array([[m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z] for m in decoded])
@@ -153,7 +162,9 @@ def decode_topic(messages: TopicMessages) -> tuple[dict[str, np.ndarray], bool]:
     schema = Schema(id=0, name=messages.schema_name, encoding=messages.schema_encoding, data=messages.schema)
     decode = DecoderFactory().decoder_for(messages.message_encoding, schema)
     if decode is None:
-        raise ValueError(f"{messages.topic}: cannot decode {messages.message_encoding!r} / {messages.schema_encoding!r}")
+        raise ValueError(
+            f"{messages.topic}: cannot decode {messages.message_encoding!r} / {messages.schema_encoding!r}"
+        )
     if messages.payloads is not None:
         layout = _layout_for(messages.schema_name, decode(bytes(messages.payloads[0])))
         if layout is not None and layout.size == messages.payloads.shape[1] and layout.matches(messages.payloads):
@@ -225,4 +236,13 @@ def read_recording(path: Path) -> Recording:
         wrench=on_pose_time(wrench, "force", "torque"),
     )
     truth = parse_ground_truth(raw.metadata.get(GROUND_TRUTH, {}))
-    return Recording(path, stamp_ns, state, raw.all_topics, truth, "generic" if generic else "fixed-layout", raw.truncated, raw.problem)
+    return Recording(
+        path,
+        stamp_ns,
+        state,
+        raw.all_topics,
+        truth,
+        "generic" if generic else "fixed-layout",
+        raw.truncated,
+        raw.problem,
+    )

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 from skillbank.errors import RecordingError
@@ -10,6 +10,7 @@ from skillbank.io import sha256_of
 from skillbank.names import as_text
 from skillbank.recordings import ros2
 from skillbank.recordings.container_reader import read_topics
+
 
 def describe(key: str, path: Path, sha256: str | None = None) -> dict:
     """One catalogue row: what the file is, what it holds, and what is known of it
@@ -69,7 +70,7 @@ def describe(key: str, path: Path, sha256: str | None = None) -> dict:
 
 def _utc(stamp_ns: int) -> datetime | None:
     try:
-        return datetime.fromtimestamp(stamp_ns / 1e9, tz=timezone.utc) if stamp_ns else None
+        return datetime.fromtimestamp(stamp_ns / 1e9, tz=UTC) if stamp_ns else None
     except (OverflowError, OSError, ValueError):  # a damaged statistics record: no time, not no row
         return None
 

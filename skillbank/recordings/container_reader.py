@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import os
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -129,12 +129,16 @@ def decode_size_problem(chunks, file_size: int) -> str | None:
     total, budget = 0, max(MIN_DECODE_BUDGET, MAX_EXPANSION * file_size)
     for at, size in chunks:
         if size > MAX_CHUNK_BYTES:
-            return (f"chunk at byte {at} would decode to {size:,} bytes, more than the {MAX_CHUNK_BYTES:,} "
-                    "a recording's chunk may (a compression bomb, or a damaged header)")
+            return (
+                f"chunk at byte {at} would decode to {size:,} bytes, more than the {MAX_CHUNK_BYTES:,} "
+                "a recording's chunk may (a compression bomb, or a damaged header)"
+            )
         total += size
         if total > budget:
-            return (f"its chunks would decode to more than {total:,} bytes, over {MAX_EXPANSION} times "
-                    f"the file's {file_size:,} (a compression bomb, or damaged headers)")
+            return (
+                f"its chunks would decode to more than {total:,} bytes, over {MAX_EXPANSION} times "
+                f"the file's {file_size:,} (a compression bomb, or damaged headers)"
+            )
     return None
 
 
@@ -174,8 +178,12 @@ def _read_indexed(f, summary, channel_ids: set[int], collector: _Collector) -> s
         raw = f.read(ci.chunk_length + ci.message_index_length)
         try:
             _, _, _, _, size, _ = _CHUNK_HEADER.unpack_from(raw, 0)
-            if size > max(ci.uncompressed_size, 0) or size > MAX_CHUNK_BYTES:  # a header that claims more than its index
-                raise ValueError(f"the chunk's header claims {size:,} decoded bytes, its index {ci.uncompressed_size:,}")
+            if (
+                size > max(ci.uncompressed_size, 0) or size > MAX_CHUNK_BYTES
+            ):  # a header that claims more than its index
+                raise ValueError(
+                    f"the chunk's header claims {size:,} decoded bytes, its index {ci.uncompressed_size:,}"
+                )
             p = _CHUNK_HEADER.size
             (n,) = struct.unpack_from("<I", raw, p)
             compression = raw[p + 4 : p + 4 + n].decode()
@@ -187,7 +195,9 @@ def _read_indexed(f, summary, channel_ids: set[int], collector: _Collector) -> s
             for cid in wanted:
                 at = ci.message_index_offsets[cid] - ci.chunk_start_offset
                 _, _, _, records_len = _INDEX_HEADER.unpack_from(raw, at)
-                pairs = np.frombuffer(raw, dtype="<u8", count=records_len // 8, offset=at + _INDEX_HEADER.size).reshape(-1, 2)
+                pairs = np.frombuffer(raw, dtype="<u8", count=records_len // 8, offset=at + _INDEX_HEADER.size).reshape(
+                    -1, 2
+                )
                 pieces[cid] = _payloads(data, pairs[:, 1].astype(np.int64))
         except Exception as exc:  # a damaged chunk or index: skip the chunk, keep the rest
             problems.append(f"chunk at byte {ci.chunk_start_offset}: {type(exc).__name__}: {exc}")
@@ -215,8 +225,16 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
         # indexes when we decode the chunks ourselves (each chunk's own header is checked
         # against its index before it is decoded, _read_indexed), else from the chunk records
         # (the mcap library decodes what their headers claim)
-        indexed = summary is not None and bool(summary.chunk_indexes) and all(ci.message_index_offsets for ci in summary.chunk_indexes)
-        chunks = [(ci.chunk_start_offset, ci.uncompressed_size) for ci in summary.chunk_indexes] if indexed else _chunk_sizes(f, file_size)
+        indexed = (
+            summary is not None
+            and bool(summary.chunk_indexes)
+            and all(ci.message_index_offsets for ci in summary.chunk_indexes)
+        )
+        chunks = (
+            [(ci.chunk_start_offset, ci.uncompressed_size) for ci in summary.chunk_indexes]
+            if indexed
+            else _chunk_sizes(f, file_size)
+        )
         too_big = decode_size_problem(chunks, file_size)
         if too_big:
             raise RecordingError(path, too_big)
@@ -224,7 +242,9 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
             return _salvage(path, f, wanted, summary_problem or "no summary section")
         channels = {cid: c for cid, c in summary.channels.items()}
         stats = summary.statistics
-        counts = {c.topic: int(stats.channel_message_counts.get(cid, 0)) if stats else -1 for cid, c in channels.items()}
+        counts = {
+            c.topic: int(stats.channel_message_counts.get(cid, 0)) if stats else -1 for cid, c in channels.items()
+        }
         ids = {cid for cid, c in channels.items() if wanted(c.topic)}
         collector = _Collector()
         problem = ""
@@ -234,7 +254,9 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
         else:
             f.seek(0)
             try:
-                for _, channel, message in make_reader(f).iter_messages(topics=[channels[i].topic for i in ids], log_time_order=False):
+                for _, channel, message in make_reader(f).iter_messages(
+                    topics=[channels[i].topic for i in ids], log_time_order=False
+                ):
                     collector.add(channel.id, [message.data])
             except McapError as exc:
                 problem = f"{type(exc).__name__}: {exc}"

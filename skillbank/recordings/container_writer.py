@@ -79,7 +79,17 @@ def write_mcap(
     from mcap.data_stream import RecordBuilder
     from mcap.opcode import Opcode
     from mcap.records import (
-        Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex, Schema, Statistics, SummaryOffset,
+        Channel,
+        Chunk,
+        ChunkIndex,
+        DataEnd,
+        Footer,
+        Header,
+        Metadata,
+        MetadataIndex,
+        Schema,
+        Statistics,
+        SummaryOffset,
     )
 
     out = io.BytesIO()
@@ -95,7 +105,9 @@ def write_mcap(
     stamps = np.asarray(stamps, dtype=np.int64)
     out.write(MAGIC)
     write(Header(profile=profile, library=library))
-    schemas = [Schema(id=i, name=c.schema_name, encoding=c.schema_encoding, data=c.schema) for i, c in enumerate(channels, 1)]
+    schemas = [
+        Schema(id=i, name=c.schema_name, encoding=c.schema_encoding, data=c.schema) for i, c in enumerate(channels, 1)
+    ]
     mcap_channels = [
         Channel(id=i, topic=c.topic, message_encoding=c.message_encoding, schema_id=i, metadata=c.metadata)
         for i, c in enumerate(channels, 1)
@@ -111,37 +123,63 @@ def write_mcap(
         data = rows[a:b].tobytes()
         chunk_start = out.tell()
         compressed = compressor.compress(data)
-        chunk_length = write(Chunk(
-            compression="zstd", data=compressed, message_start_time=int(stamps[a]), message_end_time=int(stamps[b - 1]),
-            uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data),
-        ))
+        chunk_length = write(
+            Chunk(
+                compression="zstd",
+                data=compressed,
+                message_start_time=int(stamps[a]),
+                message_end_time=int(stamps[b - 1]),
+                uncompressed_crc=zlib.crc32(data),
+                uncompressed_size=len(data),
+            )
+        )
         index_start, offsets = out.tell(), {}
         local = np.arange(b - a, dtype=np.int64) * rows.shape[1]
         for channel_id, start in enumerate(starts, start=1):
             offsets[channel_id] = out.tell()
             out.write(_message_index(channel_id, stamps[a:b], local + start))
-        chunk_indexes.append(ChunkIndex(
-            message_start_time=int(stamps[a]), message_end_time=int(stamps[b - 1]), chunk_start_offset=chunk_start,
-            chunk_length=chunk_length, message_index_offsets=offsets, message_index_length=out.tell() - index_start,
-            compression="zstd", compressed_size=len(compressed), uncompressed_size=len(data),
-        ))
+        chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=int(stamps[a]),
+                message_end_time=int(stamps[b - 1]),
+                chunk_start_offset=chunk_start,
+                chunk_length=chunk_length,
+                message_index_offsets=offsets,
+                message_index_length=out.tell() - index_start,
+                compression="zstd",
+                compressed_size=len(compressed),
+                uncompressed_size=len(data),
+            )
+        )
 
     metadata_indexes = []
     for name, values in metadata:
         offset = out.tell()
-        metadata_indexes.append(MetadataIndex(offset=offset, length=write(Metadata(name=name, metadata=values)), name=name))
+        metadata_indexes.append(
+            MetadataIndex(offset=offset, length=write(Metadata(name=name, metadata=values)), name=name)
+        )
     write(DataEnd(data_section_crc=0))
 
     summary_start = out.tell()
     n = len(stamps)
     statistics = Statistics(
-        message_count=n * len(channels), schema_count=len(schemas), channel_count=len(channels), attachment_count=0,
-        metadata_count=len(metadata), chunk_count=len(chunk_indexes),
-        message_start_time=int(stamps[0]) if n else 0, message_end_time=int(stamps[-1]) if n else 0,
+        message_count=n * len(channels),
+        schema_count=len(schemas),
+        channel_count=len(channels),
+        attachment_count=0,
+        metadata_count=len(metadata),
+        chunk_count=len(chunk_indexes),
+        message_start_time=int(stamps[0]) if n else 0,
+        message_end_time=int(stamps[-1]) if n else 0,
         channel_message_counts={i: n for i in range(1, len(channels) + 1)},
     )
-    groups = [(Opcode.SCHEMA, schemas), (Opcode.CHANNEL, mcap_channels), (Opcode.STATISTICS, [statistics]),
-              (Opcode.CHUNK_INDEX, chunk_indexes), (Opcode.METADATA_INDEX, metadata_indexes)]
+    groups = [
+        (Opcode.SCHEMA, schemas),
+        (Opcode.CHANNEL, mcap_channels),
+        (Opcode.STATISTICS, [statistics]),
+        (Opcode.CHUNK_INDEX, chunk_indexes),
+        (Opcode.METADATA_INDEX, metadata_indexes),
+    ]
     summary_offsets = []
     for opcode, records in groups:
         start = out.tell()

@@ -21,7 +21,7 @@ import re
 import shutil
 import time
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 from skillbank.errors import RecordingError
@@ -48,8 +48,10 @@ def recording_problem(path: Path) -> str | None:
     from skillbank.recordings.container_reader import read_topics
 
     if path.suffix not in RECORDING_SUFFIXES:
-        return (f"not a recording (only {' and '.join(RECORDING_SUFFIXES)} files are taken in; "
-                "tabular demonstrations (CSV, Parquet) go through `skillbank import`)")
+        return (
+            f"not a recording (only {' and '.join(RECORDING_SUFFIXES)} files are taken in; "
+            "tabular demonstrations (CSV, Parquet) go through `skillbank import`)"
+        )
     if path.stat().st_size == 0:
         return "empty file (0 bytes)"
     if path.suffix == ".parquet":
@@ -105,8 +107,11 @@ class Registry:
     def recordings(self) -> dict[str, Path]:
         """Partition key -> file, for every registered recording. An entry that points
         outside raw/ or inbox/ (a hand-edited registry.json) is not followed."""
-        return {entry["key"]: self.home.root / rel for rel, entry in self.load().items()
-                if _inside_home(rel) and KEY_PATTERN.match(entry["key"])}
+        return {
+            entry["key"]: self.home.root / rel
+            for rel, entry in self.load().items()
+            if _inside_home(rel) and KEY_PATTERN.match(entry["key"])
+        }
 
     def files(self) -> list[Path]:
         """Recording files under raw/ and every file dropped into the inbox (one that is no
@@ -115,8 +120,13 @@ class Registry:
         out = []
         for folder, everything in ((self.home.raw, False), (self.home.inbox, True)):
             if folder.is_dir():
-                out += [p for p in folder.rglob("*") if p.is_file() and not p.name.startswith(".")
-                        and (p.suffix in RECORDING_SUFFIXES or (everything and p.name != ROSBAG2_METADATA))]
+                out += [
+                    p
+                    for p in folder.rglob("*")
+                    if p.is_file()
+                    and not p.name.startswith(".")
+                    and (p.suffix in RECORDING_SUFFIXES or (everything and p.name != ROSBAG2_METADATA))
+                ]
         return sorted(out)
 
     def update(self, max_bytes: float = float("inf")) -> Registration:
@@ -160,7 +170,9 @@ class Registry:
             if sha is None:  # a registered file that can no longer be read: looked at again next time
                 continue
             if entry is None and sha in by_sha:  # the same recording twice would count twice in training
-                self._set_aside(path, f"same content as {by_sha[sha]} (recording {entries[by_sha[sha]]['key']})", result)
+                self._set_aside(
+                    path, f"same content as {by_sha[sha]} (recording {entries[by_sha[sha]]['key']})", result
+                )
                 continue
             dirty = True
             if entry is None:
@@ -203,8 +215,8 @@ class Registry:
         target = self.home.quarantine / rel
         target.parent.mkdir(parents=True, exist_ok=True)
         if target.exists():
-            target = target.with_name(f"{target.stem}.{datetime.now(timezone.utc):%Y%m%dT%H%M%S%f}{target.suffix}")
+            target = target.with_name(f"{target.stem}.{datetime.now(UTC):%Y%m%dT%H%M%S%f}{target.suffix}")
         shutil.move(str(path), target)
-        note = {"file": as_text(str(rel)), "reason": reason, "quarantined_at": datetime.now(timezone.utc).isoformat()}
+        note = {"file": as_text(str(rel)), "reason": reason, "quarantined_at": datetime.now(UTC).isoformat()}
         atomic_write_bytes(target.with_name(target.name + ".reason.json"), json.dumps(note, indent=1).encode())
         return target

@@ -44,7 +44,7 @@ import pandas as pd
 
 from skillbank.io import atomic_write_bytes, sha256_of
 from skillbank.learning.preprocess import PreprocessConfig
-from skillbank.names import KEY_PATTERN, as_text, shown, skill_name_problem
+from skillbank.names import KEY_PATTERN, as_text, skill_name_problem
 
 SCHEMA = "skillbank.tabular/1"
 COMMON = ("demo_id", "skill", "t")  # every demonstration's columns
@@ -93,7 +93,9 @@ def read_tabular_file(path: Path) -> pd.DataFrame:
         try:
             return pd.read_csv(path, dtype={"demo_id": str, "skill": str}, keep_default_na=False, na_values=[""])
         except UnicodeDecodeError as exc:
-            raise ValueError(f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); save the CSV as UTF-8") from None
+            raise ValueError(
+                f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); save the CSV as UTF-8"
+            ) from None
     if path.suffix.lower() == ".parquet":
         return pd.read_parquet(path)
     raise ValueError(f"unsupported file type {path.suffix!r} (Parquet or CSV)")
@@ -148,7 +150,10 @@ def time_in_seconds(column: pd.Series, unit: str) -> tuple[pd.Series, str | None
     if typed is not None:
         if unit != TIMESTAMP:
             kind = "ISO dates" if typed is not column else str(column.dtype)
-            return column, f"column t holds timestamps ({kind}), not seconds: give seconds, or pass --time-unit timestamp"
+            return (
+                column,
+                f"column t holds timestamps ({kind}), not seconds: give seconds, or pass --time-unit timestamp",
+            )
         return (typed - typed.min()) / pd.Timedelta(seconds=1), None
     if unit == TIMESTAMP:
         return column, "column t holds numbers, not timestamps: pass --time-unit s, ms, us or ns"
@@ -174,26 +179,40 @@ def units_problem(t: np.ndarray, xyz: np.ndarray | None, time_unit: str = "s", p
     if not MIN_RATE_HZ <= 1 / step <= MAX_RATE_HZ:
         given = "s" if time_unit == TIMESTAMP else time_unit
         raw = step / TIME_UNITS[given]  # the step as written in the file
-        fits = [] if time_unit == TIMESTAMP else [  # date-times carry their unit: nothing to guess
-            u for u in TIME_UNITS if MIN_RATE_HZ <= 1 / (raw * TIME_UNITS[u]) <= MAX_RATE_HZ]
+        fits = (
+            []
+            if time_unit == TIMESTAMP
+            else [  # date-times carry their unit: nothing to guess
+                u for u in TIME_UNITS if MIN_RATE_HZ <= 1 / (raw * TIME_UNITS[u]) <= MAX_RATE_HZ
+            ]
+        )
         if not fits:
             return f"t is sampled at {_hz(1 / step)} (median step {step:g} s), outside {_hz(MIN_RATE_HZ)} to {_hz(MAX_RATE_HZ)}: give t in seconds"
         best = min(fits, key=lambda u: abs(np.log(1 / (raw * TIME_UNITS[u]) / USUAL_RATE_HZ)))
-        return (f"t looks like {TIME_UNIT_NAMES[best]} (median step {raw:g} = {_hz(1 / (raw * TIME_UNITS[best]))} if {best}, "
-                f"{_hz(1 / step)} if {given}): pass --time-unit {best}")
+        return (
+            f"t looks like {TIME_UNIT_NAMES[best]} (median step {raw:g} = {_hz(1 / (raw * TIME_UNITS[best]))} if {best}, "
+            f"{_hz(1 / step)} if {given}): pass --time-unit {best}"
+        )
     if t[-1] - t[0] > MAX_DURATION_S:
-        return (f"t spans {t[-1] - t[0]:.3g} s, longer than a demonstration lasts (at most {MAX_DURATION_S:g} s): "
-                "a gap in the time stamps, or time in another unit?")
+        return (
+            f"t spans {t[-1] - t[0]:.3g} s, longer than a demonstration lasts (at most {MAX_DURATION_S:g} s): "
+            "a gap in the time stamps, or time in another unit?"
+        )
     if xyz is None:
         return None
     low, high = np.percentile(xyz, [1, 99], axis=0)
     span = float((high - low).max())
     farthest = float(np.percentile(np.linalg.norm(xyz, axis=1), 99))
     if max(span, farthest) > MAX_EXTENT_M:
-        fix = ("positions in millimetres? pass --position-unit mm" if position_unit == "m" and max(span, farthest) / 1000 <= MAX_EXTENT_M
-               else "check the unit, and that positions are in the base frame")
-        return (f"x, y, z span {span:.3g} m and lie up to {farthest:.3g} m from the base, far beyond the FR3's reach "
-                f"({FR3_REACH_M:g} m): {fix}")
+        fix = (
+            "positions in millimetres? pass --position-unit mm"
+            if position_unit == "m" and max(span, farthest) / 1000 <= MAX_EXTENT_M
+            else "check the unit, and that positions are in the base frame"
+        )
+        return (
+            f"x, y, z span {span:.3g} m and lie up to {farthest:.3g} m from the base, far beyond the FR3's reach "
+            f"({FR3_REACH_M:g} m): {fix}"
+        )
     return None
 
 
@@ -270,8 +289,14 @@ def sensor_channels_problem(names) -> str | None:
     return None
 
 
-def import_tabular(files: list[Path], raw_dir: Path, role: str = "demo", time_unit: str = "s",
-                   position_unit: str = "m", sensor_channels: list[str] | None = None) -> ImportResult:
+def import_tabular(
+    files: list[Path],
+    raw_dir: Path,
+    role: str = "demo",
+    time_unit: str = "s",
+    position_unit: str = "m",
+    sensor_channels: list[str] | None = None,
+) -> ImportResult:
     """Import every valid demonstration of ``files`` into ``raw_dir/imported/``. With
     ``sensor_channels``, those columns are its channels and they are not positions (see the
     module's docstring)."""
@@ -302,22 +327,51 @@ def import_tabular(files: list[Path], raw_dir: Path, role: str = "demo", time_un
         extras = [c for c in table.columns if c not in (*COMMON, *sensor, *position)]
         for demo_id, demo in table.groupby(table["demo_id"].astype(str), sort=False):
             try:
-                problem, done = _import_one(file, demo_id, demo, position, extras, role, position_unit, time_unit,
-                                            source_sha, raw_dir / "imported", sensor)
+                problem, done = _import_one(
+                    file,
+                    demo_id,
+                    demo,
+                    position,
+                    extras,
+                    role,
+                    position_unit,
+                    time_unit,
+                    source_sha,
+                    raw_dir / "imported",
+                    sensor,
+                )
             except Exception as exc:  # whatever went wrong, it is this demonstration's refusal
                 problem = f"could not be imported ({type(exc).__name__}: {exc})"
             if problem:
                 result.rejected.append(_refusal(name, demo_id, problem))
             elif done["written"]:
-                result.imported.append({"file": name, "demo_id": demo_id, "skill": done["skill"], "path": done["path"], "samples": done["samples"]})
+                result.imported.append(
+                    {
+                        "file": name,
+                        "demo_id": demo_id,
+                        "skill": done["skill"],
+                        "path": done["path"],
+                        "samples": done["samples"],
+                    }
+                )
             else:
                 result.already.append({"file": name, "demo_id": demo_id, "path": done["path"]})
     return result
 
 
-def _import_one(file: Path, demo_id: str, demo: pd.DataFrame, position: list[str], extras: list[str], role: str,
-                position_unit: str, time_unit: str, source_sha: str, folder: Path,
-                sensor: list[str]) -> tuple[str | None, dict]:
+def _import_one(
+    file: Path,
+    demo_id: str,
+    demo: pd.DataFrame,
+    position: list[str],
+    extras: list[str],
+    role: str,
+    position_unit: str,
+    time_unit: str,
+    source_sha: str,
+    folder: Path,
+    sensor: list[str],
+) -> tuple[str | None, dict]:
     """(why the demonstration is refused, or None; what was done with it). ``sensor``: the
     channels when they are not positions (``position`` is then empty)."""
     problem = demonstration_problem(demo, position + sensor + extras)
@@ -334,13 +388,21 @@ def _import_one(file: Path, demo_id: str, demo: pd.DataFrame, position: list[str
         out[position] *= POSITION_UNITS[position_unit]
         if "z" not in out:
             out.insert(3, "z", 0.0)  # a planar demonstration lies in z = 0
-    problem = units_problem(out["t"].to_numpy(), None if sensor else out[list(POSITIONS)].to_numpy(), time_unit, position_unit)
+    problem = units_problem(
+        out["t"].to_numpy(), None if sensor else out[list(POSITIONS)].to_numpy(), time_unit, position_unit
+    )
     if problem:
         return problem, {}
     out["t"] -= out["t"].iloc[0]
     meta = {
-        "schema": SCHEMA, "demo_id": demo_id, "skill": skill, "role": role, "source_file": as_text(file.name),
-        "source_sha256": source_sha, "position_dims": len(position), "extra_channels": extras,
+        "schema": SCHEMA,
+        "demo_id": demo_id,
+        "skill": skill,
+        "role": role,
+        "source_file": as_text(file.name),
+        "source_sha256": source_sha,
+        "position_dims": len(position),
+        "extra_channels": extras,
     }
     if sensor:  # only then: a position recording's metadata (and so its name) is as it always was
         meta.update(channel_kind=SENSOR, channels=sensor, preprocess=SENSOR_PREPROCESS)

@@ -96,7 +96,13 @@ def load_trajectory(key: str, path: Path) -> tuple[pd.DataFrame, dict]:
 
         rec = read_recording(path)
         s = rec.state
-        columns = {"stamp_ns": rec.stamp_ns, "t": s.t, "x": s.tcp_position[:, 0], "y": s.tcp_position[:, 1], "z": s.tcp_position[:, 2]}
+        columns = {
+            "stamp_ns": rec.stamp_ns,
+            "t": s.t,
+            "x": s.tcp_position[:, 0],
+            "y": s.tcp_position[:, 1],
+            "z": s.tcp_position[:, 2],
+        }
         if s.tcp_orientation is not None:
             columns.update(zip(("qx", "qy", "qz", "qw"), s.tcp_orientation.T))
         for prefix, values in (("q", s.q), ("dq", s.dq), ("tau", s.tau)):

@@ -30,7 +30,7 @@ import hashlib
 import json
 from datetime import datetime
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -54,14 +54,19 @@ class UnknownRecording(DecisionError):
 class SegmentDecision(BaseModel):
     model_config = ConfigDict(extra="forbid")
     decision: Literal["accept", "relabel", "new"]
-    skill: Optional[str] = Field(None, description="relabel: a library skill; new: the new skill's name (either way a "
-                                                  "letter, then lower-case letters, digits or _, at most 64 characters)")
+    skill: str | None = Field(
+        None,
+        description="relabel: a library skill; new: the new skill's name (either way a "
+        "letter, then lower-case letters, digits or _, at most 64 characters)",
+    )
 
 
 class Decision(BaseModel):
     model_config = ConfigDict(extra="forbid")
     format: Literal["skillbank.decision/1"] = FORMAT
-    recording_id: str = Field(pattern=KEY_PATTERN.pattern, description="a partition key: it names files, so no path in it")
+    recording_id: str = Field(
+        pattern=KEY_PATTERN.pattern, description="a partition key: it names files, so no path in it"
+    )
     proposal_id: str = Field(min_length=1, max_length=64)
     reviewer: str = Field(pattern=REVIEWER)
     decided_at: datetime
@@ -95,25 +100,35 @@ def resolve(decision: Decision, proposal: dict, predicted_skills: list[str], lib
     per segment, and the library (skill -> where its templates come from: "review" for
     skills people declared). Raises DecisionError naming what cannot be right."""
     if decision.recording_id != proposal["recording_id"]:
-        raise DecisionError(f"the decision is for {decision.recording_id!r}, the proposal for {proposal['recording_id']!r}")
+        raise DecisionError(
+            f"the decision is for {decision.recording_id!r}, the proposal for {proposal['recording_id']!r}"
+        )
     if not proposal.get("proposal_id"):
-        raise DecisionError(f"{decision.recording_id}: has no proposal to decide on ({proposal.get('error') or 'not segmented'})")
+        raise DecisionError(
+            f"{decision.recording_id}: has no proposal to decide on ({proposal.get('error') or 'not segmented'})"
+        )
     if decision.proposal_id != proposal["proposal_id"]:
-        raise DecisionError(f"{decision.recording_id}: stale: the decision answers proposal {decision.proposal_id}, "
-                            f"but the proposal is now {proposal['proposal_id']} (recomputed since it was shown): review it again")
+        raise DecisionError(
+            f"{decision.recording_id}: stale: the decision answers proposal {decision.proposal_id}, "
+            f"but the proposal is now {proposal['proposal_id']} (recomputed since it was shown): review it again"
+        )
     cps = np.asarray(decision.change_points_s, dtype=float)
     start, end = float(proposal["start_s"]), float(proposal["end_s"])
     if not np.all(np.isfinite(cps)):
         raise DecisionError(f"{decision.recording_id}: a change point is not a number")
     outside = [c for c in cps if not start < c < end]
     if outside:
-        raise DecisionError(f"{decision.recording_id}: change points {_numbers(outside)} lie outside the recording "
-                            f"({start:.2f} .. {end:.2f} s)")
+        raise DecisionError(
+            f"{decision.recording_id}: change points {_numbers(outside)} lie outside the recording "
+            f"({start:.2f} .. {end:.2f} s)"
+        )
     if np.any(np.diff(cps) <= 0):
         raise DecisionError(f"{decision.recording_id}: change points {_numbers(cps)} are not in increasing order")
     if len(decision.segments) != len(cps) + 1:
-        raise DecisionError(f"{decision.recording_id}: {len(cps)} change points make {len(cps) + 1} segments, "
-                            f"the decision names {len(decision.segments)}")
+        raise DecisionError(
+            f"{decision.recording_id}: {len(cps)} change points make {len(cps) + 1} segments, "
+            f"the decision names {len(decision.segments)}"
+        )
     bounds = [start, *cps.tolist(), end]
     out = []
     for i, s in enumerate(decision.segments):
@@ -122,20 +137,35 @@ def resolve(decision: Decision, proposal: dict, predicted_skills: list[str], lib
             raise DecisionError(f"{decision.recording_id}: segment {i}: {problem}")
         if s.decision == "accept":
             if len(decision.segments) != len(predicted_skills):
-                raise DecisionError(f"{decision.recording_id}: segment {i}: 'accept' needs the proposal's {len(predicted_skills)} "
-                                    f"segments (there are {len(decision.segments)}): name the skill with 'relabel'")
+                raise DecisionError(
+                    f"{decision.recording_id}: segment {i}: 'accept' needs the proposal's {len(predicted_skills)} "
+                    f"segments (there are {len(decision.segments)}): name the skill with 'relabel'"
+                )
             skill = predicted_skills[i]
         elif s.decision == "relabel":
             if s.skill not in library:
-                raise DecisionError(f"{decision.recording_id}: segment {i}: unknown skill {s.skill!r} "
-                                    f"(library: {', '.join(sorted(library))}); a new one is declared with 'new'")
+                raise DecisionError(
+                    f"{decision.recording_id}: segment {i}: unknown skill {s.skill!r} "
+                    f"(library: {', '.join(sorted(library))}); a new one is declared with 'new'"
+                )
             skill = s.skill
         else:
             if library.get(s.skill, "review") != "review":
-                raise DecisionError(f"{decision.recording_id}: segment {i}: {s.skill!r} is a library skill already: relabel to it")
+                raise DecisionError(
+                    f"{decision.recording_id}: segment {i}: {s.skill!r} is a library skill already: relabel to it"
+                )
             skill = s.skill
-        out.append({"segment": i, "start_s": bounds[i], "end_s": bounds[i + 1], "skill": skill, "decision": s.decision,
-                    "template": s.decision == "new", "predicted": predicted_over(proposal, predicted_skills, bounds[i], bounds[i + 1])})
+        out.append(
+            {
+                "segment": i,
+                "start_s": bounds[i],
+                "end_s": bounds[i + 1],
+                "skill": skill,
+                "decision": s.decision,
+                "template": s.decision == "new",
+                "predicted": predicted_over(proposal, predicted_skills, bounds[i], bounds[i + 1]),
+            }
+        )
     return out
 
 

@@ -15,8 +15,12 @@ PROGRAM_COLUMNS = {
     "start_s": "step start, s on the recording's clock",
     "end_s": "step end, s",
     "duration_s": "end_s - start_s",
-    "start_x": "TCP position at the start, m", "start_y": "m", "start_z": "m",
-    "end_x": "TCP position at the end, m", "end_y": "m", "end_z": "m",
+    "start_x": "TCP position at the start, m",
+    "start_y": "m",
+    "start_z": "m",
+    "end_x": "TCP position at the end, m",
+    "end_y": "m",
+    "end_z": "m",
     "size_m": "diagonal of the box the step's path fills, m",
     "path_length_m": "length of the TCP path of the step, m",
     "reviewer": "who confirmed it",
@@ -32,11 +36,21 @@ def task_program(segments: pd.DataFrame, t: np.ndarray, xyz: np.ndarray) -> pd.D
         inside = (t >= s.start_s) & (t <= s.end_s)
         path = xyz[inside] if inside.sum() >= 2 else xyz[[np.searchsorted(t, s.start_s).clip(0, len(t) - 1)]]
         extent = path.max(axis=0) - path.min(axis=0)
-        rows.append({"recording_id": s.recording_id, "step": step, "skill": s.skill, "new_skill": bool(s.template),
-                     "start_s": float(s.start_s), "end_s": float(s.end_s), "duration_s": float(s.end_s - s.start_s),
-                     **{f"start_{c}": float(v) for c, v in zip("xyz", path[0])},
-                     **{f"end_{c}": float(v) for c, v in zip("xyz", path[-1])},
-                     "size_m": float(np.linalg.norm(extent)),
-                     "path_length_m": float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()),
-                     "reviewer": s.reviewer, "decision_sha256": s.decision_sha256})
+        rows.append(
+            {
+                "recording_id": s.recording_id,
+                "step": step,
+                "skill": s.skill,
+                "new_skill": bool(s.template),
+                "start_s": float(s.start_s),
+                "end_s": float(s.end_s),
+                "duration_s": float(s.end_s - s.start_s),
+                **{f"start_{c}": float(v) for c, v in zip("xyz", path[0])},
+                **{f"end_{c}": float(v) for c, v in zip("xyz", path[-1])},
+                "size_m": float(np.linalg.norm(extent)),
+                "path_length_m": float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()),
+                "reviewer": s.reviewer,
+                "decision_sha256": s.decision_sha256,
+            }
+        )
     return pd.DataFrame(rows, columns=list(PROGRAM_COLUMNS))

@@ -14,7 +14,7 @@ from __future__ import annotations
 import getpass
 import os
 import statistics
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import pandas as pd
@@ -22,14 +22,21 @@ import pandas as pd
 from skillbank.home import Home
 from skillbank.io import read_table
 from skillbank.lake import (
-    RAW_RECORDINGS, SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, figure_path, recording_tables, table_path,
+    RAW_RECORDINGS,
+    SEGMENT_PREDICTIONS,
+    SEGMENT_PROPOSALS,
+    figure_path,
+    recording_tables,
+    table_path,
 )
 from skillbank.learning.model_store import ModelError, read_manifest
 from skillbank.review.decisions import Decision, DecisionError, SegmentDecision, parse_decision, predicted_over
 from skillbank.review.store import AnnotationFolders
 from skillbank.review.tables import check_decision, confirmed_table, current_proposal, decision_table, library_skills
 
-DETECTOR = "novelty_detector"  # skillbank.learning.recognition.DETECTOR (not imported here: it loads the classifier's code)
+DETECTOR = (
+    "novelty_detector"  # skillbank.learning.recognition.DETECTOR (not imported here: it loads the classifier's code)
+)
 
 
 def default_reviewer() -> str:
@@ -43,7 +50,11 @@ class Review:
 
     def _catalogue(self) -> pd.DataFrame:
         path = table_path(self.lake, RAW_RECORDINGS)
-        return read_table(path) if path.exists() else pd.DataFrame(columns=["recording_id", "role", "start_time", "kind", "label"])
+        return (
+            read_table(path)
+            if path.exists()
+            else pd.DataFrame(columns=["recording_id", "role", "start_time", "kind", "label"])
+        )
 
     def _pending(self) -> dict[str, list[tuple[Path, Decision]]]:
         out: dict[str, list] = {}
@@ -86,10 +97,18 @@ class Review:
             if status == "reviewed" and not everything:
                 continue
             predictions = self.predictions(rid)
-            rows.append({"recording_id": rid, "status": status, "kind": "" if info is None else info["kind"],
-                         "recorded": "" if info is None else str(info["start_time"]),
-                         "segments": len(predictions), "skills": list(predictions["skill"]),
-                         "flagged_new": int(predictions["novel"].sum()), "proposal_id": proposal["proposal_id"]})
+            rows.append(
+                {
+                    "recording_id": rid,
+                    "status": status,
+                    "kind": "" if info is None else info["kind"],
+                    "recorded": "" if info is None else str(info["start_time"]),
+                    "segments": len(predictions),
+                    "skills": list(predictions["skill"]),
+                    "flagged_new": int(predictions["novel"].sum()),
+                    "proposal_id": proposal["proposal_id"],
+                }
+            )
         return sorted(rows, key=lambda r: (r["recorded"], r["recording_id"]))
 
     def predictions(self, recording_id: str) -> pd.DataFrame:
@@ -99,16 +118,36 @@ class Review:
         """The proposal of a recording as a reviewer sees it."""
         proposal, _ = current_proposal(self.lake, recording_id)
         predictions = self.predictions(recording_id)
-        segments = [{"segment": int(s.segment), "start_s": float(s.start_s), "end_s": float(s.end_s), "skill": s.skill,
-                     "runners_up": [{"skill": k, "score": float(v)} for k, v in zip(list(s.ranked_skills)[1:3], list(s.ranked_scores)[1:3])],
-                     "decision_score": float(s.decision_score), "novelty_score": float(s.novelty_score), "novel": bool(s.novel)}
-                    for s in predictions.itertuples()]
+        segments = [
+            {
+                "segment": int(s.segment),
+                "start_s": float(s.start_s),
+                "end_s": float(s.end_s),
+                "skill": s.skill,
+                "runners_up": [
+                    {"skill": k, "score": float(v)}
+                    for k, v in zip(list(s.ranked_skills)[1:3], list(s.ranked_scores)[1:3])
+                ],
+                "decision_score": float(s.decision_score),
+                "novelty_score": float(s.novelty_score),
+                "novel": bool(s.novel),
+            }
+            for s in predictions.itertuples()
+        ]
         figure = figure_path(self.lake, SEGMENT_PREDICTIONS, recording_id)
-        return {"recording_id": recording_id, "proposal_id": proposal["proposal_id"], "status": self.status(recording_id),
-                "start_s": float(proposal["start_s"]), "end_s": float(proposal["end_s"]),
-                "change_points_s": [float(c) for c in proposal["change_points_s"]], "segments": segments,
-                "model_version": proposal["model_version"], "model": model_calibration(self.home.models, proposal["model_version"]),
-                "figure": str(figure) if figure.exists() else "", "library": sorted(library_skills(self.lake))}
+        return {
+            "recording_id": recording_id,
+            "proposal_id": proposal["proposal_id"],
+            "status": self.status(recording_id),
+            "start_s": float(proposal["start_s"]),
+            "end_s": float(proposal["end_s"]),
+            "change_points_s": [float(c) for c in proposal["change_points_s"]],
+            "segments": segments,
+            "model_version": proposal["model_version"],
+            "model": model_calibration(self.home.models, proposal["model_version"]),
+            "figure": str(figure) if figure.exists() else "",
+            "library": sorted(library_skills(self.lake)),
+        }
 
     def draft(self, recording_id: str, reviewer: str, shown: str | None = None) -> Decision:
         """What a new decision starts from: the newest one in the inbox or kept that answers
@@ -116,16 +155,25 @@ class Review:
         id the reviewer saw; a proposal recomputed since is refused."""
         proposal, predicted = current_proposal(self.lake, recording_id)
         if shown and shown != proposal["proposal_id"]:
-            raise DecisionError(f"{recording_id}: stale: you were shown proposal {shown}, it is now {proposal['proposal_id']} "
-                                f"(recomputed since): look at it again (`skillbank review show {recording_id}`)")
-        earlier = [d for _, d in self._pending().get(recording_id, [])] + [d for _, d in self.folders.decisions_of(recording_id)]
+            raise DecisionError(
+                f"{recording_id}: stale: you were shown proposal {shown}, it is now {proposal['proposal_id']} "
+                f"(recomputed since): look at it again (`skillbank review show {recording_id}`)"
+            )
+        earlier = [d for _, d in self._pending().get(recording_id, [])] + [
+            d for _, d in self.folders.decisions_of(recording_id)
+        ]
         current = [d for d in earlier if d.proposal_id == proposal["proposal_id"]]
         if current:
             base = max(current, key=lambda d: d.decided_at)
             return base.model_copy(update={"reviewer": reviewer, "decided_at": _now()})
-        return Decision(recording_id=recording_id, proposal_id=proposal["proposal_id"], reviewer=reviewer, decided_at=_now(),
-                        change_points_s=[float(c) for c in proposal["change_points_s"]],
-                        segments=[SegmentDecision(decision="accept") for _ in predicted])
+        return Decision(
+            recording_id=recording_id,
+            proposal_id=proposal["proposal_id"],
+            reviewer=reviewer,
+            decided_at=_now(),
+            change_points_s=[float(c) for c in proposal["change_points_s"]],
+            segments=[SegmentDecision(decision="accept") for _ in predicted],
+        )
 
     def submit(self, decision: Decision) -> Path:
         """Check a decision as the sensor will, then write it into the inbox (atomically)."""
@@ -146,8 +194,10 @@ class Review:
         else:
             proposal, predicted = current_proposal(self.lake, recording_id)
             edges = [float(proposal["start_s"]), *sorted(change_points_s), float(proposal["end_s"])]
-            segments = [SegmentDecision(decision="relabel", skill=predicted_over(proposal, predicted, a, b))
-                        for a, b in zip(edges[:-1], edges[1:])]
+            segments = [
+                SegmentDecision(decision="relabel", skill=predicted_over(proposal, predicted, a, b))
+                for a, b in zip(edges[:-1], edges[1:])
+            ]
         return self.submit(draft.model_copy(update={"change_points_s": list(change_points_s), "segments": segments}))
 
     def label(self, recording_id: str, segment: int, skill: str, reviewer: str, shown: str | None = None) -> Path:
@@ -177,9 +227,14 @@ def model_calibration(models: Path, version: str) -> dict:
     if not isinstance(params, dict) or not _number(params.get("threshold")):
         return {"version": version, "stored": False}
     calibration, segmentation = params.get("calibration"), params.get("segmentation")
-    return {"version": version, "stored": True, "threshold": params["threshold"], "n_neighbors": params.get("n_neighbors"),
-            "calibration": calibration if isinstance(calibration, dict) else {},
-            "segmentation": segmentation if isinstance(segmentation, dict) else {}}
+    return {
+        "version": version,
+        "stored": True,
+        "threshold": params["threshold"],
+        "n_neighbors": params.get("n_neighbors"),
+        "calibration": calibration if isinstance(calibration, dict) else {},
+        "segmentation": segmentation if isinstance(segmentation, dict) else {},
+    }
 
 
 def _number(value) -> bool:
@@ -193,9 +248,13 @@ def calibration_line(model: dict) -> str:
         return "its novelty threshold and segmentation are not stored"
     calibration, segmentation = model["calibration"], model["segmentation"]
     novelty = f"novelty threshold {model['threshold']:.2f}"
-    if _number(calibration.get("known_flagged")) and _number(calibration.get("left_out_flagged")):  # the template distance
-        novelty += (f" (distance to the nearest template; in calibration it flags {100 * calibration['known_flagged']:.0f} % of the "
-                    f"library's own templates and {100 * calibration['left_out_flagged']:.0f} % of skills left out of it)")
+    if _number(calibration.get("known_flagged")) and _number(
+        calibration.get("left_out_flagged")
+    ):  # the template distance
+        novelty += (
+            f" (distance to the nearest template; in calibration it flags {100 * calibration['known_flagged']:.0f} % of the "
+            f"library's own templates and {100 * calibration['left_out_flagged']:.0f} % of skills left out of it)"
+        )
     elif _number(calibration.get("false_alarm_rate")):
         novelty += f" (flags {100 * calibration['false_alarm_rate']:.0f} % of unseen demonstrations of known skills in calibration"
         flagged = calibration.get("left_out_skill_flagged")
@@ -206,11 +265,13 @@ def calibration_line(model: dict) -> str:
     else:
         novelty += " (set by hand, not calibrated)"
     if _number(segmentation.get("min_size_s")) and _number(segmentation.get("max_size_s")):
-        segments = f"segments at least {segmentation['min_size_s']:.2f} s, at most {segmentation['max_size_s']:.2f} s long"
+        segments = (
+            f"segments at least {segmentation['min_size_s']:.2f} s, at most {segmentation['max_size_s']:.2f} s long"
+        )
     else:
         segments = "segments: the default settings (not calibrated)"
     return f"{novelty}; {segments}"
 
 
 def _now() -> datetime:
-    return datetime.now(timezone.utc)
+    return datetime.now(UTC)

@@ -9,7 +9,7 @@ annotation sensor moves a valid one to ``annotations/decisions/<recording>/<sha>
 from __future__ import annotations
 
 import json
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -31,7 +31,7 @@ class AnnotationFolders:
 
     def submit(self, decision: Decision) -> Path:
         """Write a decision into the inbox atomically (the sensor picks it up)."""
-        stamp = decision.decided_at.astimezone(timezone.utc).strftime("%Y%m%dT%H%M%S%fZ")
+        stamp = decision.decided_at.astimezone(UTC).strftime("%Y%m%dT%H%M%S%fZ")
         data = decision.model_dump_json(indent=1).encode()
         return atomic_write_bytes(self.inbox / f"{decision.recording_id}.{stamp}.json", data)
 
@@ -63,7 +63,7 @@ class AnnotationFolders:
         while target.exists():
             target, n = self.rejected / f"{path.stem}.{n}{path.suffix}", n + 1
         path.replace(target)
-        note = f"{as_text(path.name)} was refused at {datetime.now(timezone.utc).isoformat()}:\n{reason}\n"
+        note = f"{as_text(path.name)} was refused at {datetime.now(UTC).isoformat()}:\n{reason}\n"
         atomic_write_bytes(target.with_name(target.name + ".reason.txt"), note.encode())
         return target
 
@@ -73,7 +73,9 @@ class AnnotationFolders:
 
     def decisions_of(self, recording_id: str) -> list[tuple[Path, Decision]]:
         """Every kept decision of a recording, oldest first (by decided_at, then name)."""
-        found = [(p, parse_decision(p.read_bytes(), str(p))) for p in (self.decisions / recording_id).glob("*.decision.json")]
+        found = [
+            (p, parse_decision(p.read_bytes(), str(p))) for p in (self.decisions / recording_id).glob("*.decision.json")
+        ]
         return sorted(found, key=lambda pd: (pd[1].decided_at, pd[0].name))
 
     def latest(self, recording_id: str) -> tuple[Decision, dict] | None:
@@ -100,7 +102,11 @@ def intake(folders: AnnotationFolders, lake: UPath) -> tuple[list[Path], dict[st
         except FileNotFoundError:  # taken by another intake (the sensor and `skillbank run` at once)
             continue
         except Exception as exc:  # one file fails only itself: a DecisionError, or whatever else it does to the checks
-            refused[name] = str(exc) if isinstance(exc, DecisionError) else f"{name}: could not be checked ({type(exc).__name__}: {exc})"
+            refused[name] = (
+                str(exc)
+                if isinstance(exc, DecisionError)
+                else f"{name}: could not be checked ({type(exc).__name__}: {exc})"
+            )
             try:
                 folders.reject(path, refused[name])
             except OSError as moved:  # cannot be moved: left in the inbox, said, and the others go on

@@ -3,7 +3,7 @@ and decisions as tables (the rows of the annotation assets)."""
 
 from __future__ import annotations
 
-from datetime import timezone
+from datetime import UTC
 from typing import TYPE_CHECKING
 
 from skillbank.io import read_table
@@ -64,18 +64,26 @@ DECISION_COLUMNS = {
 }
 
 
-def decision_table(decision: Decision, resolved: dict) -> "pd.DataFrame":
+def decision_table(decision: Decision, resolved: dict) -> pd.DataFrame:
     """One row per decided segment of a kept decision and its resolved record."""
     import pandas as pd
 
-    rows = [{"recording_id": decision.recording_id, "decision_sha256": resolved["sha256"], "proposal_id": decision.proposal_id,
-             "reviewer": decision.reviewer, "decided_at": decision.decided_at.astimezone(timezone.utc).isoformat(),
-             **{k: s[k] for k in ("segment", "start_s", "end_s", "skill", "decision", "template")},
-             "predicted": s.get("predicted", "")} for s in resolved["segments"]]
+    rows = [
+        {
+            "recording_id": decision.recording_id,
+            "decision_sha256": resolved["sha256"],
+            "proposal_id": decision.proposal_id,
+            "reviewer": decision.reviewer,
+            "decided_at": decision.decided_at.astimezone(UTC).isoformat(),
+            **{k: s[k] for k in ("segment", "start_s", "end_s", "skill", "decision", "template")},
+            "predicted": s.get("predicted", ""),
+        }
+        for s in resolved["segments"]
+    ]
     return pd.DataFrame(rows, columns=list(DECISION_COLUMNS))
 
 
-def decided_segments(folders: AnnotationFolders) -> list["pd.DataFrame"]:
+def decided_segments(folders: AnnotationFolders) -> list[pd.DataFrame]:
     """The newest kept decision of every recording, as ``decision_table``s."""
     tables = []
     for folder in sorted(p for p in folders.decisions.glob("*") if p.is_dir()):
@@ -85,18 +93,20 @@ def decided_segments(folders: AnnotationFolders) -> list["pd.DataFrame"]:
     return tables
 
 
-def confirmed_table(decisions: "pd.DataFrame", proposal: dict, predictions: "pd.DataFrame") -> "pd.DataFrame":
+def confirmed_table(decisions: pd.DataFrame, proposal: dict, predictions: pd.DataFrame) -> pd.DataFrame:
     """The decided segments with what the current proposal predicts over each (most overlap),
     whether the decision answers the current proposal, and whether to review it again: the
     proposal changed since (a re-trained model) and now disagrees with what was decided."""
     out = decisions.copy()
     out["predicted_now"] = [_most_overlap(predictions, a, b) for a, b in zip(out["start_s"], out["end_s"])]
     out["proposal_current"] = out["proposal_id"] == proposal.get("proposal_id")
-    out["review_again"] = bool(len(out)) and not out["proposal_current"].all() and bool((out["predicted_now"] != out["skill"]).any())
+    out["review_again"] = (
+        bool(len(out)) and not out["proposal_current"].all() and bool((out["predicted_now"] != out["skill"]).any())
+    )
     return out
 
 
-def _most_overlap(predictions: "pd.DataFrame", a: float, b: float) -> str:
+def _most_overlap(predictions: pd.DataFrame, a: float, b: float) -> str:
     if len(predictions) == 0:
         return ""
     overlap = (predictions["end_s"].clip(upper=b) - predictions["start_s"].clip(lower=a)).clip(lower=0)

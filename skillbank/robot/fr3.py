@@ -129,7 +129,8 @@ def _solve_ik(position, rotation, q_start, lo, hi, tol, max_iter) -> tuple[np.nd
 # Seeds tried after the caller's: the home posture and a few with the elbow and wrist
 # folded, so targets close to the base are found too. Fixed, so results are reproducible.
 _IK_SEEDS = [Q_HOME] + [
-    Q_HOME + np.array([0.0, d2, 0.0, d4, 0.0, d6, 0.0]) for d2, d4, d6 in [(0.5, -0.5, 0.5), (-0.5, 0.8, -0.4), (0.3, 1.2, 0.3), (-0.3, -0.6, 0.6)]
+    Q_HOME + np.array([0.0, d2, 0.0, d4, 0.0, d6, 0.0])
+    for d2, d4, d6 in [(0.5, -0.5, 0.5), (-0.5, 0.8, -0.4), (0.3, 1.2, 0.3), (-0.3, -0.6, 0.6)]
 ]
 
 

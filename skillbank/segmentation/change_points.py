@@ -50,25 +50,36 @@ class SegmentError(SkillbankError):
 
 @dataclass(frozen=True)
 class SegmentConfig:
-    method: str = setting("pelt", "'pelt' (by a penalty) or 'binseg' (by a number of change points); 'score' "
-                          "(by the classifier's margins) needs a classifier")
+    method: str = setting(
+        "pelt",
+        "'pelt' (by a penalty) or 'binseg' (by a number of change points); 'score' "
+        "(by the classifier's margins) needs a classifier",
+    )
     # chosen on the default plan (the docs say how); the model's calibrated value replaces it
     penalty_s: float | None = setting(1.8, "PELT penalty; none: the elbow's count of change points", "s")
     merge_same_skill: bool = setting(True, "merge neighbours the classifier names alike (see merge_same_skill)")
-    refine_s: float = setting(1.0, "with a classifier, change points move up to this far to its best cut "
-                              "(see refine_by_score); 0: not", "s")
+    refine_s: float = setting(
+        1.0, "with a classifier, change points move up to this far to its best cut (see refine_by_score); 0: not", "s"
+    )
     n_changes: int | None = setting(None, "binseg: change points; none: the elbow's count")
     min_size_s: float = setting(2.0, "shortest segment (the thesis: 200 samples at 100 Hz)", "s")
     max_changes: int = setting(8, "the automatic count of change points looks no further")
     # method "score" (segment_by_scores): calibrate_segmentation sets these
     grid_s: float = setting(0.5, "'score': candidate cuts this far apart", "s")
     max_size_s: float | None = setting(None, "'score': longest segment; none: any", "s")
-    segment_penalty: float = setting(2.0, "'score': a segment is worth its duration x its classification margin "
-                                     "less this (margin x s)")
-    skill_duration_s: tuple[float, ...] | None = setting(None, "'score': how long each skill's templates last, in the "
-                                                        "classifier's class order; none: no per-skill bound", "s")
-    skill_duration_factor: tuple[float, float] = setting((2.0, 1.5), "'score': a segment named skill k lasts from "
-                                                         "skill_duration_s[k] / the first to skill_duration_s[k] x the second")
+    segment_penalty: float = setting(
+        2.0, "'score': a segment is worth its duration x its classification margin less this (margin x s)"
+    )
+    skill_duration_s: tuple[float, ...] | None = setting(
+        None,
+        "'score': how long each skill's templates last, in the classifier's class order; none: no per-skill bound",
+        "s",
+    )
+    skill_duration_factor: tuple[float, float] = setting(
+        (2.0, 1.5),
+        "'score': a segment named skill k lasts from "
+        "skill_duration_s[k] / the first to skill_duration_s[k] x the second",
+    )
 
 
 def standardise(xyz: np.ndarray) -> np.ndarray:
@@ -110,7 +121,9 @@ def pelt_reference(signal: np.ndarray, pen: float, min_size: int, gamma: float, 
     """The same with ruptures' Pelt(model="rbf") in Python: slow, the reference."""
     import ruptures as rpt
 
-    return rpt.Pelt(model="rbf", min_size=min_size, jump=jump, params={"gamma": gamma}).fit(signal).predict(pen=pen)[:-1]
+    return (
+        rpt.Pelt(model="rbf", min_size=min_size, jump=jump, params={"gamma": gamma}).fit(signal).predict(pen=pen)[:-1]
+    )
 
 
 def kernel_matrix(signal: np.ndarray, gamma: float) -> np.ndarray:
@@ -128,12 +141,16 @@ class KernelCost:
 
     def __init__(self, signal: np.ndarray, gamma: float):
         if len(signal) > MAX_BINSEG_SAMPLES:
-            raise SegmentError(f"{len(signal)} samples: binary segmentation holds an n x n matrix, "
-                               f"so at most {MAX_BINSEG_SAMPLES}; downsample further or use PELT")
+            raise SegmentError(
+                f"{len(signal)} samples: binary segmentation holds an n x n matrix, "
+                f"so at most {MAX_BINSEG_SAMPLES}; downsample further or use PELT"
+            )
         K = kernel_matrix(signal, gamma)
         self.diagonal = np.concatenate([[0.0], np.cumsum(np.diag(K))])
         self.block = np.zeros((len(K) + 1, len(K) + 1))
-        for i in range(1, len(K)):  # np.cumsum(K, axis=0), the same sums, row by row: cumsum strides down columns, 4x slower
+        for i in range(
+            1, len(K)
+        ):  # np.cumsum(K, axis=0), the same sums, row by row: cumsum strides down columns, 4x slower
             K[i] += K[i - 1]
         np.cumsum(K, axis=1, out=self.block[1:, 1:])
 
@@ -144,8 +161,14 @@ class KernelCost:
         return self.diagonal[b] - self.diagonal[a] - inner / (b - a)
 
 
-def binseg(signal: np.ndarray, n_changes: int, min_size: int, gamma: float, cost: KernelCost | None = None,
-           best_split: dict | None = None) -> list[int]:
+def binseg(
+    signal: np.ndarray,
+    n_changes: int,
+    min_size: int,
+    gamma: float,
+    cost: KernelCost | None = None,
+    best_split: dict | None = None,
+) -> list[int]:
     """``n_changes`` change points by binary segmentation (fewer if no segment can be split).
     ``best_split``: the cache of each segment's best split (``min_size`` and ``cost`` alike),
     shared by the counts asked of one signal: n + 1 change points are n's and one more."""
@@ -174,8 +197,9 @@ def binseg(signal: np.ndarray, n_changes: int, min_size: int, gamma: float, cost
     return changes
 
 
-def optimal_costs(signal: np.ndarray, max_changes: int, min_size: int, gamma: float,
-                  cost: KernelCost | None = None) -> np.ndarray:
+def optimal_costs(
+    signal: np.ndarray, max_changes: int, min_size: int, gamma: float, cost: KernelCost | None = None
+) -> np.ndarray:
     """The least total cost with k = 0 .. max_changes change points (ruptures' KernelCPD
     dynamic programme, one run for every k); inf where k segments do not fit."""
     import ruptures as rpt
@@ -220,8 +244,10 @@ def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfi
 
 def _check_method(config: SegmentConfig) -> None:
     if config.method not in ("pelt", "binseg"):
-        raise SegmentError(f"method must be 'pelt' or 'binseg', not {config.method!r}"
-                           + (" ('score' needs a classifier: Recognizer.segment)" if config.method == "score" else ""))
+        raise SegmentError(
+            f"method must be 'pelt' or 'binseg', not {config.method!r}"
+            + (" ('score' needs a classifier: Recognizer.segment)" if config.method == "score" else "")
+        )
 
 
 class KernelSegmenter:
@@ -260,18 +286,25 @@ class KernelSegmenter:
         else:
             n_changes, fits = config.n_changes, len(signal) // min_size - 1
             if n_changes is not None and not 0 <= n_changes <= fits:
-                raise SegmentError(f"{n_changes} change points do not fit in {len(signal)} samples "
-                                   f"with segments of at least {min_size} (at most {fits})")
+                raise SegmentError(
+                    f"{n_changes} change points do not fit in {len(signal)} samples "
+                    f"with segments of at least {min_size} (at most {fits})"
+                )
             if n_changes is None:
                 n_changes = choose_n_changes(optimal_costs(signal, config.max_changes, min_size, gamma, self.cost))
                 used["n_changes_chosen"] = n_changes
             if config.method == "binseg":
-                changes = binseg(signal, n_changes, min_size, gamma, self.cost, self._best_split.setdefault(min_size, {}))
+                changes = binseg(
+                    signal, n_changes, min_size, gamma, self.cost, self._best_split.setdefault(min_size, {})
+                )
             else:
                 changes = _optimal(signal, n_changes, min_size, gamma)
             used["n_changes"] = n_changes
-        return {"change_points": [int(c) for c in changes], "change_points_s": [round(float(self.t[c]), 6) for c in changes],
-                **used}
+        return {
+            "change_points": [int(c) for c in changes],
+            "change_points_s": [round(float(self.t[c]), 6) for c in changes],
+            **used,
+        }
 
 
 def _optimal(signal, n_changes, min_size, gamma) -> list[int]:
@@ -279,7 +312,11 @@ def _optimal(signal, n_changes, min_size, gamma) -> list[int]:
 
     if n_changes == 0:
         return []
-    return rpt.KernelCPD(kernel="rbf", min_size=min_size, params={"gamma": gamma}).fit(signal).predict(n_bkps=n_changes)[:-1]
+    return (
+        rpt.KernelCPD(kernel="rbf", min_size=min_size, params={"gamma": gamma})
+        .fit(signal)
+        .predict(n_bkps=n_changes)[:-1]
+    )
 
 
 def score_grid(n: int, rate: float, config: SegmentConfig) -> tuple[list[int], list[tuple[int, int]]]:
@@ -289,13 +326,18 @@ def score_grid(n: int, rate: float, config: SegmentConfig) -> tuple[list[int], l
     points = [*range(0, n - step // 2, step), n] if n > step else [0, n]
     shortest = min_size_samples(config.min_size_s, rate)
     longest = np.inf if config.max_size_s is None else config.max_size_s * rate
-    spans = [(a, b) for i, a in enumerate(points) for b in points[i + 1:]
-             if shortest <= b - a <= longest or (a, b) == (0, n)]
+    spans = [
+        (a, b)
+        for i, a in enumerate(points)
+        for b in points[i + 1 :]
+        if shortest <= b - a <= longest or (a, b) == (0, n)
+    ]
     return points, spans
 
 
-def segment_by_scores(n: int, rate: float, config: SegmentConfig, scores_of, points: list[int] | None = None,
-                      n_changes: int | None = None) -> tuple[list[int], list[int]]:
+def segment_by_scores(
+    n: int, rate: float, config: SegmentConfig, scores_of, points: list[int] | None = None, n_changes: int | None = None
+) -> tuple[list[int], list[int]]:
     """Cut a demonstration of ``n`` samples into the segments a classifier recognises most
     surely: dynamic programming over the cuts of ``score_grid``, maximising the sum over
     segments of (duration s x margin) - segment_penalty, the margin being the best decision
@@ -315,7 +357,7 @@ def segment_by_scores(n: int, rate: float, config: SegmentConfig, scores_of, poi
         points, spans = score_grid(n, rate, config)
     else:
         points = sorted({0, n, *(int(p) for p in points if 0 < p < n)})
-        spans = [(a, b) for i, a in enumerate(points) for b in points[i + 1:]]
+        spans = [(a, b) for i, a in enumerate(points) for b in points[i + 1 :]]
     if n_changes is not None:
         return _exactly(n, rate, config, scores_of, points, spans, min(n_changes, len(points) - 2))
     if config.skill_duration_s is not None:
@@ -375,8 +417,10 @@ def duration_plausible(spans, skill, rate: float, config: SegmentConfig) -> np.n
         return None
     skill = np.asarray(skill, dtype=int)
     if len(skill) and skill.max() >= len(config.skill_duration_s):
-        raise SegmentError(f"skill_duration_s gives {len(config.skill_duration_s)} skills' durations, "
-                           f"the classifier scores at least {skill.max() + 1}")
+        raise SegmentError(
+            f"skill_duration_s gives {len(config.skill_duration_s)} skills' durations, "
+            f"the classifier scores at least {skill.max() + 1}"
+        )
     typical = np.asarray(config.skill_duration_s, dtype=float)[skill]
     duration = np.array([(b - a) / rate for a, b in spans], dtype=float).reshape(-1)
     faster, slower = config.skill_duration_factor
@@ -402,7 +446,9 @@ def _exactly(n, rate, config, scores_of, points, spans, n_changes) -> tuple[list
     best = {(0, 0): (0.0, None)}  # (point, segments so far) -> (worth, previous point)
     for b in points[1:]:
         for k in range(1, n_changes + 2):
-            options = [(best[a, k - 1][0] + value[a, b], a) for a in points if a < b and (a, k - 1) in best and (a, b) in value]
+            options = [
+                (best[a, k - 1][0] + value[a, b], a) for a in points if a < b and (a, k - 1) in best and (a, b) in value
+            ]
             if options:
                 best[b, k] = max(options)
     if (n, n_changes + 1) not in best:
@@ -425,7 +471,7 @@ def merge_same_skill(changes: list[int], n: int, skill_of) -> list[int]:
     while i < len(skills) - 1:
         if skills[i] == skills[i + 1]:
             del bounds[i + 1]
-            skills[i: i + 2] = [skill_of(bounds[i], bounds[i + 1])]
+            skills[i : i + 2] = [skill_of(bounds[i], bounds[i + 1])]
             i = max(0, i - 1)  # the merged segment may now match its left neighbour
         else:
             i += 1
@@ -440,11 +486,13 @@ def refine_by_score(changes: list[int], n: int, min_size: int, reach: int, step:
     changes = list(changes)
     for i, c in enumerate(changes):
         a, b = changes[i - 1] if i else 0, changes[i + 1] if i + 1 < len(changes) else n
-        candidates = sorted((x for x in range(c - reach, c + reach + 1, step) if x - a >= min_size and b - x >= min_size),
-                            key=lambda x: abs(x - c))  # argmax takes the first of equals: the nearest
+        candidates = sorted(
+            (x for x in range(c - reach, c + reach + 1, step) if x - a >= min_size and b - x >= min_size),
+            key=lambda x: abs(x - c),
+        )  # argmax takes the first of equals: the nearest
         if candidates:
             scores = np.asarray(best_scores([(a, x) for x in candidates] + [(x, b) for x in candidates]))
-            changes[i] = candidates[int(np.argmax(scores[: len(candidates)] + scores[len(candidates):]))]
+            changes[i] = candidates[int(np.argmax(scores[: len(candidates)] + scores[len(candidates) :]))]
     return changes
 
 
@@ -463,9 +511,16 @@ def score_boundaries(predicted_s, truth_s, tolerance_s: float = 1.0) -> dict:
     precision = len(matched) / len(predicted) if len(predicted) else float(len(truth) == 0)
     recall = len(matched) / len(truth) if len(truth) else float(len(predicted) == 0)
     f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
-    return {"predicted": len(predicted), "true": len(truth), "matched": len(matched), "precision": precision,
-            "recall": recall, "f1": f1, "mean_abs_error_s": float(matched.mean()) if len(matched) else float("nan"),
-            "count_right": len(predicted) == len(truth)}
+    return {
+        "predicted": len(predicted),
+        "true": len(truth),
+        "matched": len(matched),
+        "precision": precision,
+        "recall": recall,
+        "f1": f1,
+        "mean_abs_error_s": float(matched.mean()) if len(matched) else float("nan"),
+        "count_right": len(predicted) == len(truth),
+    }
 
 
 def online_segment(t: np.ndarray, xyz: np.ndarray, classify, min_size_s: float = 2.0, step_s: float = 0.5) -> list[int]:

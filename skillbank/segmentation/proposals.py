@@ -56,41 +56,100 @@ PREDICTION_COLUMNS = {
 }
 
 
-def proposal_tables(recording_id: str, grid: np.ndarray, found: dict, config: SegmentConfig,
-                    model_version: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+def proposal_tables(
+    recording_id: str, grid: np.ndarray, found: dict, config: SegmentConfig, model_version: str
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The two tables of one recording from ``Recognizer.segment_preprocessed``'s answer."""
     parameters = json.dumps({k: v for k, v in asdict(config).items() if k != "method"}, sort_keys=True)
     bounds = [0, *found["change_points"], len(grid)]
     segments = []
     for i, ((a, b), s) in enumerate(zip(zip(bounds[:-1], bounds[1:]), found["segments"])):
         ranked = sorted(s["scores"].items(), key=lambda kv: -kv[1])
-        segments.append({"recording_id": recording_id, "segment": i, "start_s": s["start_s"], "end_s": s["end_s"],
-                         "start_sample": a, "end_sample": b, "skill": s["skill"], "decision_score": s["scores"][s["skill"]],
-                         "ranked_skills": [k for k, _ in ranked], "ranked_scores": [float(v) for _, v in ranked],
-                         "novelty_score": s["novelty_score"], "novel": s["novel"]})
-    proposal = {"recording_id": recording_id, "model_version": model_version, "method": config.method,
-                "parameters": parameters, "rate_hz": float(found["rate_hz"]), "samples": len(grid),
-                "start_s": float(grid[0]), "end_s": float(grid[-1]), "change_points": list(found["change_points"]),
-                "change_points_s": list(found["change_points_s"]), "merged": int(found.get("merged", 0)), "error": ""}
-    proposal_id = make_proposal_id(recording_id, proposal["start_s"], proposal["end_s"], proposal["change_points_s"],
-                                   [s["skill"] for s in segments], [s["novel"] for s in segments])
+        segments.append(
+            {
+                "recording_id": recording_id,
+                "segment": i,
+                "start_s": s["start_s"],
+                "end_s": s["end_s"],
+                "start_sample": a,
+                "end_sample": b,
+                "skill": s["skill"],
+                "decision_score": s["scores"][s["skill"]],
+                "ranked_skills": [k for k, _ in ranked],
+                "ranked_scores": [float(v) for _, v in ranked],
+                "novelty_score": s["novelty_score"],
+                "novel": s["novel"],
+            }
+        )
+    proposal = {
+        "recording_id": recording_id,
+        "model_version": model_version,
+        "method": config.method,
+        "parameters": parameters,
+        "rate_hz": float(found["rate_hz"]),
+        "samples": len(grid),
+        "start_s": float(grid[0]),
+        "end_s": float(grid[-1]),
+        "change_points": list(found["change_points"]),
+        "change_points_s": list(found["change_points_s"]),
+        "merged": int(found.get("merged", 0)),
+        "error": "",
+    }
+    proposal_id = make_proposal_id(
+        recording_id,
+        proposal["start_s"],
+        proposal["end_s"],
+        proposal["change_points_s"],
+        [s["skill"] for s in segments],
+        [s["novel"] for s in segments],
+    )
     proposal = pd.DataFrame([{**proposal, "proposal_id": proposal_id}])[list(PROPOSAL_COLUMNS)]
     predictions = pd.DataFrame([{**s, "proposal_id": proposal_id} for s in segments], columns=list(PREDICTION_COLUMNS))
     return proposal, predictions
 
 
 def make_proposal_id(recording_id: str, start_s: float, end_s: float, change_points_s, skills, novel) -> str:
-    shown = [recording_id, round(start_s, 3), round(end_s, 3), [round(float(c), 3) for c in change_points_s],
-             [str(s) for s in skills], [bool(n) for n in novel]]
+    shown = [
+        recording_id,
+        round(start_s, 3),
+        round(end_s, 3),
+        [round(float(c), 3) for c in change_points_s],
+        [str(s) for s in skills],
+        [bool(n) for n in novel],
+    ]
     return hashlib.sha256(json.dumps(shown).encode()).hexdigest()[:16]
 
 
 def no_proposal(recording_id: str, error: str) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The tables of a recording that cannot be segmented: one row saying why, no segments."""
-    row = {"recording_id": recording_id, "proposal_id": "", "model_version": "", "method": "", "parameters": "",
-           "rate_hz": float("nan"), "samples": 0, "start_s": float("nan"), "end_s": float("nan"), "change_points": [],
-           "change_points_s": [], "merged": 0, "error": error}
-    empty = {"recording_id": "str", "proposal_id": "str", "segment": "int64", "start_s": "float64", "end_s": "float64",
-             "start_sample": "int64", "end_sample": "int64", "skill": "str", "decision_score": "float64",
-             "ranked_skills": "object", "ranked_scores": "object", "novelty_score": "float64", "novel": "bool"}
+    row = {
+        "recording_id": recording_id,
+        "proposal_id": "",
+        "model_version": "",
+        "method": "",
+        "parameters": "",
+        "rate_hz": float("nan"),
+        "samples": 0,
+        "start_s": float("nan"),
+        "end_s": float("nan"),
+        "change_points": [],
+        "change_points_s": [],
+        "merged": 0,
+        "error": error,
+    }
+    empty = {
+        "recording_id": "str",
+        "proposal_id": "str",
+        "segment": "int64",
+        "start_s": "float64",
+        "end_s": "float64",
+        "start_sample": "int64",
+        "end_sample": "int64",
+        "skill": "str",
+        "decision_score": "float64",
+        "ranked_skills": "object",
+        "ranked_scores": "object",
+        "novelty_score": "float64",
+        "novel": "bool",
+    }
     return pd.DataFrame([row])[list(PROPOSAL_COLUMNS)], pd.DataFrame({c: pd.Series(dtype=t) for c, t in empty.items()})

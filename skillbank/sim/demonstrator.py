@@ -39,7 +39,9 @@ class DemonstratorProfile:
     speed_jitter: float = 0.03  # s.d. of log speed of one skill (all its timing), between skills and demonstrations
     stroke_jitter: float = 0.05  # relative s.d. of each stroke's duration
     rest_s: tuple[float, float] = (0.9, 1.2)  # rest before and after, uniform range
-    corner_overlap: float = 0.0  # fraction of a stroke's slowing-down overlapping the next one's speeding-up (0: a stop)
+    corner_overlap: float = (
+        0.0  # fraction of a stroke's slowing-down overlapping the next one's speeding-up (0: a stop)
+    )
     flow_overlap: float = 0.9  # the same between two skills of a task (when no pause)
     pause_probability: float = 0.0  # chance of a pause (a stop) between two skills of a task
     pause_s: tuple[float, float] = (0.4, 1.2)  # seconds at rest in such a pause (range)
@@ -71,7 +73,7 @@ class DemonstratorProfile:
         if self.pause_probability > 1:
             raise ValueError(f"pause_probability must be at most 1, not {self.pause_probability}")
 
-    def with_overrides(self, **overrides) -> "DemonstratorProfile":
+    def with_overrides(self, **overrides) -> DemonstratorProfile:
         """A copy with some parameters changed; KeyError for unknown ones, ValueError for bad values."""
         known = {f.name for f in fields(self)}
         unknown = sorted(set(overrides) - known)
@@ -80,9 +82,15 @@ class DemonstratorProfile:
         coerced = {}
         for key, value in overrides.items():
             try:
-                coerced[key] = tuple(float(v) for v in value) if isinstance(getattr(self, key), tuple) else type(getattr(self, key))(value)
+                coerced[key] = (
+                    tuple(float(v) for v in value)
+                    if isinstance(getattr(self, key), tuple)
+                    else type(getattr(self, key))(value)
+                )
             except (TypeError, ValueError):
-                raise ValueError(f"{key}: {value!r} is not a {'range [low, high]' if isinstance(getattr(self, key), tuple) else 'number'}") from None
+                raise ValueError(
+                    f"{key}: {value!r} is not a {'range [low, high]' if isinstance(getattr(self, key), tuple) else 'number'}"
+                ) from None
         return replace(self, **coerced)
 
 
@@ -248,7 +256,9 @@ def power_law_timing(stroke: np.ndarray, gain: float, top_speed: float) -> tuple
     return float(time[-1]), time / max(time[-1], 1e-12), arc / max(arc[-1], 1e-12)
 
 
-def band_noise(n: int, rate_hz: float, low_hz: float, high_hz: float, rms: float, rng: np.random.Generator) -> np.ndarray:
+def band_noise(
+    n: int, rate_hz: float, low_hz: float, high_hz: float, rms: float, rng: np.random.Generator
+) -> np.ndarray:
     """Gaussian noise (n, 3) limited to [low_hz, high_hz], scaled to ``rms`` per axis."""
     if rms <= 0 or n < 4:
         return np.zeros((n, 3))
@@ -301,12 +311,16 @@ def _draw_skills(sequence: list[tuple[str, float | None]], profile: Demonstrator
     drawn = []
     for name, size in sequence:
         scale = profile.size_bias * float(np.exp(profile.scale_jitter * _bounded_normal(rng)))
-        angles = np.deg2rad([profile.rotation_jitter_deg, profile.tilt_jitter_deg, profile.tilt_jitter_deg]) * _bounded_normal(rng, 3)
+        angles = np.deg2rad(
+            [profile.rotation_jitter_deg, profile.tilt_jitter_deg, profile.tilt_jitter_deg]
+        ) * _bounded_normal(rng, 3)
         speed = float(np.exp(profile.speed_jitter * _bounded_normal(rng)))
         rot = _rotation(*angles)
         strokes = [s @ rot.T * scale for s in skill_strokes(name, size)]  # relative to their own start
         planned = float(size) if size is not None else KNOWN_SKILLS[name].default_size
-        drawn.append({"skill": name, "planned": planned, "scale": scale, "angles": angles, "speed": speed, "strokes": strokes})
+        drawn.append(
+            {"skill": name, "planned": planned, "scale": scale, "angles": angles, "speed": speed, "strokes": strokes}
+        )
     return drawn
 
 
@@ -321,7 +335,11 @@ def _placed(sequence, centre, profile: DemonstratorProfile, rng) -> tuple[list[d
             pieces.append(s[1:] - s[0] + end)
             end = pieces[-1][-1]
     shape = np.vstack(pieces)
-    origin = np.asarray(centre, float) - (shape.min(axis=0) + shape.max(axis=0)) / 2 + profile.placement_jitter_m * _bounded_normal(rng, 3)
+    origin = (
+        np.asarray(centre, float)
+        - (shape.min(axis=0) + shape.max(axis=0)) / 2
+        + profile.placement_jitter_m * _bounded_normal(rng, 3)
+    )
     return drawn, shape, origin
 
 
@@ -402,7 +420,10 @@ def hand_motion(
         end = starts[j] + durations[j]
         moving[int(round(real(end) * rate_hz)) : int(round(real(end + pauses[j]) * rate_hz))] = 0.0
     ramp_n = int(0.3 * rate_hz)
-    envelope = 0.1 + 0.9 * np.convolve(np.pad(moving, ramp_n, mode="edge"), np.ones(ramp_n) / ramp_n, mode="same")[ramp_n:-ramp_n]
+    envelope = (
+        0.1
+        + 0.9 * np.convolve(np.pad(moving, ramp_n, mode="edge"), np.ones(ramp_n) / ramp_n, mode="same")[ramp_n:-ramp_n]
+    )
     noise += envelope[:, None] * band_noise(n, rate_hz, 0.0, 0.5, profile.wander_rms_mm * 1e-3, rng)
     target = origin + path + noise
 
@@ -412,16 +433,18 @@ def hand_motion(
     for i, skill in enumerate(drawn):
         j = last[i]
         end = starts[j] + durations[j]
-        skills.append({
-            "skill": skill["skill"],
-            "size_m": round(skill["scale"] * skill["planned"], 6),
-            "planned_size_m": skill["planned"],
-            "rotation_deg": [round(float(a), 4) for a in np.rad2deg(skill["angles"])],
-            "speed_factor": round(skill["speed"], 6),
-            "start_s": real_bounds[i],
-            "end_s": real_bounds[i + 1],
-            "pause_after_s": round(real(end + pauses[j]) - real(end), 6) if pauses[j] else 0.0,
-        })
+        skills.append(
+            {
+                "skill": skill["skill"],
+                "size_m": round(skill["scale"] * skill["planned"], 6),
+                "planned_size_m": skill["planned"],
+                "rotation_deg": [round(float(a), 4) for a in np.rad2deg(skill["angles"])],
+                "speed_factor": round(skill["speed"], 6),
+                "start_s": real_bounds[i],
+                "end_s": real_bounds[i + 1],
+                "pause_after_s": round(real(end + pauses[j]) - real(end), 6) if pauses[j] else 0.0,
+            }
+        )
     return HandMotion(rate_hz=rate_hz, target=target, skills=skills, origin=origin)
 
 
@@ -433,7 +456,11 @@ def drawn_shape(skill: dict) -> np.ndarray:
 
 
 def reach_points(
-    sequence: list[tuple[str, float | None]], centre: np.ndarray, profile: DemonstratorProfile, rng: np.random.Generator, n: int = 30
+    sequence: list[tuple[str, float | None]],
+    centre: np.ndarray,
+    profile: DemonstratorProfile,
+    rng: np.random.Generator,
+    n: int = 30,
 ) -> np.ndarray:
     """Points (m, 3) in the base frame where the hand goes in the demonstration that
     ``hand_motion`` makes from the same ``rng``: its shape as drawn (sizes, rotations and

@@ -14,7 +14,7 @@ import json
 import re
 import zlib
 from dataclasses import asdict, dataclass, replace
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Literal
 
@@ -119,7 +119,7 @@ class Plan(_Strict):
     # never become templates), so the figures on it are earned (DESIGN.md, "How results are earned")
     split: Literal["dev", "heldout"] = "dev"
     people_seed: int | None = Field(default=None, ge=0)  # seed of the drawn people (default: seed)
-    start_time: datetime = datetime(2026, 1, 5, 9, 0, tzinfo=timezone.utc)
+    start_time: datetime = datetime(2026, 1, 5, 9, 0, tzinfo=UTC)
     workspace_centre_m: tuple[float, float, float] = (0.52, 0.0, 0.25)
     sizes_m: dict[str, PositiveFloat] = {}
     demonstrators: dict[str, Demonstrator] = {}
@@ -137,7 +137,7 @@ class Plan(_Strict):
     @field_validator("start_time")
     @classmethod
     def _utc(cls, v: datetime):
-        return v if v.tzinfo else v.replace(tzinfo=timezone.utc)  # a session clock without a zone is UTC
+        return v if v.tzinfo else v.replace(tzinfo=UTC)  # a session clock without a zone is UTC
 
     @model_validator(mode="after")
     def _someone(self):
@@ -215,7 +215,11 @@ def load_plan(path: Path) -> Plan:
         plan = Plan.model_validate(raw)
     except ValidationError as exc:
         err = exc.errors()[0]
-        loc = tuple(p for p in err["loc"] if p not in ("list[str]", "literal['all']", "function-after[_one_kind(), RecordingGroup]"))
+        loc = tuple(
+            p
+            for p in err["loc"]
+            if p not in ("list[str]", "literal['all']", "function-after[_one_kind(), RecordingGroup]")
+        )
         msg = err["msg"].removeprefix("Value error, ")
         raise PlanError(label, _loc(loc), msg) from None
     _check_names(plan, label)
@@ -225,7 +229,9 @@ def load_plan(path: Path) -> Plan:
         raise PlanError(label, "recordings", f"recording {dup!r} is planned twice")
     too_long = [i for i in ids if not KEY_PATTERN.match(i)]
     if too_long:
-        raise PlanError(label, "recordings", f"recording id {too_long[0]!r} is longer than 64 characters: use shorter names")
+        raise PlanError(
+            label, "recordings", f"recording id {too_long[0]!r} is longer than 64 characters: use shorter names"
+        )
     _check_reach(plan, label)
     return plan
 
@@ -233,7 +239,9 @@ def load_plan(path: Path) -> Plan:
 def _check_names(plan: Plan, label: str) -> None:
     for prefix in plan.population:
         if not NAME.match(prefix):
-            raise PlanError(label, f"population.{prefix}", "prefixes are lower-case letters, digits and _, at most 24 characters")
+            raise PlanError(
+                label, f"population.{prefix}", "prefixes are lower-case letters, digits and _, at most 24 characters"
+            )
     try:
         people = plan.people()
     except ValueError as exc:
@@ -242,7 +250,9 @@ def _check_names(plan: Plan, label: str) -> None:
     for name in people:
         where = f"demonstrators.{name}" if name in plan.demonstrators else f"population.{name.rpartition('_')[0]}"
         if not NAME.match(name):
-            raise PlanError(label, where, f"{name!r}: names are lower-case letters, digits and _, at most 24 characters")
+            raise PlanError(
+                label, where, f"{name!r}: names are lower-case letters, digits and _, at most 24 characters"
+            )
         try:
             plan.person(name)
         except ValueError as exc:
@@ -255,14 +265,18 @@ def _check_names(plan: Plan, label: str) -> None:
             raise PlanError(label, f"tasks.{task}", "names are lower-case letters, digits and _, at most 24 characters")
         for i, skill in enumerate(skills):
             if skill not in KNOWN_SKILLS:
-                raise PlanError(label, f"tasks.{task}[{i}]", f"unknown skill {skill!r}; known: {', '.join(KNOWN_SKILLS)}")
+                raise PlanError(
+                    label, f"tasks.{task}[{i}]", f"unknown skill {skill!r}; known: {', '.join(KNOWN_SKILLS)}"
+                )
     for g, group in enumerate(plan.recordings):
         for d, who in enumerate(group.demonstrators):
             if who not in people:
                 raise PlanError(label, f"recordings[{g}].demonstrators[{d}]", f"unknown demonstrator {who!r}")
         for i, skill in enumerate(group.skills if isinstance(group.skills, list) else []):
             if skill not in KNOWN_SKILLS:
-                raise PlanError(label, f"recordings[{g}].skills[{i}]", f"unknown skill {skill!r}; known: {', '.join(KNOWN_SKILLS)}")
+                raise PlanError(
+                    label, f"recordings[{g}].skills[{i}]", f"unknown skill {skill!r}; known: {', '.join(KNOWN_SKILLS)}"
+                )
         for i, task in enumerate(group.tasks or []):
             if task not in plan.tasks:
                 raise PlanError(label, f"recordings[{g}].tasks[{i}]", f"unknown task {task!r}; define it under tasks")
@@ -284,7 +298,9 @@ def _profile(plan: Plan, group: RecordingGroup, who: str) -> DemonstratorProfile
     person = plan.person(who)
     if group.speed_scale == 1.0:
         return person
-    return replace(person, speed_gain=person.speed_gain * group.speed_scale, top_speed_m_s=person.top_speed_m_s * group.speed_scale)
+    return replace(
+        person, speed_gain=person.speed_gain * group.speed_scale, top_speed_m_s=person.top_speed_m_s * group.speed_scale
+    )
 
 
 def _check_reach(plan: Plan, label: str) -> None:
@@ -326,17 +342,20 @@ def _specs(plan: Plan):
             for kind, name, seq in _sequences(plan, group):
                 for rep in range(1, group.repeats + 1):
                     recording_id = f"{plan.name}-{who}-{name}-{rep:02d}"
-                    yield g, RecordingSpec(
-                        recording_id=recording_id,
-                        plan=plan.name,
-                        plan_seed=plan.seed,
-                        demonstrator=who,
-                        profile=profile,
-                        role=group.role,
-                        kind=kind,
-                        label=name,
-                        sequence=seq,
-                        centre=tuple(plan.workspace_centre_m),
-                        start_ns=start_ns + _start_offset_ns(recording_id),
-                        split=plan.split,
+                    yield (
+                        g,
+                        RecordingSpec(
+                            recording_id=recording_id,
+                            plan=plan.name,
+                            plan_seed=plan.seed,
+                            demonstrator=who,
+                            profile=profile,
+                            role=group.role,
+                            kind=kind,
+                            label=name,
+                            sequence=seq,
+                            centre=tuple(plan.workspace_centre_m),
+                            start_ns=start_ns + _start_offset_ns(recording_id),
+                            split=plan.split,
+                        ),
                     )

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Callable, Iterator
 
 import numpy as np
 
@@ -38,8 +38,17 @@ def recording_path(raw_dir: Path, spec: RecordingSpec) -> Path:
     return Path(raw_dir) / spec.plan / f"{spec.recording_id}.mcap"
 
 
-_SOURCES = ("robot/fr3.py", "robot/fr3.xml", "sim/skills.py", "sim/demonstrator.py", "sim/teaching.py",
-            "recordings/cdr.py", "recordings/ros2.py", "recordings/container_writer.py", "recordings/bag.py")
+_SOURCES = (
+    "robot/fr3.py",
+    "robot/fr3.xml",
+    "sim/skills.py",
+    "sim/demonstrator.py",
+    "sim/teaching.py",
+    "recordings/cdr.py",
+    "recordings/ros2.py",
+    "recordings/container_writer.py",
+    "recordings/bag.py",
+)
 
 
 @lru_cache(maxsize=1)

@@ -11,8 +11,8 @@ in metres (a line's length, a circle's diameter, ...), so a plan can scale it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -129,7 +129,9 @@ SKILLS: dict[str, Skill] = {
 
 
 # not in the thesis' library: plans name it where a new motion should appear ("all" is the eleven)
-EXTRA_SKILLS: dict[str, Skill] = {"figure_eight": Skill("figure_eight", "a figure eight along y, one flowing stroke", 0.24, figure_eight)}
+EXTRA_SKILLS: dict[str, Skill] = {
+    "figure_eight": Skill("figure_eight", "a figure eight along y, one flowing stroke", 0.24, figure_eight)
+}
 KNOWN_SKILLS: dict[str, Skill] = {**SKILLS, **EXTRA_SKILLS}
 
 

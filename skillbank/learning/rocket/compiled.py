@@ -20,9 +20,9 @@ import shutil
 import subprocess
 import tempfile
 import warnings
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -56,8 +56,11 @@ def library(source: Path, what: str, defines: tuple[str, ...] = (), stacklevel: 
             fresh = Path(tmp) / built.name
             done = subprocess.run([compiler, *flags, "-o", str(fresh), str(source)], capture_output=True, text=True)
             if done.returncode != 0:
-                warnings.warn(f"{compiler} could not build {source.name}: {done.stderr.strip()[:500]}; "
-                              f"{what} come from sktime's slower kernel", stacklevel=stacklevel)
+                warnings.warn(
+                    f"{compiler} could not build {source.name}: {done.stderr.strip()[:500]}; "
+                    f"{what} come from sktime's slower kernel",
+                    stacklevel=stacklevel,
+                )
                 return None
             os.replace(fresh, built)  # atomic: another process never loads half a file
     return ctypes.CDLL(str(built))
@@ -81,8 +84,11 @@ def verified(lib: ctypes.CDLL, name: str, check: Callable[[], bool], what: str, 
         fresh.write_text("same\n" if same else "different\n")
         os.replace(fresh, marker)  # atomic, as the library
     if not same:
-        warnings.warn(f"our {name} kernel does not give sktime's features on this machine: "
-                      f"{what} come from sktime's slower kernel", stacklevel=stacklevel)
+        warnings.warn(
+            f"our {name} kernel does not give sktime's features on this machine: "
+            f"{what} come from sktime's slower kernel",
+            stacklevel=stacklevel,
+        )
     return same
 
 

@@ -47,8 +47,18 @@ def _standardise(train: np.ndarray, val: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
-    def __init__(self, transform="minirocket", num_kernels=10000, drop_fraction=0.05, trade_off=0.1,
-                 validation_size=0.2, implementation="fast", random_state=0, n_jobs=1, min_kept_fraction=0.0):
+    def __init__(
+        self,
+        transform="minirocket",
+        num_kernels=10000,
+        drop_fraction=0.05,
+        trade_off=0.1,
+        validation_size=0.2,
+        implementation="fast",
+        random_state=0,
+        n_jobs=1,
+        min_kept_fraction=0.0,
+    ):
         self.transform = transform
         self.num_kernels = num_kernels
         self.drop_fraction = drop_fraction
@@ -91,7 +101,10 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         Fval, codes_val = F[val], codes[val]
         if validation is not None and self.held_out_templates_:
             X_val, y_val = validation(np.unique(np.asarray(groups)[val]))
-            Fval, codes_val = self._features(np.asarray(X_val, dtype=np.float64)), np.searchsorted(self.classes_, np.asarray(y_val))
+            Fval, codes_val = (
+                self._features(np.asarray(X_val, dtype=np.float64)),
+                np.searchsorted(self.classes_, np.asarray(y_val)),
+            )
         Ft, Fv = _standardise(F[train], Fval)
         gram = covariance = None
         if self.implementation == "fast":
@@ -102,9 +115,19 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         self.timings_["alpha_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        self.sfd_ = sfd(Ft, codes[train], Fv, codes_val, self.full_alpha_, self.drop_fraction, self.trade_off_,
-                        self.implementation, gram, min_active=int(np.ceil(self.min_kept_fraction * F.shape[1])),
-                        covariance=covariance)
+        self.sfd_ = sfd(
+            Ft,
+            codes[train],
+            Fv,
+            codes_val,
+            self.full_alpha_,
+            self.drop_fraction,
+            self.trade_off_,
+            self.implementation,
+            gram,
+            min_active=int(np.ceil(self.min_kept_fraction * F.shape[1])),
+            covariance=covariance,
+        )
         self.feature_mask_ = self.sfd_.mask()
         self.timings_["sfd_s"] = time.perf_counter() - t0
 
@@ -140,7 +163,9 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
                 val = np.isin(groups, held)
                 if len(np.unique(codes[~val])) == len(np.unique(codes)):
                     return index[~val], index[val], True
-        train, val = train_test_split(index, test_size=self.validation_size, stratify=codes, random_state=self.random_state)
+        train, val = train_test_split(
+            index, test_size=self.validation_size, stratify=codes, random_state=self.random_state
+        )
         return train, val, False
 
     def _features(self, X, wanted=None) -> np.ndarray:
@@ -173,14 +198,22 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
             raise ValueError(f"only a MINIROCKET classifier can be saved, not {self.transform}")
         arrays = {f"transform_{name}": a for name, a in zip(MINIROCKET_PARAMETERS, self.transform_)}
         arrays.update(
-            classes=np.asarray(self.classes_).astype(str), feature_mask=self.feature_mask_, mean=self.mean_, scale=self.scale_,
-            coef=self.coef_, intercept=self.intercept_, sfd_n_active=self.sfd_.n_active, sfd_accuracy=self.sfd_.accuracy,
-            sfd_drop_step=self.sfd_.drop_step, sfd_selected=np.array(self.sfd_.selected), sfd_trade_off=np.array(self.trade_off_),
+            classes=np.asarray(self.classes_).astype(str),
+            feature_mask=self.feature_mask_,
+            mean=self.mean_,
+            scale=self.scale_,
+            coef=self.coef_,
+            intercept=self.intercept_,
+            sfd_n_active=self.sfd_.n_active,
+            sfd_accuracy=self.sfd_.accuracy,
+            sfd_drop_step=self.sfd_.drop_step,
+            sfd_selected=np.array(self.sfd_.selected),
+            sfd_trade_off=np.array(self.trade_off_),
         )
         return arrays
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], **params) -> "DetachRocketClassifier":
+    def from_arrays(cls, arrays: dict[str, np.ndarray], **params) -> DetachRocketClassifier:
         from skillbank.learning.rocket.sfd import SFDResult
 
         model = cls(**params)
@@ -189,7 +222,9 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         model.feature_mask_ = arrays["feature_mask"].astype(bool)
         model.mean_, model.scale_ = arrays["mean"], arrays["scale"]
         model.coef_, model.intercept_ = arrays["coef"], arrays["intercept"]
-        model.sfd_ = SFDResult(arrays["sfd_drop_step"], arrays["sfd_n_active"], arrays["sfd_accuracy"], int(arrays["sfd_selected"]))
+        model.sfd_ = SFDResult(
+            arrays["sfd_drop_step"], arrays["sfd_n_active"], arrays["sfd_accuracy"], int(arrays["sfd_selected"])
+        )
         model.trade_off_ = float(arrays["sfd_trade_off"]) if "sfd_trade_off" in arrays else model.trade_off
         return model
 

@@ -40,13 +40,28 @@ def _kernel():
     kernel = lib.minirocket_transform
     kernel.restype = ctypes.c_int
     pointer = ctypes.c_void_p
-    kernel.argtypes = [pointer, ctypes.c_int64, ctypes.c_int64, ctypes.c_int, ctypes.c_int, pointer, pointer,
-                       pointer, ctypes.c_int, pointer, pointer, pointer, ctypes.c_int64, pointer]
+    kernel.argtypes = [
+        pointer,
+        ctypes.c_int64,
+        ctypes.c_int64,
+        ctypes.c_int,
+        ctypes.c_int,
+        pointer,
+        pointer,
+        pointer,
+        ctypes.c_int,
+        pointer,
+        pointer,
+        pointer,
+        ctypes.c_int64,
+        pointer,
+    ]
     return kernel
 
 
-def transform(panel: np.ndarray, parameters: tuple[np.ndarray, ...], wanted: np.ndarray | None = None,
-              n_jobs: int = 1) -> np.ndarray:
+def transform(
+    panel: np.ndarray, parameters: tuple[np.ndarray, ...], wanted: np.ndarray | None = None, n_jobs: int = 1
+) -> np.ndarray:
     """Features (n_series, n_features) of ``panel`` (n_series, channels, samples) for sktime's
     fitted MINIROCKET ``parameters``: sktime's float32 values, as float64 (what the ridge
     maths needs, without a copy); with ``wanted`` (bool per feature) only those are
@@ -55,21 +70,38 @@ def transform(panel: np.ndarray, parameters: tuple[np.ndarray, ...], wanted: np.
     X = np.ascontiguousarray(panel, dtype=np.float32)
     n_series, n_channels, length = X.shape
     if 8 * int(dilations.max()) >= length:
-        raise ValueError(f"series of {length} samples are too short for dilation {int(dilations.max())}: "
-                         "transform series of the length the model was fitted on")
+        raise ValueError(
+            f"series of {length} samples are too short for dilation {int(dilations.max())}: "
+            "transform series of the length the model was fitted on"
+        )
     kernel = _kernel()
     if kernel is None:
         out = reference_transform(X, parameters, n_jobs).astype(np.float64)
         return out if wanted is None else np.where(np.asarray(wanted, dtype=bool), out, 0.0)
     wanted = np.ones(len(biases), dtype=np.uint8) if wanted is None else np.ascontiguousarray(wanted, dtype=np.uint8)
-    counts, channels, dilations, per_dilation = (a.astype(np.int32) for a in (counts, channels, dilations, per_dilation))
+    counts, channels, dilations, per_dilation = (
+        a.astype(np.int32) for a in (counts, channels, dilations, per_dilation)
+    )
     biases = biases.astype(np.float32)
     out = np.zeros((n_series, len(biases)), dtype=np.float64)
 
     def run(first: int, last: int) -> int:
-        return kernel(X.ctypes.data, first, last, n_channels, length, counts.ctypes.data, channels.ctypes.data,
-                      dilations.ctypes.data, len(dilations), per_dilation.ctypes.data, biases.ctypes.data,
-                      wanted.ctypes.data, len(biases), out.ctypes.data)
+        return kernel(
+            X.ctypes.data,
+            first,
+            last,
+            n_channels,
+            length,
+            counts.ctypes.data,
+            channels.ctypes.data,
+            dilations.ctypes.data,
+            len(dilations),
+            per_dilation.ctypes.data,
+            biases.ctypes.data,
+            wanted.ctypes.data,
+            len(biases),
+            out.ctypes.data,
+        )
 
     compiled.run_on_threads(run, n_series, n_jobs, "MINIROCKET")
     return out

@@ -30,7 +30,9 @@ WHAT = "MULTIROCKET features"
 def _kernel():
     """The compiled kernel, or None (with a warning) where nothing can compile it or it
     does not give sktime's features on this machine."""
-    return compiled.checked_kernel(SOURCE, WHAT, "multirocket", _bind, lambda kernel: _same_as_sktime(kernel))  # looked up late: tests replace it
+    return compiled.checked_kernel(
+        SOURCE, WHAT, "multirocket", _bind, lambda kernel: _same_as_sktime(kernel)
+    )  # looked up late: tests replace it
 
 
 def _bind(lib):
@@ -38,8 +40,28 @@ def _bind(lib):
     kernel = lib.multirocket_transform
     kernel.restype = ctypes.c_int
     pointer, i64, i32 = ctypes.c_void_p, ctypes.c_int64, ctypes.c_int
-    kernel.argtypes = [pointer, pointer, i64, i64, i32, i32, pointer, pointer, pointer, i32, pointer, pointer, pointer,
-                       i32, pointer, pointer, i64, i64, pointer, pointer]
+    kernel.argtypes = [
+        pointer,
+        pointer,
+        i64,
+        i64,
+        i32,
+        i32,
+        pointer,
+        pointer,
+        pointer,
+        i32,
+        pointer,
+        pointer,
+        pointer,
+        i32,
+        pointer,
+        pointer,
+        i64,
+        i64,
+        pointer,
+        pointer,
+    ]
     return kernel
 
 
@@ -100,17 +122,37 @@ def _handles(params, length: int) -> bool:
 
 def _run(kernel, X: np.ndarray, X1: np.ndarray, params, wanted, n_jobs: int) -> np.ndarray:
     (per_combination, channels, dilations, per_dilation, biases), (_, _, dilations1, per_dilation1, biases1) = (
-        tuple(np.ascontiguousarray(a, dtype=np.float32 if i == 4 else np.int32) for i, a in enumerate(p)) for p in params)
+        tuple(np.ascontiguousarray(a, dtype=np.float32 if i == 4 else np.int32) for i, a in enumerate(p))
+        for p in params
+    )
     n_series, n_channels, length = X.shape
     width = n_features(params)
     wanted = np.ones(width, dtype=np.uint8) if wanted is None else np.ascontiguousarray(wanted, dtype=np.uint8)
     out = np.zeros((n_series, width), dtype=np.float64)
 
     def run(first: int, last: int) -> int:
-        return kernel(X.ctypes.data, X1.ctypes.data, first, last, n_channels, length, per_combination.ctypes.data,
-                      channels.ctypes.data, dilations.ctypes.data, len(dilations), per_dilation.ctypes.data,
-                      biases.ctypes.data, dilations1.ctypes.data, len(dilations1), per_dilation1.ctypes.data,
-                      biases1.ctypes.data, len(biases), width, wanted.ctypes.data, out.ctypes.data)
+        return kernel(
+            X.ctypes.data,
+            X1.ctypes.data,
+            first,
+            last,
+            n_channels,
+            length,
+            per_combination.ctypes.data,
+            channels.ctypes.data,
+            dilations.ctypes.data,
+            len(dilations),
+            per_dilation.ctypes.data,
+            biases.ctypes.data,
+            dilations1.ctypes.data,
+            len(dilations1),
+            per_dilation1.ctypes.data,
+            biases1.ctypes.data,
+            len(biases),
+            width,
+            wanted.ctypes.data,
+            out.ctypes.data,
+        )
 
     compiled.run_on_threads(run, n_series, n_jobs, "MULTIROCKET")
     return out

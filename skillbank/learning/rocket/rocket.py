@@ -33,7 +33,9 @@ MAX_TAPS = 15  # sktime's kernels have 7, 9 or 11; from 16 its vector lanes woul
 def _kernel():
     """The compiled kernel, or None (with a warning) where nothing can compile it or it
     does not give sktime's features on this machine."""
-    return compiled.checked_kernel(SOURCE, WHAT, "rocket", _bind, lambda kernel: _same_as_sktime(kernel))  # looked up late: tests replace it
+    return compiled.checked_kernel(
+        SOURCE, WHAT, "rocket", _bind, lambda kernel: _same_as_sktime(kernel)
+    )  # looked up late: tests replace it
 
 
 def _bind(lib):
@@ -41,8 +43,23 @@ def _bind(lib):
     kernel = lib.rocket_transform
     kernel.restype = ctypes.c_int
     pointer = ctypes.c_void_p
-    kernel.argtypes = [pointer, ctypes.c_int64, ctypes.c_int64, ctypes.c_int, ctypes.c_int, pointer, pointer, pointer,
-                       pointer, pointer, pointer, pointer, ctypes.c_int64, pointer, pointer]
+    kernel.argtypes = [
+        pointer,
+        ctypes.c_int64,
+        ctypes.c_int64,
+        ctypes.c_int,
+        ctypes.c_int,
+        pointer,
+        pointer,
+        pointer,
+        pointer,
+        pointer,
+        pointer,
+        pointer,
+        ctypes.c_int64,
+        pointer,
+        pointer,
+    ]
     return kernel
 
 
@@ -82,16 +99,31 @@ def transform(panel: np.ndarray, fitted, wanted: np.ndarray | None = None, n_job
 
 def _run(kernel, X: np.ndarray, kernels: tuple[np.ndarray, ...], wanted, n_jobs: int) -> np.ndarray:
     weights, lengths, biases, dilations, paddings, n_channel_indices, channel_indices = (
-        np.ascontiguousarray(a, dtype=np.float32 if i in (0, 2) else np.int32) for i, a in enumerate(kernels))
+        np.ascontiguousarray(a, dtype=np.float32 if i in (0, 2) else np.int32) for i, a in enumerate(kernels)
+    )
     n_series, n_channels, length = X.shape
     n_features = 2 * len(lengths)
     wanted = np.ones(n_features, dtype=np.uint8) if wanted is None else np.ascontiguousarray(wanted, dtype=np.uint8)
     out = np.zeros((n_series, n_features), dtype=np.float64)
 
     def run(first: int, last: int) -> int:
-        return kernel(X.ctypes.data, first, last, n_channels, length, weights.ctypes.data, lengths.ctypes.data,
-                      biases.ctypes.data, dilations.ctypes.data, paddings.ctypes.data, n_channel_indices.ctypes.data,
-                      channel_indices.ctypes.data, len(lengths), wanted.ctypes.data, out.ctypes.data)
+        return kernel(
+            X.ctypes.data,
+            first,
+            last,
+            n_channels,
+            length,
+            weights.ctypes.data,
+            lengths.ctypes.data,
+            biases.ctypes.data,
+            dilations.ctypes.data,
+            paddings.ctypes.data,
+            n_channel_indices.ctypes.data,
+            channel_indices.ctypes.data,
+            len(lengths),
+            wanted.ctypes.data,
+            out.ctypes.data,
+        )
 
     compiled.run_on_threads(run, n_series, n_jobs, "ROCKET")
     return out

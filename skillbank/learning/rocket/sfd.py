@@ -76,9 +76,19 @@ def _select(accuracy: np.ndarray, n_active: np.ndarray, trade_off: float, min_ac
     return int(np.argmax(score)) if np.isfinite(score).any() else 0
 
 
-def sfd(X: np.ndarray, y: np.ndarray, X_val: np.ndarray, y_val: np.ndarray, alpha: float,
-        drop_fraction: float = 0.05, trade_off: float = 0.1, method: str = "fast", gram: np.ndarray | None = None,
-        min_active: int = 1, covariance: np.ndarray | None = None) -> SFDResult:
+def sfd(
+    X: np.ndarray,
+    y: np.ndarray,
+    X_val: np.ndarray,
+    y_val: np.ndarray,
+    alpha: float,
+    drop_fraction: float = 0.05,
+    trade_off: float = 0.1,
+    method: str = "fast",
+    gram: np.ndarray | None = None,
+    min_active: int = 1,
+    covariance: np.ndarray | None = None,
+) -> SFDResult:
     """Run SFD; y and y_val are class indices 0..K-1; ``gram``: ``centred_gram(X)``, and
     ``covariance``: ``centred_covariance(X)``, if the caller has them already (the fast
     method then does not compute them again); the step chosen keeps at least
@@ -158,8 +168,9 @@ def loocv_alpha(gram: np.ndarray, targets: np.ndarray, alphas: np.ndarray) -> fl
     return best
 
 
-def loocv_alpha_primal(X: np.ndarray, covariance: np.ndarray, targets: np.ndarray, alphas: np.ndarray,
-                       block: int = 4096) -> float:
+def loocv_alpha_primal(
+    X: np.ndarray, covariance: np.ndarray, targets: np.ndarray, alphas: np.ndarray, block: int = 4096
+) -> float:
     """``loocv_alpha``'s choice for more samples than features, from the p x p
     ``centred_covariance(X)`` instead of the n x n Gram matrix (which for 40,000 samples
     would be 13 GB, and its eigendecomposition as much again): the leave-one-out residuals
@@ -181,7 +192,9 @@ def loocv_alpha_primal(X: np.ndarray, covariance: np.ndarray, targets: np.ndarra
     return float(alphas[int(np.argmin(squared))])  # the first of equal scores, as scikit-learn
 
 
-def loocv_alpha_and_matrix(X: np.ndarray, targets: np.ndarray, alphas: np.ndarray) -> tuple[float, np.ndarray | None, np.ndarray | None]:
+def loocv_alpha_and_matrix(
+    X: np.ndarray, targets: np.ndarray, alphas: np.ndarray
+) -> tuple[float, np.ndarray | None, np.ndarray | None]:
     """(alpha, gram, covariance): ``loocv_alpha`` from ``centred_gram`` while features
     outnumber samples (covariance None), else ``loocv_alpha_primal`` from
     ``centred_covariance`` (gram None; 40,000 series: 0.8 GB, not 13 GB), as scikit-learn
@@ -193,7 +206,9 @@ def loocv_alpha_and_matrix(X: np.ndarray, targets: np.ndarray, alphas: np.ndarra
     return loocv_alpha_primal(X, covariance, targets, alphas), None, covariance
 
 
-def ridge_classifier_cv(X: np.ndarray, y: np.ndarray, n_classes: int, alphas: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+def ridge_classifier_cv(
+    X: np.ndarray, y: np.ndarray, n_classes: int, alphas: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray]:
     """scikit-learn's RidgeClassifierCV fit, (alpha, coef (n_targets, p), intercept): the
     leave-one-out alpha (``loocv_alpha_and_matrix``) and the ridge at it by one Cholesky
     solve, instead of scikit-learn's products with the eigenbasis at every alpha."""

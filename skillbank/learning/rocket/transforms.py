@@ -15,7 +15,13 @@ from __future__ import annotations
 import numpy as np
 
 KINDS = ("minirocket", "rocket", "multirocket")
-MINIROCKET_PARAMETERS = ("num_channels_per_combination", "channel_indices", "dilations", "num_features_per_dilation", "biases")
+MINIROCKET_PARAMETERS = (
+    "num_channels_per_combination",
+    "channel_indices",
+    "dilations",
+    "num_features_per_dilation",
+    "biases",
+)
 
 
 def make_transform(kind: str, num_kernels: int, random_state: int, n_jobs: int = 1):
