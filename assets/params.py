@@ -53,3 +53,42 @@ class DomainConfig(dg.Config):
         return self.domain(
             **{k: tuple(v) if isinstance(v, list) else v for k, v in values.items() if k in self.settings}
         )
+
+
+def config_table(params: type[DomainConfig]) -> str:
+    """An asset's run config as the docs show it: each setting with its default, unit and
+    meaning, from the same fields the Launchpad shows (the extras first)."""
+    from skillbank.parameters import parameter_table
+
+    domain_fields = {p.name for p in parameters(params.domain)}
+    lines = parameter_table(params.domain, exclude=domain_fields - set(params.settings)).splitlines()
+    extras = [
+        f"| `{name}` | `{str(field.default).lower()}` | - | {field.description} |"
+        for name, field in params.model_fields.items()
+        if name not in params.settings
+    ]
+    return "\n".join(lines[:2] + extras + lines[2:])
+
+
+def documented_configs() -> dict[str, type[DomainConfig]]:
+    """The run config of each configurable asset, by the asset name the docs' blocks use."""
+    from assets.library import AugmentParams, LibraryParams
+    from assets.preprocess import PreprocessParams
+    from assets.recognition import RecognitionParams
+    from assets.segmentation import SegmentParams
+
+    return {
+        "preprocessed": PreprocessParams,
+        "skill_library": LibraryParams,
+        "training_set": AugmentParams,
+        "skill_classifier": RecognitionParams,
+        "segmentation": SegmentParams,
+    }
+
+
+PARAMETERS_BLOCK = "skillbank parameters"  # <!-- skillbank parameters: ASSET --> ... <!-- end --> in the docs
+
+
+def parameter_blocks() -> dict[str, str]:
+    """Each ``<!-- skillbank parameters: ASSET -->`` block's text."""
+    return {name: config_table(params) for name, params in documented_configs().items()}

@@ -87,6 +87,7 @@ def main() -> None:
                 implementation=implementation,
                 random_state=config.random_state,
                 n_jobs=config.n_jobs,
+                min_kept_fraction=config.min_kept_fraction,  # as the production model is fitted
             )
             model.fit(X, training["skill"].to_numpy(), groups=training["template_id"].to_numpy())
             walls[implementation].append(time.perf_counter() - t0)

@@ -132,3 +132,18 @@ def test_every_page_is_linked_from_the_readme_and_every_link_resolves():
             if anchor:
                 headings = re.findall(r"^#+ (.+)$", path.read_text(), flags=re.M)
                 assert anchor in {_anchor(h) for h in headings}, f"{page}: link to {target}#{anchor}"
+
+
+def test_every_run_config_is_documented_as_the_code_defines_it():
+    """The docs' parameter tables are generated from the assets' run configs (which are made
+    from the domain dataclasses): a default or a meaning typed into the docs fails here;
+    regenerate with `skillbank figures --docs`."""
+    from assets.params import PARAMETERS_BLOCK, parameter_blocks
+
+    expected, seen = parameter_blocks(), set()
+    for page, text in ALL.items():
+        for name, body in doc_blocks(text, PARAMETERS_BLOCK):
+            assert name in expected, f"{page}: no asset with a run config named {name!r}"
+            assert body == expected[name], f"{page}: the {name!r} settings differ from the code's"
+            seen.add(name)
+    assert seen == set(expected), f"run configs the docs do not show: {sorted(set(expected) - seen)}"

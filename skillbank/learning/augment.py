@@ -27,7 +27,11 @@ from skillbank.parameters import setting
 @dataclass(frozen=True)
 class AugmentConfig:
     per_template: int = setting(100, "augmented series per template")
-    drift_scale: float = setting(0.1, "drift amplitude (s.d.) as a fraction of the channel's s.d.")
+    drift_scale: float = setting(
+        0.1,
+        "s.d. of the additive smooth drift as a fraction of each channel's s.d. (the thesis: proportional to "
+        "the channel's variance; the s.d. keeps the unit)",
+    )
     drift_knots: int = setting(4, "random drift values at this many points, cubic in between")
     min_speed_changes: int = setting(1, "fewest speed changes of a time warp (uniform up to max_speed_changes)")
     max_speed_changes: int = setting(4, "most speed changes of a time warp")

@@ -29,10 +29,16 @@ class PreprocessError(SkillbankError):
 
 @dataclass(frozen=True)
 class PreprocessConfig:
-    idle_speed_fraction: float = setting(0.03, "idle while slower than this fraction of the peak speed")
+    idle_speed_fraction: float = setting(
+        0.03,
+        "idle while slower than this fraction of the demonstration's own peak speed (99th percentile), "
+        "so any unit and scale work",
+    )
     idle_smoothing_s: float = setting(0.2, "the speed is smoothed over this window before thresholding", "s")
     min_motion_s: float = setting(0.15, "motion must last this long to count (a twitch at rest does not)", "s")
-    target_rate_hz: float = setting(100.0, "rate after resampling (x10 downsampling of 1 kHz recordings)", "Hz")
+    target_rate_hz: float = setting(
+        100.0, "rate after resampling (x10 at 1 kHz); a moving average over one output period comes first", "Hz"
+    )
     min_samples: int = setting(20, "a demonstration with fewer samples after preprocessing is refused")
     # Longer is refused before anything is allocated: teaching takes seconds to minutes, and a
     # time column in ms read as s would otherwise ask for 1000x the memory.
