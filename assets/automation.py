@@ -9,7 +9,10 @@ nightly         at 02:00 (UTC), only if an upstream changed since the last time:
                 reports (each refits its own models, minutes on a lab's library, so not on
                 every decision; a report not made yet is made as soon as its inputs are),
                 and a second chance for the models if a change was missed.
-can_be_made     anything missing whose inputs are there (a new home, a run that was stopped).
+can_be_made     a report or a proposal that is missing while its inputs are there (a new
+                home, a run that was stopped). Not for the catalogue, the library, the
+                training set or the models: on a home with no recordings yet their inputs
+                are "there" and empty, and they would be fitted on nothing.
 where_decided   the annotation assets of the recordings people decided on.
 """
 
@@ -36,7 +39,7 @@ can_be_made = (
     & ~dg.AutomationCondition.in_progress()
     & ~dg.AutomationCondition.execution_failed()
 )
-retrain = after_upstream | nightly | can_be_made  # the library, the training set and the models
+retrain = after_upstream | nightly  # the library, the training set and the models
 # A report not made yet is made as soon as it can be, once the production models are there
 # and not being fitted (a new home does not wait for the night, nor its first proposals for
 # the reports); after that, nightly.

@@ -3,7 +3,7 @@
 import dagster as dg
 import pandas as pd
 
-from assets.automation import after_upstream, can_be_made
+from assets.automation import after_upstream
 from assets.partitions import all_partitions, for_each_recording, per_recording
 from assets.resources import SkillbankHome
 from skillbank.errors import SkillbankError
@@ -57,7 +57,7 @@ def raw_recording(context: dg.AssetExecutionContext, home: SkillbankHome):
     ins={"raw_recording": dg.AssetIn(metadata={"allow_missing_partitions": True})},
     group_name="ingest",
     kinds={"parquet"},
-    automation_condition=after_upstream | can_be_made,
+    automation_condition=after_upstream,
 )
 def raw_recordings(context: dg.AssetExecutionContext, raw_recording) -> pd.DataFrame:
     """The catalogue of every registered recording, one row each (columns in the README)."""
