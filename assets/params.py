@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import types
 import typing
-from typing import Optional
 
 import dagster as dg
 import pydantic
@@ -16,12 +15,12 @@ from skillbank.parameters import parameters
 
 
 def _config_type(annotation):
-    """The annotation in the types Dagster's config knows: ``X | None`` as Optional[X],
-    a tuple as a list of its items' type."""
+    """The annotation in the types Dagster's config knows: a tuple as a list of its items'
+    type, also inside ``X | None``."""
     args = typing.get_args(annotation)
     if isinstance(annotation, types.UnionType) or typing.get_origin(annotation) is typing.Union:
         (inner,) = [a for a in args if a is not type(None)]
-        return Optional[_config_type(inner)]
+        return _config_type(inner) | None
     if typing.get_origin(annotation) is tuple:
         return list[args[0]]
     return annotation

@@ -71,7 +71,8 @@ def main() -> None:
                 rates.append(n / (time.perf_counter() - t0))
             results[name] = statistics.median(rates)
             print(
-                f"  {name:10s} {results[name]:>10,.0f} msg/s   ({n:,} messages in {len(paths)} recordings; runs {', '.join(f'{r:,.0f}' for r in rates)})"
+                f"  {name:10s} {results[name]:>10,.0f} msg/s   ({n:,} messages in {len(paths)} recordings; "
+                f"runs {', '.join(f'{r:,.0f}' for r in rates)})"
             )
         print(f"  skillbank / mcap_ros2 = {results['skillbank'] / results['mcap_ros2']:.1f}x")
         write(read_recording(paths[-1]), args.repeats)

@@ -448,7 +448,8 @@ def print_table(results: dict) -> None:
         peaks = p["rss_peak_per_run_bytes"]
         by_step = ", ".join(f"{k} {1e3 * v:.0f} ms" for k, v in p["seconds_per_recording_by_step"].items())
         print(
-            f"process   {p['recordings']:,} recordings in {p['runs']} runs of <= {p['batch']}: {p['total_s'] / 60:.1f} min, "
+            f"process   {p['recordings']:,} recordings in {p['runs']} runs of <= {p['batch']}: "
+            f"{p['total_s'] / 60:.1f} min, "
             f"{p['recordings_per_min']:.0f} recordings/min ({by_step} a recording)"
         )
         base = p["plain_seconds_per_recording"]
@@ -458,17 +459,20 @@ def print_table(results: dict) -> None:
             f"Dagster runs take {p['plain_recordings_per_min'] / p['recordings_per_min']:.1f}x as long"
         )
         print(
-            f"          peak RSS per run: {', '.join(f'{b / 2**30:.2f}' for b in peaks)} GiB (first {gib(peaks[0])}, last {gib(peaks[-1])}; "
+            f"          peak RSS per run: {', '.join(f'{b / 2**30:.2f}' for b in peaks)} GiB "
+            f"(first {gib(peaks[0])}, last {gib(peaks[-1])}; "
             f"high-water mark of the process {gib(p['max_rss_bytes'])})"
         )
     if results.get("train"):
         print(
-            f"train     {'skills':>6} {'series':>7} {'fit s':>7} {'transform':>9} {'alpha':>7} {'SFD':>7} {'refit':>6} {'LOF':>6}"
+            f"train     {'skills':>6} {'series':>7} {'fit s':>7} {'transform':>9} {'alpha':>7} {'SFD':>7}"
+            f" {'refit':>6} {'LOF':>6}"
             f" {'kept':>5} {'peak RSS (fit)':>15} {'max RSS':>10}"
         )
         for t in results["train"]:
             print(
-                f"          {t['skills']:>6} {t['series']:>7,} {t['fit_s']:>7.1f} {t['transform_s']:>9.1f} {t['alpha_s']:>7.1f}"
+                f"          {t['skills']:>6} {t['series']:>7,} {t['fit_s']:>7.1f} {t['transform_s']:>9.1f}"
+                f" {t['alpha_s']:>7.1f}"
                 f" {t['sfd_s']:>7.1f} {t['refit_s']:>6.1f} {t['novelty_s']:>6.1f} {t['kept_features']:>5}"
                 f" {gib(t['rss_peak_fit_bytes']):>15} {gib(t['max_rss_bytes']):>10}"
             )
@@ -476,7 +480,8 @@ def print_table(results: dict) -> None:
         for t in results["train"][1:]:
             print(
                 f"          {t['skills']} / {first['skills']} skills: {t['series'] / first['series']:.1f}x the series, "
-                f"{t['fit_s'] / first['fit_s']:.1f}x the fit time, {t['rss_peak_fit_bytes'] / first['rss_peak_fit_bytes']:.1f}x the memory"
+                f"{t['fit_s'] / first['fit_s']:.1f}x the fit time, "
+                f"{t['rss_peak_fit_bytes'] / first['rss_peak_fit_bytes']:.1f}x the memory"
             )
 
 
@@ -487,7 +492,8 @@ def main() -> None:
     parser.add_argument("--skills", type=int, nargs="*", default=[11, 30, 100], help="library sizes to train on")
     parser.add_argument("--per-template", type=int, default=100, help="augmentations per template")
     parser.add_argument("--quick", action="store_true", help="100 recordings, 11 skills x 5 x 20: about a minute")
-    parser.add_argument("--fit-one", type=int, help=argparse.SUPPRESS)  # the training step, in a process of its own
+    # the training step, in a process of its own
+    parser.add_argument("--fit-one", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.fit_one:
         print(json.dumps(fit_one(args.fit_one, args.per_template)))
@@ -506,7 +512,8 @@ def main() -> None:
         home.root.mkdir()
         os.environ["SKILLBANK_HOME"] = str(home.root)  # the definitions' IO manager and resources find it here
         print(
-            f"dropping {args.recordings:,} recordings into {home.inbox} (copies of {SOURCES} simulated ones; not timed)",
+            f"dropping {args.recordings:,} recordings into {home.inbox} "
+            f"(copies of {SOURCES} simulated ones; not timed)",
             flush=True,
         )
         n_bytes = drop_recordings(home, args.recordings, Path(tmp) / "sources")
@@ -525,7 +532,8 @@ def main() -> None:
             proc = plain = None
             if n_process:
                 print(
-                    f"processing {n_process:,} recordings (raw_recording, trajectories, preprocessed) as the sensor's runs",
+                    f"processing {n_process:,} recordings (raw_recording, trajectories, preprocessed) "
+                    f"as the sensor's runs",
                     flush=True,
                 )
                 proc = process(home, instance, reg["requests"], n_process)
@@ -547,7 +555,8 @@ def main() -> None:
         t = results["train"][-1]
         print(
             f"  {t['series']:,} series: fit {t['fit_s']:.1f} s, peak RSS {gib(t['rss_peak_fit_bytes'])}, "
-            f"kept {t['kept_features']} of {t['features']} features, validation accuracy {t['validation_accuracy']:.3f}",
+            f"kept {t['kept_features']} of {t['features']} features, "
+            f"validation accuracy {t['validation_accuracy']:.3f}",
             flush=True,
         )
     print_table(results)

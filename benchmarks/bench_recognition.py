@@ -94,7 +94,8 @@ def main() -> None:
         timings = {k: statistics.median(t[k] for t in fits[implementation]) for k in model.timings_}
         print(
             f"  fit, {implementation:5s}: median {statistics.median(walls[implementation]):6.2f} s of {args.repeats} "
-            f"(transform {timings['transform_s']:.2f} s, scaling + alpha {timings['alpha_s']:.2f} s, SFD {timings['sfd_s']:.2f} s, "
+            f"(transform {timings['transform_s']:.2f} s, scaling + alpha {timings['alpha_s']:.2f} s, "
+            f"SFD {timings['sfd_s']:.2f} s, "
             f"refit {timings['refit_s']:.2f} s; "
             f"kept {model.n_kept_} of {model.sfd_.n_active[0]})"
         )
@@ -141,8 +142,9 @@ def main() -> None:
             recognizer.classify(t, xyz)
             latency.append(time.perf_counter() - t0)
     print(
-        f"  classify one demonstration ({len(t)} samples at 1 kHz, preprocessing included, {fast.n_kept_} kept features "
-        f"computed): median {1e3 * statistics.median(latency):.1f} ms after a {load_s:.2f} s model load (goal <= 50 ms)"
+        f"  classify one demonstration ({len(t)} samples at 1 kHz, preprocessing included, "
+        f"{fast.n_kept_} kept features computed): median {1e3 * statistics.median(latency):.1f} ms "
+        f"after a {load_s:.2f} s model load (goal <= 50 ms)"
     )
     transforms_beside_sktime(X, args.repeats, config.n_jobs)
 
@@ -165,8 +167,8 @@ def transforms_beside_sktime(X: np.ndarray, repeats: int, n_jobs: int) -> None:
             ours.transform(X[:4], fitted, n_jobs=n_jobs),
         )  # numba loaded, C kernel built and checked
         runs = {
-            "sktime": lambda: np.asarray(fitted.transform(X), dtype=np.float64),
-            "ours": lambda: ours.transform(X, fitted, n_jobs=n_jobs),
+            "sktime": lambda fitted=fitted: np.asarray(fitted.transform(X), dtype=np.float64),
+            "ours": lambda fitted=fitted, ours=ours: ours.transform(X, fitted, n_jobs=n_jobs),
         }
         seconds, same = {name: [] for name in runs}, True
         for _ in range(repeats):
@@ -179,7 +181,8 @@ def transforms_beside_sktime(X: np.ndarray, repeats: int, n_jobs: int) -> None:
         sktime_s, ours_s = statistics.median(seconds["sktime"]), statistics.median(seconds["ours"])
         print(
             f"  {kind} features ({kernels} kernels, {out['ours'].shape[1]} features, {n_jobs} threads): sktime median "
-            f"{sktime_s:.2f} s, ours {ours_s:.2f} s of {repeats}: {sktime_s / ours_s:.1f}x faster; same features: {same}"
+            f"{sktime_s:.2f} s, ours {ours_s:.2f} s of {repeats}: {sktime_s / ours_s:.1f}x faster; "
+            f"same features: {same}"
         )
         if not same:
             raise SystemExit(f"our {kind} kernel did not give sktime's features: a bug")

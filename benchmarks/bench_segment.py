@@ -86,7 +86,7 @@ def main() -> None:
     joined = np.vstack([x for _, x in tasks])
     for seconds in (20, 60, 300):
         part = standardise(joined[: seconds * 100])
-        wall, changes = median_time(lambda: pelt(part, pen, min_size, rbf_gamma(part)), args.repeats)
+        wall, changes = median_time(lambda part=part: pelt(part, pen, min_size, rbf_gamma(part)), args.repeats)
         print(f"  PELT on {seconds:3d} s ({len(part)} samples): {1e3 * wall:7.1f} ms, {len(changes)} change points")
 
 

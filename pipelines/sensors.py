@@ -44,7 +44,8 @@ def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
     update = taken.update
     if update.waiting:
         context.log.info(
-            f"{len(update.waiting)} files wait for the next tick (at most {MAX_BYTES_PER_TICK / 2**30:.0f} GiB read a tick)"
+            f"{len(update.waiting)} files wait for the next tick "
+            f"(at most {MAX_BYTES_PER_TICK / 2**30:.0f} GiB read a tick)"
         )
     for rel, reason in update.quarantined.items():
         context.log.warning(f"{rel}: {reason} (moved to {home.get().quarantine})")
@@ -68,7 +69,9 @@ def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
     target=ANNOTATIONS,
     minimum_interval_seconds=15,
     default_status=dg.DefaultSensorStatus.RUNNING,
-    description="Checks the decision files in SKILLBANK_HOME/annotations/inbox and turns each valid one into annotation assets.",
+    description=(
+        "Checks the decision files in SKILLBANK_HOME/annotations/inbox and turns each valid one into annotation assets."
+    ),
 )
 def annotations_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
     from skillbank.review.store import AnnotationFolders

@@ -85,7 +85,7 @@ def confusion_figure(truth, predicted, title: str) -> bytes:
     plt = _pyplot()
 
     labels = sorted(set(truth) | set(predicted))
-    index = {l: i for i, l in enumerate(labels)}
+    index = {label: i for i, label in enumerate(labels)}
     counts = np.zeros((len(labels), len(labels)), dtype=int)
     for t, p in zip(truth, predicted):
         counts[index[t], index[p]] += 1

@@ -2,6 +2,7 @@
 
 import contextlib
 import os
+import shutil
 import socket
 import threading
 import time
@@ -29,6 +30,9 @@ recordings:
   - {demonstrators: [novice], skills: [circle_ccw], repeats: 1}
   - {demonstrators: [novice], tasks: [flow], repeats: 1, size_scale: 0.7}
 """
+
+CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
+NO_BROWSER = "needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)"
 
 
 def write_plan(folder: Path, text: str = SMALL_PLAN, name: str = "small.yaml") -> Path:
@@ -110,3 +114,27 @@ def small_session(tmp_path_factory):
     specs = expand(plan)
     results = simulate_plan(specs, Home(root).raw, workers=2)
     return Home(root), specs, results
+
+
+@pytest.fixture
+def browser():
+    """Headless chromium through Selenium (the review page's tests and the hostile labels'
+    test); skipped where it is not installed."""
+    if not (CHROMIUM and DRIVER):
+        pytest.skip(NO_BROWSER)
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--window-size=1300,1400",
+    ):
+        options.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(DRIVER), options=options)
+    yield driver
+    driver.quit()

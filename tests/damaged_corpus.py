@@ -97,7 +97,10 @@ def _short(log: RobotStateLog) -> RobotStateLog:
     n = 40
     t = log.t[:n]
     p = log.tcp_position[0] + np.outer(np.linspace(0, 1, n), [0.05, 0.0, 0.0])
-    cut = lambda a: None if a is None else a[:n]
+
+    def cut(a):
+        return None if a is None else a[:n]
+
     return RobotStateLog(t, p, cut(log.tcp_orientation), cut(log.q), cut(log.dq), cut(log.tau), cut(log.wrench))
 
 

@@ -38,7 +38,7 @@ def two_recordings(small_session, home) -> list[str]:
     pairs = list(zip(specs, results))
     chosen = [p for p in pairs if p[0].role == "library"][:1] + [p for p in pairs if p[0].kind == "task"][:1]
     (home.raw / "small").mkdir(parents=True)
-    for spec, result in chosen:
+    for _, result in chosen:
         shutil.copyfile(result.path, home.raw / "small" / result.path.name)
     return sorted(spec.recording_id for spec, _ in chosen)
 

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 from conftest import serving
 from test_annotations import REC
-from test_review_page import CHROMIUM, DRIVER, browser, make_home  # noqa: F401 (browser is a fixture)
+from test_review_page import make_home
 
 # each one, if it ran, would mark the page and post a decision under someone else's name
 POST = (

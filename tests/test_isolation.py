@@ -33,7 +33,9 @@ def _sha(path) -> str:
 
 
 def _cut(log: RobotStateLog, n: int) -> RobotStateLog:
-    part = lambda a: None if a is None else a[:n]
+    def part(a):
+        return None if a is None else a[:n]
+
     return RobotStateLog(
         log.t[:n], log.tcp_position[:n], *(part(a) for a in (log.tcp_orientation, log.q, log.dq, log.tau, log.wrench))
     )

@@ -212,7 +212,7 @@ def test_review_show_says_what_the_model_was_calibrated_to(tmp_path, monkeypatch
 
     detector = _calibrated_model(home)
     assert cli.main(["review", "show", REC]) == 0
-    (line,) = [l for l in capsys.readouterr().out.splitlines() if l.startswith("  model: ")]
+    (line,) = [text for text in capsys.readouterr().out.splitlines() if text.startswith("  model: ")]
     assert line.startswith(
         f"  model: novelty threshold {detector.threshold_:.2f} (flags 5 % of unseen demonstrations of known skills"
     )
@@ -237,7 +237,7 @@ def test_the_review_page_shows_it_as_text(tmp_path):
     with serving(create_app(home)) as url:
         page = urllib.request.urlopen(f"{url}/recording/{REC}", timeout=10).read().decode()
         data = json.loads(urllib.request.urlopen(f"{url}/api/recording/{REC}", timeout=10).read())
-    (shown,) = [l for l in page.splitlines() if 'id="model"' in l]
+    (shown,) = [line for line in page.splitlines() if 'id="model"' in line]
     assert f"Model model-1: novelty threshold {detector.threshold_:.2f} (flags 5 %" in shown
     assert "at most 12.00 s long." in shown and data["model"]["segmentation"]["max_size_s"] == 12.0
 

@@ -2,16 +2,12 @@
 queue, open a recording, drag a cut, relabel a segment, name a new skill, see a refusal
 keep what was entered, save, and the annotation sensor turns the file into an asset."""
 
-import shutil
-
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import serving
+from conftest import CHROMIUM, DRIVER, NO_BROWSER, serving
 from test_annotations import REC, write_proposal
 
-CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
-NO_BROWSER = "needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)"
 pytestmark = pytest.mark.skipif(not (CHROMIUM and DRIVER), reason=NO_BROWSER)
 
 
@@ -71,28 +67,6 @@ def server(home):
 
     with serving(create_app(home)) as url:
         yield url
-
-
-@pytest.fixture
-def browser():
-    if not (CHROMIUM and DRIVER):  # the fixture is also used by other modules' tests
-        pytest.skip(NO_BROWSER)
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    for flag in (
-        "--headless=new",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-dev-shm-usage",
-        "--window-size=1300,1400",
-    ):
-        options.add_argument(flag)
-    driver = webdriver.Chrome(service=Service(DRIVER), options=options)
-    yield driver
-    driver.quit()
 
 
 def test_an_operator_decides_with_the_mouse(home, server, browser, tmp_path):

@@ -41,7 +41,7 @@ def dataset():
     for skill in SKILLS:
         for template in range(2):
             base = _demonstration(skill, rng)
-            for params, series in augment_template(base, f"{skill}-{template}", AugmentConfig(per_template=15)):
+            for _, series in augment_template(base, f"{skill}-{template}", AugmentConfig(per_template=15)):
                 X.append(series.T), y.append(skill), groups.append(f"{skill}-{template}")
     test = [(_demonstration(s, rng).T, s) for s in SKILLS for _ in range(3)]
     return np.array(X), np.array(y), np.array(groups), np.array([t for t, _ in test]), np.array([s for _, s in test])

@@ -14,8 +14,8 @@ import time
 import urllib.request
 
 import pytest
+from conftest import CHROMIUM, DRIVER
 from dagster_dev import free_port, wait
-from test_review_page import CHROMIUM, DRIVER
 
 from skillbank.home import REPO_ROOT
 
@@ -73,14 +73,19 @@ def test_the_ui_path_end_to_end(small_session, home, tmp_path):
         recording = results[0].path
         shutil.copyfile(recording, home.raw / "lab" / recording.name)
         key = specs[0].recording_id
-        partitions = '{ partitionSetsOrError(repositorySelector: {repositoryLocationName: "skillbank", repositoryName: "__repository__"}, pipelineName: "__ASSET_JOB") { ... on PartitionSets { results { partitionsOrError { ... on Partitions { results { name } } } } } } }'
+        partitions = (
+            '{ partitionSetsOrError(repositorySelector: {repositoryLocationName: "skillbank", '
+            'repositoryName: "__repository__"}, pipelineName: "__ASSET_JOB") { ... on PartitionSets '
+            "{ results { partitionsOrError { ... on Partitions { results { name } } } } } } }"
+        )
         wait(lambda: key in json.dumps(graphql(port, partitions)), 180, "the new partition", proc)
 
         launched = graphql(
             port,
             """
             mutation($params: ExecutionParams!) { launchRun(executionParams: $params) {
-              __typename ... on LaunchRunSuccess { run { runId } } ... on PythonError { message } ... on InvalidSubsetError { message } } }""",
+              __typename ... on LaunchRunSuccess { run { runId } } ... on PythonError { message }
+              ... on InvalidSubsetError { message } } }""",
             {
                 "params": {
                     "selector": {
@@ -96,7 +101,7 @@ def test_the_ui_path_end_to_end(small_session, home, tmp_path):
         )["launchRun"]
         assert launched["__typename"] == "LaunchRunSuccess", launched
         run_id = launched["run"]["runId"]
-        status = '{ runOrError(runId: "%s") { ... on Run { status } } }' % run_id
+        status = f'{{ runOrError(runId: "{run_id}") {{ ... on Run {{ status }} }} }}'
         final = wait(
             lambda: (lambda s: s if s in ("SUCCESS", "FAILURE", "CANCELED") else None)(
                 graphql(port, status)["runOrError"]["status"]

@@ -90,7 +90,8 @@ def cmd_simulate(args) -> int:
         speed = f", {sim_seconds / wall:.0f}x real time" if simulated else ""
         print(f"{len(results)} recordings of plan {plan.name!r} in {summary['folder']}")
         print(
-            f"  simulated {len(simulated)} ({sim_seconds:.1f} s of teaching in {wall:.1f} s{speed}), {summary['up_to_date']} already up to date"
+            f"  simulated {len(simulated)} ({sim_seconds:.1f} s of teaching in {wall:.1f} s{speed}), "
+            f"{summary['up_to_date']} already up to date"
         )
         for rid, n in violations.items():
             print(f"  warning: {rid}: {n} samples beyond the FR3 joint limits")
@@ -170,7 +171,8 @@ def cmd_import(args) -> int:
     else:  # names and ids come from the files: shown quoted when not plain text (names.shown)
         for item in result.imported:
             print(
-                f"imported {item['file']} [{shown(item['demo_id'])}] {item['skill'] or '(no skill)'}: {item['samples']} samples -> {item['path']}"
+                f"imported {item['file']} [{shown(item['demo_id'])}] {item['skill'] or '(no skill)'}: "
+                f"{item['samples']} samples -> {item['path']}"
             )
         for item in result.already:
             print(f"already imported {item['file']} [{shown(item['demo_id'])}] -> {item['path']}")
@@ -179,7 +181,8 @@ def cmd_import(args) -> int:
             print(f"error: {where}: {item['reason']}", file=sys.stderr)
         already = f", {len(result.already)} already imported" if result.already else ""
         print(
-            f"{len(result.imported)} demonstrations imported{already}, {len(result.rejected)} refused; `skillbank run` processes them"
+            f"{len(result.imported)} demonstrations imported{already}, {len(result.rejected)} refused; "
+            "`skillbank run` processes them"
         )
     return 0 if result.imported or result.already or not result.rejected else 1
 
@@ -219,7 +222,8 @@ def cmd_classify(args) -> int:
         ranked = sorted(a["scores"].items(), key=lambda kv: -kv[1])[:3]
         flag = "NEW (in no skill of the library)" if a["novel"] else "known"
         print(
-            f"{a['demo_id']}: {a['skill']}  [{', '.join(f'{k} {v:+.2f}' for k, v in ranked)}]  novelty {a['novelty_score']:.2f}: {flag}"
+            f"{a['demo_id']}: {a['skill']}  [{', '.join(f'{k} {v:+.2f}' for k, v in ranked)}]  "
+            f"novelty {a['novelty_score']:.2f}: {flag}"
         )
 
     return _answer_each_demonstration(args, lambda recognizer, t, xyz: recognizer.classify(t, xyz), show)
@@ -271,7 +275,8 @@ def cmd_segment(args) -> int:
         for s in a["segments"]:
             flag = "NEW" if s["novel"] else "known"
             print(
-                f"  {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} novelty {s['novelty_score']:.2f}: {flag}"
+                f"  {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} "
+                f"novelty {s['novelty_score']:.2f}: {flag}"
             )
 
     return _answer_each_demonstration(args, answer, show)
@@ -306,7 +311,8 @@ def cmd_review(args) -> int:
             return 0
         cuts = ", ".join(f"{c:.2f}" for c in shown["change_points_s"]) or "none"
         print(
-            f"{shown['recording_id']} ({shown['status']}), proposal {shown['proposal_id']}, model {shown['model_version']}"
+            f"{shown['recording_id']} ({shown['status']}), proposal {shown['proposal_id']}, "
+            f"model {shown['model_version']}"
         )
         print(f"  {shown['start_s']:.2f} .. {shown['end_s']:.2f} s, change points at: {cuts}")
         print(f"  model: {calibration_line(shown['model'])}")
@@ -335,7 +341,10 @@ def cmd_review(args) -> int:
 
 def _ui_conflict(args) -> str | None:
     if args.port == args.review_port:
-        return f"--review-port must differ from --port (both {args.port}): the review page and the Dagster UI each need their own"
+        return (
+            f"--review-port must differ from --port (both {args.port}): "
+            "the review page and the Dagster UI each need their own"
+        )
     return None
 
 
@@ -620,7 +629,8 @@ def build_parser() -> argparse.ArgumentParser:
     count.add_argument(
         "--penalty",
         type=SECONDS,  # None when not given: only --method pelt takes one
-        help=f"PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) (default: {SegmentConfig().penalty_s:g})",
+        help="PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) "
+        f"(default: {SegmentConfig().penalty_s:g})",
     )
     count.add_argument(
         "--n-changes",
@@ -694,7 +704,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="?",
         const=str(DOCS_SNAPSHOT),
         metavar="DIR",
-        help="rewrite the generated blocks of README.md and docs/*.md from the snapshot in DIR (default: docs/results/)",
+        help="rewrite the generated blocks of README.md and docs/*.md from the snapshot in DIR "
+        "(default: docs/results/)",
     )
     p.set_defaults(func=cmd_figures)
 

@@ -341,7 +341,8 @@ def evaluate(
         flagged = score > threshold
         precision, recall, f1 = flag_scores(flagged, new)
         f1_low, f1_high = bootstrap_interval(
-            np.arange(len(new)), lambda i: flag_scores(flagged[i.astype(int)], new[i.astype(int)])[2]
+            np.arange(len(new)),
+            lambda i, flagged=flagged, new=new: flag_scores(flagged[i.astype(int)], new[i.astype(int)])[2],
         )
         known = predicted[~new] == truth[~new]
         low, high = bootstrap_interval(known)

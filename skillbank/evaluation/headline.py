@@ -165,7 +165,8 @@ def segmentation_methods_markdown(accuracy: pd.DataFrame, segments: pd.DataFrame
     boundary F1 within the tolerance, error of the boundaries found, single skills left
     uncut, task segments recognised (means over demonstrations or segments)."""
     lines = [
-        "| method | split | task count right | boundary F1 | error of found boundaries | single skills uncut | task segments recognised |",
+        "| method | split | task count right | boundary F1 | error of found boundaries | single skills uncut "
+        "| task segments recognised |",
         "|---|---|---|---|---|---|---|",
     ]
     keys = list(dict.fromkeys(zip(segments["method"], segments["parameter"]))) if len(segments) else []
@@ -224,7 +225,10 @@ def foreign_markdown(table: pd.DataFrame) -> str:
             if r.test == "novelty"
             else ""
         )
-        accuracy = f"{100 * r.accuracy:.1f} % [{100 * r.accuracy_ci_low:.1f} %, {100 * r.accuracy_ci_high:.1f} %] (n={int(r.n - r.n_held_out)})"
+        accuracy = (
+            f"{100 * r.accuracy:.1f} % [{100 * r.accuracy_ci_low:.1f} %, {100 * r.accuracy_ci_high:.1f} %] "
+            f"(n={int(r.n - r.n_held_out)})"
+        )
         name = r.data_set if r.untouched else f"{r.data_set} (looked at)"
         lines.append(
             f"| {name} | {r.test} | {r.held_out or '-'} | {accuracy} | {f1} | {r.novelty_method} | {candidates} |"

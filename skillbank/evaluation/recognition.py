@@ -345,7 +345,8 @@ def _novelty_rows(novelty, chosen: bool, all_scores, test, skills, alignment, ca
             flagged, truth = scores > novelty.threshold_, test["label"].isin(skills).to_numpy()[rows_in]
             precision, recall, f1 = flag_scores(flagged, truth)
             f1_low, f1_high = bootstrap_interval(
-                np.arange(len(truth)), lambda i: flag_scores(flagged[i.astype(int)], truth[i.astype(int)])[2]
+                np.arange(len(truth)),
+                lambda i, flagged=flagged, truth=truth: flag_scores(flagged[i.astype(int)], truth[i.astype(int)])[2],
             )
             rows.append(
                 {

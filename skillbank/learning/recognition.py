@@ -394,7 +394,8 @@ def load_recognizer(models: Path, version: str | None = None) -> Recognizer:
     # how the model's inputs were made; a manifest from before they were recorded: the defaults
     if params.get("series_format", SERIES_FORMAT) != SERIES_FORMAT:
         raise ModelError(
-            f"{CLASSIFIER} model {manifest['version']} was fitted on library series of format {params['series_format']}, "
+            f"{CLASSIFIER} model {manifest['version']} was fitted on library series of format "
+            f"{params['series_format']}, "
             f"this skillbank makes format {SERIES_FORMAT}: re-train it (`skillbank run`)"
         )
     preprocessing = PreprocessConfig(**params.get("preprocess", {}))

@@ -118,7 +118,10 @@ def demonstration_problem(demo: pd.DataFrame, channels: list[str]) -> str | None
             return f"column {name!r} has values that are not numbers"
         bad = ~np.isfinite(values)
         if bad.any():
-            return f"column {name!r} has {int(bad.sum())} missing or non-finite values (first at row {int(np.argmax(bad))})"
+            return (
+                f"column {name!r} has {int(bad.sum())} missing or non-finite values "
+                f"(first at row {int(np.argmax(bad))})"
+            )
     t = demo["t"].to_numpy(dtype=float)
     dt = np.diff(t)
     if (dt == 0).any():
@@ -187,10 +190,14 @@ def units_problem(t: np.ndarray, xyz: np.ndarray | None, time_unit: str = "s", p
             ]
         )
         if not fits:
-            return f"t is sampled at {_hz(1 / step)} (median step {step:g} s), outside {_hz(MIN_RATE_HZ)} to {_hz(MAX_RATE_HZ)}: give t in seconds"
+            return (
+                f"t is sampled at {_hz(1 / step)} (median step {step:g} s), "
+                f"outside {_hz(MIN_RATE_HZ)} to {_hz(MAX_RATE_HZ)}: give t in seconds"
+            )
         best = min(fits, key=lambda u: abs(np.log(1 / (raw * TIME_UNITS[u]) / USUAL_RATE_HZ)))
         return (
-            f"t looks like {TIME_UNIT_NAMES[best]} (median step {raw:g} = {_hz(1 / (raw * TIME_UNITS[best]))} if {best}, "
+            f"t looks like {TIME_UNIT_NAMES[best]} "
+            f"(median step {raw:g} = {_hz(1 / (raw * TIME_UNITS[best]))} if {best}, "
             f"{_hz(1 / step)} if {given}): pass --time-unit {best}"
         )
     if t[-1] - t[0] > MAX_DURATION_S:

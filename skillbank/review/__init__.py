@@ -1,1 +1,2 @@
-"""The person in the loop: the decision format and its files, the review queue, and the task programs confirmed decisions make."""
+"""The person in the loop: the decision format and its files, the review queue, and the
+task programs confirmed decisions make."""

@@ -252,15 +252,22 @@ def calibration_line(model: dict) -> str:
         calibration.get("left_out_flagged")
     ):  # the template distance
         novelty += (
-            f" (distance to the nearest template; in calibration it flags {100 * calibration['known_flagged']:.0f} % of the "
+            " (distance to the nearest template; "
+            f"in calibration it flags {100 * calibration['known_flagged']:.0f} % of the "
             f"library's own templates and {100 * calibration['left_out_flagged']:.0f} % of skills left out of it)"
         )
     elif _number(calibration.get("false_alarm_rate")):
-        novelty += f" (flags {100 * calibration['false_alarm_rate']:.0f} % of unseen demonstrations of known skills in calibration"
+        novelty += (
+            f" (flags {100 * calibration['false_alarm_rate']:.0f} % of unseen demonstrations of known skills "
+            "in calibration"
+        )
         flagged = calibration.get("left_out_skill_flagged")
         caught = [v for v in flagged.values() if _number(v)] if isinstance(flagged, dict) else []
         if caught:  # each skill left out of the library in turn: the fraction of it flagged
-            novelty += f", and {100 * statistics.median(caught):.0f} % of a skill left out of the library, median of {len(caught)} skills"
+            novelty += (
+                f", and {100 * statistics.median(caught):.0f} % of a skill left out of the library, "
+                f"median of {len(caught)} skills"
+            )
         novelty += ")"
     else:
         novelty += " (set by hand, not calibrated)"

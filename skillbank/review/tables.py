@@ -11,6 +11,7 @@ from skillbank.lake import SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, SKILL_LIBRARY
 from skillbank.review.decisions import Decision, UnknownRecording, resolve
 
 if TYPE_CHECKING:
+    import pandas as pd
     from upath import UPath
 
     from skillbank.review.store import AnnotationFolders

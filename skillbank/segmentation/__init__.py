@@ -1,1 +1,2 @@
-"""Segmentation of task demonstrations into skills: change points (``change_points``) and the proposals a reviewer is shown (``proposals``)."""
+"""Segmentation of task demonstrations into skills: change points (``change_points``) and
+the proposals a reviewer is shown (``proposals``)."""

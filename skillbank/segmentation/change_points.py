@@ -384,27 +384,27 @@ def segment_by_scores(
     best = np.full((m, k), -np.inf)
     back: dict[tuple[int, int], tuple[int, int, int]] = {}
     for s, (a, b) in sorted(enumerate(spans), key=lambda item: item[1][1]):
-        i, j, l = where[a], where[b], int(skill[s])
+        i, j, label = where[a], where[b], int(skill[s])
         value = (b - a) / rate * margin[s] - config.segment_penalty
         if i == 0:
             previous, before = 0.0, -1
         else:
             row = best[i].copy()
-            row[l] = -np.inf  # neighbours are different skills
+            row[label] = -np.inf  # neighbours are different skills
             before = int(np.argmax(row))
             previous = row[before]
-        if previous + value > best[j, l]:
-            best[j, l] = previous + value
-            back[j, l] = (i, before, s)
+        if previous + value > best[j, label]:
+            best[j, label] = previous + value
+            back[j, label] = (i, before, s)
     if not np.isfinite(best[m - 1]).any():  # no chain of plausible segments of different skills: one segment
         return [], [int(np.asarray(scores_of([(0, n)]), dtype=float)[0].argmax())]
-    j, l = m - 1, int(np.argmax(best[m - 1]))
+    j, label = m - 1, int(np.argmax(best[m - 1]))
     changes, skills = [], []
     while j > 0:
-        i, before, s = back[j, l]
+        i, before, s = back[j, label]
         changes.append(points[i])
         skills.append(int(skill[s]))
-        j, l = i, before
+        j, label = i, before
     return [c for c in changes[::-1] if c > 0], skills[::-1]
 
 

@@ -88,9 +88,8 @@ class DemonstratorProfile:
                     else type(getattr(self, key))(value)
                 )
             except (TypeError, ValueError):
-                raise ValueError(
-                    f"{key}: {value!r} is not a {'range [low, high]' if isinstance(getattr(self, key), tuple) else 'number'}"
-                ) from None
+                kind = "range [low, high]" if isinstance(getattr(self, key), tuple) else "number"
+                raise ValueError(f"{key}: {value!r} is not a {kind}") from None
         return replace(self, **coerced)
 
 
