@@ -22,9 +22,13 @@ only, so the same code serves both.
 
 from __future__ import annotations
 
-from typing import TypeVar
+from pathlib import Path
+from typing import TYPE_CHECKING, TypeVar
 
-Lake = TypeVar("Lake")  # a pathlib.Path or a upath.UPath: what comes in goes out
+if TYPE_CHECKING:
+    from upath import UPath
+
+Lake = TypeVar("Lake", Path, "UPath")  # what comes in goes out
 
 # tables per recording
 RAW_RECORDING = "raw_recording"
@@ -63,11 +67,11 @@ def figure_path(lake: Lake, name: str, key: str | None = None) -> Lake:
     return _file(lake, name, key, ".png")
 
 
-def recording_tables(lake: Lake, name: str) -> list:
+def recording_tables(lake: Lake, name: str) -> list[Lake]:
     """Every recording's file of a per-recording table, sorted (the recording is the stem)."""
     return sorted(table_folder(lake, name).glob("*.parquet"))
 
 
-def _file(lake, name: str, key: str | None, suffix: str):
+def _file(lake: Lake, name: str, key: str | None, suffix: str) -> Lake:
     # the suffix is appended, never swapped (with_suffix would cut a recording id at its last dot)
     return lake / name / f"{key}{suffix}" if key is not None else lake / f"{name}{suffix}"

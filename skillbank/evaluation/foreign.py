@@ -187,7 +187,7 @@ def lasa(classes: int | None = None) -> dict[str, list[tuple[np.ndarray, np.ndar
 def write_lasa(folder: Path, per_class: int | None = None, classes: int | None = None) -> dict[str, Path]:
     """The templates (TRAIN) and the scored demonstrations (TEST) as CSVs of planar
     positions in mm: demo_id, skill, t (s), x, y."""
-    splits = {"TRAIN": [], "TEST": []}
+    splits: dict[str, list[pd.DataFrame]] = {"TRAIN": [], "TEST": []}
     for shape, demos in lasa(classes).items():
         skill = shape.lower()  # a skill name as our names go
         for index, (t, xy) in enumerate(demos):

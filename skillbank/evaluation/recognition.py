@@ -128,9 +128,9 @@ def _test_rows(clf, novelty, library, alignment, preprocessed, tests, protocol: 
 
 def classification(
     catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(), library_config=LibraryConfig()
-) -> tuple[pd.DataFrame, dict]:
+) -> tuple[pd.DataFrame, dict | None]:
     """One row per test demonstration and protocol: truth, prediction, novelty; and the
-    fitted model of the thesis' protocol. Two protocols: the thesis' (a library of the
+    fitted model of the thesis' protocol (None with fewer than two skills). Two protocols: the thesis' (a library of the
     expert's first recordings) and the library's (every recording of the dev library, as
     the production model is trained; its own recordings are not tested)."""
     templates, tests = protocol(catalogue)

@@ -63,6 +63,7 @@ class SegmentCalibration:
 
     def config(self, base: SegmentConfig = SegmentConfig(method="score")) -> SegmentConfig:
         durations = None if self.skill_duration_s is None else tuple(float(d) for d in self.skill_duration_s)
+        faster, slower = self.skill_duration_factor
         return replace(
             base,
             method="score",
@@ -71,7 +72,7 @@ class SegmentCalibration:
             segment_penalty=self.segment_penalty,
             refine_s=self.refine_s,
             skill_duration_s=durations,
-            skill_duration_factor=tuple(float(f) for f in self.skill_duration_factor),
+            skill_duration_factor=(float(faster), float(slower)),
         )
 
     def to_dict(self) -> dict:

@@ -96,7 +96,7 @@ def pieces_as_library_series(series: np.ndarray, spans, length: int, alignment: 
     from scipy.interpolate import CubicSpline
 
     series = np.asarray(series, dtype=float)
-    out: list[np.ndarray | None] = [None] * len(spans)
+    out: dict[int, np.ndarray] = {}
     by_length: dict[int, list[int]] = {}
     for i, (a, b) in enumerate(spans):
         by_length.setdefault(int(b - a), []).append(i)
@@ -106,7 +106,7 @@ def pieces_as_library_series(series: np.ndarray, spans, length: int, alignment: 
         resampled = CubicSpline(np.linspace(0.0, 1.0, n), pieces, axis=0)(grid)
         for j, i in enumerate(which):
             out[i] = aligned(resampled[:, j], alignment)
-    return out
+    return [out[i] for i in range(len(spans))]
 
 
 def template_piece(table: pd.DataFrame, template: dict) -> pd.DataFrame:

@@ -50,7 +50,7 @@ def save_model(
     the manifest's path."""
     _checked(version)
     buffer = io.BytesIO()
-    np.savez(buffer, **arrays)
+    np.savez(buffer, allow_pickle=True, **arrays)  # numpy's default, named: no array can take its place
     data = buffer.getvalue()
     where = Path(folder) / name
     atomic_write_bytes(where / f"{version}.npz", data)

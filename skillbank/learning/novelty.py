@@ -32,7 +32,7 @@ from sklearn.base import BaseEstimator
 from sklearn.neighbors import LocalOutlierFactor
 from sklearn.utils.validation import check_is_fitted
 
-from skillbank.learning.template_distance import separation_auc
+from skillbank.learning.template_distance import TemplateDistance, separation_auc
 
 MIN_NEIGHBORS = 5  # fewer makes the density of a point depend on one or two others
 BLOCK_DISTANCES = 2**24  # distances computed at a time when looking for neighbours (128 MB)
@@ -131,6 +131,8 @@ def _held_out_units(y: np.ndarray, groups: np.ndarray) -> list[np.ndarray]:
 
 class NoveltyDetector(BaseEstimator):
     method = "lof"
+    # fit_novelty's "auto" choice: every method's detector, on the one chosen
+    candidates_: dict[str, NoveltyDetector | TemplateDistance]
 
     def __init__(self, n_neighbors=None, threshold=None, columns=None, false_alarm_rate=0.05):
         self.n_neighbors = n_neighbors

@@ -218,7 +218,7 @@ def save_novelty(
         "calibration": novelty.calibration_,
         "segmentation": segmentation or {},
     }
-    if novelty.method == "dtw":
+    if isinstance(novelty, TemplateDistance):
         arrays = novelty.to_arrays()
     else:
         arrays = {"training_features": novelty.training_features_, "columns": np.asarray(novelty.columns, dtype=bool)}
@@ -287,7 +287,7 @@ class Recognizer:
         else:
             found = {**segment(grid, series, config), "merged": 0}
             if config.method == "binseg" and config.n_changes:
-                found = self._choose_among_binseg(grid, series, config, found)
+                found = self._choose_among_binseg(grid, series, config, found, config.n_changes)
         changes = found["change_points"]
         if config.method != "score" and config.merge_same_skill and changes:
             changes = merge_same_skill(
@@ -332,14 +332,16 @@ class Recognizer:
             "segment_penalty": config.segment_penalty,
         }
 
-    def _choose_among_binseg(self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig, found: dict) -> dict:
-        """A count asked of binseg: the kernel cost proposes more cuts (binseg with up to
+    def _choose_among_binseg(
+        self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig, found: dict, n_changes: int
+    ) -> dict:
+        """A count asked of binseg (``n_changes``, config's): the kernel cost proposes more cuts (binseg with up to
         ``max_changes``), the classifier keeps the ``n_changes`` whose segments it
         recognises most surely (``segment_by_scores`` with exactly that count). The kernel
         alone splits a long circle before it finds a short line's end."""
         fits = len(grid) // found["min_size"] - 1
-        wider = min(max(config.max_changes, config.n_changes), fits)
-        if wider <= config.n_changes:
+        wider = min(max(config.max_changes, n_changes), fits)
+        if wider <= n_changes:
             return found
         candidates = segment(grid, series, replace(config, n_changes=wider))["change_points"]
         changes, _ = segment_by_scores(
@@ -348,7 +350,7 @@ class Recognizer:
             config,
             lambda spans: self._scores(series, spans),
             points=candidates,
-            n_changes=config.n_changes,
+            n_changes=n_changes,
         )
         return {
             **found,

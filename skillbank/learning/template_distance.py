@@ -21,11 +21,16 @@ no other to be scored against: its augmentations (``unseen``, when given) stand 
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numba
 import numpy as np
 from scipy.stats import rankdata
 
 from skillbank.learning.preprocess import resample
+
+if TYPE_CHECKING:
+    from skillbank.learning.novelty import NoveltyDetector
 
 LENGTH = 100  # samples a series is compared at: DTW is quadratic in it, shapes need no more
 WINDOW = 0.2  # the warping band, a fraction of the length: a part drawn up to ~2x slower or faster
@@ -78,6 +83,9 @@ def separation_auc(known, novel) -> float:
 
 class TemplateDistance:
     method = "dtw"
+    calibration_: dict
+    # fit_novelty's "auto" choice: every method's detector, on the one chosen
+    candidates_: dict[str, NoveltyDetector | TemplateDistance]
 
     def __init__(self, threshold: float | None = None, false_alarm_rate: float = 0.05):
         self.threshold = threshold

@@ -53,7 +53,9 @@ def _bag_metadata_yaml(start_ns: int, duration_ns: int, counts: dict[str, int]) 
 
 
 def encode_recording(log: RobotStateLog, start_ns: int, ground_truth: dict | None = None) -> bytes:
-    """The MCAP bytes of ``log``; stamps are ``start_ns`` + t. Deterministic."""
+    """The MCAP bytes of ``log`` (every field given); stamps are ``start_ns`` + t. Deterministic."""
+    if log.tcp_orientation is None or log.q is None or log.dq is None or log.tau is None or log.wrench is None:
+        raise ValueError("a recording is written with every topic: tcp_orientation, q, dq, tau and wrench")
     stamps = start_ns + np.round(log.t * 1e9).astype(np.int64)
     columns = {
         ros2.JOINT_STATES: {"position": log.q, "velocity": log.dq, "effort": log.tau},
@@ -189,8 +191,8 @@ def read_recording(path: Path) -> Recording:
     found = {want: ros2.match_topic(list(raw.topics), want) for want in ros2.TOPIC_TYPES}
     if found[ros2.CURRENT_POSE] is None:
         listed = ", ".join(sorted(raw.all_topics)) or "none"
-        state = "has no messages" if ros2.match_topic(list(raw.all_topics), ros2.CURRENT_POSE) else "is missing"
-        raise RecordingError(path, f"required topic {ros2.CURRENT_POSE} {state} (topics: {listed})")
+        why = "has no messages" if ros2.match_topic(list(raw.all_topics), ros2.CURRENT_POSE) else "is missing"
+        raise RecordingError(path, f"required topic {ros2.CURRENT_POSE} {why} (topics: {listed})")
     tables, generic = {}, False
     for want, topic in found.items():
         if topic is None:

@@ -42,7 +42,8 @@ def describe(key: str, path: Path, sha256: str | None = None) -> dict:
         problem = exc.problem if isinstance(exc, RecordingError) else f"{type(exc).__name__}: {exc}"
         row["truncated"], row["error"] = True, f"no readable messages ({problem})"
     topics = sorted(counts)
-    skills = truth.get("skills") if isinstance(truth.get("skills"), list) else []
+    listed = truth.get("skills")
+    skills = listed if isinstance(listed, list) else []
 
     def text(name: str) -> str:  # a file's metadata may hold any JSON: only text is text
         return as_text(truth[name]) if isinstance(truth.get(name), str) else ""

@@ -225,13 +225,10 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
         # indexes when we decode the chunks ourselves (each chunk's own header is checked
         # against its index before it is decoded, _read_indexed), else from the chunk records
         # (the mcap library decodes what their headers claim)
-        indexed = (
-            summary is not None
-            and bool(summary.chunk_indexes)
-            and all(ci.message_index_offsets for ci in summary.chunk_indexes)
-        )
+        chunk_indexes = summary.chunk_indexes if summary is not None else []
+        indexed = bool(chunk_indexes) and all(ci.message_index_offsets for ci in chunk_indexes)
         chunks = (
-            [(ci.chunk_start_offset, ci.uncompressed_size) for ci in summary.chunk_indexes]
+            [(ci.chunk_start_offset, ci.uncompressed_size) for ci in chunk_indexes]
             if indexed
             else _chunk_sizes(f, file_size)
         )
@@ -293,7 +290,11 @@ def _salvage(path: Path, f, wanted, problem: str) -> RawRecording:
     from mcap.stream_reader import StreamReader
 
     f.seek(0)
-    schemas, channels, metadata, collector, counts = {}, {}, {}, _Collector(), {}
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    metadata: dict[str, dict[str, str]] = {}
+    counts: dict[str, int] = {}
+    collector = _Collector()
     seen_any, first, last = False, None, None
     try:
         for record in StreamReader(f, skip_magic=False, emit_chunks=False).records:

@@ -173,7 +173,7 @@ def write_mcap(
         message_end_time=int(stamps[-1]) if n else 0,
         channel_message_counts={i: n for i in range(1, len(channels) + 1)},
     )
-    groups = [
+    groups: list[tuple[Opcode, list]] = [
         (Opcode.SCHEMA, schemas),
         (Opcode.CHANNEL, mcap_channels),
         (Opcode.STATISTICS, [statistics]),

@@ -61,9 +61,9 @@ def read_demonstrations(path: Path) -> tuple[list[tuple[str, np.ndarray, np.ndar
         table = None if recording else read_tabular_file(path)
     except (ValueError, OSError, pa.ArrowException) as exc:
         raise RecordingError(path, f"not a readable {'CSV' if suffix == '.csv' else 'Parquet'} file: {exc}") from None
-    if recording:
-        table, _ = load_trajectory(path.stem, path)
-        return [(path.stem, table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy())], []
+    if table is None:  # a recording
+        trajectory, _ = load_trajectory(path.stem, path)
+        return [(path.stem, trajectory["t"].to_numpy(), trajectory[["x", "y", "z"]].to_numpy())], []
     missing = [c for c in ("demo_id", "t", "x", "y") if c not in table.columns]
     if missing:
         raise RecordingError(path, f"missing columns: {', '.join(missing)}")

@@ -30,7 +30,7 @@ import hashlib
 import json
 from datetime import datetime
 from pathlib import Path
-from typing import Literal
+from typing import Final, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -38,7 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from skillbank.errors import SkillbankError
 from skillbank.names import KEY_PATTERN, skill_name_problem
 
-FORMAT = "skillbank.decision/1"
+FORMAT: Final = "skillbank.decision/1"
 REVIEWER = r"^[\w.@-][\w .@-]{0,63}$"  # a name, not blank
 SCHEMA_FILE = Path(__file__).with_name("decision.schema.json")
 
@@ -55,7 +55,7 @@ class SegmentDecision(BaseModel):
     model_config = ConfigDict(extra="forbid")
     decision: Literal["accept", "relabel", "new"]
     skill: str | None = Field(
-        None,
+        default=None,
         description="relabel: a library skill; new: the new skill's name (either way a "
         "letter, then lower-case letters, digits or _, at most 64 characters)",
     )
@@ -72,7 +72,7 @@ class Decision(BaseModel):
     decided_at: datetime
     change_points_s: list[float]
     segments: list[SegmentDecision] = Field(min_length=1)
-    note: str = Field("", max_length=2000)
+    note: str = Field(default="", max_length=2000)
 
 
 def decision_schema() -> dict:
@@ -142,15 +142,15 @@ def resolve(decision: Decision, proposal: dict, predicted_skills: list[str], lib
                     f"segments (there are {len(decision.segments)}): name the skill with 'relabel'"
                 )
             skill = predicted_skills[i]
-        elif s.decision == "relabel":
-            if s.skill not in library:
-                raise DecisionError(
-                    f"{decision.recording_id}: segment {i}: unknown skill {s.skill!r} "
-                    f"(library: {', '.join(sorted(library))}); a new one is declared with 'new'"
-                )
-            skill = s.skill
         else:
-            if library.get(s.skill, "review") != "review":
+            assert s.skill is not None  # skill_name_problem refused a missing name above
+            if s.decision == "relabel":
+                if s.skill not in library:
+                    raise DecisionError(
+                        f"{decision.recording_id}: segment {i}: unknown skill {s.skill!r} "
+                        f"(library: {', '.join(sorted(library))}); a new one is declared with 'new'"
+                    )
+            elif library.get(s.skill, "review") != "review":
                 raise DecisionError(
                     f"{decision.recording_id}: segment {i}: {s.skill!r} is a library skill already: relabel to it"
                 )

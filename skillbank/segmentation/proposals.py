@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import asdict
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -81,7 +82,7 @@ def proposal_tables(
                 "novel": s["novel"],
             }
         )
-    proposal = {
+    proposal: dict[str, Any] = {
         "recording_id": recording_id,
         "model_version": model_version,
         "method": config.method,

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass, field, fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -79,7 +80,7 @@ class DemonstratorProfile:
         unknown = sorted(set(overrides) - known)
         if unknown:
             raise KeyError(", ".join(unknown))
-        coerced = {}
+        coerced: dict[str, Any] = {}  # each field's own type
         for key, value in overrides.items():
             try:
                 coerced[key] = (
@@ -170,7 +171,7 @@ def draw_person(profile: DemonstratorProfile, name: str, seed: int) -> Demonstra
     rng = np.random.default_rng(person_seed(seed, name))
     tempo = float(np.exp(TEMPO_SPREAD * _bounded_normal(rng)))
     z = _bounded_normal(rng, len(PERSON_SPREAD))  # one draw per parameter, always in this order
-    drawn = {}
+    drawn: dict[str, Any] = {}  # each field's own type
     for (key, spread), zi in zip(PERSON_SPREAD.items(), z):
         factor = float(np.exp(spread * zi)) * tempo ** _TEMPO_POWER.get(key, 0)
         value = getattr(profile, key)
@@ -415,9 +416,9 @@ def hand_motion(
     # (before and after the motion, and in a pause between two skills)
     moving = np.zeros(n)
     moving[rest_before : n - rest_after] = 1.0
-    for j in np.flatnonzero(pauses):
-        end = starts[j] + durations[j]
-        moving[int(round(real(end) * rate_hz)) : int(round(real(end + pauses[j]) * rate_hz))] = 0.0
+    for paused in np.flatnonzero(pauses):
+        end = starts[paused] + durations[paused]
+        moving[int(round(real(end) * rate_hz)) : int(round(real(end + pauses[paused]) * rate_hz))] = 0.0
     ramp_n = int(0.3 * rate_hz)
     envelope = (
         0.1

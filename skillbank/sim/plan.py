@@ -65,6 +65,7 @@ class Demonstrator(_Strict):
         if self.profile is not None:
             person = replace(PROFILES[self.profile], name=name)
         else:
+            assert self.draw is not None  # _one_kind: a profile or a draw
             person = draw_person(PROFILES[self.draw], name, seed)
         try:
             return person.with_overrides(**overrides)  # the plan's overrides win over the draw
@@ -290,6 +291,7 @@ def _sequences(plan: Plan, group: RecordingGroup) -> list[tuple[str, str, tuple[
 
     if group.tasks is not None:
         return [("task", t, tuple((s, size(s)) for s in plan.tasks[t])) for t in group.tasks]
+    assert group.skills is not None  # _one_kind: skills or tasks
     names = list(SKILLS) if group.skills == "all" else group.skills
     return [("skill", s, ((s, size(s)),)) for s in names]
 
@@ -354,7 +356,7 @@ def _specs(plan: Plan):
                             kind=kind,
                             label=name,
                             sequence=seq,
-                            centre=tuple(plan.workspace_centre_m),
+                            centre=plan.workspace_centre_m,
                             start_ns=start_ns + _start_offset_ns(recording_id),
                             split=plan.split,
                         ),

@@ -157,7 +157,8 @@ def loocv_alpha(gram: np.ndarray, targets: np.ndarray, alphas: np.ndarray) -> fl
     eigenvalues, Q = np.linalg.eigh(gram)
     Yc = targets - targets.mean(axis=0)
     QY, Q1, Q2 = Q.T @ Yc, Q.sum(axis=0), Q**2
-    best, best_score = None, None
+    best: float | None = None
+    best_score = None
     for alpha in map(float, alphas):
         D = 1.0 / (eigenvalues + alpha)
         residual = Q @ (D[:, None] * QY)  # (G + alpha)^-1 Y
@@ -165,6 +166,8 @@ def loocv_alpha(gram: np.ndarray, targets: np.ndarray, alphas: np.ndarray) -> fl
         score = -np.mean((residual / diagonal[:, None]) ** 2)
         if best_score is None or score > best_score:
             best, best_score = alpha, score
+    if best is None:
+        raise ValueError("no alphas to choose from")
     return best
 
 
@@ -220,6 +223,7 @@ def ridge_classifier_cv(
         gram[np.diag_indices_from(gram)] += alpha
         coef = (Xc.T @ _solve_spd(gram, Yc)).T
     else:
+        assert covariance is not None  # loocv_alpha_and_matrix gives the gram or the covariance
         covariance[np.diag_indices_from(covariance)] += alpha
         coef = _solve_spd(covariance, Xc.T @ Yc).T
     return alpha, coef, targets.mean(axis=0) - mean @ coef.T
