@@ -16,7 +16,7 @@ the library depends on the decisions, which depend on no asset (they come from p
 import dagster as dg
 
 from assets.automation import where_decided
-from assets.partitions import as_batch, batch_output, per_recording
+from assets.partitions import PerRecording, as_batch, batch_output, per_recording
 from assets.resources import SkillbankHome
 from assets.segmentation import column_schema
 from skillbank.learning.library import CHANNELS
@@ -24,7 +24,15 @@ from skillbank.review.programs import PROGRAM_COLUMNS, task_program
 from skillbank.review.store import AnnotationFolders
 from skillbank.review.tables import DECISION_COLUMNS, confirmed_table, decision_table
 
-group = dict(group_name="annotations", kinds={"parquet"}, **per_recording)
+
+class Group(PerRecording):
+    """The arguments of an annotation asset (``@dg.asset(**group)``)."""
+
+    group_name: str
+    kinds: set[str]
+
+
+group = Group(group_name="annotations", kinds={"parquet"}, **per_recording)
 
 
 @dg.asset(**group, metadata=column_schema(DECISION_COLUMNS))

@@ -22,8 +22,12 @@ after_upstream = (
 )
 
 NIGHTLY_CRON = "0 2 * * *"
+# the key type named: cron_tick_passed leaves it open, since_last_handled takes asset or check keys
+cron_tick: dg.AutomationCondition[dg.AssetKey | dg.AssetCheckKey] = dg.AutomationCondition.cron_tick_passed(
+    NIGHTLY_CRON
+)
 nightly = (
-    dg.AutomationCondition.cron_tick_passed(NIGHTLY_CRON).since_last_handled()
+    cron_tick.since_last_handled()
     & dg.AutomationCondition.any_deps_match(dg.AutomationCondition.newly_updated()).since_last_handled()
     & ~dg.AutomationCondition.in_progress()
 )

@@ -1,11 +1,13 @@
 """The skill library (labelled templates) and its augmented training set."""
 
+from typing import TYPE_CHECKING, Any
+
 import dagster as dg
 import pandas as pd
 
 from assets.automation import retrain
-from assets.params import config_class
-from assets.partitions import all_partitions
+from assets.params import DomainConfig, config_class
+from assets.partitions import FanIn, all_partitions
 from assets.resources import SkillbankHome
 from skillbank.io import write_lake_bytes
 from skillbank.lake import figure_path
@@ -15,17 +17,25 @@ from skillbank.plots import augmentation_figure, finite_series, markdown_image
 from skillbank.review.store import AnnotationFolders
 from skillbank.review.tables import decided_segments
 
-fan_in = dict(metadata={"allow_missing_partitions": True})
+fan_in = FanIn(metadata={"allow_missing_partitions": True})
 
 
 # the pipeline's preprocessed tables hold x, y, z: other channels come through skillbank import
-LibraryParams = config_class(
-    LibraryConfig,
-    "LibraryParams",
-    "How the library turns templates into series: a property of this library.",
-    exclude=["channels"],
-)
-AugmentParams = config_class(AugmentConfig, "AugmentParams", "How each template is augmented into the training set.")
+if TYPE_CHECKING:  # made at run time by config_class: the type checker knows its base
+    LibraryParams = DomainConfig
+else:
+    LibraryParams = config_class(
+        LibraryConfig,
+        "LibraryParams",
+        "How the library turns templates into series: a property of this library.",
+        exclude=["channels"],
+    )
+if TYPE_CHECKING:  # made at run time by config_class: the type checker knows its base
+    AugmentParams = DomainConfig
+else:
+    AugmentParams = config_class(
+        AugmentConfig, "AugmentParams", "How each template is augmented into the training set."
+    )
 
 
 def _source(row) -> str:
@@ -128,7 +138,7 @@ def training_set(
     the parameters of each sample so it can be regenerated."""
     settings = config.to_domain()
     table = training_table(skill_library, settings)
-    metadata = {"dagster/row_count": len(table), "templates": len(skill_library)}
+    metadata: dict[str, Any] = {"dagster/row_count": len(table), "templates": len(skill_library)}
     if len(table):
         png = augmentation_figure(skill_library, table)
         figure = write_lake_bytes(figure_path(home.get().lake, context.asset_key.to_user_string()), png)

@@ -26,11 +26,11 @@ def _config_type(annotation):
     return annotation
 
 
-def config_class(domain, name: str, doc: str, exclude: typing.Iterable[str] = (), **extra) -> type[dg.Config]:
+def config_class(domain, name: str, doc: str, exclude: typing.Iterable[str] = (), **extra) -> type[DomainConfig]:
     """A ``dg.Config`` with a field per setting of the dataclass ``domain`` (less
     ``exclude``, which are set elsewhere) and ``extra`` fields ``name=(type, Field(...))``;
     its ``to_domain()`` gives the dataclass (lists back as tuples), without the extras."""
-    fields = {}
+    fields: dict[str, typing.Any] = {}  # name -> (type, Field), as pydantic.create_model takes them
     for p in parameters(domain, exclude):
         default = list(p.default) if isinstance(p.default, tuple) else p.default
         unit = f" ({p.unit})" if p.unit else ""
@@ -45,6 +45,10 @@ class DomainConfig(dg.Config):
 
     domain: typing.ClassVar[type]
     settings: typing.ClassVar[tuple[str, ...]]
+
+    if typing.TYPE_CHECKING:  # the fields config_class adds: each domain's own settings
+
+        def __getattr__(self, name: str) -> typing.Any: ...
 
     def to_domain(self):
         """The domain dataclass of these settings (lists back as tuples), without the extras."""

@@ -6,14 +6,30 @@ start-up, too much for hundreds of recordings).
 """
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypedDict
 
 import dagster as dg
 
 # Partitions live in the instance under this name: renaming it orphans them.
-recordings = dg.DynamicPartitionsDefinition(name="recordings")
+RECORDINGS = "recordings"
+recordings = dg.DynamicPartitionsDefinition(name=RECORDINGS)
 
-per_recording = dict(partitions_def=recordings, backfill_policy=dg.BackfillPolicy.single_run())
+
+class PerRecording(TypedDict):
+    """The arguments of a per-recording asset (``@dg.asset(**per_recording)``)."""
+
+    partitions_def: dg.DynamicPartitionsDefinition
+    backfill_policy: dg.BackfillPolicy
+
+
+class FanIn(TypedDict):
+    """The arguments of a fan-in input (``dg.AssetIn(**fan_in)``): every partition of a
+    per-recording asset, however many are there."""
+
+    metadata: dict[str, bool]
+
+
+per_recording = PerRecording(partitions_def=recordings, backfill_policy=dg.BackfillPolicy.single_run())
 
 
 def for_each_recording(

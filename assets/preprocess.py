@@ -1,21 +1,25 @@
 """Preprocessing: each trajectory trimmed of its idle start and end and downsampled."""
 
 from dataclasses import asdict
+from typing import TYPE_CHECKING
 
 import dagster as dg
 import pandas as pd
 
 from assets.checks import empty_table, table_check_specs, table_checks
-from assets.params import config_class
+from assets.params import DomainConfig, config_class
 from assets.partitions import as_batch, for_each_recording, per_recording
 from skillbank.learning.preprocess import PreprocessConfig, PreprocessError, preprocess
 
 COLUMNS = ("recording_id", "t", "x", "y", "z")
 
 
-PreprocessParams = config_class(
-    PreprocessConfig, "PreprocessParams", "Preprocessing parameters (the thesis' values by default)."
-)
+if TYPE_CHECKING:  # made at run time by config_class: the type checker knows its base
+    PreprocessParams = DomainConfig
+else:
+    PreprocessParams = config_class(
+        PreprocessConfig, "PreprocessParams", "Preprocessing parameters (the thesis' values by default)."
+    )
 
 
 @dg.asset(

@@ -3,12 +3,13 @@ the training set and kept by the model store (``SKILLBANK_HOME/models``), never 
 
 import time
 from dataclasses import asdict
+from typing import TYPE_CHECKING
 
 import dagster as dg
 import pandas as pd
 
 from assets.automation import retrain
-from assets.params import config_class
+from assets.params import DomainConfig, config_class
 from assets.resources import SkillbankHome
 from skillbank.io import atomic_write_bytes
 from skillbank.learning.calibration import segmentation_calibration
@@ -27,9 +28,12 @@ from skillbank.learning.recognition import (
 from skillbank.plots import markdown_image, sfd_figure
 from skillbank.review.queue import calibration_line
 
-RecognitionParams = config_class(
-    RecognitionConfig, "RecognitionParams", "How the classifier and the novelty detector are fitted."
-)
+if TYPE_CHECKING:  # made at run time by config_class: the type checker knows its base
+    RecognitionParams = DomainConfig
+else:
+    RecognitionParams = config_class(
+        RecognitionConfig, "RecognitionParams", "How the classifier and the novelty detector are fitted."
+    )
 
 
 def templates_preprocessing(context: dg.AssetExecutionContext, skill_library: pd.DataFrame) -> PreprocessConfig:

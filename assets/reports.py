@@ -4,23 +4,37 @@ production model (the segmentation reports also score it). Each is made as soon 
 be, once the production models are there, then rebuilt nightly when something changed
 (assets/automation.py), or from the UI."""
 
+from typing import Any, TypedDict
+
 import dagster as dg
 import pandas as pd
 
 from assets.automation import reports_due
-from assets.partitions import all_partitions
+from assets.partitions import FanIn, all_partitions
 from assets.resources import SkillbankHome
 from skillbank.evaluation.headline import HEADLINE_COLUMNS, headline_figures
 from skillbank.evaluation.recognition import classification, downsampling_sweep, novelty_leave_one_out, rocket_variants
 from skillbank.io import write_lake_bytes
 from skillbank.plots import confusion_figure, markdown_image
 
-fan_in = dict(metadata={"allow_missing_partitions": True})
+fan_in = FanIn(metadata={"allow_missing_partitions": True})
 # shown with every report in the UI: which split its parameters were chosen on
 TUNED = {
     "tuned_on": "every parameter chosen on the dev split (the default plan); rows of split heldout never looked at"
 }
-report = dict(
+
+
+class Report(TypedDict):
+    """The arguments of a report asset (``@dg.asset(**report)``)."""
+
+    key_prefix: str
+    group_name: str
+    kinds: set[str]
+    automation_condition: dg.AutomationCondition
+    metadata: dict[str, str]
+
+
+report = Report(
     key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=reports_due, metadata=TUNED
 )
 
@@ -56,8 +70,9 @@ def classification_reports(
     table, model = classification(raw_recordings, tables)
     full = all_partitions(context, "trajectories", trajectories)
     sweep = downsampling_sweep(raw_recordings, full, model)
-    metadata = {"dagster/row_count": len(table)}
+    metadata: dict[str, Any] = {"dagster/row_count": len(table)}
     if len(table):
+        assert model is not None  # a table of rows comes with the model that made them
         accuracy = table.groupby(["protocol", "split", "group"])["correct"].mean()
         accuracy = {" / ".join(key): float(value) for key, value in accuracy.items()}
         png = confusion_figure(

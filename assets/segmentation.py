@@ -2,11 +2,13 @@
 person to confirm or correct. Both come from the current models, so they wait for them and
 follow every re-training."""
 
+from typing import TYPE_CHECKING, Any
+
 import dagster as dg
 from pydantic import Field
 
 from assets.automation import after_upstream, can_be_made
-from assets.params import config_class
+from assets.params import DomainConfig, config_class
 from assets.partitions import as_batch, batch_output, per_recording, problem_of
 from assets.resources import SkillbankHome
 from skillbank.errors import SkillbankError
@@ -31,19 +33,22 @@ def column_schema(columns: dict[str, str]) -> dict:
 after_models = (after_upstream | can_be_made) & ~dg.AutomationCondition.any_deps_missing()
 
 
-SegmentParams = config_class(
-    SegmentConfig,
-    "SegmentParams",
-    "How recordings are cut: the model's calibrated settings, or these.",
-    calibrated=(
-        bool,
-        Field(
-            True,
-            description="the model's own segmentation, calibrated from its library "
-            "(skillbank.learning.calibration); false: the settings below",
+if TYPE_CHECKING:  # made at run time by config_class: the type checker knows its base
+    SegmentParams = DomainConfig
+else:
+    SegmentParams = config_class(
+        SegmentConfig,
+        "SegmentParams",
+        "How recordings are cut: the model's calibrated settings, or these.",
+        calibrated=(
+            bool,
+            Field(
+                True,
+                description="the model's own segmentation, calibrated from its library "
+                "(skillbank.learning.calibration); false: the settings below",
+            ),
         ),
-    ),
-)
+    )
 
 
 @dg.multi_asset(
@@ -79,7 +84,7 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
     lake, beside = home.get().lake, context.asset_key_for_output("segment_predictions").to_user_string()
     proposals, predictions = {}, {}
     for key, table in as_batch(context, preprocessed).items():
-        metadata = {"model_version": recognizer.version}
+        metadata: dict[str, Any] = {"model_version": recognizer.version}
         try:
             if len(table) < 2:
                 raise SkillbankError("no preprocessed data (see the preprocessed asset's error)")
