@@ -1,7 +1,5 @@
 """The code location: every asset, sensor and resource of skillbank, in one Definitions."""
 
-from __future__ import annotations
-
 import dagster as dg
 
 from assets import annotations, ingest, library, preprocess, raw, recognition, reports, segmentation

@@ -6,13 +6,14 @@ Each function returns what to do (``RunRequest``s); the sensors hand them to the
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass, field
 
 import dagster as dg
 
 from assets.annotations import annotation_decisions, confirmed_segments, task_programs
 from assets.ingest import trajectories
-from assets.partitions import recordings
+from assets.partitions import RECORDINGS
 from assets.preprocess import preprocessed
 from assets.raw import raw_recording
 from skillbank.recordings.registry import Registration, Registry
@@ -66,7 +67,7 @@ class RecordingIntake:
 
 
 def take_in_recordings(
-    registry: Registry, known: set[str], max_bytes: float = float("inf"), unprocessed: set[str] = frozenset()
+    registry: Registry, known: set[str], max_bytes: float = float("inf"), unprocessed: AbstractSet[str] = frozenset()
 ) -> RecordingIntake:
     """Register new files (``registry.update``) and say what the instance needs
     (``recording_intake``)."""
@@ -74,7 +75,7 @@ def take_in_recordings(
 
 
 def recording_intake(
-    update: Registration, registry: Registry, known: set[str], unprocessed: set[str] = frozenset()
+    update: Registration, registry: Registry, known: set[str], unprocessed: AbstractSet[str] = frozenset()
 ) -> RecordingIntake:
     """What the instance needs after ``update``: partitions for the keys it does not
     ``know`` (new files, and any a lost tick or a new instance missed) and per-recording
@@ -117,7 +118,7 @@ def take_in_decisions(
 def unprocessed_recordings(instance: dg.DagsterInstance) -> set[str]:
     """Partitions whose per-recording assets were never all made (a run stopped midway)."""
     made = instance.get_materialized_partitions(PER_RECORDING[-1])
-    return set(instance.get_dynamic_partitions(recordings.name)) - set(made)
+    return set(instance.get_dynamic_partitions(RECORDINGS)) - set(made)
 
 
 def decisions_taken_in(instance: dg.DagsterInstance) -> set[str]:

@@ -19,7 +19,7 @@ import json
 
 import dagster as dg
 
-from assets.partitions import recordings
+from assets.partitions import RECORDINGS, recordings
 from assets.resources import SkillbankHome
 from pipelines.intake import ANNOTATIONS, DECISION_TAG, PER_RECORDING, take_in_decisions, take_in_recordings
 
@@ -39,7 +39,7 @@ MAX_BYTES_PER_TICK = 2 * 1024**3
     description="Registers new recordings under SKILLBANK_HOME/raw and inbox as partitions and processes them.",
 )
 def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
-    known = set(context.instance.get_dynamic_partitions(recordings.name))
+    known = set(context.instance.get_dynamic_partitions(RECORDINGS))
     taken = take_in_recordings(home.registry(settle_s=SETTLE_S), known, max_bytes=MAX_BYTES_PER_TICK)
     update = taken.update
     if update.waiting:

@@ -13,6 +13,7 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from skillbank import __version__
 from skillbank.errors import SkillbankError
@@ -366,10 +367,10 @@ def cmd_figures(args) -> int:
     if args.save or args.docs:
         return 0
     lake = Home.from_env().lake
-    path = table_path(lake, HEADLINE)
-    if not path.exists():
-        raise SkillbankError(f"{path}: no headline report yet (run `skillbank run` first)")
-    print(headline_markdown(read_table(path)))
+    report = table_path(lake, HEADLINE)
+    if not report.exists():
+        raise SkillbankError(f"{report}: no headline report yet (run `skillbank run` first)")
+    print(headline_markdown(read_table(report)))
     accuracy, segments = table_path(lake, SEGMENTATION_ACCURACY), table_path(lake, SEGMENT_CLASSIFICATION)
     if accuracy.exists() and segments.exists():
         print()
@@ -399,7 +400,8 @@ def _runs_of_last_skillbank_run(home: Home):
     ours = [r for r in runs if all(r.tags.get(k) == v for k, v in LAUNCHED_BY.items())]
     if ours:
         runs = [r for r in ours if r.tags.get("skillbank/pid") == ours[0].tags.get("skillbank/pid")]
-    rows, steps = [], []
+    rows: list[dict[str, Any]] = []
+    times: list[dict[str, Any]] = []
     for run in reversed(runs):
         stats = instance.get_run_stats(run.run_id)
         if stats.start_time is None or stats.end_time is None:
@@ -420,13 +422,13 @@ def _runs_of_last_skillbank_run(home: Home):
         )
         for step in instance.get_run_step_stats(run.run_id):
             if step.start_time is not None and step.end_time is not None:
-                steps.append({"step": step.step_key, "seconds": step.end_time - step.start_time})
+                times.append({"step": step.step_key, "seconds": step.end_time - step.start_time})
     if not rows:
         raise SkillbankError(f"{home.dagster_home}: no finished Dagster run (run `skillbank run` first)")
     made = min(r["start"] for r in rows)
     runs = pd.DataFrame([{**r, "start": round(r["start"] - made, 3), "seconds": round(r["seconds"], 3)} for r in rows])
     runs = runs.rename(columns={"start": "start_s"})
-    steps = pd.DataFrame(steps).groupby("step", sort=False)["seconds"].agg(runs="count", seconds="sum").reset_index()
+    steps = pd.DataFrame(times).groupby("step", sort=False)["seconds"].agg(runs="count", seconds="sum").reset_index()
     steps["seconds"] = steps["seconds"].round(3)
     return runs, steps, made
 
@@ -512,8 +514,11 @@ def cmd_ui(args) -> int:
 
     home = Home.from_env()
     prepare_dagster_home(home)
+
     # started from a script, children inherit SIGINT ignored, and Ctrl-C would not stop dagster dev
-    interruptible = dict(cwd=REPO_ROOT, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    def interruptible() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
     page = subprocess.Popen(
         [
             sys.executable,
@@ -526,7 +531,8 @@ def cmd_ui(args) -> int:
             "--port",
             str(args.review_port),
         ],
-        **interruptible,
+        cwd=REPO_ROOT,
+        preexec_fn=interruptible,
     )
     print(
         f"Dagster UI on http://{args.host}:{args.port} (instance {os.environ['DAGSTER_HOME']}); "
@@ -547,7 +553,8 @@ def cmd_ui(args) -> int:
                 "-p",
                 str(args.port),
             ],
-            **interruptible,
+            cwd=REPO_ROOT,
+            preexec_fn=interruptible,
         )
     except KeyboardInterrupt:
         return 130

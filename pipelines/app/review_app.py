@@ -315,7 +315,7 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
         media = "text/css" if name.endswith(".css") else "text/javascript"
         return Response((PAGES / name).read_text(), media_type=media)
 
-    async def refused(request: Request, exc: DecisionError):
+    async def refused(request: Request, exc: Exception):  # a DecisionError: the one it handles
         return _error(str(exc), 404 if isinstance(exc, UnknownRecording) else 400)
 
     middleware = [Middleware(TrustedHostMiddleware, allowed_hosts=allowed_hosts)] if allowed_hosts else []

@@ -22,11 +22,12 @@ import sys
 import threading
 import time
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import dagster as dg
 
-from assets.partitions import recordings
+from assets.partitions import RECORDINGS
 from pipelines.intake import (
     RecordingIntake,
     decisions_taken_in,
@@ -41,9 +42,11 @@ from skillbank.recordings.registry import Registration, Registry
 from skillbank.review.store import AnnotationFolders
 
 
-def contiguous_ranges(ordered: list[str], wanted: set[str]) -> list[tuple[str, str]]:
+def contiguous_ranges(ordered: Sequence[str], wanted: set[str]) -> list[tuple[str, str]]:
     """(first, last) of each run of consecutive ``ordered`` keys that are all ``wanted``."""
-    ranges, start, prev = [], None, None
+    ranges: list[tuple[str, str]] = []
+    start: str | None = None
+    prev = ""  # the last wanted key, once there is a start
     for key in ordered:
         if key in wanted:
             start = key if start is None else start
@@ -132,6 +135,7 @@ class SignalStop:
             signal.signal(s, handler)
         signal.set_wakeup_fd(self._wakeup)
         sys.unraisablehook = self._unraisablehook
+        assert self._read is not None  # set by __enter__
         os.close(self._read)
         os.close(self._write)
 
@@ -172,10 +176,10 @@ def register(
         told.update(fresh)
         time.sleep(1.0)
         stop.check()
-    known = set(instance.get_dynamic_partitions(recordings.name))
+    known = set(instance.get_dynamic_partitions(RECORDINGS))
     taken = recording_intake(seen, registry, known, unprocessed_recordings(instance))
     if taken.new_partitions:
-        instance.add_dynamic_partitions(recordings.name, taken.new_partitions)
+        instance.add_dynamic_partitions(RECORDINGS, taken.new_partitions)
     return taken
 
 
@@ -251,12 +255,18 @@ def launches_of(requests: list[dg.RunRequest]) -> list[Launch]:
             tags.pop("dagster/asset_partition_range_start", None),
             tags.pop("dagster/asset_partition_range_end", None),
         )
-        partitions = (r.partition_key, r.partition_key) if r.partition_key else ((start, end) if start else None)
+        partitions: tuple[str, str] | None = None
+        if r.partition_key:
+            partitions = (r.partition_key, r.partition_key)
+        elif start:
+            assert end is not None  # a range's two tags come together
+            partitions = (start, end)
+        assert r.asset_selection is not None  # the sensors name the assets of every request
         out.append(Launch(tuple(r.asset_selection), partitions, tuple(sorted(tags.items()))))
     return out
 
 
-def automation_launches(requested: dict[dg.AssetKey, set[str] | None], graph, ordered: list[str]) -> list[Launch]:
+def automation_launches(requested: dict[dg.AssetKey, set[str] | None], graph, ordered: Sequence[str]) -> list[Launch]:
     """What one evaluation of the automation requested, as runs in an order that respects
     the graph: assets are grouped by their phase (how often partitioning changes on the way
     from a root: per-recording, then library-wide, then per-recording again), then by the
@@ -275,8 +285,8 @@ def automation_launches(requested: dict[dg.AssetKey, set[str] | None], graph, or
     groups: dict[tuple[int, frozenset | None], list[dg.AssetKey]] = {}
     for key in graph.toposorted_asset_keys:
         if key in requested:
-            partitions = requested[key]
-            groups.setdefault((phase[key], None if partitions is None else frozenset(partitions)), []).append(key)
+            asked = requested[key]
+            groups.setdefault((phase[key], None if asked is None else frozenset(asked)), []).append(key)
     out = []
     for (_, partitions), keys in sorted(groups.items(), key=lambda item: item[0][0]):
         if partitions is None:
@@ -355,9 +365,9 @@ def run_all(
         try:
             stop.check()  # a signal Dagster took during the run: no further run
         except KeyboardInterrupt:  # and the run stopped is canceled, not failed: made again next time
-            instance.report_run_canceled(
-                instance.get_run_by_id(result.run_id), f"stopped by {signal.Signals(stop.signum).name}"
-            )
+            run = instance.get_run_by_id(result.run_id)
+            assert run is not None and stop.signum is not None  # the run just made; check raised on a signal
+            instance.report_run_canceled(run, f"stopped by {signal.Signals(stop.signum).name}")
             raise
         runs.append(
             {
@@ -377,7 +387,7 @@ def run_all(
         print(f"decision {name} refused, moved to {folders.rejected}: {reason}", flush=True)
     for launch in launches_of(decisions):
         execute(launch)
-    ordered = instance.get_dynamic_partitions(recordings.name)
+    ordered = instance.get_dynamic_partitions(RECORDINGS)
     for _ in range(MAX_ROUNDS):
         stop.check()
         result = _evaluate(defs, instance, cursor)
