@@ -395,7 +395,7 @@ def test_figures_save_and_docs_without_a_run_or_a_snapshot_are_one_line(tmp_path
         (["--docs", str(tmp_path / "nothing")], "no snapshot"),
     ):
         result = subprocess.run(
-            [sys.executable, "-m", "pipelines.cli", "figures", *flags], capture_output=True, text=True, env=env
+            [sys.executable, "-m", "pipelines.app.cli", "figures", *flags], capture_output=True, text=True, env=env
         )
         assert result.returncode == 2 and message in result.stderr and len(result.stderr.splitlines()) == 1, (
             result.stderr
