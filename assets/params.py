@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import types
 import typing
-from typing import Optional
 
 import dagster as dg
 import pydantic
@@ -16,22 +15,22 @@ from skillbank.parameters import parameters
 
 
 def _config_type(annotation):
-    """The annotation in the types Dagster's config knows: ``X | None`` as Optional[X],
-    a tuple as a list of its items' type."""
+    """The annotation in the types Dagster's config knows: a tuple as a list of its items'
+    type, also inside ``X | None``."""
     args = typing.get_args(annotation)
     if isinstance(annotation, types.UnionType) or typing.get_origin(annotation) is typing.Union:
         (inner,) = [a for a in args if a is not type(None)]
-        return Optional[_config_type(inner)]
+        return _config_type(inner) | None
     if typing.get_origin(annotation) is tuple:
         return list[args[0]]
     return annotation
 
 
-def config_class(domain, name: str, doc: str, exclude: typing.Iterable[str] = (), **extra) -> type[dg.Config]:
+def config_class(domain, name: str, doc: str, exclude: typing.Iterable[str] = (), **extra) -> type[DomainConfig]:
     """A ``dg.Config`` with a field per setting of the dataclass ``domain`` (less
     ``exclude``, which are set elsewhere) and ``extra`` fields ``name=(type, Field(...))``;
     its ``to_domain()`` gives the dataclass (lists back as tuples), without the extras."""
-    fields = {}
+    fields: dict[str, typing.Any] = {}  # name -> (type, Field), as pydantic.create_model takes them
     for p in parameters(domain, exclude):
         default = list(p.default) if isinstance(p.default, tuple) else p.default
         unit = f" ({p.unit})" if p.unit else ""
@@ -46,6 +45,10 @@ class DomainConfig(dg.Config):
 
     domain: typing.ClassVar[type]
     settings: typing.ClassVar[tuple[str, ...]]
+
+    if typing.TYPE_CHECKING:  # the fields config_class adds: each domain's own settings
+
+        def __getattr__(self, name: str) -> typing.Any: ...
 
     def to_domain(self):
         """The domain dataclass of these settings (lists back as tuples), without the extras."""

@@ -19,7 +19,7 @@ import json
 
 import dagster as dg
 
-from assets.partitions import recordings
+from assets.partitions import RECORDINGS, recordings
 from assets.resources import SkillbankHome
 from pipelines.intake import ANNOTATIONS, DECISION_TAG, PER_RECORDING, take_in_decisions, take_in_recordings
 
@@ -39,12 +39,13 @@ MAX_BYTES_PER_TICK = 2 * 1024**3
     description="Registers new recordings under SKILLBANK_HOME/raw and inbox as partitions and processes them.",
 )
 def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
-    known = set(context.instance.get_dynamic_partitions(recordings.name))
+    known = set(context.instance.get_dynamic_partitions(RECORDINGS))
     taken = take_in_recordings(home.registry(settle_s=SETTLE_S), known, max_bytes=MAX_BYTES_PER_TICK)
     update = taken.update
     if update.waiting:
         context.log.info(
-            f"{len(update.waiting)} files wait for the next tick (at most {MAX_BYTES_PER_TICK / 2**30:.0f} GiB read a tick)"
+            f"{len(update.waiting)} files wait for the next tick "
+            f"(at most {MAX_BYTES_PER_TICK / 2**30:.0f} GiB read a tick)"
         )
     for rel, reason in update.quarantined.items():
         context.log.warning(f"{rel}: {reason} (moved to {home.get().quarantine})")
@@ -68,7 +69,9 @@ def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
     target=ANNOTATIONS,
     minimum_interval_seconds=15,
     default_status=dg.DefaultSensorStatus.RUNNING,
-    description="Checks the decision files in SKILLBANK_HOME/annotations/inbox and turns each valid one into annotation assets.",
+    description=(
+        "Checks the decision files in SKILLBANK_HOME/annotations/inbox and turns each valid one into annotation assets."
+    ),
 )
 def annotations_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
     from skillbank.review.store import AnnotationFolders

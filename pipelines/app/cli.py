@@ -13,6 +13,7 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from skillbank import __version__
 from skillbank.errors import SkillbankError
@@ -90,7 +91,8 @@ def cmd_simulate(args) -> int:
         speed = f", {sim_seconds / wall:.0f}x real time" if simulated else ""
         print(f"{len(results)} recordings of plan {plan.name!r} in {summary['folder']}")
         print(
-            f"  simulated {len(simulated)} ({sim_seconds:.1f} s of teaching in {wall:.1f} s{speed}), {summary['up_to_date']} already up to date"
+            f"  simulated {len(simulated)} ({sim_seconds:.1f} s of teaching in {wall:.1f} s{speed}), "
+            f"{summary['up_to_date']} already up to date"
         )
         for rid, n in violations.items():
             print(f"  warning: {rid}: {n} samples beyond the FR3 joint limits")
@@ -170,7 +172,8 @@ def cmd_import(args) -> int:
     else:  # names and ids come from the files: shown quoted when not plain text (names.shown)
         for item in result.imported:
             print(
-                f"imported {item['file']} [{shown(item['demo_id'])}] {item['skill'] or '(no skill)'}: {item['samples']} samples -> {item['path']}"
+                f"imported {item['file']} [{shown(item['demo_id'])}] {item['skill'] or '(no skill)'}: "
+                f"{item['samples']} samples -> {item['path']}"
             )
         for item in result.already:
             print(f"already imported {item['file']} [{shown(item['demo_id'])}] -> {item['path']}")
@@ -179,7 +182,8 @@ def cmd_import(args) -> int:
             print(f"error: {where}: {item['reason']}", file=sys.stderr)
         already = f", {len(result.already)} already imported" if result.already else ""
         print(
-            f"{len(result.imported)} demonstrations imported{already}, {len(result.rejected)} refused; `skillbank run` processes them"
+            f"{len(result.imported)} demonstrations imported{already}, {len(result.rejected)} refused; "
+            "`skillbank run` processes them"
         )
     return 0 if result.imported or result.already or not result.rejected else 1
 
@@ -219,7 +223,8 @@ def cmd_classify(args) -> int:
         ranked = sorted(a["scores"].items(), key=lambda kv: -kv[1])[:3]
         flag = "NEW (in no skill of the library)" if a["novel"] else "known"
         print(
-            f"{a['demo_id']}: {a['skill']}  [{', '.join(f'{k} {v:+.2f}' for k, v in ranked)}]  novelty {a['novelty_score']:.2f}: {flag}"
+            f"{a['demo_id']}: {a['skill']}  [{', '.join(f'{k} {v:+.2f}' for k, v in ranked)}]  "
+            f"novelty {a['novelty_score']:.2f}: {flag}"
         )
 
     return _answer_each_demonstration(args, lambda recognizer, t, xyz: recognizer.classify(t, xyz), show)
@@ -271,7 +276,8 @@ def cmd_segment(args) -> int:
         for s in a["segments"]:
             flag = "NEW" if s["novel"] else "known"
             print(
-                f"  {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} novelty {s['novelty_score']:.2f}: {flag}"
+                f"  {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} "
+                f"novelty {s['novelty_score']:.2f}: {flag}"
             )
 
     return _answer_each_demonstration(args, answer, show)
@@ -306,7 +312,8 @@ def cmd_review(args) -> int:
             return 0
         cuts = ", ".join(f"{c:.2f}" for c in shown["change_points_s"]) or "none"
         print(
-            f"{shown['recording_id']} ({shown['status']}), proposal {shown['proposal_id']}, model {shown['model_version']}"
+            f"{shown['recording_id']} ({shown['status']}), proposal {shown['proposal_id']}, "
+            f"model {shown['model_version']}"
         )
         print(f"  {shown['start_s']:.2f} .. {shown['end_s']:.2f} s, change points at: {cuts}")
         print(f"  model: {calibration_line(shown['model'])}")
@@ -335,7 +342,10 @@ def cmd_review(args) -> int:
 
 def _ui_conflict(args) -> str | None:
     if args.port == args.review_port:
-        return f"--review-port must differ from --port (both {args.port}): the review page and the Dagster UI each need their own"
+        return (
+            f"--review-port must differ from --port (both {args.port}): "
+            "the review page and the Dagster UI each need their own"
+        )
     return None
 
 
@@ -357,10 +367,10 @@ def cmd_figures(args) -> int:
     if args.save or args.docs:
         return 0
     lake = Home.from_env().lake
-    path = table_path(lake, HEADLINE)
-    if not path.exists():
-        raise SkillbankError(f"{path}: no headline report yet (run `skillbank run` first)")
-    print(headline_markdown(read_table(path)))
+    report = table_path(lake, HEADLINE)
+    if not report.exists():
+        raise SkillbankError(f"{report}: no headline report yet (run `skillbank run` first)")
+    print(headline_markdown(read_table(report)))
     accuracy, segments = table_path(lake, SEGMENTATION_ACCURACY), table_path(lake, SEGMENT_CLASSIFICATION)
     if accuracy.exists() and segments.exists():
         print()
@@ -390,7 +400,8 @@ def _runs_of_last_skillbank_run(home: Home):
     ours = [r for r in runs if all(r.tags.get(k) == v for k, v in LAUNCHED_BY.items())]
     if ours:
         runs = [r for r in ours if r.tags.get("skillbank/pid") == ours[0].tags.get("skillbank/pid")]
-    rows, steps = [], []
+    rows: list[dict[str, Any]] = []
+    times: list[dict[str, Any]] = []
     for run in reversed(runs):
         stats = instance.get_run_stats(run.run_id)
         if stats.start_time is None or stats.end_time is None:
@@ -411,13 +422,13 @@ def _runs_of_last_skillbank_run(home: Home):
         )
         for step in instance.get_run_step_stats(run.run_id):
             if step.start_time is not None and step.end_time is not None:
-                steps.append({"step": step.step_key, "seconds": step.end_time - step.start_time})
+                times.append({"step": step.step_key, "seconds": step.end_time - step.start_time})
     if not rows:
         raise SkillbankError(f"{home.dagster_home}: no finished Dagster run (run `skillbank run` first)")
     made = min(r["start"] for r in rows)
     runs = pd.DataFrame([{**r, "start": round(r["start"] - made, 3), "seconds": round(r["seconds"], 3)} for r in rows])
     runs = runs.rename(columns={"start": "start_s"})
-    steps = pd.DataFrame(steps).groupby("step", sort=False)["seconds"].agg(runs="count", seconds="sum").reset_index()
+    steps = pd.DataFrame(times).groupby("step", sort=False)["seconds"].agg(runs="count", seconds="sum").reset_index()
     steps["seconds"] = steps["seconds"].round(3)
     return runs, steps, made
 
@@ -508,8 +519,11 @@ def cmd_ui(args) -> int:
 
     home = Home.from_env()
     prepare_dagster_home(home)
+
     # started from a script, children inherit SIGINT ignored, and Ctrl-C would not stop dagster dev
-    interruptible = dict(cwd=REPO_ROOT, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    def interruptible() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
     page = subprocess.Popen(
         [
             sys.executable,
@@ -522,7 +536,8 @@ def cmd_ui(args) -> int:
             "--port",
             str(args.review_port),
         ],
-        **interruptible,
+        cwd=REPO_ROOT,
+        preexec_fn=interruptible,
     )
     print(
         f"Dagster UI on http://{args.host}:{args.port} (instance {os.environ['DAGSTER_HOME']}); "
@@ -543,7 +558,8 @@ def cmd_ui(args) -> int:
                 "-p",
                 str(args.port),
             ],
-            **interruptible,
+            cwd=REPO_ROOT,
+            preexec_fn=interruptible,
         )
     except KeyboardInterrupt:
         return 130
@@ -625,7 +641,8 @@ def build_parser() -> argparse.ArgumentParser:
     count.add_argument(
         "--penalty",
         type=SECONDS,  # None when not given: only --method pelt takes one
-        help=f"PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) (default: {SegmentConfig().penalty_s:g})",
+        help="PELT penalty in seconds (any rate; the thesis' 140 at 100 Hz is 1.4) "
+        f"(default: {SegmentConfig().penalty_s:g})",
     )
     count.add_argument(
         "--n-changes",
@@ -699,7 +716,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="?",
         const=str(DOCS_SNAPSHOT),
         metavar="DIR",
-        help="rewrite the generated blocks of README.md and docs/*.md from the snapshot in DIR (default: docs/results/)",
+        help="rewrite the generated blocks of README.md and docs/*.md from the snapshot in DIR "
+        "(default: docs/results/)",
     )
     p.set_defaults(func=cmd_figures)
 
