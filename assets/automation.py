@@ -7,12 +7,13 @@ after_upstream  the catalogue, library, training set, models and proposals: afte
                 out of a batch that lands in steps.
 nightly         at 02:00 (UTC), only if an upstream changed since the last time: the
                 reports (each refits its own models, minutes on a lab's library, so not on
-                every decision; a report not made yet is made as soon as its inputs are),
-                and a second chance for the models if a change was missed.
-can_be_made     a report or a proposal that is missing while its inputs are there (a new
-                home, a run that was stopped). Not for the catalogue, the library, the
-                training set or the models: on a home with no recordings yet their inputs
-                are "there" and empty, and they would be fitted on nothing.
+                every decision, nor in the way of a re-training: they share its pool), and
+                a second chance for the models if a change was missed. `skillbank run`
+                also makes the reports that do not exist yet.
+can_be_made     a proposal that is missing while its inputs are there (a run that was
+                stopped). Not for the catalogue, the library, the training set or the
+                models: on a home with no recordings yet their inputs are "there" and
+                empty, and they would be fitted on nothing.
 where_decided   the annotation assets of the recordings people decided on.
 """
 
@@ -44,13 +45,6 @@ can_be_made = (
     & ~dg.AutomationCondition.execution_failed()
 )
 retrain = after_upstream | nightly  # the library, the training set and the models
-# A report not made yet is made as soon as it can be, once the production models are there
-# and not being fitted (a new home does not wait for the night, nor its first proposals for
-# the reports); after that, nightly.
-models_ready = dg.AutomationCondition.asset_matches(
-    "novelty_detector", ~dg.AutomationCondition.missing() & ~dg.AutomationCondition.in_progress()
-)
-reports_due = nightly | ((can_be_made | (dg.AutomationCondition.missing() & after_upstream)) & models_ready)
 
 # Per-recording assets that exist only where a person decided: refreshed when an upstream
 # partition changes (a re-trained model's proposals), never created where one is missing.

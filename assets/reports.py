@@ -1,15 +1,15 @@
 """Reports for analysts: Parquet under lake/reports/, figures beside them. Each refits its
 own models on the thesis' protocol (see skillbank.evaluation.recognition), never the
-production model (the segmentation reports also score it). Each is made as soon as it can
-be, once the production models are there, then rebuilt nightly when something changed
-(assets/automation.py), or from the UI."""
+production model (the segmentation reports also score it). They rebuild nightly when
+something changed (assets/automation.py), from the UI, and with `skillbank run` when they
+do not exist yet."""
 
 from typing import Any, TypedDict
 
 import dagster as dg
 import pandas as pd
 
-from assets.automation import reports_due
+from assets.automation import nightly
 from assets.partitions import FanIn, all_partitions
 from assets.resources import SkillbankHome
 from skillbank.evaluation.headline import HEADLINE_COLUMNS, headline_figures
@@ -35,7 +35,7 @@ class Report(TypedDict):
 
 
 report = Report(
-    key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=reports_due, metadata=TUNED
+    key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=nightly, metadata=TUNED
 )
 
 
@@ -44,7 +44,7 @@ def report_out(description: str) -> dg.AssetOut:
     return dg.AssetOut(
         key_prefix="reports",
         kinds={"parquet"},
-        automation_condition=reports_due,
+        automation_condition=nightly,
         description=description,
         metadata=TUNED,
     )
@@ -113,7 +113,7 @@ def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, pre
     key=["reports", "rocket_variants"],
     group_name="reports",
     kinds={"parquet"},
-    automation_condition=reports_due,
+    automation_condition=nightly,
     pool="cpu_heavy",
     metadata=TUNED,
     ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)},
@@ -232,7 +232,7 @@ FOREIGN_CLASSES_ENV = "SKILLBANK_FOREIGN_CLASSES"  # a few skills of each data s
     key=["reports", "foreign_library"],
     group_name="reports",
     kinds={"parquet"},
-    automation_condition=reports_due,
+    automation_condition=nightly,
     pool="cpu_heavy",
     metadata={
         "tuned_on": "real recordings no parameter was chosen on; the novelty_method 'auto' rule "

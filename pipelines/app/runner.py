@@ -8,7 +8,8 @@ the daemon's automation sensor evaluates, and materialises what they ask for, ro
 round, until they ask for nothing: one run per phase and contiguous range of partitions
 (their single-run backfill policy loops over the range), not one per recording. What
 changed since the last ``skillbank run`` (its cursor is kept in the instance) is what runs:
-nothing new, nothing runs. Files still being written are waited for before anything runs
+nothing new, nothing runs. One thing the daemon leaves for the night it does now: the
+reports that do not exist yet (``missing_reports``). Files still being written are waited for before anything runs
 (``register``); SIGINT and SIGTERM stop it, within a run or between runs (``SignalStop``).
 """
 
@@ -37,7 +38,7 @@ from pipelines.intake import (
 )
 from pipelines.sensors import SETTLE_S
 from skillbank.home import Home
-from skillbank.lake import ROCKET_VARIANTS, table_folder, table_path
+from skillbank.lake import REPORTS, ROCKET_VARIANTS, table_folder, table_path
 from skillbank.recordings.registry import Registration, Registry
 from skillbank.review.store import AnnotationFolders
 
@@ -296,6 +297,25 @@ def automation_launches(requested: dict[dg.AssetKey, set[str] | None], graph, or
     return out
 
 
+def missing_reports(defs, graph, instance: dg.DagsterInstance) -> list[dg.AssetKey]:
+    """The reports that do not exist yet and whose library-wide inputs do (the daemon makes
+    reports nightly; `skillbank run` makes a missing one now), with the other outputs of
+    their multi-assets, in graph order."""
+
+    def made(key):
+        return instance.get_latest_materialization_event(key) is not None
+
+    wanted = {k for k in graph.materializable_asset_keys if k.path[0] == REPORTS and not made(k)}
+    for key in list(wanted):
+        wanted |= set(defs.resolve_assets_def(key).keys)
+    ready = {
+        k
+        for k in wanted
+        if all(made(p) or p in wanted for p in graph.get(k).parent_keys if graph.get(p).partitions_def is None)
+    }
+    return [k for k in graph.toposorted_asset_keys if k in ready]
+
+
 def _evaluate(defs, instance, cursor):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", dg.BetaWarning)
@@ -397,6 +417,9 @@ def run_all(
         cursor = result.cursor
         if not todo:
             break
+    reports = missing_reports(defs, graph, instance)
+    if reports:
+        execute(Launch(tuple(reports)))
     stop.check()
     ok = all(r["success"] for r in runs)
     if ok:  # after a failure the next run evaluates from the last good cursor again: what failed is retried
