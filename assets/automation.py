@@ -10,10 +10,11 @@ nightly         at 02:00 (UTC), only if an upstream changed since the last time:
                 every decision, nor in the way of a re-training: they share its pool), and
                 a second chance for the models if a change was missed. `skillbank run`
                 also makes the reports that do not exist yet.
-can_be_made     a proposal that is missing while its inputs are there (a run that was
-                stopped). Not for the catalogue, the library, the training set or the
-                models: on a home with no recordings yet their inputs are "there" and
-                empty, and they would be fitted on nothing.
+can_be_made     a training set, model or proposal that is missing while its inputs are
+                there (a run that was stopped). Not for the catalogue: on a home with no
+                recordings yet its inputs are "there" and empty, and the library would
+                follow it, fitted on nothing (the library itself never has every input:
+                most recordings have no decision).
 where_decided   the annotation assets of the recordings people decided on.
 """
 
@@ -44,7 +45,9 @@ can_be_made = (
     & ~dg.AutomationCondition.in_progress()
     & ~dg.AutomationCondition.execution_failed()
 )
-retrain = after_upstream | nightly  # the library, the training set and the models
+# the library, the training set and the models; a missing training set or model whose inputs are
+# there is made (a stopped run: the updates it made to their inputs count as handled by it)
+retrain = after_upstream | nightly | can_be_made
 
 # Per-recording assets that exist only where a person decided: refreshed when an upstream
 # partition changes (a re-trained model's proposals), never created where one is missing.

@@ -308,12 +308,12 @@ def missing_reports(defs, graph, instance: dg.DagsterInstance) -> list[dg.AssetK
     wanted = {k for k in graph.materializable_asset_keys if k.path[0] == REPORTS and not made(k)}
     for key in list(wanted):
         wanted |= set(defs.resolve_assets_def(key).keys)
-    ready = {
-        k
-        for k in wanted
-        if all(made(p) or p in wanted for p in graph.get(k).parent_keys if graph.get(p).partitions_def is None)
-    }
-    return [k for k in graph.toposorted_asset_keys if k in ready]
+    ready: list[dg.AssetKey] = []
+    for k in graph.toposorted_asset_keys:
+        inputs = [p for p in graph.get(k).parent_keys if graph.get(p).partitions_def is None]
+        if k in wanted and all(made(p) or p in ready for p in inputs):
+            ready.append(k)
+    return ready
 
 
 def _evaluate(defs, instance, cursor):
