@@ -18,7 +18,7 @@ import dagster as dg
 from assets.automation import where_decided
 from assets.partitions import PerRecording, as_batch, batch_output, per_recording
 from assets.resources import SkillbankHome
-from assets.segmentation import column_schema
+from assets.schema import column_schema
 from skillbank.learning.library import CHANNELS
 from skillbank.review.programs import PROGRAM_COLUMNS, task_program
 from skillbank.review.store import AnnotationFolders

@@ -6,8 +6,9 @@ from assets.checks import empty_table, table_check_specs, table_checks
 from assets.partitions import as_batch, for_each_recording, per_recording
 from assets.raw import raw_recording
 from assets.resources import SkillbankHome
+from assets.schema import column_schema
 from skillbank.errors import SkillbankError
-from skillbank.recordings.trajectory import REQUIRED_COLUMNS, load_trajectory
+from skillbank.recordings.trajectory import REQUIRED_COLUMNS, TRAJECTORY_COLUMNS, load_trajectory
 
 
 @dg.asset(
@@ -15,6 +16,7 @@ from skillbank.recordings.trajectory import REQUIRED_COLUMNS, load_trajectory
     deps=[raw_recording],
     group_name="ingest",
     kinds={"parquet"},
+    metadata=column_schema(TRAJECTORY_COLUMNS),
     check_specs=table_check_specs("trajectories", REQUIRED_COLUMNS),
 )
 def trajectories(context: dg.AssetExecutionContext, home: SkillbankHome):

@@ -9,10 +9,11 @@ from assets.automation import retrain
 from assets.params import DomainConfig, config_class
 from assets.partitions import FanIn, all_partitions
 from assets.resources import SkillbankHome
+from assets.schema import column_schema
 from skillbank.io import write_lake_bytes
 from skillbank.lake import figure_path
-from skillbank.learning.augment import AugmentConfig, training_table
-from skillbank.learning.library import CHANNELS, LibraryConfig, build_library, refused_templates
+from skillbank.learning.augment import TRAINING_COLUMNS, AugmentConfig, training_table
+from skillbank.learning.library import CHANNELS, LIBRARY_COLUMNS, LibraryConfig, build_library, refused_templates
 from skillbank.plots import augmentation_figure, finite_series, markdown_image
 from skillbank.review.store import AnnotationFolders
 from skillbank.review.tables import decided_segments
@@ -49,6 +50,7 @@ def _source(row) -> str:
     deps=["annotation_decisions"],  # read from the decision store: most recordings have none
     group_name="library",
     kinds={"parquet"},
+    metadata=column_schema(LIBRARY_COLUMNS),
     automation_condition=retrain,
     check_specs=[
         dg.AssetCheckSpec(
@@ -118,6 +120,7 @@ def skill_library(
 @dg.asset(
     group_name="library",
     kinds={"parquet"},
+    metadata=column_schema(TRAINING_COLUMNS),
     automation_condition=retrain,
     check_specs=[
         dg.AssetCheckSpec(

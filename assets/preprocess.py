@@ -9,9 +9,10 @@ import pandas as pd
 from assets.checks import empty_table, table_check_specs, table_checks
 from assets.params import DomainConfig, config_class
 from assets.partitions import as_batch, for_each_recording, per_recording
-from skillbank.learning.preprocess import PreprocessConfig, PreprocessError, preprocess
+from assets.schema import column_schema
+from skillbank.learning.preprocess import PREPROCESSED_COLUMNS, PreprocessConfig, PreprocessError, preprocess
 
-COLUMNS = ("recording_id", "t", "x", "y", "z")
+COLUMNS = tuple(PREPROCESSED_COLUMNS)
 
 
 if TYPE_CHECKING:  # made at run time by config_class: the type checker knows its base
@@ -23,7 +24,11 @@ else:
 
 
 @dg.asset(
-    **per_recording, group_name="preprocess", kinds={"parquet"}, check_specs=table_check_specs("preprocessed", COLUMNS)
+    **per_recording,
+    group_name="preprocess",
+    kinds={"parquet"},
+    metadata=column_schema(PREPROCESSED_COLUMNS),
+    check_specs=table_check_specs("preprocessed", COLUMNS),
 )
 def preprocessed(context: dg.AssetExecutionContext, config: PreprocessParams, trajectories):
     """TCP position trimmed of the rest at both ends and resampled at ``target_rate_hz``

@@ -6,6 +6,7 @@ import pandas as pd
 from assets.automation import after_upstream
 from assets.partitions import all_partitions, for_each_recording, per_recording
 from assets.resources import SkillbankHome
+from assets.schema import column_schema
 from skillbank.errors import SkillbankError
 from skillbank.names import as_text
 from skillbank.recordings.catalog import CATALOGUE_COLUMNS, describe
@@ -13,7 +14,7 @@ from skillbank.recordings.catalog import CATALOGUE_COLUMNS, describe
 _PREVIEW = ["recording_id", "kind", "label", "demonstrator", "role", "duration_s", "n_messages", "truncated"]
 
 
-@dg.asset(**per_recording, group_name="ingest", kinds={"mcap", "parquet"})
+@dg.asset(**per_recording, group_name="ingest", kinds={"mcap", "parquet"}, metadata=column_schema(CATALOGUE_COLUMNS))
 def raw_recording(context: dg.AssetExecutionContext, home: SkillbankHome):
     """What one recording file is: hash, size, duration, topics, message counts, and the
     ground truth of a simulated session (one row)."""
@@ -28,7 +29,7 @@ def raw_recording(context: dg.AssetExecutionContext, home: SkillbankHome):
             "n_messages": 0,
             "duration_s": 0.0,
             "error": problem,
-            "path": as_text(str(found.get(key) or "")),
+            "path": as_text(home.get().relative(found[key]) if key in found else ""),
         }
         return pd.DataFrame([r])
 
@@ -36,9 +37,9 @@ def raw_recording(context: dg.AssetExecutionContext, home: SkillbankHome):
         path = found.get(key)
         if path is None or not path.exists():
             raise SkillbankError(f"file {as_text(str(path or '(not registered)'))} is gone")
-        r = describe(key, path, sha_of.get(key))
+        r = describe(key, path, sha_of.get(key), home.get().relative(path))
         return pd.DataFrame([r]), {
-            "file": dg.MetadataValue.path(r["path"]),
+            "file": dg.MetadataValue.path(r["path"]),  # relative to the home, as in the catalogue
             "original_name": r["file_name"],
             "sha256": r["sha256"],
             "duration_s": float(r["duration_s"]),
@@ -57,6 +58,7 @@ def raw_recording(context: dg.AssetExecutionContext, home: SkillbankHome):
     ins={"raw_recording": dg.AssetIn(metadata={"allow_missing_partitions": True})},
     group_name="ingest",
     kinds={"parquet"},
+    metadata=column_schema(CATALOGUE_COLUMNS),
     automation_condition=after_upstream,
 )
 def raw_recordings(context: dg.AssetExecutionContext, raw_recording) -> pd.DataFrame:
@@ -69,9 +71,6 @@ def raw_recordings(context: dg.AssetExecutionContext, raw_recording) -> pd.DataF
             "total_duration_s": float(table["duration_s"].sum()) if len(table) else 0.0,
             "truncated": int(table["truncated"].sum()) if len(table) else 0,
             "preview": dg.MetadataValue.md(table[_PREVIEW].head(30).to_markdown(index=False)),
-            "dagster/column_schema": dg.TableSchema(
-                columns=[dg.TableColumn(name, description=doc) for name, doc in CATALOGUE_COLUMNS.items()]
-            ),
         }
     )
     return table

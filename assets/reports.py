@@ -12,6 +12,8 @@ import pandas as pd
 from assets.automation import nightly
 from assets.partitions import FanIn, all_partitions
 from assets.resources import SkillbankHome
+from assets.schema import column_schema
+from skillbank.columns import Columns
 from skillbank.evaluation.headline import HEADLINE_COLUMNS, headline_figures
 from skillbank.evaluation.recognition import classification, downsampling_sweep, novelty_leave_one_out, rocket_variants
 from skillbank.io import write_lake_bytes
@@ -25,28 +27,34 @@ TUNED = {
 
 
 class Report(TypedDict):
-    """The arguments of a report asset (``@dg.asset(**report)``)."""
+    """The arguments of a report asset (``@dg.asset(**report(COLUMNS))``)."""
 
     key_prefix: str
     group_name: str
     kinds: set[str]
     automation_condition: dg.AutomationCondition
-    metadata: dict[str, str]
+    metadata: dict[str, Any]
 
 
-report = Report(
-    key_prefix="reports", group_name="reports", kinds={"parquet"}, automation_condition=nightly, metadata=TUNED
-)
+def report(columns: Columns | None = None) -> Report:
+    """A Parquet report under reports/, with its documented columns."""
+    return Report(
+        key_prefix="reports",
+        group_name="reports",
+        kinds={"parquet"},
+        automation_condition=nightly,
+        metadata=TUNED | (column_schema(columns) if columns else {}),
+    )
 
 
-def report_out(description: str) -> dg.AssetOut:
+def report_out(description: str, columns: Columns | None = None) -> dg.AssetOut:
     """One Parquet report of a multi-asset, under reports/."""
     return dg.AssetOut(
         key_prefix="reports",
         kinds={"parquet"},
         automation_condition=nightly,
         description=description,
-        metadata=TUNED,
+        metadata=TUNED | (column_schema(columns) if columns else {}),
     )
 
 
@@ -94,7 +102,7 @@ def classification_reports(
     )
 
 
-@dg.asset(**report, ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
+@dg.asset(**report(), ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
 def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, preprocessed) -> pd.DataFrame:
     """Leave one category of skills out of the library; precision, recall and F1 of flagging
     its demonstrations as new: the distance to the nearest template (the default) with and
@@ -174,7 +182,9 @@ def segmentation_reports(
     # the tables ask the same segmentations of the same series: each is run once, every
     # method of a demonstration first (they share its kernel matrix), then the tables reuse them
     segmenter = KernelSegmentations()
-    runs = segmentations(raw_recordings, tables, true_boundaries(raw_recordings), recognizer, segmenter)
+    runs = segmentations(
+        raw_recordings, tables, true_boundaries(raw_recordings, home.get().root), recognizer, segmenter
+    )
     consistency = segmentation_consistency(raw_recordings, tables, segmenter)
     yield dg.Output(
         consistency, output_name="segmentation_consistency", metadata={"dagster/row_count": len(consistency)}
@@ -265,7 +275,7 @@ def foreign_library_report(context: dg.AssetExecutionContext) -> pd.DataFrame:
 
 
 @dg.asset(
-    **report,
+    **report(HEADLINE_COLUMNS),
     ins={
         name: dg.AssetIn(key=["reports", name])
         for name in ("classification", "novelty", "segmentation_accuracy", "segment_classification")
@@ -286,9 +296,6 @@ def headline(
             "dagster/row_count": len(table),
             "tuned_on": "every parameter on the dev split (default plan)",
             "figures": dg.MetadataValue.md(table.round(3).to_markdown(index=False)) if len(table) else "",
-            "dagster/column_schema": dg.TableSchema(
-                columns=[dg.TableColumn(n, description=d) for n, d in HEADLINE_COLUMNS.items()]
-            ),
         }
     )
     return table

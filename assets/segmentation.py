@@ -11,6 +11,7 @@ from assets.automation import after_upstream, can_be_made
 from assets.params import DomainConfig, config_class
 from assets.partitions import as_batch, batch_output, per_recording, problem_of
 from assets.resources import SkillbankHome
+from assets.schema import column_schema
 from skillbank.errors import SkillbankError
 from skillbank.io import write_lake_bytes
 from skillbank.lake import figure_path
@@ -18,16 +19,6 @@ from skillbank.learning.library import CHANNELS
 from skillbank.plots import markdown_image, segmentation_figure
 from skillbank.segmentation.change_points import SegmentConfig
 from skillbank.segmentation.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
-
-
-def column_schema(columns: dict[str, str]) -> dict:
-    """The documented columns, shown in the UI's asset catalogue."""
-    return {
-        "dagster/column_schema": dg.TableSchema(
-            columns=[dg.TableColumn(name, description=text) for name, text in columns.items()]
-        )
-    }
-
 
 # after the models exist: a proposal without a classifier to name its segments is no proposal
 after_models = (after_upstream | can_be_made) & ~dg.AutomationCondition.any_deps_missing()

@@ -88,6 +88,15 @@ class Home:
         """The Dagster instance (runs, event log, schedules) that belongs to this home."""
         return self.root / "dagster"
 
+    def relative(self, path: str | Path) -> str:
+        """``path`` as the catalogue and the metadata show it: relative to the home when it is
+        inside it, so a home copied or mounted elsewhere still finds its files."""
+        path = Path(path)
+        try:
+            return path.relative_to(self.root).as_posix()
+        except ValueError:
+            return str(path)
+
     def find_plan(self, plan: str | Path) -> Path:
         """A plan by path, or by name in this home's plans/ or the bundled ones."""
         p = Path(plan)

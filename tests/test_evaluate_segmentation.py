@@ -20,7 +20,7 @@ from skillbank.recordings.trajectory import read_demonstrations
 
 @pytest.fixture(scope="module")
 def session(small_session):
-    _, specs, results = small_session
+    home, specs, results = small_session
     catalogue = pd.DataFrame(
         [
             {
@@ -29,7 +29,7 @@ def session(small_session):
                 "label": s.label,
                 "role": s.role,
                 "demonstrator": s.demonstrator,
-                "path": str(r.path),
+                "path": home.relative(r.path),  # as the catalogue has it: relative to the home
                 "skill_sequence": [name for name, _ in s.sequence],
             }
             for s, r in zip(specs, results)
@@ -46,9 +46,10 @@ def session(small_session):
     return catalogue, trajectories, preprocessed
 
 
-def test_truth_and_the_thesis_tables(session):
+def test_truth_and_the_thesis_tables(session, small_session):
+    home = small_session[0]
     catalogue, trajectories, preprocessed = session
-    truth = true_boundaries(catalogue)
+    truth = true_boundaries(catalogue, home.root)
     task = catalogue.loc[catalogue["kind"] == "task", "recording_id"].item()
     assert len(truth[task]) == 2 and all(truth[r] == [] for r in catalogue["recording_id"] if r != task)
 
@@ -65,7 +66,8 @@ def test_truth_and_the_thesis_tables(session):
     assert (fractions.max(axis=1) - fractions.min(axis=1)).max() < 0.1  # the cuts stay where they were
 
 
-def test_the_tables_share_their_segmentations(session, monkeypatch):
+def test_the_tables_share_their_segmentations(session, small_session, monkeypatch):
+    home = small_session[0]
     from skillbank.segmentation.change_points import KernelSegmenter
 
     catalogue, trajectories, preprocessed = session
@@ -74,7 +76,7 @@ def test_the_tables_share_their_segmentations(session, monkeypatch):
     segment = KernelSegmenter.segment
     monkeypatch.setattr(KernelSegmenter, "segment", lambda self, config: calls.append(config) or segment(self, config))
     segmenter = KernelSegmentations()
-    segmentations(catalogue, preprocessed, true_boundaries(catalogue), segmenter=segmenter)
+    segmentations(catalogue, preprocessed, true_boundaries(catalogue, home.root), segmenter=segmenter)
     asked = len(calls)
     consistency = segmentation_consistency(catalogue, preprocessed, segmenter)
     assert len(calls) == asked  # the accuracy table's segmentations already
@@ -101,9 +103,10 @@ class OneSkill:
         return {"change_points": []}  # everything is one skill: never cut
 
 
-def test_accuracy_scores_every_method_against_the_truth(session):
+def test_accuracy_scores_every_method_against_the_truth(session, small_session):
+    home = small_session[0]
     catalogue, _, preprocessed = session
-    truth = true_boundaries(catalogue)
+    truth = true_boundaries(catalogue, home.root)
     recognizer = OneSkill()
     runs = segmentations(catalogue, preprocessed, truth, recognizer)
     table = segmentation_accuracy(runs)

@@ -9,6 +9,7 @@ import pandas as pd
 from upath import UPath
 
 from skillbank import lake
+from skillbank.columns import table_description
 from skillbank.home import REPO_ROOT
 
 # the constants that name a table (REPORTS is a folder, PER_RECORDING a set of names)
@@ -76,6 +77,10 @@ def test_the_io_manager_writes_where_the_lake_says(tmp_path):
         lake.table_path(tmp_path, lake.SEGMENT_PREDICTIONS, "rec-2.v2"),
     }
     assert {p for p in tmp_path.rglob("*") if p.is_file()} == expected
+    # each file says what it is, also a batch's
+    described = table_description(lake.table_path(tmp_path, lake.SEGMENT_PREDICTIONS, "rec-2.v2"))
+    assert described["table"] == lake.SEGMENT_PREDICTIONS and described["partition"] == "rec-2.v2"
+    assert described["columns"] == {"a": {"type": "int64", "unit": "", "description": ""}}
 
 
 def test_the_layout_needs_no_dagster():

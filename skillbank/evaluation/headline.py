@@ -12,10 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from skillbank.columns import Columns
 from skillbank.evaluation.recognition import bootstrap_interval
 from skillbank.lake import FOREIGN_LIBRARY, HEADLINE, ROCKET_VARIANTS, SEGMENT_CLASSIFICATION, SEGMENTATION_ACCURACY
 
-HEADLINE_COLUMNS = {
+HEADLINE_COLUMNS: Columns = {
     "report": "the report the figure comes from (reports/<report>.parquet)",
     "figure": "what is measured",
     "split": "dev (the default plan, where parameters are chosen) or heldout (never looked at for a choice)",

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -55,15 +56,16 @@ def task_recordings(catalogue: pd.DataFrame) -> pd.DataFrame:
     return catalogue[catalogue["kind"] == "task"].sort_values("recording_id")
 
 
-def true_boundaries(catalogue: pd.DataFrame) -> dict[str, list[float]]:
+def true_boundaries(catalogue: pd.DataFrame, root: Path) -> dict[str, list[float]]:
     """Where each skill after the first starts (s, recording clock), from the ground truth
-    the simulator wrote into each recording; recordings without one are left out."""
+    the simulator wrote into each recording (the catalogue's paths are relative to the home
+    ``root``); recordings without one are left out."""
     from skillbank.recordings.bag import read_ground_truth
 
     out = {}
     for row in catalogue.itertuples():
         if str(row.path).endswith(".mcap"):
-            skills = read_ground_truth(row.path).get("skills") or []
+            skills = read_ground_truth(root / str(row.path)).get("skills") or []
             if skills:
                 out[row.recording_id] = [float(s["start_s"]) for s in skills[1:]]
     return out

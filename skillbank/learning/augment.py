@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
+from skillbank.columns import Columns
+from skillbank.learning.library import CHANNELS
 from skillbank.parameters import setting
 
 
@@ -151,6 +153,21 @@ def _warps(length: int, log_speed: np.ndarray, max_speed_ratio: float) -> np.nda
     )
     position = np.concatenate([np.zeros((1, speed.shape[1])), np.cumsum((speed[1:] + speed[:-1]) / 2, axis=0)])
     return position / position[-1]
+
+
+TRAINING_COLUMNS: Columns = {
+    "template_id": "the library template augmented",
+    "skill": "its skill: the class the classifier learns",
+    "template_version": "the template's version in the library",
+    "sample": "0, 1, ... per template",
+    "seed": "seed of this augmentation",
+    "drift_scale": "s.d. of the smooth drift added, as a fraction of each channel's s.d.",
+    "drift_knots": "points of the drift, cubic in between",
+    "n_speed_changes": "speed changes of the time warp",
+    "max_speed_ratio": "fastest / slowest speed within the warp",
+    "channels": "the channels of the series, comma-separated (the library's)",
+    **{axis: "list of floats: the augmented series of the channel" for axis in CHANNELS},
+}
 
 
 def training_table(library, config: AugmentConfig):

@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
+from skillbank.columns import Column, Columns
 from skillbank.learning.preprocess import align_svd, resample
 from skillbank.names import skill_name_problem
 from skillbank.parameters import setting
@@ -38,6 +39,17 @@ SENSOR_ALIGNMENT = "none"
 # longest template, so one template minutes long (a recording in ms read as s, a whole
 # session labelled as a skill) would make every series of the training set that long.
 MAX_TEMPLATE_S = 120.0
+LIBRARY_COLUMNS: Columns = {
+    "template_id": "the recording (or confirmed segment) the template comes from",
+    "skill": "its skill",
+    "source": "simulated:<plan>/<demonstrator>, imported:<file>, or review:<reviewer> for a confirmed segment",
+    "version": "hash of the source's SHA-256 and the library settings",
+    "length": "the library's series length, samples",
+    "alignment": "the library's invariance: none, centre or svd",
+    "channels": "the channels the series are made of, comma-separated (x,y,z by default)",
+    "duration_s": Column("the preprocessed demonstration's duration", "s"),
+    **{axis: "list of length floats: the series of the channel, cubic-resampled, never padded" for axis in CHANNELS},
+}
 
 
 @dataclass(frozen=True)

@@ -19,8 +19,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from skillbank.columns import Column, Columns
 from skillbank.errors import SkillbankError
 from skillbank.parameters import setting
+
+PREPROCESSED_COLUMNS: Columns = {
+    "recording_id": "partition key",
+    "t": Column("time on the trajectory's clock: the first row is the first moving sample", "s"),
+    **{axis: Column(f"TCP position in fr3_link0, {axis}, resampled at target_rate_hz", "m") for axis in "xyz"},
+}
 
 
 class PreprocessError(SkillbankError):

@@ -5,6 +5,7 @@ from __future__ import annotations
 from datetime import UTC, datetime
 from pathlib import Path
 
+from skillbank.columns import Column, Columns
 from skillbank.errors import RecordingError
 from skillbank.io import sha256_of
 from skillbank.names import as_text
@@ -12,16 +13,17 @@ from skillbank.recordings import ros2
 from skillbank.recordings.container_reader import read_topics
 
 
-def describe(key: str, path: Path, sha256: str | None = None) -> dict:
+def describe(key: str, path: Path, sha256: str | None = None, shown_path: str | None = None) -> dict:
     """One catalogue row: what the file is, what it holds, and what is known of it
-    (``sha256`` when the caller knows it already, e.g. from the registry)."""
+    (``sha256`` when the caller knows it already, e.g. from the registry; ``shown_path``:
+    the path as the catalogue gives it, relative to the home, else ``path`` itself)."""
     from skillbank.recordings.bag import GROUND_TRUTH, parse_ground_truth
 
     path = Path(path)
     row = {
         "recording_id": key,
         "file_name": as_text(path.name),
-        "path": as_text(str(path)),
+        "path": as_text(shown_path if shown_path is not None else str(path)),
         "sha256": sha256 or sha256_of(path),
         "size_bytes": path.stat().st_size,
         "truncated": False,
@@ -109,16 +111,16 @@ def _describe_tabular(path: Path) -> dict:
     }
 
 
-CATALOGUE_COLUMNS = {
+CATALOGUE_COLUMNS: Columns = {
     "recording_id": "partition key of the recording (from its file name)",
     "file_name": "original file name",
-    "path": "absolute path of the file",
+    "path": "the file, relative to the home (SKILLBANK_HOME) when it lies in it",
     "sha256": "SHA-256 of the file's bytes",
-    "size_bytes": "file size, bytes",
+    "size_bytes": Column("file size", "bytes"),
     "truncated": "true when the file has no readable summary (cut short, recorder killed)",
     "error": "what could not be read, empty when all is well",
-    "start_time": "stamp of the first message, UTC",
-    "duration_s": "last minus first message stamp, s",
+    "start_time": "stamp of the first message (UTC)",
+    "duration_s": Column("last minus first message stamp", "s"),
     "topics": "topics in the file",
     "message_counts": "messages per topic, same order as topics",
     "n_messages": "messages in all (rows of an imported table)",

@@ -14,9 +14,25 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from skillbank.columns import Column, Columns
 from skillbank.errors import RecordingError
 
 REQUIRED_COLUMNS = ("recording_id", "t", "x", "y", "z")
+JOINTS = range(1, 8)
+TRAJECTORY_COLUMNS: Columns = {
+    "recording_id": "partition key",
+    "stamp_ns": Column("header.stamp of the pose message (MCAP recordings only)", "ns"),
+    "t": Column("time since the first sample", "s"),
+    **{axis: Column(f"TCP fr3_hand_tcp in fr3_link0, {axis}", "m") for axis in "xyz"},
+    **{q: "TCP orientation quaternion (where recorded)" for q in ("qx", "qy", "qz", "qw")},
+    **{f"q{j}": Column(f"position of fr3_joint{j} (where recorded, on the pose stamps)", "rad") for j in JOINTS},
+    **{f"dq{j}": Column(f"velocity of fr3_joint{j} (where recorded)", "rad/s") for j in JOINTS},
+    **{f"tau{j}": Column(f"measured torque of fr3_joint{j} (where recorded)", "N m") for j in JOINTS},
+    **{f: Column(f"external force at the TCP, base frame, {f[1]} (where recorded)", "N") for f in ("fx", "fy", "fz")},
+    **{
+        m: Column(f"external torque at the TCP, base frame, {m[1]} (where recorded)", "N m") for m in ("mx", "my", "mz")
+    },
+}  # an imported table's extra channels follow, undocumented: they are the lab's own
 DEMONSTRATION_SUFFIXES = (".mcap", ".parquet", ".csv")
 # The FR3 reaches 0.855 m; 10 m leaves room for any base offset and tool, and is still far
 # below the garbage a broken recorder writes (1e30, uninitialised memory).

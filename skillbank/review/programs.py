@@ -7,22 +7,20 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-PROGRAM_COLUMNS = {
+from skillbank.columns import Column, Columns
+
+PROGRAM_COLUMNS: Columns = {
     "recording_id": "the task demonstration",
     "step": "0, 1, ... in the order the skills are executed",
     "skill": "the confirmed library skill",
     "new_skill": "the skill was declared new in this demonstration (it is a template of it)",
-    "start_s": "step start, s on the recording's clock",
-    "end_s": "step end, s",
-    "duration_s": "end_s - start_s",
-    "start_x": "TCP position at the start, m",
-    "start_y": "m",
-    "start_z": "m",
-    "end_x": "TCP position at the end, m",
-    "end_y": "m",
-    "end_z": "m",
-    "size_m": "diagonal of the box the step's path fills, m",
-    "path_length_m": "length of the TCP path of the step, m",
+    "start_s": Column("step start, on the recording's clock", "s"),
+    "end_s": Column("step end, on the recording's clock", "s"),
+    "duration_s": Column("end_s - start_s", "s"),
+    **{f"start_{axis}": Column(f"TCP position at the start, {axis}", "m") for axis in "xyz"},
+    **{f"end_{axis}": Column(f"TCP position at the end, {axis}", "m") for axis in "xyz"},
+    "size_m": Column("diagonal of the box the step's path fills", "m"),
+    "path_length_m": Column("length of the TCP path of the step", "m"),
     "reviewer": "who confirmed it",
     "decision_sha256": "the decision it comes from",
 }

@@ -6,6 +6,7 @@ from __future__ import annotations
 from datetime import UTC
 from typing import TYPE_CHECKING
 
+from skillbank.columns import Column, Columns
 from skillbank.io import read_table
 from skillbank.lake import SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, SKILL_LIBRARY, table_path
 from skillbank.review.decisions import Decision, UnknownRecording, resolve
@@ -49,15 +50,15 @@ def check_decision(decision: Decision, lake: UPath) -> tuple[list[dict], list[st
     return resolve(decision, proposal, predicted, library_skills(lake)), predicted
 
 
-DECISION_COLUMNS = {
+DECISION_COLUMNS: Columns = {
     "recording_id": "the recording",
     "decision_sha256": "hash of the decision file (kept under annotations/decisions/<recording>/)",
     "proposal_id": "the proposal the decision answers",
     "reviewer": "who decided",
     "decided_at": "when (UTC)",
     "segment": "0, 1, ... in time order",
-    "start_s": "segment start, s on the recording's clock",
-    "end_s": "segment end, s",
+    "start_s": Column("segment start, on the recording's clock", "s"),
+    "end_s": Column("segment end, on the recording's clock", "s"),
     "skill": "the decided skill",
     "decision": "accept (the proposal's skill), relabel (another library skill) or new (a skill the library lacked)",
     "template": "the segment is a template of its skill in the library (declared new)",

@@ -23,29 +23,30 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from skillbank.columns import Column, Columns
 from skillbank.segmentation.change_points import SegmentConfig
 
-PROPOSAL_COLUMNS = {
+PROPOSAL_COLUMNS: Columns = {
     "recording_id": "the recording (partition key)",
     "proposal_id": "hash of what a reviewer is shown (span, change points, skills, novelty flags): a decision names it",
     "model_version": "the classifier and novelty detector that named the segments",
     "method": "pelt or binseg",
     "parameters": "JSON of the segmentation settings used (penalty_s, n_changes, min_size_s, merge_same_skill)",
-    "rate_hz": "rate of the preprocessed series the change points index",
+    "rate_hz": Column("rate of the preprocessed series the change points index", "Hz"),
     "samples": "samples of the preprocessed series",
-    "start_s": "first sample, s on the recording's clock",
-    "end_s": "last sample, s on the recording's clock",
+    "start_s": Column("first sample, on the recording's clock", "s"),
+    "end_s": Column("last sample, on the recording's clock", "s"),
     "change_points": "list: sample index of each segment start after the first",
-    "change_points_s": "list: the same in s on the recording's clock",
+    "change_points_s": Column("list: the same on the recording's clock", "s"),
     "merged": "change points dropped because both neighbours were recognised as the same skill",
     "error": "why there is no proposal (empty otherwise)",
 }
-PREDICTION_COLUMNS = {
+PREDICTION_COLUMNS: Columns = {
     "recording_id": "the recording",
     "proposal_id": "the proposal this segment belongs to",
     "segment": "0, 1, ... in time order",
-    "start_s": "segment start, s on the recording's clock",
-    "end_s": "segment end, s",
+    "start_s": Column("segment start, on the recording's clock", "s"),
+    "end_s": Column("segment end, on the recording's clock", "s"),
     "start_sample": "first sample (preprocessed series)",
     "end_sample": "one past the last sample",
     "skill": "recognised skill",

@@ -1,0 +1,91 @@
+"""What a table's columns mean, written once beside the code that makes the table, and
+carried by the table itself: every Parquet file of the lake holds, in its key-value
+metadata under ``skillbank``, who made it and each column's type, unit and meaning, so a
+file copied out of the lake still explains itself.
+
+A table's columns are a dict ``{name: meaning}``; a meaning is a plain string, or a
+:class:`Column` when the values have a unit (SI, as ROS writes them: s, m, rad, rad/s, N,
+N m, Hz, ns)."""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+import skillbank
+
+METADATA_KEY = b"skillbank"
+TABLE_SCHEMA = "skillbank.table/1"
+PRODUCER = f"skillbank {skillbank.__version__}"
+
+
+@dataclass(frozen=True)
+class Column:
+    description: str
+    unit: str = ""
+
+
+Columns = dict[str, "str | Column"]
+
+
+def column(meaning: str | Column) -> Column:
+    return meaning if isinstance(meaning, Column) else Column(meaning)
+
+
+def type_name(arrow_type: pa.DataType) -> str:
+    """An Arrow type as an analyst reads it: ``string`` for Arrow's large_string, lists of their items."""
+    if pa.types.is_large_string(arrow_type) or pa.types.is_string(arrow_type):
+        return "string"
+    if pa.types.is_list(arrow_type) or pa.types.is_large_list(arrow_type):
+        return f"list<{type_name(arrow_type.value_type)}>"
+    return str(arrow_type)
+
+
+def describe_columns(schema: pa.Schema, columns: Columns) -> dict[str, dict[str, str]]:
+    """Each column of ``schema`` with its type, and its unit and meaning when ``columns``
+    documents it (an imported table's extra channels are not known in advance)."""
+    out = {}
+    for field in schema:
+        doc = column(columns.get(field.name, ""))
+        out[field.name] = {"type": type_name(field.type), "unit": doc.unit, "description": doc.description}
+    return out
+
+
+def parquet_bytes(frame: pd.DataFrame, columns: Columns, **about: Any) -> bytes:
+    """``frame`` as zstd Parquet carrying its own description: the producer, ``about`` (the
+    table's name, partition, run, model version...) and every column's type, unit and meaning."""
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    described = {
+        "schema": TABLE_SCHEMA,
+        "producer": PRODUCER,
+        **{k: v for k, v in about.items() if v not in (None, "")},
+        "columns": describe_columns(table.schema, columns),
+    }
+    table = table.replace_schema_metadata(
+        {**(table.schema.metadata or {}), METADATA_KEY: json.dumps(described).encode()}
+    )
+    buffer = io.BytesIO()
+    pq.write_table(table, buffer, compression="zstd")
+    return buffer.getvalue()
+
+
+def table_description(source) -> dict[str, Any]:
+    """What a skillbank table says about itself (``{}`` for Parquet made elsewhere); ``source``
+    is a path or an open binary file."""
+    raw = (pq.read_schema(source).metadata or {}).get(METADATA_KEY)
+    return json.loads(raw) if raw else {}
+
+
+def column_table(columns: Columns) -> str:
+    """The columns as the docs show them (Markdown)."""
+    lines = ["| column | unit | meaning |", "|---|---|---|"]
+    for name, meaning in columns.items():
+        doc = column(meaning)
+        lines.append(f"| `{name}` | {doc.unit} | {doc.description} |")
+    return "\n".join(lines)
