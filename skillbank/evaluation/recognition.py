@@ -228,10 +228,9 @@ def downsampling_sweep(
 ) -> pd.DataFrame:
     """Accuracy on the expert's held-out recordings preprocessed at 1 kHz / factor."""
     experts = [(split, test) for split, group, test in protocol(catalogue)[1] if group == "expert held-out"]
+    columns = ["factor", "rate_hz", "samples", "recording_id", "split", "skill", "predicted", "correct"]
     if model is None:
-        return pd.DataFrame(
-            columns=["factor", "rate_hz", "samples", "recording_id", "split", "skill", "predicted", "correct"]
-        )
+        return pd.DataFrame(columns=columns)
     clf, rows = model["classifier"], []
     for factor, (split, test) in ((f, e) for f in factors for e in experts):
         for _, r in test.iterrows():
@@ -258,7 +257,7 @@ def downsampling_sweep(
                     "correct": predicted == r["label"],
                 }
             )
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=columns)  # no expert held out (a small home): still its columns
 
 
 def flag_scores(flagged: np.ndarray, truth: np.ndarray) -> tuple[float, float, float]:

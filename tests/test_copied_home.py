@@ -1,0 +1,108 @@
+"""A home copied to another folder (a lab moves its data to a bigger disk, a colleague takes
+a copy) still works there: nothing in it points back to where it was made. The original is
+moved out of the way so a path to it fails; then `skillbank review list`, `classify`,
+`skillbank run` (nothing to do) and `skillbank ui` (what `make ui` runs: the Dagster UI and
+the review page) are used on the copy, and every lake table still says what it is."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import urllib.request
+
+import pandas as pd
+import pytest
+from dagster_dev import free_port, wait
+
+from skillbank.columns import table_description
+from skillbank.home import REPO_ROOT, Home
+
+
+def cli(home: Home, *argv: str) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k != "DAGSTER_HOME"} | {"SKILLBANK_HOME": str(home.root)}
+    return subprocess.run(
+        [sys.executable, "-m", "pipelines.app.cli", *argv], capture_output=True, text=True, env=env, cwd=REPO_ROOT
+    )
+
+
+@pytest.mark.slow
+def test_a_copied_home_works_where_it_is_copied(small_session, tmp_path):
+    src, specs, results = small_session
+    made = Home(tmp_path / "made-here")
+    shutil.copytree(src.raw, made.raw)
+    first = cli(made, "run", "--json")
+    assert first.returncode == 0, first.stderr
+    assert json.loads(first.stdout)["ok"]
+
+    copy = Home(tmp_path / "elsewhere" / "copy")
+    shutil.copytree(made.root, copy.root, symlinks=True)
+    made.root.rename(tmp_path / "moved-away")  # any path into the original now fails
+
+    catalogue = pd.read_parquet(copy.lake / "raw_recordings.parquet")
+    assert not any(os.path.isabs(p) for p in catalogue["path"]), "the catalogue's paths are relative to the home"
+    assert all((copy.root / p).exists() for p in catalogue["path"])
+    for table in copy.lake.rglob("*.parquet"):
+        described = table_description(table)
+        assert described["producer"].startswith("skillbank") and described["columns"], table
+        assert str(made.root) not in json.dumps(described), table
+
+    listed = cli(copy, "review", "list")
+    assert listed.returncode == 0, listed.stderr
+    assert {s.recording_id for s in specs if s.role == "demo"} <= set(listed.stdout.split())
+
+    demo = next(r.path for s, r in zip(specs, results) if s.role == "demo" and s.kind == "skill")
+    answer = cli(copy, "classify", str(copy.raw / demo.relative_to(src.raw)), "--json")
+    assert answer.returncode == 0, answer.stderr
+    (line,) = json.loads(answer.stdout)
+    assert line["skill"]
+
+    again = cli(copy, "run", "--json")
+    assert again.returncode == 0, again.stderr
+    summary = json.loads(again.stdout)
+    assert summary["ok"] and summary["runs"] == [] and summary["new"] == 0  # the copy is up to date as it is
+
+    port, review_port = free_port(), free_port()
+    env = {k: v for k, v in os.environ.items() if k != "DAGSTER_HOME"} | {"SKILLBANK_HOME": str(copy.root)}
+    log = open(tmp_path / "ui.log", "w")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pipelines.app.cli", "ui", "--port", str(port), "--review-port", str(review_port)],
+        cwd=REPO_ROOT,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    try:
+        wait(
+            lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200,
+            180,
+            "the Dagster UI",
+            proc,
+        )
+        queue = wait(
+            lambda: urllib.request.urlopen(f"http://127.0.0.1:{review_port}/", timeout=2).read().decode(),
+            60,
+            "the review page",
+            proc,
+        )
+        task = next(s.recording_id for s in specs if s.kind == "task")
+        assert task in queue
+        page = urllib.request.urlopen(f"http://127.0.0.1:{review_port}/api/recording/{task}", timeout=30)
+        assert page.status == 200 and task in page.read().decode()
+        query = json.dumps({"query": "{ assetNodes { assetKey { path } } }"}).encode()
+        request = urllib.request.Request(
+            f"http://127.0.0.1:{port}/graphql", data=query, headers={"Content-Type": "application/json"}
+        )
+        nodes = json.loads(urllib.request.urlopen(request, timeout=30).read())["data"]["assetNodes"]
+        assert {"raw_recordings", "segment_proposals"} <= {"/".join(n["assetKey"]["path"]) for n in nodes}
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+        log.close()
