@@ -83,9 +83,10 @@ def table_description(source) -> dict[str, Any]:
 
 
 def column_table(columns: Columns) -> str:
-    """The columns as the docs show them (Markdown)."""
+    """The columns as the docs show them (Markdown: a meaning's ``<plan>`` is text, not a tag)."""
     lines = ["| column | unit | meaning |", "|---|---|---|"]
     for name, meaning in columns.items():
         doc = column(meaning)
-        lines.append(f"| `{name}` | {doc.unit} | {doc.description} |")
+        text = doc.description.replace("<", "&lt;").replace(">", "&gt;").replace("|", "\\|")
+        lines.append(f"| `{name}` | {doc.unit or '-'} | {text} |")
     return "\n".join(lines)

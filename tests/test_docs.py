@@ -147,3 +147,18 @@ def test_every_run_config_is_documented_as_the_code_defines_it():
             assert body == expected[name], f"{page}: the {name!r} settings differ from the code's"
             seen.add(name)
     assert seen == set(expected), f"run configs the docs do not show: {sorted(set(expected) - seen)}"
+
+
+def test_every_lake_table_is_documented_as_its_asset_declares_it():
+    """The docs' column tables are generated from the columns each asset declares (the same
+    the Parquet files and the UI carry): a column typed into the docs by hand fails here;
+    regenerate with `skillbank figures --docs`."""
+    from assets.schema import COLUMNS_BLOCK, column_blocks
+
+    expected, seen = column_blocks(), set()
+    for page, text in ALL.items():
+        for name, body in doc_blocks(text, COLUMNS_BLOCK):
+            assert name in expected, f"{page}: no lake table named {name!r}"
+            assert body == expected[name], f"{page}: the columns of {name!r} differ from the code's"
+            seen.add(name)
+    assert seen == set(expected) - {"raw_recording"}, f"tables the docs do not show: {sorted(set(expected) - seen)}"

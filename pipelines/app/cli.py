@@ -481,8 +481,9 @@ def _save_snapshot(home: Home, folder: Path) -> Path:
 
 def _rewrite_docs(snapshot: Path) -> list[Path]:
     """Rewrite the generated blocks of README.md and docs/*.md from ``snapshot`` (figures,
-    benchmark output) and from the code (the assets' run configs); the files changed."""
+    benchmark output) and from the code (the assets' run configs and columns); the files changed."""
     from assets.params import PARAMETERS_BLOCK, parameter_blocks
+    from assets.schema import COLUMNS_BLOCK, column_blocks
     from skillbank.evaluation.headline import (
         BENCHMARK_BLOCK,
         FIGURES_BLOCK,
@@ -501,10 +502,13 @@ def _rewrite_docs(snapshot: Path) -> list[Path]:
         new, unknown = rewrite_blocks(text, FIGURES_BLOCK, figures)
         new, no_output = rewrite_blocks(new, BENCHMARK_BLOCK, bench)
         new, no_config = rewrite_blocks(new, PARAMETERS_BLOCK, parameter_blocks())
+        new, no_table = rewrite_blocks(new, COLUMNS_BLOCK, column_blocks())
         if unknown or no_output:
             raise SkillbankError(f"{path}: no figures named {', '.join(unknown + no_output)} in {snapshot}")
         if no_config:
             raise SkillbankError(f"{path}: no asset with a run config named {', '.join(no_config)}")
+        if no_table:
+            raise SkillbankError(f"{path}: no lake table named {', '.join(no_table)}")
         if new != text:
             path.write_text(new)
             changed.append(path)
