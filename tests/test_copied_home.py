@@ -1,9 +1,16 @@
-"""A home copied to another folder (a lab moves its data to a bigger disk, a colleague takes
-a copy) still works there: nothing in it points back to where it was made. The original is
-moved out of the way so a path to it fails; then `skillbank review list`, `classify`,
-`skillbank run` (nothing to do) and `skillbank ui` (what `make ui` runs: the Dagster UI and
-the review page) are used on the copy, and every lake table still says what it is."""
+"""A whole home made by `skillbank run` on the small session, and what it shows:
 
+- copied to another folder (a lab moves its data to a bigger disk, a colleague takes a
+  copy) it still works there: nothing in it points back to where it was made. The original
+  is moved out of the way so a path to it fails; then `skillbank review list`, `classify`,
+  `skillbank run` (nothing to do) and `skillbank ui` (what `make ui` runs: the Dagster UI
+  and the review page) are used on the copy, and every lake table still says what it is;
+- one recording followed from its MCAP file to its proposal, through the real assets,
+  visits each skillbank module once, in order: the modules it passes call each other one
+  way only (a function a caller hands down, a lambda or closure, is the caller's own code).
+"""
+
+import graphlib
 import json
 import os
 import shutil
@@ -27,14 +34,22 @@ def cli(home: Home, *argv: str) -> subprocess.CompletedProcess:
     )
 
 
-@pytest.mark.slow
-def test_a_copied_home_works_where_it_is_copied(small_session, tmp_path):
-    src, specs, results = small_session
-    made = Home(tmp_path / "made-here")
-    shutil.copytree(src.raw, made.raw)
-    first = cli(made, "run", "--json")
+@pytest.fixture(scope="module")
+def ran_home(small_session, tmp_path_factory) -> Home:
+    src, _, _ = small_session
+    home = Home(tmp_path_factory.mktemp("ran") / "home")
+    shutil.copytree(src.raw, home.raw)
+    first = cli(home, "run", "--json")
     assert first.returncode == 0, first.stderr
     assert json.loads(first.stdout)["ok"]
+    return home
+
+
+@pytest.mark.slow
+def test_a_copied_home_works_where_it_is_copied(small_session, ran_home, tmp_path):
+    src, specs, results = small_session
+    made = Home(tmp_path / "made-here")
+    shutil.copytree(ran_home.root, made.root, symlinks=True)
 
     copy = Home(tmp_path / "elsewhere" / "copy")
     shutil.copytree(made.root, copy.root, symlinks=True)
@@ -106,3 +121,49 @@ def test_a_copied_home_works_where_it_is_copied(small_session, tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)
         log.close()
+
+
+PATH_OF_A_RECORDING = ["raw_recording", "trajectories", "preprocessed", "segment_proposals", "segment_predictions"]
+
+
+@pytest.mark.slow
+def test_one_recording_visits_each_module_once_in_order(small_session, ran_home, monkeypatch):
+    import dagster as dg
+
+    from pipelines.definitions import defs
+
+    _, specs, _ = small_session
+    task = next(s.recording_id for s in specs if s.kind == "task")
+    monkeypatch.setenv("SKILLBANK_HOME", str(ran_home.root))
+    calls: dict[tuple[str, str], str] = {}
+
+    def record(frame, event, _):
+        if event != "call" or frame.f_back is None:
+            return
+        callee, caller = frame.f_globals.get("__name__", ""), frame.f_back.f_globals.get("__name__", "")
+        handed_down = "<locals>" in frame.f_code.co_qualname or frame.f_code.co_name == "<lambda>"
+        if callee != caller and callee.startswith("skillbank.") and caller.startswith(("skillbank.", "assets.")):
+            if not handed_down:
+                calls.setdefault((caller, callee), frame.f_code.co_qualname)
+
+    job = defs.resolve_implicit_global_asset_job_def()
+    with dg.DagsterInstance.from_config(str(ran_home.dagster_home)) as instance:  # its recordings are partitions there
+        sys.setprofile(record)
+        try:
+            result = job.execute_in_process(
+                instance=instance,
+                asset_selection=[dg.AssetKey(a) for a in PATH_OF_A_RECORDING],
+                partition_key=task,
+                raise_on_error=False,
+            )
+        finally:
+            sys.setprofile(None)
+    assert result.success
+    graph: dict[str, set[str]] = {}
+    for caller, callee in calls:
+        graph.setdefault(caller, set()).add(callee)
+    order = list(graphlib.TopologicalSorter(graph).static_order())  # CycleError names a module entered twice
+    visited = [m for m in reversed(order) if m.startswith("skillbank.")]
+    assert ("skillbank.recordings.trajectory", "skillbank.recordings.bag") in calls  # the trace sees the path
+    for needed in ("recordings.catalog", "recordings.trajectory", "learning.preprocess", "segmentation.proposals"):
+        assert f"skillbank.{needed}" in visited, (needed, visited)
