@@ -186,39 +186,47 @@ def segmentation_reports(
         downsampled, output_name="segmentation_downsampling", metadata={"dagster/row_count": len(downsampled)}
     )
     accuracy = segmentation_accuracy(runs)
-    summary = ""
-    if len(accuracy):
-        by = accuracy.assign(task=accuracy["kind"] == "task").groupby(["method", "parameter", "task"])
-        summary = (
-            by.agg(
-                demonstrations=("recording_id", "count"),
-                count_right=("count_right", "mean"),
-                f1=("f1", "mean"),
-                error_s=("mean_abs_error_s", "mean"),
-            )
-            .round(3)
-            .reset_index()
-            .to_markdown(index=False)
-        )
     yield dg.Output(
         accuracy,
         output_name="segmentation_accuracy",
-        metadata={"dagster/row_count": len(accuracy), "summary": dg.MetadataValue.md(summary)},
+        metadata={"dagster/row_count": len(accuracy), "summary": dg.MetadataValue.md(_accuracy_summary(accuracy))},
     )
     segments = segment_classification(runs, recognizer) if recognizer is not None else pd.DataFrame()
-    summary = ""
-    if len(segments):
-        by = segments.groupby(["kind", "method", "parameter"])
-        summary = (
-            by.agg(segments=("correct", "size"), accuracy=("correct", "mean"))
-            .round(3)
-            .reset_index()
-            .to_markdown(index=False)
-        )
     yield dg.Output(
         segments,
         output_name="segment_classification",
-        metadata={"dagster/row_count": len(segments), "accuracy": dg.MetadataValue.md(summary)},
+        metadata={"dagster/row_count": len(segments), "accuracy": dg.MetadataValue.md(_segments_summary(segments))},
+    )
+
+
+def _accuracy_summary(accuracy: pd.DataFrame) -> str:
+    """The segmentation_accuracy report per method, tasks and single skills apart, as Markdown."""
+    if not len(accuracy):
+        return ""
+    by = accuracy.assign(task=accuracy["kind"] == "task").groupby(["method", "parameter", "task"])
+    return (
+        by.agg(
+            demonstrations=("recording_id", "count"),
+            count_right=("count_right", "mean"),
+            f1=("f1", "mean"),
+            error_s=("mean_abs_error_s", "mean"),
+        )
+        .round(3)
+        .reset_index()
+        .to_markdown(index=False)
+    )
+
+
+def _segments_summary(segments: pd.DataFrame) -> str:
+    """The segment_classification report's accuracy per kind and method, as Markdown."""
+    if not len(segments):
+        return ""
+    by = segments.groupby(["kind", "method", "parameter"])
+    return (
+        by.agg(segments=("correct", "size"), accuracy=("correct", "mean"))
+        .round(3)
+        .reset_index()
+        .to_markdown(index=False)
     )
 
 

@@ -299,26 +299,8 @@ def evaluate(
     common = {"data_set": data_set.name, "untouched": data_set.untouched, "n": len(test)}
 
     predicted, scores, library, clf, novelty = _scored(train, tables, test, library_config, augment, recognition)
-    correct = predicted == truth
-    low, high = bootstrap_interval(correct)
-    score, threshold = scores["chosen"]
-    rows = [
-        {
-            **common,
-            "test": "classification",
-            "held_out": "",
-            "n_held_out": 0,
-            "flagged": int((score > threshold).sum()),
-            "accuracy": float(correct.mean()),
-            "accuracy_ci_low": low,
-            "accuracy_ci_high": high,
-            "novelty_method": novelty.method,
-            "threshold": threshold,
-            "templates": len(library),
-            "kept_features": clf.n_kept_,
-        }
-    ]
-    calibrated = {
+    rows = [_classification_row(common, predicted, truth, scores, library, clf, novelty)]
+    calibrated: dict = {
         "classification": {
             "channels": list(channels),
             "alignment": library_config.alignment,
@@ -329,48 +311,74 @@ def evaluate(
         },
         "novelty": {},
     }
-
     for left_out in left_out_groups(sorted(set(train["label"])), data_set.novelty_groups):
         name = ", ".join(left_out)
         predicted, scores, library, clf, novelty = _scored(
             train[~train["label"].isin(left_out)], tables, test, library_config, augment, recognition
         )
-        new = np.isin(truth, left_out)
-        f1_of = {method: flag_scores(s > t, new)[2] for method, (s, t) in scores.items()}
-        score, threshold = scores["chosen"]
-        flagged = score > threshold
-        precision, recall, f1 = flag_scores(flagged, new)
-        f1_low, f1_high = bootstrap_interval(
-            np.arange(len(new)),
-            lambda i, flagged=flagged, new=new: flag_scores(flagged[i.astype(int)], new[i.astype(int)])[2],
-        )
-        known = predicted[~new] == truth[~new]
-        low, high = bootstrap_interval(known)
         rows.append(
-            {
-                **common,
-                "test": "novelty",
-                "held_out": name,
-                "n_held_out": int(new.sum()),
-                "flagged": int(flagged.sum()),
-                "accuracy": float(known.mean()),
-                "accuracy_ci_low": low,
-                "accuracy_ci_high": high,
-                "precision": precision,
-                "recall": recall,
-                "f1": f1,
-                "f1_ci_low": f1_low,
-                "f1_ci_high": f1_high,
-                "f1_dtw": f1_of.get("dtw", f1 if novelty.method == "dtw" else np.nan),
-                "f1_lof": f1_of.get("lof", f1 if novelty.method == "lof" else np.nan),
-                "novelty_method": novelty.method,
-                "threshold": threshold,
-                "templates": len(library),
-                "kept_features": clf.n_kept_,
-            }
+            _novelty_row(common, name, np.isin(truth, left_out), predicted, truth, scores, library, clf, novelty)
         )
         calibrated["novelty"][name] = novelty.calibration_
     return pd.DataFrame(rows, columns=COLUMNS), calibrated
+
+
+def _classification_row(common: dict, predicted, truth, scores, library, clf, novelty) -> dict:
+    """The report's row of the whole library: accuracy on every test recording."""
+    correct = predicted == truth
+    low, high = bootstrap_interval(correct)
+    score, threshold = scores["chosen"]
+    return {
+        **common,
+        "test": "classification",
+        "held_out": "",
+        "n_held_out": 0,
+        "flagged": int((score > threshold).sum()),
+        "accuracy": float(correct.mean()),
+        "accuracy_ci_low": low,
+        "accuracy_ci_high": high,
+        "novelty_method": novelty.method,
+        "threshold": threshold,
+        "templates": len(library),
+        "kept_features": clf.n_kept_,
+    }
+
+
+def _novelty_row(common: dict, name: str, new, predicted, truth, scores, library, clf, novelty) -> dict:
+    """The report's row of a library with the skills ``name`` left out (``new``: the test
+    recordings of those): flagging them new, with each candidate detector, and the accuracy
+    on the others."""
+    f1_of = {method: flag_scores(s > t, new)[2] for method, (s, t) in scores.items()}
+    score, threshold = scores["chosen"]
+    flagged = score > threshold
+    precision, recall, f1 = flag_scores(flagged, new)
+    f1_low, f1_high = bootstrap_interval(
+        np.arange(len(new)),
+        lambda i, flagged=flagged, new=new: flag_scores(flagged[i.astype(int)], new[i.astype(int)])[2],
+    )
+    known = predicted[~new] == truth[~new]
+    low, high = bootstrap_interval(known)
+    return {
+        **common,
+        "test": "novelty",
+        "held_out": name,
+        "n_held_out": int(new.sum()),
+        "flagged": int(flagged.sum()),
+        "accuracy": float(known.mean()),
+        "accuracy_ci_low": low,
+        "accuracy_ci_high": high,
+        "precision": precision,
+        "recall": recall,
+        "f1": f1,
+        "f1_ci_low": f1_low,
+        "f1_ci_high": f1_high,
+        "f1_dtw": f1_of.get("dtw", f1 if novelty.method == "dtw" else np.nan),
+        "f1_lof": f1_of.get("lof", f1 if novelty.method == "lof" else np.nan),
+        "novelty_method": novelty.method,
+        "threshold": threshold,
+        "templates": len(library),
+        "kept_features": clf.n_kept_,
+    }
 
 
 def foreign_library(

@@ -72,26 +72,49 @@ def headline_figures(
     segment_classification: pd.DataFrame,
 ) -> pd.DataFrame:
     """One row per figure and split (columns HEADLINE_COLUMNS)."""
-    rows = []
-    default = (novelty["alignment"] == "centre") & novelty["chosen"].astype(bool) if len(novelty) else None
-    centred = novelty[default] if len(novelty) else novelty
-    for r in centred.itertuples():  # F1 is no mean over items: its interval comes from the novelty report
-        rows.append(
-            {
-                "report": "novelty",
-                "figure": f"novelty F1, {r.held_out} left out ({r.test_set})",
-                "split": r.split,
-                "value": r.f1,
-                "ci_low": r.f1_ci_low,
-                "ci_high": r.f1_ci_high,
-                "n": r.test_demonstrations,
-                "tuned_on": TUNED_ON,
-            }
-        )
+    rows = _novelty_rows(novelty)
     for (protocol, split, group), part in (
         classification.groupby(["protocol", "split", "group"]) if len(classification) else []
     ):
         rows.append(_row("classification", f"{group} single skills recognised ({protocol})", split, part["correct"]))
+    rows += _segmentation_rows(segmentation_accuracy, segment_classification)
+    segments = (
+        segment_classification[
+            segment_classification["parameter"].str.endswith(DEFAULT_METHOD)
+            & (segment_classification["kind"] == "task")
+        ]
+        if len(segment_classification)
+        else segment_classification
+    )
+    for split, part in segments.groupby("split") if len(segments) else []:
+        rows.append(_row("segment_classification", "task segments recognised", split, part["correct"]))
+    return pd.DataFrame(rows, columns=list(HEADLINE_COLUMNS))
+
+
+def _novelty_rows(novelty: pd.DataFrame) -> list[dict]:
+    """The novelty report's F1 of the default detector (centred, the one chosen), as it is:
+    F1 is no mean over items, so its interval comes from the novelty report."""
+    default = (novelty["alignment"] == "centre") & novelty["chosen"].astype(bool) if len(novelty) else None
+    centred = novelty[default] if len(novelty) else novelty
+    return [
+        {
+            "report": "novelty",
+            "figure": f"novelty F1, {r.held_out} left out ({r.test_set})",
+            "split": r.split,
+            "value": r.f1,
+            "ci_low": r.f1_ci_low,
+            "ci_high": r.f1_ci_high,
+            "n": r.test_demonstrations,
+            "tuned_on": TUNED_ON,
+        }
+        for r in centred.itertuples()
+    ]
+
+
+def _segmentation_rows(segmentation_accuracy: pd.DataFrame, segment_classification: pd.DataFrame) -> list[dict]:
+    """The figures of skillbank's default segmentation: task boundaries' F1, single skills
+    left uncut, and the boundaries next to a short skill found."""
+    rows = []
     default = (
         segmentation_accuracy[segmentation_accuracy["parameter"].str.endswith(DEFAULT_METHOD)]
         if len(segmentation_accuracy)
@@ -121,17 +144,7 @@ def headline_figures(
                 found["found"],
             )
         )
-    segments = (
-        segment_classification[
-            segment_classification["parameter"].str.endswith(DEFAULT_METHOD)
-            & (segment_classification["kind"] == "task")
-        ]
-        if len(segment_classification)
-        else segment_classification
-    )
-    for split, part in segments.groupby("split") if len(segments) else []:
-        rows.append(_row("segment_classification", "task segments recognised", split, part["correct"]))
-    return pd.DataFrame(rows, columns=list(HEADLINE_COLUMNS))
+    return rows
 
 
 def _percent_or_f1(figure: str, value: float) -> str:

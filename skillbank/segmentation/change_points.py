@@ -360,6 +360,22 @@ def segment_by_scores(
         spans = [(a, b) for i, a in enumerate(points) for b in points[i + 1 :]]
     if n_changes is not None:
         return _exactly(n, rate, config, scores_of, points, spans, min(n_changes, len(points) - 2))
+    spans, margin, skill, n_skills = _candidate_segments(n, rate, config, scores_of, points, spans)
+    return _best_chain(n, rate, config, scores_of, points, spans, margin, skill, n_skills)
+
+
+def _margins(scores: np.ndarray) -> np.ndarray:
+    """Each row's best decision score less its second best (the best alone with one skill)."""
+    ranked = np.sort(scores, axis=1)
+    return ranked[:, -1] - (ranked[:, -2] if scores.shape[1] > 1 else 0.0)
+
+
+def _candidate_segments(
+    n: int, rate: float, config: SegmentConfig, scores_of, points: list[int], spans: list[tuple[int, int]]
+) -> tuple[list[tuple[int, int]], np.ndarray, np.ndarray, int]:
+    """The spans ``segment_by_scores`` may make segments of, each with its margin and skill
+    index (and the number of skills): those as long as the skill they are named, with
+    ``config.skill_duration_s`` (the whole demonstration by the rules of segment_by_scores)."""
     if config.skill_duration_s is not None:
         # a span that lasts as long as no skill is never a segment, whatever it is named: not worth classifying
         lasts = np.zeros(len(spans), dtype=bool)
@@ -367,8 +383,7 @@ def segment_by_scores(
             lasts |= duration_plausible(spans, np.full(len(spans), k), rate, config)
         spans = [span for span, ok in zip(spans, lasts) if ok or span == (0, n)]
     scores = np.asarray(scores_of(spans), dtype=float)
-    ranked = np.sort(scores, axis=1)
-    margin = ranked[:, -1] - (ranked[:, -2] if scores.shape[1] > 1 else 0.0)
+    margin = _margins(scores)
     skill = scores.argmax(axis=1)
     plausible = duration_plausible(spans, skill, rate, config)
     if plausible is not None:
@@ -378,9 +393,25 @@ def segment_by_scores(
             if not _partition_exists(points, [span for span, ok in zip(spans, plausible) if ok]):
                 plausible[whole] = True  # nothing plausible covers it: the whole demonstration stays one
         keep = np.flatnonzero(plausible)
-        spans, scores, margin, skill = [spans[s] for s in keep], scores[keep], margin[keep], skill[keep]
+        spans, margin, skill = [spans[s] for s in keep], margin[keep], skill[keep]
+    return spans, margin, skill, scores.shape[1]
+
+
+def _best_chain(
+    n: int,
+    rate: float,
+    config: SegmentConfig,
+    scores_of,
+    points: list[int],
+    spans: list[tuple[int, int]],
+    margin: np.ndarray,
+    skill: np.ndarray,
+    n_skills: int,
+) -> tuple[list[int], list[int]]:
+    """The dynamic programme of ``segment_by_scores`` over the candidate ``spans``: the
+    chain from 0 to n of the most worth, no two neighbours of the same skill."""
     where = {p: i for i, p in enumerate(points)}
-    m, k = len(points), scores.shape[1]
+    m, k = len(points), n_skills
     best = np.full((m, k), -np.inf)
     back: dict[tuple[int, int], tuple[int, int, int]] = {}
     for s, (a, b) in sorted(enumerate(spans), key=lambda item: item[1][1]):
@@ -439,8 +470,7 @@ def _partition_exists(points: list[int], spans: list[tuple[int, int]]) -> bool:
 def _exactly(n, rate, config, scores_of, points, spans, n_changes) -> tuple[list[int], list[int]]:
     """``segment_by_scores`` with exactly ``n_changes`` cuts among ``points``."""
     scores = np.asarray(scores_of(spans), dtype=float)
-    ranked = np.sort(scores, axis=1)
-    margin = ranked[:, -1] - (ranked[:, -2] if scores.shape[1] > 1 else 0.0)
+    margin = _margins(scores)
     value = {span: (span[1] - span[0]) / rate * margin[s] for s, span in enumerate(spans)}
     skill = {span: int(scores[s].argmax()) for s, span in enumerate(spans)}
     best = {(0, 0): (0.0, None)}  # (point, segments so far) -> (worth, previous point)
