@@ -81,7 +81,7 @@ def classification_reports(
         path = write_lake_bytes(home.get().reports / "classification_confusion.png", png)
         metadata.update(
             accuracy=dg.MetadataValue.json(accuracy),
-            kept_features=model["kept_features"],
+            kept_features=model.kept_features,
             confusion=dg.MetadataValue.md(markdown_image(png, "confusion")),
             figure=dg.MetadataValue.path(str(path)),
         )

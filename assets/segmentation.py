@@ -91,14 +91,14 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
             t, xyz = table["t"].to_numpy(), table[list(CHANNELS)].to_numpy()
             found = recognizer.segment_preprocessed(t, xyz, settings)
             proposals[key], predictions[key] = proposal_tables(key, t, found, settings, recognizer.version)
-            png = segmentation_figure(t, xyz, found["change_points_s"], found["segments"], key)
+            png = segmentation_figure(t, xyz, found.change_points_s, found.segments, key)
             path = write_lake_bytes(figure_path(lake, beside, key), png)
             metadata.update(
                 proposal_id=proposals[key]["proposal_id"].iloc[0],
-                change_points_s=dg.MetadataValue.json(found["change_points_s"]),
-                skills=dg.MetadataValue.json([s["skill"] for s in found["segments"]]),
-                flagged_new=sum(s["novel"] for s in found["segments"]),
-                merged=found["merged"],
+                change_points_s=dg.MetadataValue.json(list(found.change_points_s)),
+                skills=dg.MetadataValue.json([s.classification.skill for s in found.segments]),
+                flagged_new=sum(s.classification.novel for s in found.segments),
+                merged=found.merged,
                 figure=dg.MetadataValue.path(str(path)),
                 plot=dg.MetadataValue.md(markdown_image(png, key)),
             )

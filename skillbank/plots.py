@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import base64
 import io
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
+
+if TYPE_CHECKING:
+    from skillbank.learning.recognition import RecognizedSegment
 
 
 def _pyplot():
@@ -116,7 +121,7 @@ def confusion_figure(truth, predicted, title: str) -> bytes:
 
 
 def segmentation_figure(
-    t: np.ndarray, xyz: np.ndarray, change_points_s: list[float], segments: list[dict], title: str
+    t: np.ndarray, xyz: np.ndarray, change_points_s: Sequence[float], segments: Sequence[RecognizedSegment], title: str
 ) -> bytes:
     """TCP position over time (x, y, z in mm about their means), the change points as dashed
     lines, each segment's recognised skill above it (red when flagged new)."""
@@ -131,13 +136,13 @@ def segmentation_figure(
     top = ax.get_ylim()[1]
     for s in segments:
         ax.text(
-            (s["start_s"] + s["end_s"]) / 2,
+            (s.start_s + s.end_s) / 2,
             top,
-            s["skill"] + (" (new?)" if s["novel"] else ""),
+            s.classification.skill + (" (new?)" if s.classification.novel else ""),
             ha="center",
             va="bottom",
             fontsize=8,
-            color="crimson" if s["novel"] else "black",
+            color="crimson" if s.classification.novel else "black",
         )
     ax.set_xlabel("time [s]")
     ax.set_ylabel("TCP position - mean [mm]")

@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from skillbank.home import Home
+from skillbank.learning.recognition import Classification, RecognizedSegment, RecognizedSegmentation
 from skillbank.review.decisions import (
     SCHEMA_FILE,
     Decision,
@@ -32,24 +33,29 @@ def write_proposal(lake, rec=REC, skills=("line_px", "circle_cw"), novel=(False,
     """A recording of 10 s at 100 Hz cut at ``change_s``, as the segmentation asset writes it."""
     t = np.round(np.arange(0, 1000) / 100.0 + 100.0, 6)  # on the recording's clock
     c = int(np.searchsorted(t, 100.0 + change_s))
-    segments = [
-        {
-            "start_s": float(t[a]),
-            "end_s": float(t[min(b, len(t) - 1)]),
-            "skill": s,
-            "scores": {"line_px": -0.3, "circle_cw": -0.2, "updown_z": -0.8, s: 1.0},
-            "novelty_score": 1.5 if n else 1.0,
-            "novel": n,
-        }
+    segments = tuple(
+        RecognizedSegment(
+            start_s=float(t[a]),
+            end_s=float(t[min(b, len(t) - 1)]),
+            start_sample=a,
+            end_sample=b,
+            classification=Classification(
+                skill=s,
+                scores={"line_px": -0.3, "circle_cw": -0.2, "updown_z": -0.8, s: 1.0},
+                novelty_score=1.5 if n else 1.0,
+                novel=n,
+            ),
+        )
         for (a, b), s, n in zip([(0, c), (c, len(t))], skills, novel)
-    ]
-    found = {
-        "change_points": [c],
-        "change_points_s": [float(t[c])],
-        "rate_hz": 100.0,
-        "merged": 0,
-        "segments": segments,
-    }
+    )
+    found = RecognizedSegmentation(
+        change_points=(c,),
+        change_points_s=(float(t[c]),),
+        method="pelt",
+        rate_hz=100.0,
+        min_size=200,
+        segments=segments,
+    )
     proposal, predictions = proposal_tables(rec, t, found, SegmentConfig(), "model-1")
     for name, table in (("segment_proposals", proposal), ("segment_predictions", predictions)):
         (lake / name).mkdir(parents=True, exist_ok=True)

@@ -1,5 +1,7 @@
 """Segmentation scored against the simulator's truth on the small session the tests make."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -15,6 +17,7 @@ from skillbank.evaluation.segmentation import (
     true_boundaries,
 )
 from skillbank.learning.preprocess import preprocess
+from skillbank.learning.recognition import Classification
 from skillbank.recordings.trajectory import read_demonstrations
 
 
@@ -92,13 +95,13 @@ class OneSkill:
 
     def classify_preprocessed(self, piece):
         self.calls += 1
-        return {"skill": "one", "novel": False, "novelty_score": 1.0}
+        return Classification(skill="one", scores={"one": 1.0}, novelty_score=1.0, novel=False)
 
     def classify_pieces(self, series, spans):
         return [self.classify_preprocessed(series[a:b]) for a, b in spans]
 
     def segment_preprocessed(self, t, xyz):
-        return {"change_points": []}  # everything is one skill: never cut
+        return SimpleNamespace(change_points=())  # everything is one skill: never cut
 
 
 def test_accuracy_scores_every_method_against_the_truth(session):

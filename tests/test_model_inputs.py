@@ -99,12 +99,12 @@ def test_the_model_preprocesses_as_its_templates_were(trained):
     assert np.median(np.diff(t)) == pytest.approx(1e-3)
     at_1khz = recognizer.classify(t, xyz)
     at_50hz = recognizer.classify(t[::20], xyz[::20])  # the same demonstration sampled at 50 Hz
-    assert at_1khz["skill"] == at_50hz["skill"]
-    assert at_1khz["scores"] == pytest.approx(at_50hz["scores"], abs=0.02)
+    assert at_1khz.skill == at_50hz.skill
+    assert at_1khz.scores == pytest.approx(at_50hz.scores, abs=0.02)
     # what the templates went through: trimmed and downsampled at 50 Hz, the grid segment works on too
     _, series = preprocess(t, xyz, fifty)
-    assert at_1khz["scores"] == pytest.approx(recognizer.classify_preprocessed(series)["scores"], abs=1e-9)
-    assert recognizer.segment(t, xyz)["rate_hz"] == pytest.approx(50.0)
+    assert at_1khz.scores == pytest.approx(recognizer.classify_preprocessed(series).scores, abs=1e-9)
+    assert recognizer.segment(t, xyz).rate_hz == pytest.approx(50.0)
 
 
 def test_the_version_depends_on_the_preprocessing():
@@ -229,6 +229,7 @@ def test_the_review_page_shows_it_as_text(tmp_path):
     import urllib.request
 
     from pipelines.app.review_app import create_app
+    from skillbank.learning.recognition import Classification, RecognizedSegment, RecognizedSegmentation
     from skillbank.segmentation.change_points import SegmentConfig
     from skillbank.segmentation.proposals import proposal_tables
 
@@ -243,21 +244,14 @@ def test_the_review_page_shows_it_as_text(tmp_path):
 
     # a model version from the lake is data, not markup: shown escaped (and no manifest of that name is read)
     t = np.round(np.arange(0, 300) / 100.0, 6)
-    found = {
-        "change_points": [],
-        "change_points_s": [],
-        "rate_hz": 100.0,
-        "segments": [
-            {
-                "start_s": 0.0,
-                "end_s": 2.99,
-                "skill": "line_px",
-                "scores": {"line_px": 1.0},
-                "novelty_score": 1.0,
-                "novel": False,
-            }
-        ],
-    }
+    found = RecognizedSegmentation(
+        change_points=(),
+        change_points_s=(),
+        method="pelt",
+        rate_hz=100.0,
+        min_size=200,
+        segments=(RecognizedSegment(0.0, 2.99, 0, len(t), Classification("line_px", {"line_px": 1.0}, 1.0, False)),),
+    )
     proposal, predictions = proposal_tables(REC, t, found, SegmentConfig(), "<b>x</b>")
     proposal.to_parquet(home.lake / "segment_proposals" / f"{REC}.parquet")
     predictions.to_parquet(home.lake / "segment_predictions" / f"{REC}.parquet")

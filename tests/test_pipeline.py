@@ -61,7 +61,7 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
             answers[spec.recording_id] = recognizer.classify(t, xyz)
         for spec in specs:
             if spec.role == "library":
-                assert answers[spec.recording_id]["skill"] == spec.label and not answers[spec.recording_id]["novel"]
+                assert answers[spec.recording_id].skill == spec.label and not answers[spec.recording_id].novel
 
         # the reports are there for analysts
         for report in (

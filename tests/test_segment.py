@@ -93,11 +93,13 @@ def test_segment_works_in_seconds_at_any_rate_and_length():
         expected = [3.0 + c / 100.0 for c in truth]
         for config in (SegmentConfig(method="binseg", n_changes=2, min_size_s=1.0), SegmentConfig(min_size_s=1.0)):
             out = segment(t, signal[::step], config)
-            assert out["change_points_s"] == pytest.approx(expected, abs=0.06)
-            assert out["min_size"] == 100 // step
+            assert out.change_points_s == pytest.approx(expected, abs=0.06)
+            assert out.min_size == 100 // step
     longer, truth = _piecewise(7, lengths=(300, 400, 300, 350, 250))  # more of the same: the same penalty still cuts
     assert (
-        segment(np.arange(len(longer)) / 100.0, longer, SegmentConfig(min_size_s=1.0, penalty_s=1.4))["change_points"]
+        list(
+            segment(np.arange(len(longer)) / 100.0, longer, SegmentConfig(min_size_s=1.0, penalty_s=1.4)).change_points
+        )
         == truth
     )
 
@@ -105,9 +107,9 @@ def test_segment_works_in_seconds_at_any_rate_and_length():
 def test_short_idle_and_broken_demonstrations_get_clear_answers():
     t = np.arange(150) / 100.0
     xyz = np.random.default_rng(0).normal(size=(150, 3))
-    assert segment(t, xyz)["change_points"] == []  # shorter than two 2 s segments: one skill
+    assert segment(t, xyz).change_points == ()  # shorter than two 2 s segments: one skill
     idle = np.zeros((1000, 3))
-    assert segment(np.arange(1000) / 100.0, idle)["change_points"] == []  # nothing moves: nothing to cut
+    assert segment(np.arange(1000) / 100.0, idle).change_points == ()  # nothing moves: nothing to cut
     with pytest.raises(SegmentError, match="NaN"):
         bad = np.random.default_rng(1).normal(size=(1000, 3))
         bad[500] = np.nan

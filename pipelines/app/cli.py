@@ -227,7 +227,7 @@ def cmd_classify(args) -> int:
             f"novelty {a['novelty_score']:.2f}: {flag}"
         )
 
-    return _answer_each_demonstration(args, lambda recognizer, t, xyz: recognizer.classify(t, xyz), show)
+    return _answer_each_demonstration(args, lambda recognizer, t, xyz: recognizer.classify(t, xyz).to_dict(), show)
 
 
 def segment_config(args):
@@ -263,11 +263,11 @@ def cmd_segment(args) -> int:
     def answer(recognizer, t, xyz):
         found = recognizer.segment(t, xyz, config)
         return {
-            "change_points_s": found["change_points_s"],
-            "segments": found["segments"],
-            "method": found["method"],
-            "penalty_s": found.get("penalty_s"),
-            "n_changes": found.get("n_changes"),
+            "change_points_s": list(found.change_points_s),
+            "segments": [s.to_dict() for s in found.segments],
+            "method": found.method,
+            "penalty_s": found.penalty_s,
+            "n_changes": found.n_changes,
         }
 
     def show(a):

@@ -19,16 +19,19 @@ so the held-out figures are of recordings no choice looked at.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
 
 from skillbank.learning.augment import AugmentConfig, training_table
 from skillbank.learning.library import CHANNELS, LibraryConfig, build_library, to_library_series
+from skillbank.learning.novelty import NoveltyDetector
 from skillbank.learning.preprocess import PreprocessConfig, preprocess
 from skillbank.learning.recognition import RecognitionConfig, fit_classifier, fit_novelty
+from skillbank.learning.rocket.detach import DetachRocketClassifier
 from skillbank.learning.rocket.transforms import KINDS
+from skillbank.learning.template_distance import TemplateDistance
 
 CATEGORIES = {
     "lines": ["line_py", "line_ny", "line_px", "diagonal_pxpy"],
@@ -126,9 +129,21 @@ def _test_rows(clf, novelty, library, alignment, preprocessed, tests, protocol: 
     return rows
 
 
+@dataclass(frozen=True)
+class EvaluationModel:
+    """The model ``classification`` fitted on the thesis' protocol, and what it is."""
+
+    classifier: DetachRocketClassifier
+    novelty: NoveltyDetector | TemplateDistance
+    length: int  # of its library series
+    kept_features: int  # after feature detachment
+    features: int  # before
+    fit_s: float  # the classifier's fit
+
+
 def classification(
     catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(), library_config=LibraryConfig()
-) -> tuple[pd.DataFrame, dict | None]:
+) -> tuple[pd.DataFrame, EvaluationModel | None]:
     """One row per test demonstration and protocol: truth, prediction, novelty; and the
     fitted model of the thesis' protocol (None with fewer than two skills). Two protocols: the thesis' (a library of the
     expert's first recordings) and the library's (every recording of the dev library, as
@@ -157,14 +172,14 @@ def classification(
         rows += _test_rows(
             whole[1], whole[2], whole[0], library_config.alignment, preprocessed, tests, LIBRARY_PROTOCOL
         )
-    model = {
-        "classifier": clf,
-        "novelty": novelty,
-        "length": int(library["length"].iloc[0]),
-        "kept_features": clf.n_kept_,
-        "features": int(clf.sfd_.n_active[0]),
-        "fit_s": clf.timings_["fit_s"],
-    }
+    model = EvaluationModel(
+        classifier=clf,
+        novelty=novelty,
+        length=int(library["length"].iloc[0]),
+        kept_features=clf.n_kept_,
+        features=int(clf.sfd_.n_active[0]),
+        fit_s=clf.timings_["fit_s"],
+    )
     return pd.DataFrame(rows, columns=columns), model
 
 
@@ -224,7 +239,7 @@ def rocket_variants(
 
 
 def downsampling_sweep(
-    catalogue, trajectories, model, factors=(10, 20, 50, 100, 200), alignment="centre"
+    catalogue, trajectories, model: EvaluationModel | None, factors=(10, 20, 50, 100, 200), alignment="centre"
 ) -> pd.DataFrame:
     """Accuracy on the expert's held-out recordings preprocessed at 1 kHz / factor."""
     experts = [(split, test) for split, group, test in protocol(catalogue)[1] if group == "expert held-out"]
@@ -232,7 +247,7 @@ def downsampling_sweep(
         return pd.DataFrame(
             columns=["factor", "rate_hz", "samples", "recording_id", "split", "skill", "predicted", "correct"]
         )
-    clf, rows = model["classifier"], []
+    clf, rows = model.classifier, []
     for factor, (split, test) in ((f, e) for f in factors for e in experts):
         for _, r in test.iterrows():
             table = trajectories.get(r["recording_id"])
@@ -244,7 +259,7 @@ def downsampling_sweep(
                 table[list(CHANNELS)].to_numpy(),
                 PreprocessConfig(target_rate_hz=rate, min_samples=4),
             )
-            series = to_library_series(pd.DataFrame(xyz, columns=list(CHANNELS)), model["length"], alignment)
+            series = to_library_series(pd.DataFrame(xyz, columns=list(CHANNELS)), model.length, alignment)
             predicted = str(clf.predict(series.T[None])[0])
             rows.append(
                 {

@@ -21,6 +21,7 @@ classifier takes part.
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -30,6 +31,7 @@ from skillbank.learning.library import CHANNELS
 from skillbank.learning.preprocess import PreprocessConfig, PreprocessError, preprocess
 from skillbank.segmentation.change_points import (
     KernelSegmenter,
+    Segmentation,
     SegmentConfig,
     SegmentError,
     min_size_samples,
@@ -88,10 +90,10 @@ class KernelSegmentations:
     (``KernelSegmenter``, kept for the latest demonstration only: it holds an n x n matrix)."""
 
     def __init__(self):
-        self._found: dict[tuple[str, SegmentConfig], dict] = {}
+        self._found: dict[tuple[str, SegmentConfig], Segmentation] = {}
         self._latest: tuple[str, KernelSegmenter] | None = None
 
-    def __call__(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig) -> dict:
+    def __call__(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig) -> Segmentation:
         t, xyz = np.asarray(t, dtype=np.float64), np.asarray(xyz, dtype=np.float64)
         key = hashlib.sha1(
             repr(xyz.shape).encode() + t.tobytes() + xyz.tobytes()
@@ -136,7 +138,7 @@ def segmentation_consistency(
             continue
         t, xyz = table["t"].to_numpy(), table[list(CHANNELS)].to_numpy()
         for name, config in THESIS_METHODS.items():
-            rows += _rows(recording, t, name, segment(t, xyz, _fitted(config, t))["change_points_s"])
+            rows += _rows(recording, t, name, segment(t, xyz, _fitted(config, t)).change_points_s)
     return pd.DataFrame(
         rows,
         columns=[
@@ -179,7 +181,7 @@ def segmentation_downsampling(
                 continue
             for name, config in THESIS_METHODS.items():
                 try:
-                    found = segment(t, xyz, _fitted(config, t))["change_points_s"]
+                    found = segment(t, xyz, _fitted(config, t)).change_points_s
                 except SegmentError:
                     continue
                 rows += [
@@ -223,9 +225,11 @@ def segmentations(
         if recording.recording_id not in truth or table is None or len(table) < 2:
             continue
         t, xyz = table["t"].to_numpy(), table[list(CHANNELS)].to_numpy()
-        found = {name: segment(t, xyz, _fitted(config, t))["change_points"] for name, config in methods.items()}
+        found: dict[tuple[str, str], Sequence[int]] = {
+            name: segment(t, xyz, _fitted(config, t)).change_points for name, config in methods.items()
+        }
         if recognizer is not None:
-            found[DEFAULT] = recognizer.segment_preprocessed(t, xyz)["change_points"]
+            found[DEFAULT] = recognizer.segment_preprocessed(t, xyz).change_points
             found["online", "growing window"] = online_segment(t, xyz, lambda piece: _skill_and_flag(recognizer, piece))
         out.append(
             {
@@ -242,7 +246,7 @@ def segmentations(
 
 def _skill_and_flag(recognizer, piece) -> tuple[str, bool]:
     answer = recognizer.classify_preprocessed(piece)
-    return answer["skill"], answer["novel"]
+    return answer.skill, answer.novel
 
 
 def segmentation_accuracy(runs: list[dict], tolerance_s: float = TOLERANCE_S) -> pd.DataFrame:
@@ -309,10 +313,10 @@ def segment_classification(runs: list[dict], recognizer) -> pd.DataFrame:
                         "start_s": float(t[a]),
                         "end_s": float(t[b - 1]),
                         "skill": skill,
-                        "predicted": answer["skill"],
-                        "correct": answer["skill"] == skill,
-                        "novelty_score": answer["novelty_score"],
-                        "flagged_new": answer["novel"],
+                        "predicted": answer.skill,
+                        "correct": answer.skill == skill,
+                        "novelty_score": answer.novelty_score,
+                        "flagged_new": answer.novel,
                     }
                 )
     return pd.DataFrame(rows)

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -26,6 +28,7 @@ from skillbank.learning.rocket.detach import DetachRocketClassifier
 from skillbank.learning.template_distance import TemplateDistance
 from skillbank.parameters import setting
 from skillbank.segmentation.change_points import (
+    Segmentation,
     SegmentConfig,
     SegmentError,
     merge_same_skill,
@@ -229,6 +232,60 @@ def save_novelty(
     return path
 
 
+@dataclass(frozen=True)
+class Classification:
+    """What the models say of one demonstration or piece (``Recognizer.classify``)."""
+
+    skill: str  # the recognised skill: the best decision score
+    scores: Mapping[str, float]  # the classifier's decision score of each library skill, in its class order
+    novelty_score: float  # the novelty detector's: above its threshold the piece looks like no library skill
+    novel: bool  # flagged as a possible new skill
+
+    @property
+    def decision_score(self) -> float:
+        """The decision score of the recognised skill."""
+        return self.scores[self.skill]
+
+    @property
+    def ranked(self) -> list[tuple[str, float]]:
+        """(skill, decision score) of every library skill, best first."""
+        return sorted(self.scores.items(), key=lambda kv: -kv[1])
+
+    def to_dict(self) -> dict[str, Any]:
+        """As `skillbank classify --json` writes it."""
+        return {
+            "skill": self.skill,
+            "scores": dict(self.scores),
+            "novelty_score": self.novelty_score,
+            "novel": self.novel,
+        }
+
+
+@dataclass(frozen=True)
+class RecognizedSegment:
+    """One segment of a ``RecognizedSegmentation``: its span and what the models say of it."""
+
+    start_s: float  # its first sample, s on the recording's clock
+    end_s: float  # its last sample (the next segment's first), s
+    start_sample: int  # first sample of the preprocessed series
+    end_sample: int  # one past its last sample
+    classification: Classification
+
+    def to_dict(self) -> dict[str, Any]:
+        """As `skillbank segment --json` writes it."""
+        return {"start_s": self.start_s, "end_s": self.end_s, **self.classification.to_dict()}
+
+
+@dataclass(frozen=True)
+class RecognizedSegmentation(Segmentation):
+    """``Recognizer.segment``'s answer: the change points (after merging and refining) and
+    how they were found, and every segment recognised."""
+
+    merged: int = 0  # change points dropped because both neighbours were named the same skill
+    binseg_candidates: int | None = None  # binseg at a count: the kernel's cuts the classifier chose among
+    segments: tuple[RecognizedSegment, ...] = ()  # in time order
+
+
 @dataclass
 class Recognizer:
     classifier: DetachRocketClassifier
@@ -242,7 +299,7 @@ class Recognizer:
     )
     channels: tuple[str, ...] = CHANNELS  # the library's channels, in the order of a series' columns
 
-    def classify_series(self, series: list[np.ndarray]) -> list[dict]:
+    def classify_series(self, series: list[np.ndarray]) -> list[Classification]:
         """For library series (length, channels): skill, scores per skill, novelty score and flag."""
         X = np.stack([s.T for s in series])
         kept = self.classifier.kept_features(X)
@@ -250,114 +307,117 @@ class Recognizer:
         novelty = self.novelty.score_demonstrations(X, kept)
         classes = [str(c) for c in self.classifier.classes_]
         return [
-            {
-                "skill": classes[int(np.argmax(s))],
-                "scores": dict(zip(classes, map(float, s))),
-                "novelty_score": float(n),
-                "novel": bool(n > self.novelty.threshold_),
-            }
+            Classification(
+                skill=classes[int(np.argmax(s))],
+                scores=dict(zip(classes, map(float, s))),
+                novelty_score=float(n),
+                novel=bool(n > self.novelty.threshold_),
+            )
             for s, n in zip(scores, novelty)
         ]
 
-    def classify(self, t: np.ndarray, xyz: np.ndarray) -> dict:
+    def classify(self, t: np.ndarray, xyz: np.ndarray) -> Classification:
         """One demonstration at any rate: (t s, positions (n, 3) m)."""
         grid, series = preprocess(t, xyz, self.preprocess)
         return self.classify_preprocessed(series)
 
-    def classify_preprocessed(self, series: np.ndarray) -> dict:
+    def classify_preprocessed(self, series: np.ndarray) -> Classification:
         """A piece already preprocessed (n, 3), a segment for instance."""
         return self.classify_series([self._library_series(series)])[0]
 
-    def classify_pieces(self, series: np.ndarray, spans) -> list[dict]:
+    def classify_pieces(self, series: np.ndarray, spans) -> list[Classification]:
         """The pieces ``series[a:b]`` of one preprocessed demonstration, in one batch."""
         return self.classify_series(self._pieces(series, spans))
 
-    def segment(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig | None = None) -> dict:
+    def segment(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig | None = None) -> RecognizedSegmentation:
         """One demonstration at any rate cut into skills: the change points (s, on the
         recording's clock), how they were found, and per segment its span, skill, scores
         and novelty. Without a ``config``: the calibrated ``segmentation``, else SegmentConfig()."""
         grid, series = preprocess(t, xyz, self.preprocess)
         return self.segment_preprocessed(grid, series, config)
 
-    def segment_preprocessed(self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig | None = None) -> dict:
+    def segment_preprocessed(
+        self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig | None = None
+    ) -> RecognizedSegmentation:
         """The same for a demonstration already preprocessed (t s, positions (n, 3))."""
         config = config or self.segmentation or SegmentConfig()
+        binseg_candidates = None
         if config.method == "score":
             found = self._segment_by_scores(grid, series, config)
         else:
-            found = {**segment(grid, series, config), "merged": 0}
+            found = segment(grid, series, config)
             if config.method == "binseg" and config.n_changes:
-                found = self._choose_among_binseg(grid, series, config, found, config.n_changes)
-        changes = found["change_points"]
+                found, binseg_candidates = self._choose_among_binseg(grid, series, config, found, config.n_changes)
+        changes, merged = list(found.change_points), 0
         if config.method != "score" and config.merge_same_skill and changes:
-            changes = merge_same_skill(
-                changes, len(grid), lambda a, b: self.classify_preprocessed(series[a:b])["skill"]
-            )
-            found["merged"] = len(found["change_points"]) - len(changes)
+            changes = merge_same_skill(changes, len(grid), lambda a, b: self.classify_preprocessed(series[a:b]).skill)
+            merged = len(found.change_points) - len(changes)
         if config.refine_s > 0 and changes:
-            rate = found["rate_hz"]
+            rate = found.rate_hz
             changes = refine_by_score(
                 changes,
                 len(grid),
-                found["min_size"],
+                found.min_size,
                 int(round(config.refine_s * rate)),
                 max(1, int(round(REFINE_STEP_S * rate))),
                 lambda spans: self._best_scores(series, spans),
             )
-        found.update(change_points=changes, change_points_s=[round(float(grid[c]), 6) for c in changes])
         bounds = [0, *changes, len(grid)]
         spans = list(zip(bounds[:-1], bounds[1:]))
         answers = self.classify_pieces(series, spans)
-        segments = [
-            {"start_s": round(float(grid[a]), 6), "end_s": round(float(grid[min(b, len(grid) - 1)]), 6), **answer}
+        segments = tuple(
+            RecognizedSegment(
+                start_s=round(float(grid[a]), 6),
+                end_s=round(float(grid[min(b, len(grid) - 1)]), 6),
+                start_sample=a,
+                end_sample=b,
+                classification=answer,
+            )
             for (a, b), answer in zip(spans, answers)
-        ]
-        return {**found, "segments": segments}
+        )
+        return RecognizedSegmentation(
+            **{**vars(found), "change_points": tuple(changes), "change_points_s": _seconds(grid, changes)},
+            merged=merged,
+            binseg_candidates=binseg_candidates,
+            segments=segments,
+        )
 
-    def _segment_by_scores(self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig) -> dict:
+    def _segment_by_scores(self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig) -> Segmentation:
         """``segment_by_scores`` with this classifier's decision scores (one batch)."""
         if len(grid) < 2 or not np.all(np.isfinite(series)):
             raise SegmentError("nothing to segment" if len(grid) < 2 else "the signal holds NaN or infinite samples")
         rate = 1.0 / float(np.median(np.diff(grid)))
         changes, _ = segment_by_scores(len(grid), rate, config, lambda spans: self._scores(series, spans))
-        return {
-            "change_points": changes,
-            "change_points_s": [round(float(grid[c]), 6) for c in changes],
-            "method": "score",
-            "min_size": min_size_samples(config.min_size_s, rate),
-            "rate_hz": rate,
-            "merged": 0,
-            "grid_s": config.grid_s,
-            "max_size_s": config.max_size_s,
-            "segment_penalty": config.segment_penalty,
-        }
+        return Segmentation(
+            change_points=tuple(changes),
+            change_points_s=_seconds(grid, changes),
+            method="score",
+            rate_hz=rate,
+            min_size=min_size_samples(config.min_size_s, rate),
+        )
 
     def _choose_among_binseg(
-        self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig, found: dict, n_changes: int
-    ) -> dict:
+        self, grid: np.ndarray, series: np.ndarray, config: SegmentConfig, found: Segmentation, n_changes: int
+    ) -> tuple[Segmentation, int | None]:
         """A count asked of binseg (``n_changes``, config's): the kernel cost proposes more cuts (binseg with up to
         ``max_changes``), the classifier keeps the ``n_changes`` whose segments it
         recognises most surely (``segment_by_scores`` with exactly that count). The kernel
-        alone splits a long circle before it finds a short line's end."""
-        fits = len(grid) // found["min_size"] - 1
+        alone splits a long circle before it finds a short line's end. With the number of
+        the kernel's cuts (None: no more fit than were asked, ``found`` stands)."""
+        fits = len(grid) // found.min_size - 1
         wider = min(max(config.max_changes, n_changes), fits)
         if wider <= n_changes:
-            return found
-        candidates = segment(grid, series, replace(config, n_changes=wider))["change_points"]
+            return found, None
+        candidates = segment(grid, series, replace(config, n_changes=wider)).change_points
         changes, _ = segment_by_scores(
             len(grid),
-            found["rate_hz"],
+            found.rate_hz,
             config,
             lambda spans: self._scores(series, spans),
-            points=candidates,
+            points=list(candidates),
             n_changes=n_changes,
         )
-        return {
-            **found,
-            "change_points": changes,
-            "change_points_s": [round(float(grid[c]), 6) for c in changes],
-            "binseg_candidates": len(candidates),
-        }
+        return replace(found, change_points=tuple(changes), change_points_s=_seconds(grid, changes)), len(candidates)
 
     def _scores(self, series: np.ndarray, spans, batch: int = 256) -> np.ndarray:
         """The decision scores of each (a, b) piece of ``series`` (n_spans, n_skills)."""
@@ -378,6 +438,11 @@ class Recognizer:
     def _pieces(self, series: np.ndarray, spans) -> list[np.ndarray]:
         """The library series of the pieces series[a:b] (the library's channels: the first columns)."""
         return pieces_as_library_series(series[:, : len(self.channels)], spans, self.length, self.alignment)
+
+
+def _seconds(grid: np.ndarray, changes) -> tuple[float, ...]:
+    """Change points (samples) in s on the clock of ``grid``, as every answer gives them."""
+    return tuple(round(float(grid[c]), 6) for c in changes)
 
 
 def load_recognizer(models: Path, version: str | None = None) -> Recognizer:

@@ -49,6 +49,22 @@ class SegmentError(SkillbankError):
 
 
 @dataclass(frozen=True)
+class Segmentation:
+    """Where one demonstration is cut and how: ``segment``'s answer (the kernel cost) and
+    the base of ``Recognizer.segment``'s (skillbank.learning.recognition)."""
+
+    change_points: tuple[int, ...]  # sample indices into the signal, each starts a segment, ascending
+    change_points_s: tuple[float, ...]  # the same in s, on the clock of the signal's t
+    method: str  # "pelt", "binseg" or "score"
+    rate_hz: float  # of the signal
+    min_size: int  # the shortest segment, samples
+    gamma: float | None = None  # the rbf kernel's; None: no kernel cost ("score")
+    penalty_s: float | None = None  # PELT's penalty; None: cut at a count of change points
+    n_changes: int | None = None  # the count cut at; None: PELT by its penalty ("score": as many as pay)
+    n_changes_chosen: bool = False  # True: the elbow chose n_changes (none was asked)
+
+
+@dataclass(frozen=True)
 class SegmentConfig:
     method: str = setting(
         "pelt",
@@ -231,9 +247,9 @@ def choose_n_changes(costs: np.ndarray) -> int:
     return int(np.argmax(below_chord)) if below_chord.max() > 0 else 0
 
 
-def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfig()) -> dict:
-    """Change points of one preprocessed demonstration (t s on a uniform grid, xyz (n, 3)):
-    {change_points (samples), change_points_s, method, parameters used}. "pelt" with a
+def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfig()) -> Segmentation:
+    """Change points of one preprocessed demonstration (t s on a uniform grid, xyz (n, 3)),
+    with the parameters used (``Segmentation``). "pelt" with a
     penalty: PELT; "pelt" without one: the optimal segmentation (KernelCPD's dynamic
     programme) with ``n_changes`` change points, or the elbow's count; "binseg": binary
     segmentation with ``n_changes``, or the elbow's count. Several configs of one
@@ -273,16 +289,16 @@ class KernelSegmenter:
             self._cost = KernelCost(self.signal, self.gamma)
         return self._cost
 
-    def segment(self, config: SegmentConfig) -> dict:
+    def segment(self, config: SegmentConfig) -> Segmentation:
         _check_method(config)
         signal, gamma, rate = self.signal, self.gamma, self.rate
         min_size = min_size_samples(config.min_size_s, rate)
-        used = {"method": config.method, "min_size": min_size, "gamma": gamma, "rate_hz": rate}
+        penalty_s, n_changes, chosen = None, None, False
         if len(signal) < 2 * min_size:
             changes = []  # shorter than two of the shortest segments: one skill
         elif config.method == "pelt" and config.penalty_s is not None:
             changes = pelt(signal, config.penalty_s * rate, min_size, gamma)
-            used["penalty_s"] = config.penalty_s
+            penalty_s = config.penalty_s
         else:
             n_changes, fits = config.n_changes, len(signal) // min_size - 1
             if n_changes is not None and not 0 <= n_changes <= fits:
@@ -292,19 +308,24 @@ class KernelSegmenter:
                 )
             if n_changes is None:
                 n_changes = choose_n_changes(optimal_costs(signal, config.max_changes, min_size, gamma, self.cost))
-                used["n_changes_chosen"] = n_changes
+                chosen = True
             if config.method == "binseg":
                 changes = binseg(
                     signal, n_changes, min_size, gamma, self.cost, self._best_split.setdefault(min_size, {})
                 )
             else:
                 changes = _optimal(signal, n_changes, min_size, gamma)
-            used["n_changes"] = n_changes
-        return {
-            "change_points": [int(c) for c in changes],
-            "change_points_s": [round(float(self.t[c]), 6) for c in changes],
-            **used,
-        }
+        return Segmentation(
+            change_points=tuple(int(c) for c in changes),
+            change_points_s=tuple(round(float(self.t[c]), 6) for c in changes),
+            method=config.method,
+            rate_hz=rate,
+            min_size=min_size,
+            gamma=gamma,
+            penalty_s=penalty_s,
+            n_changes=n_changes,
+            n_changes_chosen=chosen,
+        )
 
 
 def _optimal(signal, n_changes, min_size, gamma) -> list[int]:

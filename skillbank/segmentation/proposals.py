@@ -18,12 +18,15 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import asdict
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
 from skillbank.segmentation.change_points import SegmentConfig
+
+if TYPE_CHECKING:
+    from skillbank.learning.recognition import RecognizedSegmentation
 
 PROPOSAL_COLUMNS = {
     "recording_id": "the recording (partition key)",
@@ -58,28 +61,28 @@ PREDICTION_COLUMNS = {
 
 
 def proposal_tables(
-    recording_id: str, grid: np.ndarray, found: dict, config: SegmentConfig, model_version: str
+    recording_id: str, grid: np.ndarray, found: RecognizedSegmentation, config: SegmentConfig, model_version: str
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The two tables of one recording from ``Recognizer.segment_preprocessed``'s answer."""
     parameters = json.dumps({k: v for k, v in asdict(config).items() if k != "method"}, sort_keys=True)
-    bounds = [0, *found["change_points"], len(grid)]
     segments = []
-    for i, ((a, b), s) in enumerate(zip(zip(bounds[:-1], bounds[1:]), found["segments"])):
-        ranked = sorted(s["scores"].items(), key=lambda kv: -kv[1])
+    for i, s in enumerate(found.segments):
+        answer = s.classification
+        ranked = answer.ranked
         segments.append(
             {
                 "recording_id": recording_id,
                 "segment": i,
-                "start_s": s["start_s"],
-                "end_s": s["end_s"],
-                "start_sample": a,
-                "end_sample": b,
-                "skill": s["skill"],
-                "decision_score": s["scores"][s["skill"]],
+                "start_s": s.start_s,
+                "end_s": s.end_s,
+                "start_sample": s.start_sample,
+                "end_sample": s.end_sample,
+                "skill": answer.skill,
+                "decision_score": answer.decision_score,
                 "ranked_skills": [k for k, _ in ranked],
                 "ranked_scores": [float(v) for _, v in ranked],
-                "novelty_score": s["novelty_score"],
-                "novel": s["novel"],
+                "novelty_score": answer.novelty_score,
+                "novel": answer.novel,
             }
         )
     proposal: dict[str, Any] = {
@@ -87,13 +90,13 @@ def proposal_tables(
         "model_version": model_version,
         "method": config.method,
         "parameters": parameters,
-        "rate_hz": float(found["rate_hz"]),
+        "rate_hz": float(found.rate_hz),
         "samples": len(grid),
         "start_s": float(grid[0]),
         "end_s": float(grid[-1]),
-        "change_points": list(found["change_points"]),
-        "change_points_s": list(found["change_points_s"]),
-        "merged": int(found.get("merged", 0)),
+        "change_points": list(found.change_points),
+        "change_points_s": list(found.change_points_s),
+        "merged": int(found.merged),
         "error": "",
     }
     proposal_id = make_proposal_id(
