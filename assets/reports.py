@@ -76,7 +76,7 @@ def classification_reports(
         accuracy = table.groupby(["protocol", "split", "group"])["correct"].mean()
         accuracy = {" / ".join(key): float(value) for key, value in accuracy.items()}
         png = confusion_figure(
-            table["skill"], table["predicted"], "held-out and non-expert demonstrations, both protocols"
+            table["true_skill"], table["predicted_skill"], "held-out and non-expert demonstrations, both protocols"
         )
         path = write_lake_bytes(home.get().reports / "classification_confusion.png", png)
         metadata.update(

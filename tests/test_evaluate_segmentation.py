@@ -117,11 +117,15 @@ def test_accuracy_scores_every_method_against_the_truth(session):
     assert task["count_right"] and task["matched"] >= 1 and task["mean_abs_error_s"] < 1.0
     assert np.isclose(task["mean_abs_error_samples"], 100 * task["mean_abs_error_s"])
     for method in (("online", "growing window"), DEFAULT):  # a classifier that always says "one" never cuts
-        assert (table.loc[(table["method"] == method[0]) & (table["parameter"] == method[1]), "predicted"] == 0).all()
+        assert (table.loc[(table["method"] == method[0]) & (table["parameter"] == method[1]), "n_predicted"] == 0).all()
 
     segments = segment_classification(runs, recognizer)
     truth_rows = segments[segments["method"] == "truth"]
-    assert list(truth_rows.loc[truth_rows["kind"] == "task", "skill"]) == ["line_px", "updown_z", "circle_ccw"]
-    assert not segments.loc[segments["skill"] != "one", "correct"].any()
+    assert list(truth_rows.loc[truth_rows["kind"] == "task", "true_skill"]) == ["line_px", "updown_z", "circle_ccw"]
+    assert not segments.loc[segments["true_skill"] != "one", "correct"].any()
     binseg = segments[(segments["kind"] == "task") & (segments["parameter"] == "2 changes")]
-    assert list(binseg["skill"]) == ["line_px", "updown_z", "circle_ccw"]  # each cut near a true boundary: its skill
+    assert list(binseg["true_skill"]) == [
+        "line_px",
+        "updown_z",
+        "circle_ccw",
+    ]  # each cut near a true boundary: its skill

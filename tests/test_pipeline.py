@@ -126,8 +126,8 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
         assert set(classified.columns) >= {
             "recording_id",
             "group",
-            "skill",
-            "predicted",
+            "true_skill",
+            "predicted_skill",
             "correct",
             "novelty_score",
             "flagged_new",

@@ -126,14 +126,15 @@ def test_boundaries_are_scored_one_to_one_within_the_tolerance():
     from skillbank.segmentation.change_points import score_boundaries
 
     exact = score_boundaries([5.0, 10.0], [5.0, 10.0])
-    assert exact["f1"] == 1.0 and exact["mean_abs_error_s"] == 0.0 and exact["count_right"]
+    assert exact.f1 == 1.0 and exact.mean_abs_error_s == 0.0 and exact.count_right
+    assert (exact.n_predicted, exact.n_true) == (2, 2)
     extra = score_boundaries([4.6, 5.2, 10.5], [5.0, 10.0])  # two near one truth: only one counts
-    assert (extra["matched"], extra["precision"], extra["recall"]) == (2, 2 / 3, 1.0) and not extra["count_right"]
-    assert extra["mean_abs_error_s"] == pytest.approx((0.2 + 0.5) / 2)
+    assert (extra.matched, extra.precision, extra.recall) == (2, 2 / 3, 1.0) and not extra.count_right
+    assert extra.mean_abs_error_s == pytest.approx((0.2 + 0.5) / 2)
     far = score_boundaries([2.0], [5.0, 10.0], tolerance_s=1.0)
-    assert far["matched"] == 0 and far["f1"] == 0.0
-    assert score_boundaries([], [])["f1"] == 1.0  # a single skill left uncut is right
-    assert score_boundaries([3.0], [])["precision"] == 0.0
+    assert far.matched == 0 and far.f1 == 0.0
+    assert score_boundaries([], []).f1 == 1.0  # a single skill left uncut is right
+    assert score_boundaries([3.0], []).precision == 0.0
 
 
 def test_the_online_baseline_cuts_where_the_answer_changes():

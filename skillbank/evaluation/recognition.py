@@ -119,8 +119,8 @@ def _test_rows(clf, novelty, library, alignment, preprocessed, tests, protocol: 
                     "split": split,
                     "group": group,
                     "demonstrator": truth.loc[i, "demonstrator"],
-                    "skill": truth.loc[i, "label"],
-                    "predicted": str(p),
+                    "true_skill": truth.loc[i, "label"],
+                    "predicted_skill": str(p),
                     "correct": truth.loc[i, "label"] == p,
                     "novelty_score": float(n),
                     "flagged_new": bool(n > novelty.threshold_),
@@ -155,8 +155,8 @@ def classification(
         "split",
         "group",
         "demonstrator",
-        "skill",
-        "predicted",
+        "true_skill",
+        "predicted_skill",
         "correct",
         "novelty_score",
         "flagged_new",
@@ -245,7 +245,16 @@ def downsampling_sweep(
     experts = [(split, test) for split, group, test in protocol(catalogue)[1] if group == "expert held-out"]
     if model is None:
         return pd.DataFrame(
-            columns=["factor", "rate_hz", "samples", "recording_id", "split", "skill", "predicted", "correct"]
+            columns=[
+                "factor",
+                "rate_hz",
+                "samples",
+                "recording_id",
+                "split",
+                "true_skill",
+                "predicted_skill",
+                "correct",
+            ]
         )
     clf, rows = model.classifier, []
     for factor, (split, test) in ((f, e) for f in factors for e in experts):
@@ -268,8 +277,8 @@ def downsampling_sweep(
                     "samples": len(t),
                     "recording_id": r["recording_id"],
                     "split": split,
-                    "skill": r["label"],
-                    "predicted": predicted,
+                    "true_skill": r["label"],
+                    "predicted_skill": predicted,
                     "correct": predicted == r["label"],
                 }
             )

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import asdict, replace
 
 import numpy as np
 import pandas as pd
@@ -270,8 +270,8 @@ def segmentation_accuracy(runs: list[dict], tolerance_s: float = TOLERANCE_S) ->
                     "parameter": parameter,
                     "change_points_s": predicted,
                     "true_change_points_s": run["truth_s"],
-                    **score,
-                    "mean_abs_error_samples": score["mean_abs_error_s"] * rate,
+                    **asdict(score),
+                    "mean_abs_error_samples": score.mean_abs_error_s * rate,
                     "tolerance_s": tolerance_s,
                 }
             )
@@ -312,8 +312,8 @@ def segment_classification(runs: list[dict], recognizer) -> pd.DataFrame:
                         "segment": i,
                         "start_s": float(t[a]),
                         "end_s": float(t[b - 1]),
-                        "skill": skill,
-                        "predicted": answer.skill,
+                        "true_skill": skill,
+                        "predicted_skill": answer.skill,
                         "correct": answer.skill == skill,
                         "novelty_score": answer.novelty_score,
                         "flagged_new": answer.novel,

@@ -65,6 +65,20 @@ class Segmentation:
 
 
 @dataclass(frozen=True)
+class BoundaryScore:
+    """Proposed change points against the true ones (``score_boundaries``)."""
+
+    n_predicted: int  # change points proposed
+    n_true: int  # true boundaries
+    matched: int  # pairs of the two matched within the tolerance
+    precision: float  # matched / n_predicted (1 when both are none)
+    recall: float  # matched / n_true (1 when both are none)
+    f1: float
+    mean_abs_error_s: float  # of the matched pairs; nan without one
+    count_right: bool  # n_predicted == n_true
+
+
+@dataclass(frozen=True)
 class SegmentConfig:
     method: str = setting(
         "pelt",
@@ -547,7 +561,7 @@ def refine_by_score(changes: list[int], n: int, min_size: int, reach: int, step:
     return changes
 
 
-def score_boundaries(predicted_s, truth_s, tolerance_s: float = 1.0) -> dict:
+def score_boundaries(predicted_s, truth_s, tolerance_s: float = 1.0) -> BoundaryScore:
     """Proposed change points against the true ones (s): pairs matched one to one, nearest
     first, within ``tolerance_s``; precision, recall, F1, the mean absolute error of the
     matched pairs (s) and whether the count is right."""
@@ -562,16 +576,16 @@ def score_boundaries(predicted_s, truth_s, tolerance_s: float = 1.0) -> dict:
     precision = len(matched) / len(predicted) if len(predicted) else float(len(truth) == 0)
     recall = len(matched) / len(truth) if len(truth) else float(len(predicted) == 0)
     f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
-    return {
-        "predicted": len(predicted),
-        "true": len(truth),
-        "matched": len(matched),
-        "precision": precision,
-        "recall": recall,
-        "f1": f1,
-        "mean_abs_error_s": float(matched.mean()) if len(matched) else float("nan"),
-        "count_right": len(predicted) == len(truth),
-    }
+    return BoundaryScore(
+        n_predicted=len(predicted),
+        n_true=len(truth),
+        matched=len(matched),
+        precision=precision,
+        recall=recall,
+        f1=f1,
+        mean_abs_error_s=float(matched.mean()) if len(matched) else float("nan"),
+        count_right=len(predicted) == len(truth),
+    )
 
 
 def online_segment(t: np.ndarray, xyz: np.ndarray, classify, min_size_s: float = 2.0, step_s: float = 0.5) -> list[int]:
