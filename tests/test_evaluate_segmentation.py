@@ -1,5 +1,7 @@
 """Segmentation scored against the simulator's truth on the small session the tests make."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -15,6 +17,7 @@ from skillbank.evaluation.segmentation import (
     true_boundaries,
 )
 from skillbank.learning.preprocess import preprocess
+from skillbank.learning.recognition import Classification
 from skillbank.recordings.trajectory import read_demonstrations
 
 
@@ -94,13 +97,13 @@ class OneSkill:
 
     def classify_preprocessed(self, piece):
         self.calls += 1
-        return {"skill": "one", "novel": False, "novelty_score": 1.0}
+        return Classification(skill="one", scores={"one": 1.0}, novelty_score=1.0, novel=False)
 
     def classify_pieces(self, series, spans):
         return [self.classify_preprocessed(series[a:b]) for a, b in spans]
 
     def segment_preprocessed(self, t, xyz):
-        return {"change_points": []}  # everything is one skill: never cut
+        return SimpleNamespace(change_points=())  # everything is one skill: never cut
 
 
 def test_accuracy_scores_every_method_against_the_truth(session, small_session):
@@ -117,11 +120,15 @@ def test_accuracy_scores_every_method_against_the_truth(session, small_session):
     assert task["count_right"] and task["matched"] >= 1 and task["mean_abs_error_s"] < 1.0
     assert np.isclose(task["mean_abs_error_samples"], 100 * task["mean_abs_error_s"])
     for method in (("online", "growing window"), DEFAULT):  # a classifier that always says "one" never cuts
-        assert (table.loc[(table["method"] == method[0]) & (table["parameter"] == method[1]), "predicted"] == 0).all()
+        assert (table.loc[(table["method"] == method[0]) & (table["parameter"] == method[1]), "n_predicted"] == 0).all()
 
     segments = segment_classification(runs, recognizer)
     truth_rows = segments[segments["method"] == "truth"]
-    assert list(truth_rows.loc[truth_rows["kind"] == "task", "skill"]) == ["line_px", "updown_z", "circle_ccw"]
-    assert not segments.loc[segments["skill"] != "one", "correct"].any()
+    assert list(truth_rows.loc[truth_rows["kind"] == "task", "true_skill"]) == ["line_px", "updown_z", "circle_ccw"]
+    assert not segments.loc[segments["true_skill"] != "one", "correct"].any()
     binseg = segments[(segments["kind"] == "task") & (segments["parameter"] == "2 changes")]
-    assert list(binseg["skill"]) == ["line_px", "updown_z", "circle_ccw"]  # each cut near a true boundary: its skill
+    assert list(binseg["true_skill"]) == [
+        "line_px",
+        "updown_z",
+        "circle_ccw",
+    ]  # each cut near a true boundary: its skill

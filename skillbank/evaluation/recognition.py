@@ -19,16 +19,19 @@ so the held-out figures are of recordings no choice looked at.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
 
 from skillbank.learning.augment import AugmentConfig, training_table
 from skillbank.learning.library import CHANNELS, LibraryConfig, build_library, to_library_series
+from skillbank.learning.novelty import NoveltyDetector
 from skillbank.learning.preprocess import PreprocessConfig, preprocess
 from skillbank.learning.recognition import RecognitionConfig, fit_classifier, fit_novelty
+from skillbank.learning.rocket.detach import DetachRocketClassifier
 from skillbank.learning.rocket.transforms import KINDS
+from skillbank.learning.template_distance import TemplateDistance
 
 CATEGORIES = {
     "lines": ["line_py", "line_ny", "line_px", "diagonal_pxpy"],
@@ -116,8 +119,8 @@ def _test_rows(clf, novelty, library, alignment, preprocessed, tests, protocol: 
                     "split": split,
                     "group": group,
                     "demonstrator": truth.loc[i, "demonstrator"],
-                    "skill": truth.loc[i, "label"],
-                    "predicted": str(p),
+                    "true_skill": truth.loc[i, "label"],
+                    "predicted_skill": str(p),
                     "correct": truth.loc[i, "label"] == p,
                     "novelty_score": float(n),
                     "flagged_new": bool(n > novelty.threshold_),
@@ -126,9 +129,21 @@ def _test_rows(clf, novelty, library, alignment, preprocessed, tests, protocol: 
     return rows
 
 
+@dataclass(frozen=True)
+class EvaluationModel:
+    """The model ``classification`` fitted on the thesis' protocol, and what it is."""
+
+    classifier: DetachRocketClassifier
+    novelty: NoveltyDetector | TemplateDistance
+    length: int  # of its library series
+    kept_features: int  # after feature detachment
+    features: int  # before
+    fit_s: float  # the classifier's fit
+
+
 def classification(
     catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(), library_config=LibraryConfig()
-) -> tuple[pd.DataFrame, dict | None]:
+) -> tuple[pd.DataFrame, EvaluationModel | None]:
     """One row per test demonstration and protocol: truth, prediction, novelty; and the
     fitted model of the thesis' protocol (None with fewer than two skills). Two protocols: the thesis' (a library of the
     expert's first recordings) and the library's (every recording of the dev library, as
@@ -140,8 +155,8 @@ def classification(
         "split",
         "group",
         "demonstrator",
-        "skill",
-        "predicted",
+        "true_skill",
+        "predicted_skill",
         "correct",
         "novelty_score",
         "flagged_new",
@@ -157,14 +172,14 @@ def classification(
         rows += _test_rows(
             whole[1], whole[2], whole[0], library_config.alignment, preprocessed, tests, LIBRARY_PROTOCOL
         )
-    model = {
-        "classifier": clf,
-        "novelty": novelty,
-        "length": int(library["length"].iloc[0]),
-        "kept_features": clf.n_kept_,
-        "features": int(clf.sfd_.n_active[0]),
-        "fit_s": clf.timings_["fit_s"],
-    }
+    model = EvaluationModel(
+        classifier=clf,
+        novelty=novelty,
+        length=int(library["length"].iloc[0]),
+        kept_features=clf.n_kept_,
+        features=int(clf.sfd_.n_active[0]),
+        fit_s=clf.timings_["fit_s"],
+    )
     return pd.DataFrame(rows, columns=columns), model
 
 
@@ -224,14 +239,14 @@ def rocket_variants(
 
 
 def downsampling_sweep(
-    catalogue, trajectories, model, factors=(10, 20, 50, 100, 200), alignment="centre"
+    catalogue, trajectories, model: EvaluationModel | None, factors=(10, 20, 50, 100, 200), alignment="centre"
 ) -> pd.DataFrame:
     """Accuracy on the expert's held-out recordings preprocessed at 1 kHz / factor."""
     experts = [(split, test) for split, group, test in protocol(catalogue)[1] if group == "expert held-out"]
-    columns = ["factor", "rate_hz", "samples", "recording_id", "split", "skill", "predicted", "correct"]
+    columns = ["factor", "rate_hz", "samples", "recording_id", "split", "true_skill", "predicted_skill", "correct"]
     if model is None:
         return pd.DataFrame(columns=columns)
-    clf, rows = model["classifier"], []
+    clf, rows = model.classifier, []
     for factor, (split, test) in ((f, e) for f in factors for e in experts):
         for _, r in test.iterrows():
             table = trajectories.get(r["recording_id"])
@@ -243,7 +258,7 @@ def downsampling_sweep(
                 table[list(CHANNELS)].to_numpy(),
                 PreprocessConfig(target_rate_hz=rate, min_samples=4),
             )
-            series = to_library_series(pd.DataFrame(xyz, columns=list(CHANNELS)), model["length"], alignment)
+            series = to_library_series(pd.DataFrame(xyz, columns=list(CHANNELS)), model.length, alignment)
             predicted = str(clf.predict(series.T[None])[0])
             rows.append(
                 {
@@ -252,8 +267,8 @@ def downsampling_sweep(
                     "samples": len(t),
                     "recording_id": r["recording_id"],
                     "split": split,
-                    "skill": r["label"],
-                    "predicted": predicted,
+                    "true_skill": r["label"],
+                    "predicted_skill": predicted,
                     "correct": predicted == r["label"],
                 }
             )

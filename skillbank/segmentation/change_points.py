@@ -49,6 +49,36 @@ class SegmentError(SkillbankError):
 
 
 @dataclass(frozen=True)
+class Segmentation:
+    """Where one demonstration is cut and how: ``segment``'s answer (the kernel cost) and
+    the base of ``Recognizer.segment``'s (skillbank.learning.recognition)."""
+
+    change_points: tuple[int, ...]  # sample indices into the signal, each starts a segment, ascending
+    change_points_s: tuple[float, ...]  # the same in s, on the clock of the signal's t
+    method: str  # "pelt", "binseg" or "score"
+    rate_hz: float  # of the signal
+    min_size: int  # the shortest segment, samples
+    gamma: float | None = None  # the rbf kernel's; None: no kernel cost ("score")
+    penalty_s: float | None = None  # PELT's penalty; None: cut at a count of change points
+    n_changes: int | None = None  # the count cut at; None: PELT by its penalty ("score": as many as pay)
+    n_changes_chosen: bool = False  # True: the elbow chose n_changes (none was asked)
+
+
+@dataclass(frozen=True)
+class BoundaryScore:
+    """Proposed change points against the true ones (``score_boundaries``)."""
+
+    n_predicted: int  # change points proposed
+    n_true: int  # true boundaries
+    matched: int  # pairs of the two matched within the tolerance
+    precision: float  # matched / n_predicted (1 when both are none)
+    recall: float  # matched / n_true (1 when both are none)
+    f1: float
+    mean_abs_error_s: float  # of the matched pairs; nan without one
+    count_right: bool  # n_predicted == n_true
+
+
+@dataclass(frozen=True)
 class SegmentConfig:
     method: str = setting(
         "pelt",
@@ -231,9 +261,9 @@ def choose_n_changes(costs: np.ndarray) -> int:
     return int(np.argmax(below_chord)) if below_chord.max() > 0 else 0
 
 
-def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfig()) -> dict:
-    """Change points of one preprocessed demonstration (t s on a uniform grid, xyz (n, 3)):
-    {change_points (samples), change_points_s, method, parameters used}. "pelt" with a
+def segment(t: np.ndarray, xyz: np.ndarray, config: SegmentConfig = SegmentConfig()) -> Segmentation:
+    """Change points of one preprocessed demonstration (t s on a uniform grid, xyz (n, 3)),
+    with the parameters used (``Segmentation``). "pelt" with a
     penalty: PELT; "pelt" without one: the optimal segmentation (KernelCPD's dynamic
     programme) with ``n_changes`` change points, or the elbow's count; "binseg": binary
     segmentation with ``n_changes``, or the elbow's count. Several configs of one
@@ -273,16 +303,16 @@ class KernelSegmenter:
             self._cost = KernelCost(self.signal, self.gamma)
         return self._cost
 
-    def segment(self, config: SegmentConfig) -> dict:
+    def segment(self, config: SegmentConfig) -> Segmentation:
         _check_method(config)
         signal, gamma, rate = self.signal, self.gamma, self.rate
         min_size = min_size_samples(config.min_size_s, rate)
-        used = {"method": config.method, "min_size": min_size, "gamma": gamma, "rate_hz": rate}
+        penalty_s, n_changes, chosen = None, None, False
         if len(signal) < 2 * min_size:
             changes = []  # shorter than two of the shortest segments: one skill
         elif config.method == "pelt" and config.penalty_s is not None:
             changes = pelt(signal, config.penalty_s * rate, min_size, gamma)
-            used["penalty_s"] = config.penalty_s
+            penalty_s = config.penalty_s
         else:
             n_changes, fits = config.n_changes, len(signal) // min_size - 1
             if n_changes is not None and not 0 <= n_changes <= fits:
@@ -292,19 +322,24 @@ class KernelSegmenter:
                 )
             if n_changes is None:
                 n_changes = choose_n_changes(optimal_costs(signal, config.max_changes, min_size, gamma, self.cost))
-                used["n_changes_chosen"] = n_changes
+                chosen = True
             if config.method == "binseg":
                 changes = binseg(
                     signal, n_changes, min_size, gamma, self.cost, self._best_split.setdefault(min_size, {})
                 )
             else:
                 changes = _optimal(signal, n_changes, min_size, gamma)
-            used["n_changes"] = n_changes
-        return {
-            "change_points": [int(c) for c in changes],
-            "change_points_s": [round(float(self.t[c]), 6) for c in changes],
-            **used,
-        }
+        return Segmentation(
+            change_points=tuple(int(c) for c in changes),
+            change_points_s=tuple(round(float(self.t[c]), 6) for c in changes),
+            method=config.method,
+            rate_hz=rate,
+            min_size=min_size,
+            gamma=gamma,
+            penalty_s=penalty_s,
+            n_changes=n_changes,
+            n_changes_chosen=chosen,
+        )
 
 
 def _optimal(signal, n_changes, min_size, gamma) -> list[int]:
@@ -360,6 +395,22 @@ def segment_by_scores(
         spans = [(a, b) for i, a in enumerate(points) for b in points[i + 1 :]]
     if n_changes is not None:
         return _exactly(n, rate, config, scores_of, points, spans, min(n_changes, len(points) - 2))
+    spans, margin, skill, n_skills = _candidate_segments(n, rate, config, scores_of, points, spans)
+    return _best_chain(n, rate, config, scores_of, points, spans, margin, skill, n_skills)
+
+
+def _margins(scores: np.ndarray) -> np.ndarray:
+    """Each row's best decision score less its second best (the best alone with one skill)."""
+    ranked = np.sort(scores, axis=1)
+    return ranked[:, -1] - (ranked[:, -2] if scores.shape[1] > 1 else 0.0)
+
+
+def _candidate_segments(
+    n: int, rate: float, config: SegmentConfig, scores_of, points: list[int], spans: list[tuple[int, int]]
+) -> tuple[list[tuple[int, int]], np.ndarray, np.ndarray, int]:
+    """The spans ``segment_by_scores`` may make segments of, each with its margin and skill
+    index (and the number of skills): those as long as the skill they are named, with
+    ``config.skill_duration_s`` (the whole demonstration by the rules of segment_by_scores)."""
     if config.skill_duration_s is not None:
         # a span that lasts as long as no skill is never a segment, whatever it is named: not worth classifying
         lasts = np.zeros(len(spans), dtype=bool)
@@ -367,8 +418,7 @@ def segment_by_scores(
             lasts |= duration_plausible(spans, np.full(len(spans), k), rate, config)
         spans = [span for span, ok in zip(spans, lasts) if ok or span == (0, n)]
     scores = np.asarray(scores_of(spans), dtype=float)
-    ranked = np.sort(scores, axis=1)
-    margin = ranked[:, -1] - (ranked[:, -2] if scores.shape[1] > 1 else 0.0)
+    margin = _margins(scores)
     skill = scores.argmax(axis=1)
     plausible = duration_plausible(spans, skill, rate, config)
     if plausible is not None:
@@ -378,9 +428,25 @@ def segment_by_scores(
             if not _partition_exists(points, [span for span, ok in zip(spans, plausible) if ok]):
                 plausible[whole] = True  # nothing plausible covers it: the whole demonstration stays one
         keep = np.flatnonzero(plausible)
-        spans, scores, margin, skill = [spans[s] for s in keep], scores[keep], margin[keep], skill[keep]
+        spans, margin, skill = [spans[s] for s in keep], margin[keep], skill[keep]
+    return spans, margin, skill, scores.shape[1]
+
+
+def _best_chain(
+    n: int,
+    rate: float,
+    config: SegmentConfig,
+    scores_of,
+    points: list[int],
+    spans: list[tuple[int, int]],
+    margin: np.ndarray,
+    skill: np.ndarray,
+    n_skills: int,
+) -> tuple[list[int], list[int]]:
+    """The dynamic programme of ``segment_by_scores`` over the candidate ``spans``: the
+    chain from 0 to n of the most worth, no two neighbours of the same skill."""
     where = {p: i for i, p in enumerate(points)}
-    m, k = len(points), scores.shape[1]
+    m, k = len(points), n_skills
     best = np.full((m, k), -np.inf)
     back: dict[tuple[int, int], tuple[int, int, int]] = {}
     for s, (a, b) in sorted(enumerate(spans), key=lambda item: item[1][1]):
@@ -439,8 +505,7 @@ def _partition_exists(points: list[int], spans: list[tuple[int, int]]) -> bool:
 def _exactly(n, rate, config, scores_of, points, spans, n_changes) -> tuple[list[int], list[int]]:
     """``segment_by_scores`` with exactly ``n_changes`` cuts among ``points``."""
     scores = np.asarray(scores_of(spans), dtype=float)
-    ranked = np.sort(scores, axis=1)
-    margin = ranked[:, -1] - (ranked[:, -2] if scores.shape[1] > 1 else 0.0)
+    margin = _margins(scores)
     value = {span: (span[1] - span[0]) / rate * margin[s] for s, span in enumerate(spans)}
     skill = {span: int(scores[s].argmax()) for s, span in enumerate(spans)}
     best = {(0, 0): (0.0, None)}  # (point, segments so far) -> (worth, previous point)
@@ -496,7 +561,7 @@ def refine_by_score(changes: list[int], n: int, min_size: int, reach: int, step:
     return changes
 
 
-def score_boundaries(predicted_s, truth_s, tolerance_s: float = 1.0) -> dict:
+def score_boundaries(predicted_s, truth_s, tolerance_s: float = 1.0) -> BoundaryScore:
     """Proposed change points against the true ones (s): pairs matched one to one, nearest
     first, within ``tolerance_s``; precision, recall, F1, the mean absolute error of the
     matched pairs (s) and whether the count is right."""
@@ -511,16 +576,16 @@ def score_boundaries(predicted_s, truth_s, tolerance_s: float = 1.0) -> dict:
     precision = len(matched) / len(predicted) if len(predicted) else float(len(truth) == 0)
     recall = len(matched) / len(truth) if len(truth) else float(len(predicted) == 0)
     f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
-    return {
-        "predicted": len(predicted),
-        "true": len(truth),
-        "matched": len(matched),
-        "precision": precision,
-        "recall": recall,
-        "f1": f1,
-        "mean_abs_error_s": float(matched.mean()) if len(matched) else float("nan"),
-        "count_right": len(predicted) == len(truth),
-    }
+    return BoundaryScore(
+        n_predicted=len(predicted),
+        n_true=len(truth),
+        matched=len(matched),
+        precision=precision,
+        recall=recall,
+        f1=f1,
+        mean_abs_error_s=float(matched.mean()) if len(matched) else float("nan"),
+        count_right=len(predicted) == len(truth),
+    )
 
 
 def online_segment(t: np.ndarray, xyz: np.ndarray, classify, min_size_s: float = 2.0, step_s: float = 0.5) -> list[int]:
