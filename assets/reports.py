@@ -14,8 +14,24 @@ from assets.partitions import FanIn, all_partitions
 from assets.resources import SkillbankHome
 from assets.schema import column_schema
 from skillbank.columns import Columns
+from skillbank.evaluation.foreign import FOREIGN_COLUMNS
 from skillbank.evaluation.headline import HEADLINE_COLUMNS, headline_figures
-from skillbank.evaluation.recognition import classification, downsampling_sweep, novelty_leave_one_out, rocket_variants
+from skillbank.evaluation.recognition import (
+    CLASSIFICATION_COLUMNS,
+    DOWNSAMPLING_COLUMNS,
+    NOVELTY_COLUMNS,
+    ROCKET_VARIANT_COLUMNS,
+    classification,
+    downsampling_sweep,
+    novelty_leave_one_out,
+    rocket_variants,
+)
+from skillbank.evaluation.segmentation import (
+    ACCURACY_COLUMNS,
+    CONSISTENCY_COLUMNS,
+    SEGMENT_CLASSIFICATION_COLUMNS,
+    SEGMENTATION_DOWNSAMPLING_COLUMNS,
+)
 from skillbank.io import write_lake_bytes
 from skillbank.plots import confusion_figure, markdown_image
 
@@ -60,8 +76,10 @@ def report_out(description: str, columns: Columns | None = None) -> dg.AssetOut:
 
 @dg.multi_asset(
     outs={
-        "classification": report_out("one row per held-out demonstration: truth, prediction, novelty"),
-        "downsampling_sweep": report_out("accuracy as the test downsampling factor grows"),
+        "classification": report_out(
+            "one row per held-out demonstration: truth, prediction, novelty", CLASSIFICATION_COLUMNS
+        ),
+        "downsampling_sweep": report_out("accuracy as the test downsampling factor grows", DOWNSAMPLING_COLUMNS),
     },
     ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in), "trajectories": dg.AssetIn(**fan_in)},
     group_name="reports",
@@ -102,7 +120,7 @@ def classification_reports(
     )
 
 
-@dg.asset(**report(), ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
+@dg.asset(**report(NOVELTY_COLUMNS), ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
 def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, preprocessed) -> pd.DataFrame:
     """Leave one category of skills out of the library; precision, recall and F1 of flagging
     its demonstrations as new: the distance to the nearest template (the default) with and
@@ -123,7 +141,7 @@ def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, pre
     kinds={"parquet"},
     automation_condition=nightly,
     pool="cpu_heavy",
-    metadata=TUNED,
+    metadata=TUNED | column_schema(ROCKET_VARIANT_COLUMNS),
     ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)},
 )
 def rocket_variants_report(
@@ -145,11 +163,15 @@ def rocket_variants_report(
 @dg.multi_asset(
     outs={
         "segmentation_consistency": report_out(
-            "change points of every task demonstration per method (the thesis' tables)"
+            "change points of every task demonstration per method (the thesis' tables)", CONSISTENCY_COLUMNS
         ),
-        "segmentation_downsampling": report_out("the same change points at x10, x50, x100 downsampling"),
-        "segmentation_accuracy": report_out("each method against the simulator's true boundaries"),
-        "segment_classification": report_out("every segment of every method (and of the true boundaries) recognised"),
+        "segmentation_downsampling": report_out(
+            "the same change points at x10, x50, x100 downsampling", SEGMENTATION_DOWNSAMPLING_COLUMNS
+        ),
+        "segmentation_accuracy": report_out("each method against the simulator's true boundaries", ACCURACY_COLUMNS),
+        "segment_classification": report_out(
+            "every segment of every method (and of the true boundaries) recognised", SEGMENT_CLASSIFICATION_COLUMNS
+        ),
     },
     ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in), "trajectories": dg.AssetIn(**fan_in)},
     deps=["novelty_detector"],
@@ -254,7 +276,8 @@ FOREIGN_CLASSES_ENV = "SKILLBANK_FOREIGN_CLASSES"  # a few skills of each data s
     pool="cpu_heavy",
     metadata={
         "tuned_on": "real recordings no parameter was chosen on; the novelty_method 'auto' rule "
-        "was chosen looking at BasicMotions (rows untouched=False), not at LASA"
+        "was chosen looking at BasicMotions (rows untouched=False), not at LASA",
+        **column_schema(FOREIGN_COLUMNS),
     },
 )
 def foreign_library_report(context: dg.AssetExecutionContext) -> pd.DataFrame:

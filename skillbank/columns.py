@@ -47,6 +47,15 @@ def type_name(arrow_type: pa.DataType) -> str:
     return str(arrow_type)
 
 
+def frame(rows: list[dict], columns: Columns) -> pd.DataFrame:
+    """``rows`` as a table of exactly the documented ``columns``, in their order (also when
+    there are no rows); a row with a column nobody documented is a mistake, said here."""
+    for row in rows:
+        if undocumented := set(row) - set(columns):
+            raise ValueError(f"columns {sorted(undocumented)} are not documented (add them to the table's columns)")
+    return pd.DataFrame(rows, columns=list(columns))
+
+
 def describe_columns(schema: pa.Schema, columns: Columns) -> dict[str, dict[str, str]]:
     """Each column of ``schema`` with its type, and its unit and meaning when ``columns``
     documents it (an imported table's extra channels are not known in advance)."""

@@ -20,6 +20,7 @@ import sys
 import urllib.request
 
 import pandas as pd
+import pyarrow.parquet as pq
 import pytest
 from dagster_dev import free_port, wait
 
@@ -61,6 +62,10 @@ def test_a_copied_home_works_where_it_is_copied(small_session, ran_home, tmp_pat
     for table in copy.lake.rglob("*.parquet"):
         described = table_description(table)
         assert described["producer"].startswith("skillbank") and described["columns"], table
+        undocumented = [name for name, c in described["columns"].items() if not c["description"]]
+        assert not undocumented, f"{table}: columns without a meaning {undocumented}"
+        if pq.read_metadata(table).num_rows:  # real types (an empty column has none)
+            assert "null" not in json.dumps([c["type"] for c in described["columns"].values()]), table
         assert str(made.root) not in json.dumps(described), table
 
     listed = cli(copy, "review", "list")

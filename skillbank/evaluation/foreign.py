@@ -29,17 +29,7 @@ results, so its BasicMotions figures are not held out; nothing was chosen on LAS
 figures are (column ``untouched``). The F1 each candidate detector would have given
 (``f1_dtw``, ``f1_lof``) shows whether the rule picked the better one.
 
-The report's columns (``COLUMNS``): ``data_set``, ``untouched`` (no choice was made looking
-at this data set), ``test`` (classification | novelty), ``held_out`` (the skills left out,
-comma-separated; empty for classification), ``n`` (test recordings scored), ``n_held_out``
-(of them, of the left-out skills), ``flagged`` (flagged new), ``accuracy`` (of the skill,
-over the recordings of skills in the library) with ``accuracy_ci_low`` /
-``accuracy_ci_high``, ``precision``, ``recall``, ``f1`` of flagging the left-out skills with
-``f1_ci_low`` / ``f1_ci_high`` (percentile bootstrap 95 %), ``f1_dtw`` / ``f1_lof`` (the F1
-of each candidate detector, with its own calibrated threshold), ``novelty_method`` (the
-detector the library chose, ``recognition.fit_novelty``), ``threshold`` (its threshold,
-calibrated from that library), ``templates`` (in the library), ``kept_features`` (after
-feature detachment).
+The report's columns, each with its meaning: ``FOREIGN_COLUMNS``.
 """
 
 from __future__ import annotations
@@ -54,6 +44,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from skillbank.columns import Columns, frame
 from skillbank.evaluation.recognition import bootstrap_interval, fit_evaluation_models, flag_scores, library_panel
 from skillbank.home import Home
 from skillbank.io import sha256_of
@@ -69,29 +60,29 @@ from skillbank.recordings.tabular import (
     tabular_meta,
 )
 
-COLUMNS = [
-    "data_set",
-    "untouched",
-    "test",
-    "held_out",
-    "n",
-    "n_held_out",
-    "flagged",
-    "accuracy",
-    "accuracy_ci_low",
-    "accuracy_ci_high",
-    "precision",
-    "recall",
-    "f1",
-    "f1_ci_low",
-    "f1_ci_high",
-    "f1_dtw",
-    "f1_lof",
-    "novelty_method",
-    "threshold",
-    "templates",
-    "kept_features",
-]
+FOREIGN_COLUMNS: Columns = {
+    "data_set": "BasicMotions (sktime; sensor channels) or LASA (handwriting; positions in mm)",
+    "untouched": "no choice was made looking at this data set",
+    "test": "classification or novelty",
+    "held_out": "the skills left out of the library, comma-separated (empty for classification)",
+    "n": "test recordings scored",
+    "n_held_out": "of them, of the left-out skills",
+    "flagged": "flagged new",
+    "accuracy": "of the skill, over the recordings of skills in the library",
+    "accuracy_ci_low": "lower end of its bootstrap 95 % interval",
+    "accuracy_ci_high": "upper end of its bootstrap 95 % interval",
+    "precision": "flagged that are of the left-out skills",
+    "recall": "of the left-out skills, flagged",
+    "f1": "F1 of flagging the left-out skills",
+    "f1_ci_low": "lower end of its percentile bootstrap 95 % interval",
+    "f1_ci_high": "upper end of its percentile bootstrap 95 % interval",
+    "f1_dtw": "the F1 the template-distance detector would give (its own calibrated threshold)",
+    "f1_lof": "the F1 the LOF detector would give (its own calibrated threshold)",
+    "novelty_method": "the detector the library's own skills chose (recognition.fit_novelty)",
+    "threshold": "its threshold, calibrated from that library",
+    "templates": "templates in the library",
+    "kept_features": "features the classifier kept after feature detachment",
+}
 SPLITS = {"TRAIN": "library", "TEST": "demo"}  # split -> the role it is imported with
 NOVELTY_GROUPS = 3  # LASA's 26 shapes left out in this many groups (a fit per group, not per shape: time)
 GROUP_SEED = 20111  # the groups' permutation
@@ -320,7 +311,7 @@ def evaluate(
             _novelty_row(common, name, np.isin(truth, left_out), predicted, truth, scores, library, clf, novelty)
         )
         calibrated["novelty"][name] = novelty.calibration_
-    return pd.DataFrame(rows, columns=COLUMNS), calibrated
+    return frame(rows, FOREIGN_COLUMNS), calibrated
 
 
 def _classification_row(common: dict, predicted, truth, scores, library, clf, novelty) -> dict:

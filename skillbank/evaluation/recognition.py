@@ -24,6 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
+from skillbank.columns import Column, Columns, frame
 from skillbank.learning.augment import AugmentConfig, training_table
 from skillbank.learning.library import CHANNELS, LibraryConfig, build_library, to_library_series
 from skillbank.learning.novelty import NoveltyDetector
@@ -141,6 +142,65 @@ class EvaluationModel:
     fit_s: float  # the classifier's fit
 
 
+CLASSIFICATION_COLUMNS: Columns = {
+    "recording_id": "the test demonstration",
+    "protocol": "one template per skill (the thesis': the expert's first recording of each skill) "
+    "or every template (as the production model is trained)",
+    "split": "dev or heldout",
+    "group": "the test group: expert held-out or non-expert",
+    "demonstrator": "who demonstrated",
+    "true_skill": "the skill demonstrated (ground truth)",
+    "predicted_skill": "the skill the classifier recognised",
+    "correct": "predicted_skill == true_skill",
+    "novelty_score": "the novelty detector's score (above its threshold: looks new)",
+    "flagged_new": "flagged as a possible new skill",
+}
+ROCKET_VARIANT_COLUMNS: Columns = {
+    "transform": "ROCKET, MINIROCKET or MULTIROCKET under Detach-ROCKET",
+    "split": "dev or heldout",
+    "kernels": "convolution kernels of the transform",
+    "features": "features the transform makes",
+    "kept_features": "features kept by sequential feature detachment",
+    "validation_accuracy": "accuracy on the validation set the detachment is chosen on",
+    "fit_s": Column("fit time (transform, detachment, refit)", "s"),
+    "transform_s": Column("time of the transform within the fit", "s"),
+    "sfd_s": Column("time of the sequential feature detachment", "s"),
+    "test_demonstrations": "demonstrations tested on",
+    "non_expert_accuracy": "accuracy on the non-expert single skills",
+}
+DOWNSAMPLING_COLUMNS: Columns = {
+    "factor": "test recordings downsampled by this factor from 1 kHz",
+    "rate_hz": Column("their rate", "Hz"),
+    "samples": "samples of the downsampled demonstration",
+    "recording_id": "the test demonstration (the expert's held-out recordings)",
+    "split": "dev or heldout",
+    "true_skill": "the skill demonstrated (ground truth)",
+    "predicted_skill": "the skill the thesis-protocol model recognised",
+    "correct": "predicted_skill == true_skill",
+}
+NOVELTY_COLUMNS: Columns = {
+    "method": "the novelty detector: dtw (template distance, the default) or lof (the thesis')",
+    "chosen": "the detector the library's own skills chose (novelty_method auto)",
+    "alignment": "the library's alignment: none, centre or svd",
+    "held_out": "the category left out of the library",
+    "held_out_skills": "its skills, comma-separated",
+    "split": "dev or heldout",
+    "test_set": "expert (the thesis' test) or expert + non-expert",
+    "test_demonstrations": "demonstrations tested",
+    "held_out_demonstrations": "of them, of the left-out category",
+    "flagged": "demonstrations flagged new",
+    "precision": "flagged that are of the left-out category",
+    "recall": "of the left-out category, flagged",
+    "f1": "F1 of flagging the left-out category",
+    "f1_ci_low": "lower end of its bootstrap 95 % interval",
+    "f1_ci_high": "upper end of its bootstrap 95 % interval",
+    "thesis_f1": "the thesis' F1 for this category (expert test set)",
+    "kept_features": "features the classifier kept (the LOF's space)",
+    "median_score_held_out": "median novelty score of the left-out category's demonstrations",
+    "median_score_known": "median novelty score of the library's skills' demonstrations",
+}
+
+
 def classification(
     catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(), library_config=LibraryConfig()
 ) -> tuple[pd.DataFrame, EvaluationModel | None]:
@@ -149,20 +209,8 @@ def classification(
     expert's first recordings) and the library's (every recording of the dev library, as
     the production model is trained; its own recordings are not tested)."""
     templates, tests = protocol(catalogue)
-    columns = [
-        "recording_id",
-        "protocol",
-        "split",
-        "group",
-        "demonstrator",
-        "true_skill",
-        "predicted_skill",
-        "correct",
-        "novelty_score",
-        "flagged_new",
-    ]
     if templates["label"].nunique() < 2:
-        return pd.DataFrame(columns=columns), None
+        return frame([], CLASSIFICATION_COLUMNS), None
     library, clf, novelty = fit_evaluation_models(templates, preprocessed, library_config, augment, recognition)
     rows = _test_rows(clf, novelty, library, library_config.alignment, preprocessed, tests, THESIS_PROTOCOL)
     singles = catalogue[(catalogue["kind"] == "skill") & (catalogue["label"] != "")]
@@ -180,7 +228,7 @@ def classification(
         features=int(clf.sfd_.n_active[0]),
         fit_s=clf.timings_["fit_s"],
     )
-    return pd.DataFrame(rows, columns=columns), model
+    return frame(rows, CLASSIFICATION_COLUMNS), model
 
 
 def rocket_variants(
@@ -204,7 +252,7 @@ def rocket_variants(
     ]
     tests = [(name, test) for name, test in tests if len(test)]
     if templates["label"].nunique() < 2 or not tests:
-        return pd.DataFrame(columns=["transform", "split", "features", "kept_features", "fit_s", "non_expert_accuracy"])
+        return frame([], ROCKET_VARIANT_COLUMNS)
     library = build_library(
         [{**r, "source": "evaluation"} for r in templates.to_dict("records")], preprocessed, library_config
     )
@@ -235,7 +283,7 @@ def rocket_variants(
                     "non_expert_accuracy": float(correct.mean()),
                 }
             )
-    return pd.DataFrame(rows)
+    return frame(rows, ROCKET_VARIANT_COLUMNS)
 
 
 def downsampling_sweep(
@@ -243,9 +291,8 @@ def downsampling_sweep(
 ) -> pd.DataFrame:
     """Accuracy on the expert's held-out recordings preprocessed at 1 kHz / factor."""
     experts = [(split, test) for split, group, test in protocol(catalogue)[1] if group == "expert held-out"]
-    columns = ["factor", "rate_hz", "samples", "recording_id", "split", "true_skill", "predicted_skill", "correct"]
     if model is None:
-        return pd.DataFrame(columns=columns)
+        return frame([], DOWNSAMPLING_COLUMNS)
     clf, rows = model.classifier, []
     for factor, (split, test) in ((f, e) for f in factors for e in experts):
         for _, r in test.iterrows():
@@ -272,7 +319,7 @@ def downsampling_sweep(
                     "correct": predicted == r["label"],
                 }
             )
-    return pd.DataFrame(rows, columns=columns)  # no expert held out (a small home): still its columns
+    return frame(rows, DOWNSAMPLING_COLUMNS)
 
 
 def flag_scores(flagged: np.ndarray, truth: np.ndarray) -> tuple[float, float, float]:
@@ -327,23 +374,7 @@ def novelty_leave_one_out(
                     category,
                     clf,
                 )
-    return pd.DataFrame(
-        rows,
-        columns=None
-        if rows
-        else [
-            "method",
-            "chosen",
-            "alignment",
-            "held_out",
-            "split",
-            "test_set",
-            "precision",
-            "recall",
-            "f1",
-            "thesis_f1",
-        ],
-    )
+    return frame(rows, NOVELTY_COLUMNS)
 
 
 def _novelty_rows(novelty, chosen: bool, all_scores, test, skills, alignment, category, clf) -> list[dict]:

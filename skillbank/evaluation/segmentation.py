@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from skillbank.columns import Column, Columns, frame
 from skillbank.learning.library import CHANNELS
 from skillbank.learning.preprocess import PreprocessConfig, PreprocessError, preprocess
 from skillbank.segmentation.change_points import (
@@ -52,6 +53,68 @@ AUTOMATIC = {
 }
 DEFAULT = ("score", "calibrated from the library, same skill merged (default)")  # the recognizer's own segmentation
 TOLERANCE_S = 1.0
+
+
+_TASK_ROW: Columns = {
+    "recording_id": "the task demonstration",
+    "split": "dev or heldout",
+    "task": "its task",
+    "demonstrator": "who demonstrated",
+    "method": "the segmentation method",
+    "parameter": "its setting (the thesis' PELT 1.0 s / 1.4 s, binary segmentation with 2 / 3 changes, "
+    "the kernel cost alone)",
+}
+CONSISTENCY_COLUMNS: Columns = {
+    **_TASK_ROW,
+    "n_changes": "change points found",
+    "change_point": "0, 1, ... in time order",
+    "t_s": Column("where, on the recording's clock", "s"),
+    "fraction": "where, as a fraction of the timeline",
+}
+SEGMENTATION_DOWNSAMPLING_COLUMNS: Columns = {
+    **CONSISTENCY_COLUMNS,
+    "factor": "the demonstration downsampled by this factor",
+    "rate_hz": Column("its rate", "Hz"),
+    "samples": "its samples",
+}
+ACCURACY_COLUMNS: Columns = {
+    "recording_id": "the demonstration",
+    "split": "dev or heldout",
+    "kind": "skill (one skill: should stay uncut) or task",
+    "label": "skill or task name",
+    "demonstrator": "who demonstrated",
+    "method": "the segmentation method (the default, the elbow count and the online baseline included)",
+    "parameter": "its setting",
+    "change_points_s": Column("list: the change points found", "s"),
+    "true_change_points_s": Column("list: the true boundaries (the simulator's)", "s"),
+    "n_predicted": "change points found",
+    "n_true": "true boundaries",
+    "matched": "pairs matched one to one within tolerance_s",
+    "precision": "matched / n_predicted (1 when both are none)",
+    "recall": "matched / n_true (1 when both are none)",
+    "f1": "F1 of the boundaries",
+    "mean_abs_error_s": Column("mean distance of the matched pairs (NaN without one)", "s"),
+    "count_right": "n_predicted == n_true",
+    "mean_abs_error_samples": "the same in samples of the preprocessed series",
+    "tolerance_s": Column("a found and a true boundary match within this", "s"),
+}
+SEGMENT_CLASSIFICATION_COLUMNS: Columns = {
+    "recording_id": "the demonstration",
+    "split": "dev or heldout",
+    "kind": "skill or task",
+    "label": "skill or task name",
+    "demonstrator": "who demonstrated",
+    "method": "the segmentation method, or the true boundaries",
+    "parameter": "its setting",
+    "segment": "0, 1, ... in time order",
+    "start_s": Column("segment start, on the recording's clock", "s"),
+    "end_s": Column("segment end", "s"),
+    "true_skill": "the skill demonstrated most of the segment's time (ground truth)",
+    "predicted_skill": "the skill recognised",
+    "correct": "predicted_skill == true_skill",
+    "novelty_score": "the novelty detector's score",
+    "flagged_new": "flagged as a possible new skill",
+}
 
 
 def task_recordings(catalogue: pd.DataFrame) -> pd.DataFrame:
@@ -141,20 +204,7 @@ def segmentation_consistency(
         t, xyz = table["t"].to_numpy(), table[list(CHANNELS)].to_numpy()
         for name, config in THESIS_METHODS.items():
             rows += _rows(recording, t, name, segment(t, xyz, _fitted(config, t)).change_points_s)
-    return pd.DataFrame(
-        rows,
-        columns=[
-            "recording_id",
-            "task",
-            "demonstrator",
-            "method",
-            "parameter",
-            "n_changes",
-            "change_point",
-            "t_s",
-            "fraction",
-        ],
-    )
+    return frame(rows, CONSISTENCY_COLUMNS)
 
 
 def segmentation_downsampling(
@@ -190,23 +240,7 @@ def segmentation_downsampling(
                     {**r, "factor": factor, "rate_hz": rate, "samples": len(t)}
                     for r in _rows(recording, t, name, found)
                 ]
-    return pd.DataFrame(
-        rows,
-        columns=[
-            "recording_id",
-            "task",
-            "demonstrator",
-            "method",
-            "parameter",
-            "n_changes",
-            "change_point",
-            "t_s",
-            "fraction",
-            "factor",
-            "rate_hz",
-            "samples",
-        ],
-    )
+    return frame(rows, SEGMENTATION_DOWNSAMPLING_COLUMNS)
 
 
 def segmentations(
@@ -277,7 +311,7 @@ def segmentation_accuracy(runs: list[dict], tolerance_s: float = TOLERANCE_S) ->
                     "tolerance_s": tolerance_s,
                 }
             )
-    return pd.DataFrame(rows)
+    return frame(rows, ACCURACY_COLUMNS)
 
 
 def segment_classification(runs: list[dict], recognizer) -> pd.DataFrame:
@@ -321,4 +355,4 @@ def segment_classification(runs: list[dict], recognizer) -> pd.DataFrame:
                         "flagged_new": answer.novel,
                     }
                 )
-    return pd.DataFrame(rows)
+    return frame(rows, SEGMENT_CLASSIFICATION_COLUMNS)

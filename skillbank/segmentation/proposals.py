@@ -95,8 +95,9 @@ def proposal_tables(
         "samples": len(grid),
         "start_s": float(grid[0]),
         "end_s": float(grid[-1]),
-        "change_points": list(found.change_points),
-        "change_points_s": list(found.change_points_s),
+        # typed arrays, not lists: a proposal without a cut stores list<int64>, not list<null>
+        "change_points": np.asarray(found.change_points, dtype=np.int64),
+        "change_points_s": np.asarray(found.change_points_s, dtype=np.float64),
         "merged": int(found.merged),
         "error": "",
     }
@@ -137,8 +138,8 @@ def no_proposal(recording_id: str, error: str) -> tuple[pd.DataFrame, pd.DataFra
         "samples": 0,
         "start_s": float("nan"),
         "end_s": float("nan"),
-        "change_points": [],
-        "change_points_s": [],
+        "change_points": np.zeros(0, dtype=np.int64),
+        "change_points_s": np.zeros(0, dtype=np.float64),
         "merged": 0,
         "error": error,
     }
