@@ -65,6 +65,18 @@ def _message_index(channel_id: int, stamps: np.ndarray, offsets: np.ndarray) -> 
     return struct.pack("<BQHI", _MESSAGE_INDEX, 2 + 4 + len(body), channel_id, len(body)) + body
 
 
+def _write(out: io.BytesIO, *records) -> int:
+    """Append ``records`` to ``out`` as the mcap library writes them; the bytes written."""
+    from mcap.data_stream import RecordBuilder
+
+    builder = RecordBuilder()
+    for record in records:
+        record.write(builder)
+    data = builder.end()
+    out.write(data)
+    return len(data)
+
+
 def write_mcap(
     stamps: np.ndarray,
     channels: list[ChannelData],
@@ -75,36 +87,12 @@ def write_mcap(
 ) -> bytes:
     """An MCAP file of ``channels`` sampled at ``stamps`` (ns, one message per channel and
     stamp), zstd chunks of about ``chunk_size`` bytes, metadata records, full summary."""
-    import zstandard
-    from mcap.data_stream import RecordBuilder
-    from mcap.opcode import Opcode
-    from mcap.records import (
-        Channel,
-        Chunk,
-        ChunkIndex,
-        DataEnd,
-        Footer,
-        Header,
-        Metadata,
-        MetadataIndex,
-        Schema,
-        Statistics,
-        SummaryOffset,
-    )
+    from mcap.records import Channel, DataEnd, Header, Schema
 
     out = io.BytesIO()
-
-    def write(*records) -> int:
-        builder = RecordBuilder()
-        for record in records:
-            record.write(builder)
-        data = builder.end()
-        out.write(data)
-        return len(data)
-
     stamps = np.asarray(stamps, dtype=np.int64)
     out.write(MAGIC)
-    write(Header(profile=profile, library=library))
+    _write(out, Header(profile=profile, library=library))
     schemas = [
         Schema(id=i, name=c.schema_name, encoding=c.schema_encoding, data=c.schema) for i, c in enumerate(channels, 1)
     ]
@@ -112,7 +100,20 @@ def write_mcap(
         Channel(id=i, topic=c.topic, message_encoding=c.message_encoding, schema_id=i, metadata=c.metadata)
         for i, c in enumerate(channels, 1)
     ]
-    write(*schemas, *mcap_channels)
+    _write(out, *schemas, *mcap_channels)
+    chunk_indexes = _write_chunks(out, channels, stamps, chunk_size)
+    metadata_indexes = _write_metadata(out, metadata)
+    _write(out, DataEnd(data_section_crc=0))
+    _write_summary(out, schemas, mcap_channels, chunk_indexes, metadata_indexes, stamps)
+    out.write(MAGIC)
+    return out.getvalue()
+
+
+def _write_chunks(out: io.BytesIO, channels: list[ChannelData], stamps: np.ndarray, chunk_size: int) -> list:
+    """The messages as zstd chunks of whole time steps, each followed by its message indexes;
+    the chunks' ChunkIndex records."""
+    import zstandard
+    from mcap.records import Chunk, ChunkIndex
 
     rows, starts = _message_rows(channels, stamps)
     steps = max(1, chunk_size // rows.shape[1])
@@ -123,7 +124,8 @@ def write_mcap(
         data = rows[a:b].tobytes()
         chunk_start = out.tell()
         compressed = compressor.compress(data)
-        chunk_length = write(
+        chunk_length = _write(
+            out,
             Chunk(
                 compression="zstd",
                 data=compressed,
@@ -131,7 +133,7 @@ def write_mcap(
                 message_end_time=int(stamps[b - 1]),
                 uncompressed_crc=zlib.crc32(data),
                 uncompressed_size=len(data),
-            )
+            ),
         )
         index_start, offsets = out.tell(), {}
         local = np.arange(b - a, dtype=np.int64) * rows.shape[1]
@@ -151,14 +153,29 @@ def write_mcap(
                 uncompressed_size=len(data),
             )
         )
+    return chunk_indexes
+
+
+def _write_metadata(out: io.BytesIO, metadata: list[tuple[str, dict[str, str]]]) -> list:
+    """One Metadata record per (name, values); their MetadataIndex records."""
+    from mcap.records import Metadata, MetadataIndex
 
     metadata_indexes = []
     for name, values in metadata:
         offset = out.tell()
         metadata_indexes.append(
-            MetadataIndex(offset=offset, length=write(Metadata(name=name, metadata=values)), name=name)
+            MetadataIndex(offset=offset, length=_write(out, Metadata(name=name, metadata=values)), name=name)
         )
-    write(DataEnd(data_section_crc=0))
+    return metadata_indexes
+
+
+def _write_summary(
+    out: io.BytesIO, schemas: list, channels: list, chunk_indexes: list, metadata_indexes: list, stamps: np.ndarray
+) -> None:
+    """The summary section (schemas, channels, statistics, chunk and metadata indexes), its
+    offsets and the footer with the summary's CRC."""
+    from mcap.opcode import Opcode
+    from mcap.records import Footer, Statistics, SummaryOffset
 
     summary_start = out.tell()
     n = len(stamps)
@@ -167,7 +184,7 @@ def write_mcap(
         schema_count=len(schemas),
         channel_count=len(channels),
         attachment_count=0,
-        metadata_count=len(metadata),
+        metadata_count=len(metadata_indexes),
         chunk_count=len(chunk_indexes),
         message_start_time=int(stamps[0]) if n else 0,
         message_end_time=int(stamps[-1]) if n else 0,
@@ -175,7 +192,7 @@ def write_mcap(
     )
     groups: list[tuple[Opcode, list]] = [
         (Opcode.SCHEMA, schemas),
-        (Opcode.CHANNEL, mcap_channels),
+        (Opcode.CHANNEL, channels),
         (Opcode.STATISTICS, [statistics]),
         (Opcode.CHUNK_INDEX, chunk_indexes),
         (Opcode.METADATA_INDEX, metadata_indexes),
@@ -183,12 +200,10 @@ def write_mcap(
     summary_offsets = []
     for opcode, records in groups:
         start = out.tell()
-        length = write(*records)
+        length = _write(out, *records)
         summary_offsets.append(SummaryOffset(group_opcode=opcode, group_start=start, group_length=length))
     summary_offset_start = out.tell()
-    write(*summary_offsets)
+    _write(out, *summary_offsets)
     summary = out.getbuffer()[summary_start:].tobytes()
     crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), zlib.crc32(summary))
-    write(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc))
-    out.write(MAGIC)
-    return out.getvalue()
+    _write(out, Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc))

@@ -21,6 +21,7 @@ seeded by a seed and the person's name only, so adding a person changes no one e
 from __future__ import annotations
 
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -358,11 +359,33 @@ def hand_motion(
     drawn, _, origin = _placed(sequence, centre, profile, rng)
     strokes = [s for skill in drawn for s in skill["strokes"]]
     owner = [i for i, skill in enumerate(drawn) for _ in skill["strokes"]]
+    timing, durations, ramps, speeding = _stroke_timing(strokes, [drawn[o]["speed"] for o in owner], profile, rng)
+    starts, pauses, bounds = _schedule(owner, durations, speeding, profile, rng)
 
+    tau, real_of_tau = _time_warp(bounds, rate_hz, profile, rng)
+    path = _path(strokes, timing, starts, durations, ramps, tau)
+    rest_before, rest_after = (int(round(rng.uniform(*profile.rest_s) * rate_hz)) for _ in range(2))
+    path = np.vstack([np.repeat(path[:1], rest_before, axis=0), path, np.repeat(path[-1:], rest_after, axis=0)])
+    real = _real_clock(real_of_tau, rest_before, rate_hz)
+
+    rests = [
+        (real(starts[j] + durations[j]), real(starts[j] + durations[j] + pauses[j])) for j in np.flatnonzero(pauses)
+    ]
+    moving = _moving(len(path), rest_before, rest_after, rests, rate_hz)
+    target = origin + path + _hand_noise(moving, rate_hz, profile, rng)
+    skills = _skill_entries(drawn, owner, starts, durations, pauses, [round(real(b), 6) for b in bounds], real)
+    return HandMotion(rate_hz=rate_hz, target=target, skills=skills, origin=origin)
+
+
+def _stroke_timing(
+    strokes: list[np.ndarray], speeds: list[float], profile: DemonstratorProfile, rng
+) -> tuple[list, np.ndarray, np.ndarray, np.ndarray]:
+    """Each stroke's (power-law timing, duration s, fraction of it spent speeding up, time
+    s it speeds up and slows down), at its skill's speed (``speeds``, one per stroke)."""
     # each stroke: cruise time along it at the two-thirds power law, plus one ramp of
     # speeding up and slowing down, all at this skill's speed; then the stroke's own jitter
     timing = [power_law_timing(s, profile.speed_gain, profile.top_speed_m_s) for s in strokes]
-    speed = np.array([drawn[o]["speed"] for o in owner])
+    speed = np.array(speeds)
     cruise = np.array([t[0] for t in timing]) / speed
     ramp = profile.ramp_s / speed
     jitter = np.exp(profile.stroke_jitter * rng.standard_normal(len(strokes)))
@@ -370,16 +393,25 @@ def hand_motion(
     ramps = ramp / (cruise + ramp)  # fraction of each stroke spent speeding up
     # how long a stroke speeds up (and slows down): the ramp, or all of a short stroke's cruise
     speeding = np.minimum(cruise, ramp) * jitter
+    return timing, durations, ramps, speeding
+
+
+def _schedule(
+    owner: list[int], durations: np.ndarray, speeding: np.ndarray, profile: DemonstratorProfile, rng
+) -> tuple[np.ndarray, np.ndarray, list[float]]:
+    """(start s of each stroke, nominal rest s after each, where each skill starts and the
+    last ends) on the nominal clock: strokes of one skill overlap at corners, skills flow
+    into each other or, now and then, the hand rests between them."""
 
     def overlap(j: int, fraction: float) -> float:
         # the next stroke starts while this one slows down: a fraction of their mean
         # slowing-down and speeding-up time, never more than half of either stroke
         return min(fraction * 0.5 * (speeding[j - 1] + speeding[j]), 0.5 * durations[j - 1], 0.5 * durations[j])
 
-    starts = np.zeros(len(strokes))
-    pauses = np.zeros(len(strokes))  # nominal rest after each stroke
+    starts = np.zeros(len(owner))
+    pauses = np.zeros(len(owner))  # nominal rest after each stroke
     bounds = [0.0]
-    for j in range(1, len(strokes)):
+    for j in range(1, len(owner)):
         end = starts[j - 1] + durations[j - 1]
         if owner[j] == owner[j - 1]:
             starts[j] = end - overlap(j, profile.corner_overlap)
@@ -394,41 +426,66 @@ def hand_motion(
             bounds.append(0.5 * (starts[j] + end))
     nominal_end = float(np.max(starts + durations))
     bounds.append(nominal_end)
+    return starts, pauses, bounds
 
-    tau, real_of_tau = _time_warp(bounds, rate_hz, profile, rng)
+
+def _path(strokes, timing, starts: np.ndarray, durations: np.ndarray, ramps: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """(len(tau), 3): the hand's path at nominal times ``tau``, every stroke's displacement
+    added up as the stroke progresses."""
     path = np.zeros((len(tau), 3))
     for s, (_, time_frac, arc_frac), t0, dur, ramp_fraction in zip(strokes, timing, starts, durations, ramps):
         cruised = stroke_progress((tau - t0) / dur, ramp_fraction)
         path += point_along(s, np.interp(cruised, time_frac, arc_frac)) - s[0]
+    return path
 
-    rest_before, rest_after = (int(round(rng.uniform(*profile.rest_s) * rate_hz)) for _ in range(2))
-    path = np.vstack([np.repeat(path[:1], rest_before, axis=0), path, np.repeat(path[-1:], rest_after, axis=0)])
 
-    # nominal times -> real times (the warp is monotonic)
+def _real_clock(real_of_tau: np.ndarray, rest_before: int, rate_hz: float) -> Callable[[float], float]:
+    """Nominal time -> real time s of the recording (the warp is monotonic), the rest before
+    the motion included."""
     nominal = np.arange(len(real_of_tau)) / rate_hz
 
     def real(t: float) -> float:
         return rest_before / rate_hz + float(np.interp(t, nominal, real_of_tau))
 
-    n = len(path)
-    noise = band_noise(n, rate_hz, 8.0, 12.0, profile.tremor_rms_mm * 1e-3, rng)
-    # a hand resting on the robot hardly wanders: full wander while moving, a tenth at rest
-    # (before and after the motion, and in a pause between two skills)
+    return real
+
+
+def _moving(n: int, rest_before: int, rest_after: int, rests: list[tuple[float, float]], rate_hz: float) -> np.ndarray:
+    """(n,) 1 where the hand moves, 0 at rest: before and after the motion and in each of
+    ``rests`` (real start and end s of a pause between two skills)."""
     moving = np.zeros(n)
     moving[rest_before : n - rest_after] = 1.0
-    for paused in np.flatnonzero(pauses):
-        end = starts[paused] + durations[paused]
-        moving[int(round(real(end) * rate_hz)) : int(round(real(end + pauses[paused]) * rate_hz))] = 0.0
+    for begin, end in rests:
+        moving[int(round(begin * rate_hz)) : int(round(end * rate_hz))] = 0.0
+    return moving
+
+
+def _hand_noise(moving: np.ndarray, rate_hz: float, profile: DemonstratorProfile, rng) -> np.ndarray:
+    """(n, 3) tremor and wander of the hand; a hand resting on the robot hardly wanders: full
+    wander while ``moving``, a tenth at rest."""
+    n = len(moving)
+    noise = band_noise(n, rate_hz, 8.0, 12.0, profile.tremor_rms_mm * 1e-3, rng)
     ramp_n = int(0.3 * rate_hz)
     envelope = (
         0.1
         + 0.9 * np.convolve(np.pad(moving, ramp_n, mode="edge"), np.ones(ramp_n) / ramp_n, mode="same")[ramp_n:-ramp_n]
     )
     noise += envelope[:, None] * band_noise(n, rate_hz, 0.0, 0.5, profile.wander_rms_mm * 1e-3, rng)
-    target = origin + path + noise
+    return noise
 
-    real_bounds = [round(real(b), 6) for b in bounds]
-    last = [j for j in range(len(strokes)) if j == len(strokes) - 1 or owner[j + 1] != owner[j]]
+
+def _skill_entries(
+    drawn: list[dict],
+    owner: list[int],
+    starts: np.ndarray,
+    durations: np.ndarray,
+    pauses: np.ndarray,
+    real_bounds: list[float],
+    real: Callable[[float], float],
+) -> list[dict]:
+    """``HandMotion.skills``: each skill as drawn, where it starts and ends on the real clock
+    and how long the hand rested after it."""
+    last = [j for j in range(len(owner)) if j == len(owner) - 1 or owner[j + 1] != owner[j]]
     skills = []
     for i, skill in enumerate(drawn):
         j = last[i]
@@ -445,7 +502,7 @@ def hand_motion(
                 "pause_after_s": round(real(end + pauses[j]) - real(end), 6) if pauses[j] else 0.0,
             }
         )
-    return HandMotion(rate_hz=rate_hz, target=target, skills=skills, origin=origin)
+    return skills
 
 
 def drawn_shape(skill: dict) -> np.ndarray:
