@@ -19,7 +19,7 @@ from skillbank import __version__
 from skillbank.errors import RecordingError
 from skillbank.io import atomic_write_bytes
 from skillbank.recordings import cdr, ros2
-from skillbank.recordings.container_reader import TopicMessages, read_topics
+from skillbank.recordings.container_reader import RawRecording, TopicMessages, read_topics
 from skillbank.recordings.container_writer import ChannelData, write_mcap
 from skillbank.recordings.state import RobotStateLog
 from skillbank.robot import fr3
@@ -188,6 +188,25 @@ def read_recording(path: Path) -> Recording:
     """
     path = Path(path)
     raw = read_topics(path, lambda topic: any(topic.endswith(t) for t in ros2.TOPIC_TYPES))
+    tables, generic = _decoded_topics(path, raw)
+    stamp_ns, state = _on_pose_stamps(tables)
+    truth = parse_ground_truth(raw.metadata.get(GROUND_TRUTH, {}))
+    return Recording(
+        path,
+        stamp_ns,
+        state,
+        raw.all_topics,
+        truth,
+        "generic" if generic else "fixed-layout",
+        raw.truncated,
+        raw.problem,
+    )
+
+
+def _decoded_topics(path: Path, raw: RawRecording) -> tuple[dict[str, dict[str, np.ndarray]], bool]:
+    """The decoded table of each wanted topic found (by its ros2 name), and whether some
+    topic needed the generic decoder. The pose topic must be there, of its type and
+    decodable (RecordingError otherwise); an optional topic that is not is left out."""
     found = {want: ros2.match_topic(list(raw.topics), want) for want in ros2.TOPIC_TYPES}
     if found[ros2.CURRENT_POSE] is None:
         listed = ", ".join(sorted(raw.all_topics)) or "none"
@@ -209,7 +228,12 @@ def read_recording(path: Path) -> Recording:
                 raise RecordingError(path, f"cannot decode {topic}: {type(exc).__name__}: {exc}") from exc
             continue  # an optional topic that will not decode is left out
         generic |= not fixed
+    return tables, generic
 
+
+def _on_pose_stamps(tables: dict[str, dict[str, np.ndarray]]) -> tuple[np.ndarray, RobotStateLog]:
+    """The pose stamps in time order, and the robot state on them: the joints and the wrench
+    taken as they are when they share the pose's stamps, else interpolated onto them."""
     pose = tables[ros2.CURRENT_POSE]
     stamp_ns = cdr.stamps_ns(pose)
     order = np.argsort(stamp_ns, kind="stable")
@@ -237,14 +261,4 @@ def read_recording(path: Path) -> Recording:
         tau=on_pose_time(joints, "effort"),
         wrench=on_pose_time(wrench, "force", "torque"),
     )
-    truth = parse_ground_truth(raw.metadata.get(GROUND_TRUTH, {}))
-    return Recording(
-        path,
-        stamp_ns,
-        state,
-        raw.all_topics,
-        truth,
-        "generic" if generic else "fixed-layout",
-        raw.truncated,
-        raw.problem,
-    )
+    return stamp_ns, state

@@ -210,31 +210,9 @@ def _read_indexed(f, summary, channel_ids: set[int], collector: _Collector) -> s
 def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
     """Messages of every topic for which ``wanted(topic)`` is true. Raises RecordingError
     naming the file when nothing of it is readable as MCAP."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-
     path = Path(path)
     with open(path, "rb") as f:
-        file_size = os.fstat(f.fileno()).st_size
-        summary, summary_problem = None, ""
-        try:
-            summary = make_reader(f).get_summary()
-        except Exception as exc:
-            summary_problem = f"{type(exc).__name__}: {exc}"
-        # decoded sizes bounded before anything is decompressed: from the summary's chunk
-        # indexes when we decode the chunks ourselves (each chunk's own header is checked
-        # against its index before it is decoded, _read_indexed), else from the chunk records
-        # (the mcap library decodes what their headers claim)
-        chunk_indexes = summary.chunk_indexes if summary is not None else []
-        indexed = bool(chunk_indexes) and all(ci.message_index_offsets for ci in chunk_indexes)
-        chunks = (
-            [(ci.chunk_start_offset, ci.uncompressed_size) for ci in chunk_indexes]
-            if indexed
-            else _chunk_sizes(f, file_size)
-        )
-        too_big = decode_size_problem(chunks, file_size)
-        if too_big:
-            raise RecordingError(path, too_big)
+        summary, summary_problem, indexed = _bounded_summary(path, f)
         if summary is None:
             return _salvage(path, f, wanted, summary_problem or "no summary section")
         channels = {cid: c for cid, c in summary.channels.items()}
@@ -244,20 +222,7 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
         }
         ids = {cid for cid, c in channels.items() if wanted(c.topic)}
         collector = _Collector()
-        problem = ""
-        if indexed:
-            problem = _read_indexed(f, summary, ids, collector)
-            method = "indexed"
-        else:
-            f.seek(0)
-            try:
-                for _, channel, message in make_reader(f).iter_messages(
-                    topics=[channels[i].topic for i in ids], log_time_order=False
-                ):
-                    collector.add(channel.id, [message.data])
-            except McapError as exc:
-                problem = f"{type(exc).__name__}: {exc}"
-            method = "records"
+        problem, method = _collect_messages(f, summary, ids, indexed, collector)
         truncated = bool(problem)  # messages lost; a damaged metadata record loses none
         metadata, metadata_problem = read_metadata(f)
         problem = "; ".join(p for p in (problem, metadata_problem) if p)
@@ -268,6 +233,55 @@ def read_topics(path: Path, wanted: Callable[[str], bool]) -> RawRecording:
     start, end = (stats.message_start_time, stats.message_end_time) if stats else (0, 0)
     types = {c.topic: _schema_name(summary.schemas, c) for c in channels.values()}
     return RawRecording(path, topics, counts, metadata, truncated, method, problem, start, end, types)
+
+
+def _bounded_summary(path: Path, f) -> tuple:
+    """(the summary section or None, why there is none, whether every chunk is indexed), once
+    the decoded sizes are known to be bounded: RecordingError naming ``path`` when a chunk
+    would decode to too much."""
+    from mcap.reader import make_reader
+
+    file_size = os.fstat(f.fileno()).st_size
+    summary, summary_problem = None, ""
+    try:
+        summary = make_reader(f).get_summary()
+    except Exception as exc:
+        summary_problem = f"{type(exc).__name__}: {exc}"
+    # decoded sizes bounded before anything is decompressed: from the summary's chunk
+    # indexes when we decode the chunks ourselves (each chunk's own header is checked
+    # against its index before it is decoded, _read_indexed), else from the chunk records
+    # (the mcap library decodes what their headers claim)
+    chunk_indexes = summary.chunk_indexes if summary is not None else []
+    indexed = bool(chunk_indexes) and all(ci.message_index_offsets for ci in chunk_indexes)
+    chunks = (
+        [(ci.chunk_start_offset, ci.uncompressed_size) for ci in chunk_indexes]
+        if indexed
+        else _chunk_sizes(f, file_size)
+    )
+    too_big = decode_size_problem(chunks, file_size)
+    if too_big:
+        raise RecordingError(path, too_big)
+    return summary, summary_problem, indexed
+
+
+def _collect_messages(f, summary, channel_ids: set[int], indexed: bool, collector: _Collector) -> tuple[str, str]:
+    """The messages of ``channel_ids`` into ``collector``; (what was damaged, how they were
+    read: "indexed" chunk by chunk, else "records" through the mcap library)."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    if indexed:
+        return _read_indexed(f, summary, channel_ids, collector), "indexed"
+    problem = ""
+    f.seek(0)
+    try:
+        for _, channel, message in make_reader(f).iter_messages(
+            topics=[summary.channels[i].topic for i in channel_ids], log_time_order=False
+        ):
+            collector.add(channel.id, [message.data])
+    except McapError as exc:
+        problem = f"{type(exc).__name__}: {exc}"
+    return problem, "records"
 
 
 def read_metadata(f) -> tuple[dict[str, dict[str, str]], str]:

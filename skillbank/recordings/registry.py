@@ -41,6 +41,14 @@ def safe_key(stem: str, relpath: str, taken: set[str]) -> str:
     return f"{clean[:55]}-{hashlib.sha1(os.fsencode(relpath)).hexdigest()[:8]}"  # fsencode: names need not be UTF-8
 
 
+def _unique_key(stem: str, relpath: str, taken: set[str]) -> str:
+    """``safe_key``, made again until it is not ``taken`` (a hashed key can collide too)."""
+    key = safe_key(stem, relpath, taken)
+    while key in taken:
+        key = safe_key(f"{key}_", relpath + key, taken)
+    return key
+
+
 def recording_problem(path: Path) -> str | None:
     """Why ``path`` cannot be registered as a recording, or None when it can."""
     from skillbank.recordings import ros2
@@ -157,10 +165,7 @@ class Registry:
                 result.waiting.append(rel)
                 continue
             spent += stat.st_size
-            try:
-                problem, sha = self._look(path, stat)
-            except Exception as exc:  # a file that breaks the checks themselves is bad input, not a bug to stop for
-                problem, sha = f"could not be checked ({type(exc).__name__}: {exc})", None
+            problem, sha = self._look_safely(path, stat)
             if problem == UNSETTLED:
                 result.unsettled.append(rel)
                 continue
@@ -177,9 +182,7 @@ class Registry:
             dirty = True
             if entry is None:
                 by_sha[sha] = rel
-                key = safe_key(path.stem, rel, taken)
-                while key in taken:  # a hashed key can collide too
-                    key = safe_key(f"{key}_", rel + key, taken)
+                key = _unique_key(path.stem, rel, taken)
                 taken.add(key)
                 entries[rel] = {"key": key, "sha256": sha, "size": stat.st_size, "mtime_ns": stat.st_mtime_ns}
                 result.added.append(key)
@@ -190,6 +193,14 @@ class Registry:
         if dirty:
             atomic_write_bytes(self.path, json.dumps(entries, indent=1, sort_keys=True).encode())
         return result
+
+    def _look_safely(self, path: Path, stat: os.stat_result) -> tuple[str | None, str | None]:
+        """``_look``, where a file that breaks the checks themselves is bad input (its
+        problem), not a bug to stop for."""
+        try:
+            return self._look(path, stat)
+        except Exception as exc:
+            return f"could not be checked ({type(exc).__name__}: {exc})", None
 
     def _look(self, path: Path, stat: os.stat_result) -> tuple[str | None, str | None]:
         """(why the file cannot be a recording or None, its SHA-256). UNSETTLED when the

@@ -307,6 +307,16 @@ def import_tabular(
     """Import every valid demonstration of ``files`` into ``raw_dir/imported/``. With
     ``sensor_channels``, those columns are its channels and they are not positions (see the
     module's docstring)."""
+    sensor = _checked_options(role, time_unit, position_unit, sensor_channels)
+    result = ImportResult()
+    for file in map(Path, files):
+        _import_file(file, raw_dir / "imported", role, time_unit, position_unit, sensor, result)
+    return result
+
+
+def _checked_options(role: str, time_unit: str, position_unit: str, sensor_channels: list[str] | None) -> list[str]:
+    """The sensor channels of an import (none: positions), once the options can go together;
+    ValueError saying why when they cannot."""
     sensor = list(sensor_channels or [])
     if sensor_channels is not None and (problem := sensor_channels_problem(sensor)):
         raise ValueError(f"sensor channels: {problem}")
@@ -318,52 +328,53 @@ def import_tabular(
         raise ValueError(f"time_unit must be one of {(*TIME_UNITS, TIMESTAMP)}, not {time_unit!r}")
     if position_unit not in POSITION_UNITS:
         raise ValueError(f"position_unit must be one of {tuple(POSITION_UNITS)}, not {position_unit!r}")
-    result = ImportResult()
-    for file in map(Path, files):
-        name = as_text(str(file))  # a name that is not UTF-8 still has to be printed and stored
+    return sensor
+
+
+def _import_file(
+    file: Path,
+    folder: Path,
+    role: str,
+    time_unit: str,
+    position_unit: str,
+    sensor: list[str],
+    result: ImportResult,
+) -> None:
+    """Each demonstration of one file into ``folder``, what became of it added to ``result``:
+    whatever goes wrong is the refusal of the file or of that demonstration only."""
+    name = as_text(str(file))  # a name that is not UTF-8 still has to be printed and stored
+    try:
+        table, problem = _rows(file, time_unit, (*COMMON, *sensor) if sensor else REQUIRED)
+        source_sha = sha256_of(file)
+    except Exception as exc:
+        table, problem = None, f"cannot be read: {exc}"
+    if problem:
+        result.rejected.append(_refusal(name, "", problem))
+    if table is None:
+        return
+    position = [] if sensor else ["x", "y", "z"] if "z" in table.columns else ["x", "y"]
+    extras = [c for c in table.columns if c not in (*COMMON, *sensor, *position)]
+    for demo_id, demo in table.groupby(table["demo_id"].astype(str), sort=False):
         try:
-            table, problem = _rows(file, time_unit, (*COMMON, *sensor) if sensor else REQUIRED)
-            source_sha = sha256_of(file)
-        except Exception as exc:
-            table, problem = None, f"cannot be read: {exc}"
+            problem, done = _import_one(
+                file, demo_id, demo, position, extras, role, position_unit, time_unit, source_sha, folder, sensor
+            )
+        except Exception as exc:  # whatever went wrong, it is this demonstration's refusal
+            problem = f"could not be imported ({type(exc).__name__}: {exc})"
         if problem:
-            result.rejected.append(_refusal(name, "", problem))
-        if table is None:
-            continue
-        position = [] if sensor else ["x", "y", "z"] if "z" in table.columns else ["x", "y"]
-        extras = [c for c in table.columns if c not in (*COMMON, *sensor, *position)]
-        for demo_id, demo in table.groupby(table["demo_id"].astype(str), sort=False):
-            try:
-                problem, done = _import_one(
-                    file,
-                    demo_id,
-                    demo,
-                    position,
-                    extras,
-                    role,
-                    position_unit,
-                    time_unit,
-                    source_sha,
-                    raw_dir / "imported",
-                    sensor,
-                )
-            except Exception as exc:  # whatever went wrong, it is this demonstration's refusal
-                problem = f"could not be imported ({type(exc).__name__}: {exc})"
-            if problem:
-                result.rejected.append(_refusal(name, demo_id, problem))
-            elif done["written"]:
-                result.imported.append(
-                    {
-                        "file": name,
-                        "demo_id": demo_id,
-                        "skill": done["skill"],
-                        "path": done["path"],
-                        "samples": done["samples"],
-                    }
-                )
-            else:
-                result.already.append({"file": name, "demo_id": demo_id, "path": done["path"]})
-    return result
+            result.rejected.append(_refusal(name, demo_id, problem))
+        elif done["written"]:
+            result.imported.append(
+                {
+                    "file": name,
+                    "demo_id": demo_id,
+                    "skill": done["skill"],
+                    "path": done["path"],
+                    "samples": done["samples"],
+                }
+            )
+        else:
+            result.already.append({"file": name, "demo_id": demo_id, "path": done["path"]})
 
 
 def _import_one(

@@ -99,6 +99,29 @@ def resolve(decision: Decision, proposal: dict, predicted_skills: list[str], lib
     recording (a row of segment_proposals as a dict), the skills the proposal predicted
     per segment, and the library (skill -> where its templates come from: "review" for
     skills people declared). Raises DecisionError naming what cannot be right."""
+    _check_answers(decision, proposal)
+    start, end = float(proposal["start_s"]), float(proposal["end_s"])
+    cps = _checked_change_points(decision, start, end)
+    bounds = [start, *cps.tolist(), end]
+    out = []
+    for i, s in enumerate(decision.segments):
+        out.append(
+            {
+                "segment": i,
+                "start_s": bounds[i],
+                "end_s": bounds[i + 1],
+                "skill": _decided_skill(decision, i, s, predicted_skills, library),
+                "decision": s.decision,
+                "template": s.decision == "new",
+                "predicted": predicted_over(proposal, predicted_skills, bounds[i], bounds[i + 1]),
+            }
+        )
+    return out
+
+
+def _check_answers(decision: Decision, proposal: dict) -> None:
+    """DecisionError unless the decision answers ``proposal``: its recording, and the
+    proposal as it is now."""
     if decision.recording_id != proposal["recording_id"]:
         raise DecisionError(
             f"the decision is for {decision.recording_id!r}, the proposal for {proposal['recording_id']!r}"
@@ -112,8 +135,12 @@ def resolve(decision: Decision, proposal: dict, predicted_skills: list[str], lib
             f"{decision.recording_id}: stale: the decision answers proposal {decision.proposal_id}, "
             f"but the proposal is now {proposal['proposal_id']} (recomputed since it was shown): review it again"
         )
+
+
+def _checked_change_points(decision: Decision, start: float, end: float) -> np.ndarray:
+    """The decision's change points, once they are numbers inside the recording (``start``
+    .. ``end`` s), in increasing order, and one fewer than its segments; DecisionError else."""
     cps = np.asarray(decision.change_points_s, dtype=float)
-    start, end = float(proposal["start_s"]), float(proposal["end_s"])
     if not np.all(np.isfinite(cps)):
         raise DecisionError(f"{decision.recording_id}: a change point is not a number")
     outside = [c for c in cps if not start < c < end]
@@ -129,44 +156,36 @@ def resolve(decision: Decision, proposal: dict, predicted_skills: list[str], lib
             f"{decision.recording_id}: {len(cps)} change points make {len(cps) + 1} segments, "
             f"the decision names {len(decision.segments)}"
         )
-    bounds = [start, *cps.tolist(), end]
-    out = []
-    for i, s in enumerate(decision.segments):
-        problem = skill_name_problem(s.skill) if s.decision != "accept" else None
-        if problem:  # checked before the library: a table written before names were checked may hold any label
-            raise DecisionError(f"{decision.recording_id}: segment {i}: {problem}")
-        if s.decision == "accept":
-            if len(decision.segments) != len(predicted_skills):
-                raise DecisionError(
-                    f"{decision.recording_id}: segment {i}: 'accept' needs the proposal's {len(predicted_skills)} "
-                    f"segments (there are {len(decision.segments)}): name the skill with 'relabel'"
-                )
-            skill = predicted_skills[i]
-        else:
-            assert s.skill is not None  # skill_name_problem refused a missing name above
-            if s.decision == "relabel":
-                if s.skill not in library:
-                    raise DecisionError(
-                        f"{decision.recording_id}: segment {i}: unknown skill {s.skill!r} "
-                        f"(library: {', '.join(sorted(library))}); a new one is declared with 'new'"
-                    )
-            elif library.get(s.skill, "review") != "review":
-                raise DecisionError(
-                    f"{decision.recording_id}: segment {i}: {s.skill!r} is a library skill already: relabel to it"
-                )
-            skill = s.skill
-        out.append(
-            {
-                "segment": i,
-                "start_s": bounds[i],
-                "end_s": bounds[i + 1],
-                "skill": skill,
-                "decision": s.decision,
-                "template": s.decision == "new",
-                "predicted": predicted_over(proposal, predicted_skills, bounds[i], bounds[i + 1]),
-            }
+    return cps
+
+
+def _decided_skill(
+    decision: Decision, i: int, s: SegmentDecision, predicted_skills: list[str], library: dict[str, str]
+) -> str:
+    """The skill segment ``i`` (``s``) is decided to be: the proposal's (accept), a library
+    skill (relabel) or a new one (new); DecisionError when it cannot be."""
+    problem = skill_name_problem(s.skill) if s.decision != "accept" else None
+    if problem:  # checked before the library: a table written before names were checked may hold any label
+        raise DecisionError(f"{decision.recording_id}: segment {i}: {problem}")
+    if s.decision == "accept":
+        if len(decision.segments) != len(predicted_skills):
+            raise DecisionError(
+                f"{decision.recording_id}: segment {i}: 'accept' needs the proposal's {len(predicted_skills)} "
+                f"segments (there are {len(decision.segments)}): name the skill with 'relabel'"
+            )
+        return predicted_skills[i]
+    assert s.skill is not None  # skill_name_problem refused a missing name above
+    if s.decision == "relabel":
+        if s.skill not in library:
+            raise DecisionError(
+                f"{decision.recording_id}: segment {i}: unknown skill {s.skill!r} "
+                f"(library: {', '.join(sorted(library))}); a new one is declared with 'new'"
+            )
+    elif library.get(s.skill, "review") != "review":
+        raise DecisionError(
+            f"{decision.recording_id}: segment {i}: {s.skill!r} is a library skill already: relabel to it"
         )
-    return out
+    return s.skill
 
 
 def _numbers(values) -> str:

@@ -89,29 +89,12 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         y = np.asarray(y)
         self.classes_, codes = np.unique(y, return_inverse=True)
         started = time.perf_counter()
-        transform = make_transform(self.transform, self.num_kernels, self.random_state, self.n_jobs)
-        transform.fit(X)
-        self.transform_ = transform.parameters if self.transform == "minirocket" else transform
-        F = self._features(X)
+        F = self._fit_transform(X)
         self.timings_ = {"transform_s": time.perf_counter() - started}
 
         t0 = time.perf_counter()
-        train, val, self.held_out_templates_ = self._validation_split(codes, groups)
-        self.trade_off_ = self.trade_off if self.held_out_templates_ or groups is None else 0.0
-        Fval, codes_val = F[val], codes[val]
-        if validation is not None and self.held_out_templates_:
-            X_val, y_val = validation(np.unique(np.asarray(groups)[val]))
-            Fval, codes_val = (
-                self._features(np.asarray(X_val, dtype=np.float64)),
-                np.searchsorted(self.classes_, np.asarray(y_val)),
-            )
-        Ft, Fv = _standardise(F[train], Fval)
-        gram = covariance = None
-        if self.implementation == "fast":
-            targets = ridge_targets(codes[train], len(self.classes_))
-            self.full_alpha_, gram, covariance = loocv_alpha_and_matrix(Ft, targets, ALPHAS)
-        else:
-            self.full_alpha_ = float(RidgeClassifierCV(alphas=ALPHAS).fit(Ft, codes[train]).alpha_)
+        train, Ft, Fv, codes_val = self._standardised_split(F, codes, groups, validation)
+        gram, covariance = self._fit_full_alpha(Ft, codes[train])
         self.timings_["alpha_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
@@ -132,6 +115,50 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         self.timings_["sfd_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
+        self._refit(F, codes)
+        self.timings_["refit_s"] = time.perf_counter() - t0
+        self.timings_["fit_s"] = time.perf_counter() - started
+        return self
+
+    def _fit_transform(self, X: np.ndarray) -> np.ndarray:
+        """The transform fitted on ``X`` (``transform_``), and the features of ``X``."""
+        transform = make_transform(self.transform, self.num_kernels, self.random_state, self.n_jobs)
+        transform.fit(X)
+        self.transform_ = transform.parameters if self.transform == "minirocket" else transform
+        return self._features(X)
+
+    def _standardised_split(
+        self, F: np.ndarray, codes: np.ndarray, groups, validation
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(training rows, their features and the validation features, both standardised by
+        the training rows, the validation codes); sets ``held_out_templates_`` and the
+        ``trade_off_`` SFD uses (see ``fit``)."""
+        train, val, self.held_out_templates_ = self._validation_split(codes, groups)
+        self.trade_off_ = self.trade_off if self.held_out_templates_ or groups is None else 0.0
+        Fval, codes_val = F[val], codes[val]
+        if validation is not None and self.held_out_templates_:
+            X_val, y_val = validation(np.unique(np.asarray(groups)[val]))
+            Fval, codes_val = (
+                self._features(np.asarray(X_val, dtype=np.float64)),
+                np.searchsorted(self.classes_, np.asarray(y_val)),
+            )
+        Ft, Fv = _standardise(F[train], Fval)
+        return train, Ft, Fv, codes_val
+
+    def _fit_full_alpha(self, Ft: np.ndarray, codes: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """``full_alpha_``, the ridge alpha on all standardised features ``Ft`` by leave-one-out
+        CV; with the fast implementation also the Gram and covariance matrices SFD reuses."""
+        gram = covariance = None
+        if self.implementation == "fast":
+            targets = ridge_targets(codes, len(self.classes_))
+            self.full_alpha_, gram, covariance = loocv_alpha_and_matrix(Ft, targets, ALPHAS)
+        else:
+            self.full_alpha_ = float(RidgeClassifierCV(alphas=ALPHAS).fit(Ft, codes).alpha_)
+        return gram, covariance
+
+    def _refit(self, F: np.ndarray, codes: np.ndarray) -> None:
+        """The scaler and the ridge classifier (LOOCV alpha) refitted on every series with
+        only the kept features."""
         kept = F[:, self.feature_mask_]
         self.mean_, self.scale_ = kept.mean(axis=0), kept.std(axis=0)
         self.scale_[self.scale_ == 0] = 1.0
@@ -144,9 +171,6 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
             self.alpha_, self.coef_, self.intercept_ = ridge.alpha_, ridge.coef_, ridge.intercept_
         self.alpha_ = float(self.alpha_)
         self.coef_, self.intercept_ = np.atleast_2d(self.coef_), np.atleast_1d(self.intercept_)
-        self.timings_["refit_s"] = time.perf_counter() - t0
-        self.timings_["fit_s"] = time.perf_counter() - started
-        return self
 
     def _validation_split(self, codes: np.ndarray, groups) -> tuple[np.ndarray, np.ndarray, bool]:
         """(training rows, validation rows, whether the validation rows are held-out templates)"""
