@@ -569,6 +569,7 @@ def cmd_ui(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line: one function below per sub-command, in the order ``--help`` lists them."""
     parser = argparse.ArgumentParser(
         prog="skillbank",
         description="Learning from Demonstration on a Franka Research 3: simulate teaching "
@@ -577,7 +578,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
+    _add_simulate(sub)
+    _add_run(sub)
+    _add_import(sub)
+    _add_classify(sub)
+    _add_segment(sub)
+    _add_review(sub)
+    _add_figures(sub)
+    _add_ui(sub)
+    return parser
 
+
+def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="simulate a session plan into SKILLBANK_HOME/raw/<plan>/")
     p.add_argument(
         "--plan", default=DEFAULT_PLAN, help="plan name (in plans/) or path to a plan YAML (default: %(default)s)"
@@ -587,10 +599,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     p.set_defaults(func=cmd_simulate)
 
+
+def _add_run(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="register every recording under SKILLBANK_HOME and materialise all assets")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     p.set_defaults(func=cmd_run)
 
+
+def _add_import(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("import", help="import tabular demonstrations (Parquet or CSV) as recordings of their own")
     p.add_argument(
         "files", nargs="+", type=Path, help="Parquet or CSV files: columns demo_id, skill, t, x, y[, z], extra channels"
@@ -622,11 +638,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print what was imported, already there and refused as JSON")
     p.set_defaults(func=cmd_import, conflict=(p, _import_conflict))
 
+
+def _add_classify(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("classify", help="recognise the skill of each demonstration in a file, and flag new ones")
     p.add_argument("file", type=Path, help="an MCAP recording, or a tabular file (Parquet or CSV, one or more demo_id)")
     p.add_argument("--json", action="store_true", help="one JSON list: demo_id, skill, scores, novelty_score, novel")
     p.set_defaults(func=cmd_classify)
 
+
+def _add_segment(sub: argparse._SubParsersAction) -> None:
     from skillbank.segmentation.change_points import SegmentConfig
 
     p = sub.add_parser("segment", help="cut each demonstration in a file into skills and recognise every segment")
@@ -659,6 +679,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_segment, conflict=(p, _segment_conflict))
 
+
+def _add_review(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("review", help="review proposals: list, show, and decide (confirm, move, label, new-skill)")
     actions = p.add_subparsers(dest="action", required=True)
     a = actions.add_parser("list", help="recordings waiting for review, oldest first")
@@ -701,6 +723,8 @@ def build_parser() -> argparse.ArgumentParser:
         )
     p.set_defaults(func=cmd_review)
 
+
+def _add_figures(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "figures", help="the headline figures of the reports (dev and held-out, 95 %% intervals) as Markdown"
     )
@@ -721,12 +745,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_figures)
 
+
+def _add_ui(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("ui", help="the Dagster UI (dagster dev) on this home's instance")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")
     p.add_argument("--port", type=PORT, default=3000)
     p.add_argument("--review-port", type=PORT, default=8080, help="port of the review page (default: %(default)s)")
     p.set_defaults(func=cmd_ui, conflict=(p, _ui_conflict))
-    return parser
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -192,13 +192,33 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
     a web site that rebinds its DNS name to 127.0.0.1 cannot read it); None answers all."""
     review = Review(home)
 
-    def model_version() -> str:
-        """The current classifier's version, or "" (unknown) when none is stored or its
-        pointer is broken: the page works without it."""
-        try:
-            return str(current_version(home.models, "skill_classifier"))
-        except (ModelError, OSError, ValueError, KeyError, TypeError):
-            return ""
+    async def static(request: Request):
+        name = request.path_params["name"]
+        if name not in ("review.css", "recording.js"):
+            return Response(status_code=404)
+        media = "text/css" if name.endswith(".css") else "text/javascript"
+        return Response((PAGES / name).read_text(), media_type=media)
+
+    async def refused(request: Request, exc: Exception):  # a DecisionError: the one it handles
+        return _error(str(exc), 404 if isinstance(exc, UnknownRecording) else 400)
+
+    middleware = [Middleware(TrustedHostMiddleware, allowed_hosts=allowed_hosts)] if allowed_hosts else []
+    return SecurityHeaders(
+        Starlette(
+            middleware=middleware,
+            exception_handlers={DecisionError: refused},
+            routes=[
+                *_review_pages(home, review),
+                *_recording_api(home, review),
+                *_library_pages(home),
+                Route("/static/{name}", static),
+            ],
+        )
+    )
+
+
+def _review_pages(home: Home, review: Review) -> list[Route]:
+    """The queue of recordings to review (/) and the page of one recording."""
 
     async def queue(request: Request):
         rows = review.queue(everything=request.query_params.get("all") == "1")
@@ -229,6 +249,12 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
         rid = _known(request.path_params["id"])
         return _page("recording.html", recording_id=rid, reviewer=default_reviewer(), model=calibrated(rid))
 
+    return [Route("/", queue), Route("/recording/{id}", recording)]
+
+
+def _recording_api(home: Home, review: Review) -> list[Route]:
+    """What the recording page reads and posts (JSON): its data, a decision, the status."""
+
     async def recording_data(request: Request):
         rid = _known(request.path_params["id"])
         shown = review.show(rid)
@@ -243,7 +269,7 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
             t=sampled["t"].round(3).tolist(),
             **{c: (1000 * sampled[c]).round(1).tolist() for c in CHANNELS},
             templates=_template_ids(home),
-            model_now=model_version(),
+            model_now=_model_version(home),
         )
         return JSONResponse(shown)
 
@@ -268,11 +294,21 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
         return JSONResponse(
             {
                 "status": now,
-                "model_now": model_version(),
+                "model_now": _model_version(home),
                 "kept": latest[1]["sha256"][:16] if latest else "",
                 "decided_at": latest[0].decided_at.isoformat() if latest else "",
             }
         )
+
+    return [
+        Route("/api/recording/{id}", recording_data),
+        Route("/api/decision", decide, methods=["POST"]),
+        Route("/api/status/{id}", status),
+    ]
+
+
+def _library_pages(home: Home) -> list[Route]:
+    """The library (its skills and templates) and a template's picture."""
 
     async def library(request: Request):
         lib = _library_table(home)
@@ -308,33 +344,16 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
             template_figure(np.column_stack([row[c] for c in CHANNELS]), row["skill"]), media_type="image/png"
         )
 
-    async def static(request: Request):
-        name = request.path_params["name"]
-        if name not in ("review.css", "recording.js"):
-            return Response(status_code=404)
-        media = "text/css" if name.endswith(".css") else "text/javascript"
-        return Response((PAGES / name).read_text(), media_type=media)
+    return [Route("/library", library), Route("/template/{id:path}.png", template_png)]
 
-    async def refused(request: Request, exc: Exception):  # a DecisionError: the one it handles
-        return _error(str(exc), 404 if isinstance(exc, UnknownRecording) else 400)
 
-    middleware = [Middleware(TrustedHostMiddleware, allowed_hosts=allowed_hosts)] if allowed_hosts else []
-    return SecurityHeaders(
-        Starlette(
-            middleware=middleware,
-            exception_handlers={DecisionError: refused},
-            routes=[
-                Route("/", queue),
-                Route("/recording/{id}", recording),
-                Route("/library", library),
-                Route("/api/recording/{id}", recording_data),
-                Route("/api/decision", decide, methods=["POST"]),
-                Route("/api/status/{id}", status),
-                Route("/template/{id:path}.png", template_png),
-                Route("/static/{name}", static),
-            ],
-        )
-    )
+def _model_version(home: Home) -> str:
+    """The current classifier's version, or "" (unknown) when none is stored or its pointer
+    is broken: the page works without it."""
+    try:
+        return str(current_version(home.models, "skill_classifier"))
+    except (ModelError, OSError, ValueError, KeyError, TypeError):
+        return ""
 
 
 def _library_table(home: Home) -> pd.DataFrame:

@@ -357,46 +357,11 @@ def run_all(
     tags = {**LAUNCHED_BY, "skillbank/pid": str(os.getpid())}
     job = defs.resolve_implicit_global_asset_job_def()
     graph = defs.resolve_asset_graph()
-    cursor = _load_cursor(instance)
-    if cursor is None:  # the first run on this instance: what is there now is where changes count from
-        cursor = _evaluate(defs, instance, None).cursor
-        _save_cursor(instance, cursor)
-    runs = []
+    cursor = _starting_cursor(defs, instance)
+    runs: list[dict] = []
 
     def execute(launch: Launch) -> None:
-        stop.check()
-        if progress:
-            print(f"materialising {launch.describe()}", flush=True)
-        run_tags = {**tags, **dict(launch.tags)}
-        if launch.partitions:
-            run_tags.update(
-                {
-                    "dagster/asset_partition_range_start": launch.partitions[0],
-                    "dagster/asset_partition_range_end": launch.partitions[1],
-                }
-            )
-        result = job.execute_in_process(
-            instance=instance,
-            asset_selection=list(launch.assets),
-            run_config=QUIET,
-            tags=run_tags,
-            raise_on_error=False,
-        )
-        try:
-            stop.check()  # a signal Dagster took during the run: no further run
-        except KeyboardInterrupt:  # and the run stopped is canceled, not failed: made again next time
-            run = instance.get_run_by_id(result.run_id)
-            assert run is not None and stop.signum is not None  # the run just made; check raised on a signal
-            instance.report_run_canceled(run, f"stopped by {signal.Signals(stop.signum).name}")
-            raise
-        runs.append(
-            {
-                "run_id": result.run_id,
-                "assets": [k.to_user_string() for k in launch.assets],
-                "range": list(launch.partitions) if launch.partitions else None,
-                "success": result.success,
-            }
-        )
+        runs.append(_execute(job, launch, instance, tags, stop, progress))
 
     taken = register(instance, home, progress, stop)
     for launch in launches_of(taken.run_requests):
@@ -407,16 +372,7 @@ def run_all(
         print(f"decision {name} refused, moved to {folders.rejected}: {reason}", flush=True)
     for launch in launches_of(decisions):
         execute(launch)
-    ordered = instance.get_dynamic_partitions(RECORDINGS)
-    for _ in range(MAX_ROUNDS):
-        stop.check()
-        result = _evaluate(defs, instance, cursor)
-        todo = automation_launches(_requested(result, graph), graph, ordered)
-        for launch in todo:
-            execute(launch)
-        cursor = result.cursor
-        if not todo:
-            break
+    cursor = _automation_rounds(defs, graph, instance, cursor, execute, stop)
     reports = missing_reports(defs, graph, instance)
     if reports:
         execute(Launch(tuple(reports)))
@@ -424,14 +380,7 @@ def run_all(
     ok = all(r["success"] for r in runs)
     if ok:  # after a failure the next run evaluates from the last good cursor again: what failed is retried
         _save_cursor(instance, cursor)
-    tables = {}
-    for key in graph.materializable_asset_keys:
-        name = key.to_user_string()
-        if graph.get(key).partitions_def is not None:
-            if table_folder(home.lake, name).exists():
-                tables[name] = str(table_folder(home.lake, name)) + "/"
-        elif table_path(home.lake, name).exists():  # models live in models/
-            tables[name] = str(table_path(home.lake, name))
+    tables = _tables(home, graph)
     return {
         "seconds": round(time.monotonic() - started, 1),
         "slow_variant_fits_s": slow_variant_fits(home),
@@ -446,3 +395,79 @@ def run_all(
         "lake": str(home.lake),
         "tables": tables,
     }
+
+
+def _starting_cursor(defs, instance: dg.DagsterInstance):
+    """The automation cursor of the last `skillbank run`; on the first run on this instance,
+    one evaluated now (and kept): what is there now is where changes count from."""
+    cursor = _load_cursor(instance)
+    if cursor is None:
+        cursor = _evaluate(defs, instance, None).cursor
+        _save_cursor(instance, cursor)
+    return cursor
+
+
+def _execute(job, launch: Launch, instance: dg.DagsterInstance, tags: dict, stop: SignalStop, progress: bool) -> dict:
+    """Materialise one launch in process; what ran and whether it succeeded. A signal taken
+    during the run cancels the run and raises KeyboardInterrupt."""
+    stop.check()
+    if progress:
+        print(f"materialising {launch.describe()}", flush=True)
+    run_tags = {**tags, **dict(launch.tags)}
+    if launch.partitions:
+        run_tags.update(
+            {
+                "dagster/asset_partition_range_start": launch.partitions[0],
+                "dagster/asset_partition_range_end": launch.partitions[1],
+            }
+        )
+    result = job.execute_in_process(
+        instance=instance,
+        asset_selection=list(launch.assets),
+        run_config=QUIET,
+        tags=run_tags,
+        raise_on_error=False,
+    )
+    try:
+        stop.check()  # a signal Dagster took during the run: no further run
+    except KeyboardInterrupt:  # and the run stopped is canceled, not failed: made again next time
+        run = instance.get_run_by_id(result.run_id)
+        assert run is not None and stop.signum is not None  # the run just made; check raised on a signal
+        instance.report_run_canceled(run, f"stopped by {signal.Signals(stop.signum).name}")
+        raise
+    return {
+        "run_id": result.run_id,
+        "assets": [k.to_user_string() for k in launch.assets],
+        "range": list(launch.partitions) if launch.partitions else None,
+        "success": result.success,
+    }
+
+
+def _automation_rounds(defs, graph, instance: dg.DagsterInstance, cursor, execute, stop: SignalStop):
+    """Evaluate the automation conditions and ``execute`` what they ask for, round after
+    round until they ask for nothing (at most MAX_ROUNDS); the cursor after the last round."""
+    ordered = instance.get_dynamic_partitions(RECORDINGS)
+    for _ in range(MAX_ROUNDS):
+        stop.check()
+        result = _evaluate(defs, instance, cursor)
+        todo = automation_launches(_requested(result, graph), graph, ordered)
+        for launch in todo:
+            execute(launch)
+        cursor = result.cursor
+        if not todo:
+            break
+    return cursor
+
+
+def _tables(home: Home, graph) -> dict[str, str]:
+    """Where each asset's table is, for those that exist: a folder of partitions, or one file
+    (models live in models/, not here)."""
+    tables = {}
+    for key in graph.materializable_asset_keys:
+        name = key.to_user_string()
+        if graph.get(key).partitions_def is not None:
+            if table_folder(home.lake, name).exists():
+                tables[name] = str(table_folder(home.lake, name)) + "/"
+        elif table_path(home.lake, name).exists():  # models live in models/
+            tables[name] = str(table_path(home.lake, name))
+    return tables
