@@ -485,44 +485,29 @@ def print_table(results: dict) -> None:
             )
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--recordings", type=int, default=1000, help="files dropped into the inbox")
-    parser.add_argument("--process", type=int, default=None, help="recordings to process (default: all)")
-    parser.add_argument("--skills", type=int, nargs="*", default=[11, 30, 100], help="library sizes to train on")
-    parser.add_argument("--per-template", type=int, default=100, help="augmentations per template")
-    parser.add_argument("--quick", action="store_true", help="100 recordings, 11 skills x 5 x 20: about a minute")
-    # the training step, in a process of its own
-    parser.add_argument("--fit-one", type=int, help=argparse.SUPPRESS)
-    args = parser.parse_args()
-    if args.fit_one:
-        print(json.dumps(fit_one(args.fit_one, args.per_template)))
-        return
-    if args.quick:
-        args.recordings, args.skills, args.per_template = 100, [11], 20
-    n_process = args.recordings if args.process is None else min(args.process, args.recordings)
-
+def register_and_process(n_recordings: int, n_process: int) -> dict:
+    """``n_recordings`` dropped into the inbox of a new home, registered tick by tick as the
+    sensor does, and ``n_process`` of them processed as its runs, beside the same work as
+    plain calls; the summary of both."""
     import dagster as dg
 
     from pipelines.sensors import SETTLE_S
 
-    results = {"machine": {"cpus": os.cpu_count(), "memory_bytes": os.sysconf("SC_PHYS_PAGES") * PAGE}}
     with tempfile.TemporaryDirectory(prefix="skillbank-load-") as tmp:
         home = Home(Path(tmp) / "home")
         home.root.mkdir()
         os.environ["SKILLBANK_HOME"] = str(home.root)  # the definitions' IO manager and resources find it here
         print(
-            f"dropping {args.recordings:,} recordings into {home.inbox} "
-            f"(copies of {SOURCES} simulated ones; not timed)",
+            f"dropping {n_recordings:,} recordings into {home.inbox} (copies of {SOURCES} simulated ones; not timed)",
             flush=True,
         )
-        n_bytes = drop_recordings(home, args.recordings, Path(tmp) / "sources")
+        n_bytes = drop_recordings(home, n_recordings, Path(tmp) / "sources")
         newest = max(p.stat().st_mtime for p in home.inbox.iterdir())
         time.sleep(max(0.0, newest + SETTLE_S + 0.5 - time.time()))  # the sensor leaves files younger than SETTLE_S
 
         with dg.instance_for_test() as instance:
             reg = register(home, instance)
-            check_registration(home, instance, reg, args.recordings)
+            check_registration(home, instance, reg, n_recordings)
             for i, t in enumerate(reg["ticks"]):
                 print(
                     f"  tick {i + 1}: {t['seconds']:.2f} s, {t['added']} registered, {t['runs']} runs requested"
@@ -542,23 +527,49 @@ def main() -> None:
                 sample = reg["added"][:: max(1, len(reg["added"]) // 40)][:40]
                 print(f"baseline: the same work on {len(sample)} of them as plain calls, no Dagster", flush=True)
                 plain = plain_work(home, sample, Path(tmp) / "plain")
-        results.update(summarise(reg, proc, plain, n_bytes))
+        return summarise(reg, proc, plain, n_bytes)
 
-    results["train"] = []
-    for n_skills in args.skills:
+
+def train_each_size(skills: list[int], per_template: int) -> list[dict]:
+    """One fit per library size, each in a process of its own."""
+    trained: list[dict] = []
+    for n_skills in skills:
         print(
-            f"training on {n_skills} skills x {TEMPLATES} templates x {args.per_template} augmentations "
+            f"training on {n_skills} skills x {TEMPLATES} templates x {per_template} augmentations "
             f"(a process of its own)",
             flush=True,
         )
-        results["train"].append(fit_in_own_process(n_skills, args.per_template))
-        t = results["train"][-1]
+        trained.append(fit_in_own_process(n_skills, per_template))
+        t = trained[-1]
         print(
             f"  {t['series']:,} series: fit {t['fit_s']:.1f} s, peak RSS {gib(t['rss_peak_fit_bytes'])}, "
             f"kept {t['kept_features']} of {t['features']} features, "
             f"validation accuracy {t['validation_accuracy']:.3f}",
             flush=True,
         )
+    return trained
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--recordings", type=int, default=1000, help="files dropped into the inbox")
+    parser.add_argument("--process", type=int, default=None, help="recordings to process (default: all)")
+    parser.add_argument("--skills", type=int, nargs="*", default=[11, 30, 100], help="library sizes to train on")
+    parser.add_argument("--per-template", type=int, default=100, help="augmentations per template")
+    parser.add_argument("--quick", action="store_true", help="100 recordings, 11 skills x 5 x 20: about a minute")
+    # the training step, in a process of its own
+    parser.add_argument("--fit-one", type=int, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.fit_one:
+        print(json.dumps(fit_one(args.fit_one, args.per_template)))
+        return
+    if args.quick:
+        args.recordings, args.skills, args.per_template = 100, [11], 20
+    n_process = args.recordings if args.process is None else min(args.process, args.recordings)
+
+    results = {"machine": {"cpus": os.cpu_count(), "memory_bytes": os.sysconf("SC_PHYS_PAGES") * PAGE}}
+    results.update(register_and_process(args.recordings, n_process))
+    results["train"] = train_each_size(args.skills, args.per_template)
     print_table(results)
     if args.quick:
         print("(--quick: not saved)")

@@ -73,11 +73,19 @@ def main() -> None:
         X[:20]
     )  # numba compiled (or loaded), C kernel built, before timing
     minirocket.reference_transform(X[:20], warm.parameters, 2), minirocket.transform(X[:20], warm.parameters)
+    fast = fits_beside_naive(X, training, args.repeats)
+    classification_latency(home, fast, training, library)
+    transforms_beside_sktime(X, args.repeats, RecognitionConfig().n_jobs)
+
+
+def fits_beside_naive(X: np.ndarray, training: pd.DataFrame, repeats: int) -> DetachRocketClassifier:
+    """The naive and the fast fit, ``repeats`` times each, timed step by step; the fast
+    model, once it is the naive one's (SystemExit if not)."""
     config = RecognitionConfig()
     fits, walls = {}, {}
     for implementation in ("naive", "fast"):
         walls[implementation] = []
-        for _ in range(args.repeats):
+        for _ in range(repeats):
             t0 = time.perf_counter()
             model = DetachRocketClassifier(
                 config.transform,
@@ -94,7 +102,7 @@ def main() -> None:
             fits.setdefault(implementation, []).append(model.timings_)
         timings = {k: statistics.median(t[k] for t in fits[implementation]) for k in model.timings_}
         print(
-            f"  fit, {implementation:5s}: median {statistics.median(walls[implementation]):6.2f} s of {args.repeats} "
+            f"  fit, {implementation:5s}: median {statistics.median(walls[implementation]):6.2f} s of {repeats} "
             f"(transform {timings['transform_s']:.2f} s, scaling + alpha {timings['alpha_s']:.2f} s, "
             f"SFD {timings['sfd_s']:.2f} s, "
             f"refit {timings['refit_s']:.2f} s; "
@@ -119,7 +127,14 @@ def main() -> None:
     )
     if not same:
         raise SystemExit("the fast fit did not give the naive fit's model: a bug")
+    return fast
 
+
+def classification_latency(
+    home: Home, fast: DetachRocketClassifier, training: pd.DataFrame, library: pd.DataFrame
+) -> None:
+    """The fast model stored and loaded as the pipeline does, then timed classifying one
+    template's recording, preprocessing included."""
     with tempfile.TemporaryDirectory() as tmp:
         config = RecognitionConfig()
         save_classifier(
@@ -147,7 +162,6 @@ def main() -> None:
         f"{fast.n_kept_} kept features computed): median {1e3 * statistics.median(latency):.1f} ms "
         f"after a {load_s:.2f} s model load (goal <= 50 ms)"
     )
-    transforms_beside_sktime(X, args.repeats, config.n_jobs)
 
 
 def transforms_beside_sktime(X: np.ndarray, repeats: int, n_jobs: int) -> None:
