@@ -394,7 +394,8 @@ def gib(b: float) -> str:
 
 
 def summarise(reg: dict, proc: dict | None, plain: dict | None, n_bytes: int) -> dict:
-    from pipelines.sensors import BATCH, MAX_BYTES_PER_TICK
+    from pipelines.intake import BATCH
+    from pipelines.sensors import MAX_BYTES_PER_TICK
 
     working = [t["seconds"] for t in reg["ticks"] if t["added"]]
     out = {
