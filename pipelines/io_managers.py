@@ -3,7 +3,7 @@
 (tests/test_lake_layout.py checks these paths are its table_path); the lake is a local
 folder (written atomically) or object storage (``SKILLBANK_LAKE=s3://bucket/lake``,
 whole-object puts). Every file carries its own description (skillbank.columns): the
-producer, the table, partition, run and model version, and each column's type, unit and
+producer, the table, partition and model version, and each column's type, unit and
 meaning as its asset declares them (assets.schema); the materialisation shows the same
 columns with their types."""
 
@@ -49,7 +49,6 @@ class LakeParquetIOManager(dg.UPathIOManager):
             declared_columns(context.definition_metadata),
             table=context.asset_key.to_user_string(),
             partition=partition,
-            run_id=context.run_id,
             code_version=context.version,
             model_version=_model_version(context, table),
         )

@@ -1,6 +1,6 @@
 """What a table's columns mean, written once beside the code that makes the table, and
 carried by the table itself: every Parquet file of the lake holds, in its key-value
-metadata under ``skillbank``, who made it and each column's type, unit and meaning, so a
+metadata under ``skillbank.table``, who made it and each column's type, unit and meaning, so a
 file copied out of the lake still explains itself.
 
 A table's columns are a dict ``{name: meaning}``; a meaning is a plain string, or a
@@ -20,7 +20,7 @@ import pyarrow.parquet as pq
 
 import skillbank
 
-METADATA_KEY = b"skillbank"
+METADATA_KEY = b"skillbank.table"  # not "skillbank": that key marks an imported recording
 TABLE_SCHEMA = "skillbank.table/1"
 PRODUCER = f"skillbank {skillbank.__version__}"
 
@@ -66,10 +66,11 @@ def describe_columns(schema: pa.Schema, columns: Columns) -> dict[str, dict[str,
     return out
 
 
-def parquet_bytes(frame: pd.DataFrame, columns: Columns, **about: Any) -> bytes:
-    """``frame`` as zstd Parquet carrying its own description: the producer, ``about`` (the
-    table's name, partition, run, model version...) and every column's type, unit and meaning."""
-    table = pa.Table.from_pandas(frame, preserve_index=False)
+def parquet_bytes(data: pd.DataFrame, columns: Columns, **about: Any) -> bytes:
+    """``data`` as zstd Parquet carrying its own description: the producer, ``about`` (the
+    table's name, partition, model version...) and every column's type, unit and meaning.
+    Nothing of the moment it is written (no run id, no clock): the same table gives the same bytes."""
+    table = pa.Table.from_pandas(data, preserve_index=False)
     described = {
         "schema": TABLE_SCHEMA,
         "producer": PRODUCER,

@@ -128,10 +128,10 @@ def test_the_default_library_is_of_positions():
 
 
 def test_the_foreign_library_report_on_a_few_basic_motions_and_lasa_shapes():
-    from skillbank.evaluation.foreign import COLUMNS, NOVELTY_GROUPS, foreign_library, left_out_groups
+    from skillbank.evaluation.foreign import FOREIGN_COLUMNS, NOVELTY_GROUPS, foreign_library, left_out_groups
 
     table, calibrated = foreign_library(per_class=3, classes=4, **SMALL)
-    assert list(table.columns) == COLUMNS
+    assert list(table.columns) == list(FOREIGN_COLUMNS)
     motions, lasa = table[table["data_set"] == "BasicMotions"], table[table["data_set"] == "LASA"]
     assert list(motions["test"]) == ["classification"] + ["novelty"] * 4 and not motions["untouched"].any()
     assert set(motions["held_out"]) == {"", "badminton", "running", "standing", "walking"}
