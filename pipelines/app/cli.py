@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import os
 import signal
@@ -779,5 +780,18 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def entry() -> None:
+    """The `skillbank` command: ``main()``, then out without tearing the interpreter down.
+    Native thread pools (Arrow's, started by pandas' Parquet reads) can abort a process while
+    Python finalises it ("terminate called without an active exception", SIGABRT after the
+    work is done and printed; apache/arrow#34314): a command that has closed what it opened
+    and flushed its output has nothing left to tear down."""
+    code = main()
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
