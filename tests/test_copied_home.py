@@ -78,6 +78,10 @@ def test_a_copied_home_works_where_it_is_copied(small_session, ran_home, tmp_pat
     (line,) = json.loads(answer.stdout)
     assert line["skill"]
 
+    saved = cli(copy, "figures", "--save", str(tmp_path / "snapshot"))  # what the docs quote, from this home
+    assert saved.returncode == 0, saved.stderr
+    assert {"run.json", "runs.csv", "steps.csv", "headline.csv"} <= {p.name for p in (tmp_path / "snapshot").iterdir()}
+
     again = cli(copy, "run", "--json")
     assert again.returncode == 0, again.stderr
     summary = json.loads(again.stdout)

@@ -392,8 +392,8 @@ def _runs_of_last_skillbank_run(home: Home):
     import dagster as dg
     import pandas as pd
 
+    from pipelines.app.runner import LAUNCHED_BY
     from pipelines.environment import prepare_dagster_home
-    from pipelines.runner import LAUNCHED_BY
 
     prepare_dagster_home(home)
     instance = dg.DagsterInstance.get()
