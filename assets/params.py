@@ -22,7 +22,7 @@ def _config_type(annotation):
         (inner,) = [a for a in args if a is not type(None)]
         return _config_type(inner) | None
     if typing.get_origin(annotation) is tuple:
-        return list[args[0]]
+        return types.GenericAlias(list, args[0])  # list[args[0]], made at run time
     return annotation
 
 

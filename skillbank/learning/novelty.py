@@ -156,7 +156,8 @@ class NoveltyDetector(BaseEstimator):
         self.n_neighbors_ = max(1, min(self.n_neighbors_, len(seen) - 1))
         self.lof_ = _lof(seen, self.n_neighbors_)
         if self.threshold is not None:
-            self.threshold_, self.calibration_ = float(self.threshold), {}
+            self.threshold_ = float(self.threshold)
+            self.calibration_: dict = {}  # nothing calibrated: the threshold was given
         else:
             if unseen is not None:
                 unseen = (self._seen(unseen[0]), np.asarray(unseen[1]))

@@ -292,6 +292,7 @@ def _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, covariance, sc
             idx = np.arange(len(columns))
             primal = (Xc.T @ Xc if covariance is None else covariance, Xc.T @ Yc)
         if primal is None:
+            assert G is not None  # the dual path (fewer samples than features) keeps its Gram matrix
             A = G.copy()
             A[np.diag_indices(n)] += alpha
             coef_t = Xc.T @ _solve_spd(A, Yc)  # coef = X^T c
@@ -310,6 +311,7 @@ def _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, covariance, sc
             break
         gone = idx[_ranking(active_coef)[: _n_drop(len(idx), drop_fraction)]]
         if primal is None:
+            assert G is not None
             _downdate(G, Xc[:, gone])
         drop_step[columns[gone]] = step
         live[gone] = False
