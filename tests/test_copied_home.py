@@ -28,8 +28,8 @@ from skillbank.columns import table_description
 from skillbank.home import REPO_ROOT, Home
 
 
-def cli(home: Home, *argv: str) -> subprocess.CompletedProcess:
-    env = {k: v for k, v in os.environ.items() if k != "DAGSTER_HOME"} | {"SKILLBANK_HOME": str(home.root)}
+def cli(home: Home, *argv: str, **extra_env: str) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k != "DAGSTER_HOME"} | {"SKILLBANK_HOME": str(home.root), **extra_env}
     return subprocess.run(
         [sys.executable, "-m", "pipelines.app.cli", *argv], capture_output=True, text=True, env=env, cwd=REPO_ROOT
     )
@@ -40,9 +40,12 @@ def ran_home(small_session, tmp_path_factory) -> Home:
     src, _, _ = small_session
     home = Home(tmp_path_factory.mktemp("ran") / "home")
     shutil.copytree(src.raw, home.raw)
-    first = cli(home, "run", "--json")
+    # Dagster notes each asset with more updated partitions than this on every round: a lab's
+    # hundreds of recordings, here with the bound lowered to the small session's size
+    first = cli(home, "run", "--json", DAGSTER_MAX_PARTITIONS_FOR_DA_TIMESTAMP_FETCH="1")
     assert first.returncode == 0, first.stderr
     assert json.loads(first.stdout)["ok"]
+    assert "per-partition timestamp fetching" not in first.stderr  # not printed between the progress lines
     return home
 
 

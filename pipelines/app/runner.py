@@ -317,10 +317,22 @@ def missing_reports(defs, graph, instance: dg.DagsterInstance) -> list[dg.AssetK
 
 
 def _evaluate(defs, instance, cursor):
+    dagster_log = logging.getLogger("dagster")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", dg.BetaWarning)
         logging.getLogger("dagster.automation_condition_tester").setLevel(logging.WARNING)
-        return dg.evaluate_automation_conditions(defs=defs, instance=instance, cursor=cursor)
+        dagster_log.addFilter(_timestamp_fallback)
+        try:
+            return dg.evaluate_automation_conditions(defs=defs, instance=instance, cursor=cursor)
+        finally:
+            dagster_log.removeFilter(_timestamp_fallback)
+
+
+def _timestamp_fallback(record: logging.LogRecord) -> bool:
+    """False for Dagster's note that an asset has too many updated partitions to fetch each
+    one's timestamp (it then uses the tick's, which is all this runner needs): printed for
+    every per-recording asset on every round, it buried the progress lines."""
+    return "per-partition timestamp fetching" not in str(record.msg)
 
 
 def _requested(result, graph) -> dict[dg.AssetKey, set[str] | None]:
