@@ -51,6 +51,7 @@ def ran_home(small_session, tmp_path_factory) -> Home:
 
 @pytest.mark.slow
 def test_a_copied_home_works_where_it_is_copied(small_session, ran_home, tmp_path):
+    # long: one walkthrough on one copied home, each step on what the one before left
     src, specs, results = small_session
     made = Home(tmp_path / "made-here")
     shutil.copytree(ran_home.root, made.root, symlinks=True)

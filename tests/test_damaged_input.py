@@ -36,6 +36,7 @@ def _sha(path):
 
 @pytest.mark.slow
 def test_every_damaged_input_ends_as_its_case_says(small_session, home):
+    # long: one inbox of every damaged file, ticked once, then each case checked
     good = small_session[2][0].path
     write_corpus(good, home.inbox)
     _settle(home.inbox)

@@ -81,6 +81,7 @@ PG_BINS = sorted(Path("/usr/lib/postgresql").glob("*/bin/initdb"))
 @pytest.fixture(scope="module")
 def postgres():
     """A PostgreSQL server of this module's own on a free localhost port: its PG* variables."""
+    # long: a real PostgreSQL server started, yielded and stopped: one life cycle read top to bottom
     if not PG_BINS:
         pytest.skip("the PostgreSQL server is not installed (Debian: apt-get install postgresql)")
     bin_dir = PG_BINS[-1].parent
@@ -375,6 +376,7 @@ def test_the_k8s_run_launcher_accepts_the_yaml_and_builds_one_job_per_run(postgr
     """The yaml's instance on the real Postgres, its K8sRunLauncher built from the yaml (only
     the connection to a cluster swapped for a kubeconfig that is never contacted), and a run
     launched: the Job it submits is captured instead of created."""
+    # long: one launcher, its YAML and the job it builds, checked field by field
     from dagster._config import process_config
     from dagster._core.definitions.reconstruct import ReconstructableJob, ReconstructableRepository
     from dagster._core.instance.ref import InstanceRef

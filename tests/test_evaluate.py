@@ -15,6 +15,7 @@ def test_categories_cover_every_skill_once():
 
 
 def test_split_and_classification_on_a_small_catalogue():
+    # long: one small catalogue built and every protocol checked on it
     catalogue = pd.DataFrame(
         [
             {

@@ -1,4 +1,4 @@
-"""No function of the code is over MAX_LINES lines without a reason said in it (issue 16).
+"""No function of the code or the tests is over MAX_LINES lines without a reason said in it (issue 16).
 
 A function's length runs from its ``def`` line to its last line (decorators not counted).
 A longer one passes when a comment containing ``long:`` stands between its ``def`` line and
@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("skillbank", "assets", "pipelines", "benchmarks")
+PACKAGES = ("skillbank", "assets", "pipelines", "benchmarks", "tests")
 MAX_LINES = 60
 MARKER = "long:"
 

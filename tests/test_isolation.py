@@ -130,6 +130,7 @@ def short_good(small_session, tmp_path_factory) -> Good:
 
 @pytest.mark.slow
 def test_random_damage_to_one_file_never_stops_the_others(short_good, home):
+    # long: one seeded round of damage, processing and checks
     good = short_good
     resources = {"home": SkillbankHome(root=str(home.root))}
     written: dict[str, str] = {}  # relative path -> sha256 of every file dropped in

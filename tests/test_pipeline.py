@@ -20,6 +20,7 @@ from skillbank.recordings.catalog import CATALOGUE_COLUMNS
 
 @pytest.mark.slow
 def test_run_registers_and_catalogues_every_recording(small_session, home):
+    # long: one home taken through skillbank run, killed and run again: each step on the last
     from pipelines.app.runner import run_all
 
     src, specs, results = small_session
@@ -148,6 +149,7 @@ def test_run_registers_and_catalogues_every_recording(small_session, home):
 
 @pytest.mark.slow
 def test_make_run_path_from_the_command_line(home, tmp_path):
+    # long: the make run path as a user takes it, command after command
     plan = write_plan(
         tmp_path,
         name="cli.yaml",

@@ -47,6 +47,7 @@ def current_classes(home):
 
 @pytest.mark.slow
 def test_a_new_skill_named_by_a_person_is_learnt(home, tmp_path):
+    # long: the review loop as a person goes round it, decision after decision
     from skillbank.recordings.bag import read_ground_truth
     from skillbank.sim.plan import expand, load_plan
     from skillbank.sim.session import simulate_plan

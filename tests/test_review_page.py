@@ -70,6 +70,7 @@ def server(home):
 
 
 def test_an_operator_decides_with_the_mouse(home, server, browser, tmp_path):
+    # long: one operator's session in the browser, click after click
     import dagster as dg
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By

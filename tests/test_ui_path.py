@@ -35,6 +35,7 @@ def graphql(port: int, query: str, variables: dict | None = None) -> dict:
 
 @pytest.mark.slow
 def test_the_ui_path_end_to_end(small_session, home, tmp_path):
+    # long: the UI path as a user takes it, step after step
     src, specs, results = small_session
     port, review_port = free_port(), free_port()
     env = {k: v for k, v in os.environ.items() if k != "DAGSTER_HOME"}  # skillbank ui picks the home's own instance
