@@ -50,17 +50,7 @@ def dagster_dev(home, log_path):
     port = free_port()
     env = {**os.environ, "SKILLBANK_HOME": str(home.root), "DAGSTER_HOME": str(dagster_home)}
     log = open(log_path, "w")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "dagster", "dev", "-w", "workspace.yaml", "-h", "127.0.0.1", "-p", str(port)],
-        cwd=REPO_ROOT,
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
-        # a non-interactive shell starts children with SIGINT ignored, and dagster maps
-        # SIGTERM onto SIGINT: restore SIGINT so the test can stop what it started
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
+    proc = start(["-m", "dagster", "dev", "-w", "workspace.yaml", "-h", "127.0.0.1", "-p", str(port)], env, log)
     try:
         wait(
             lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200,
@@ -70,12 +60,58 @@ def dagster_dev(home, log_path):
         )
         yield proc, port
     finally:
-        try:
-            os.killpg(proc.pid, signal.SIGINT)
-            proc.wait(timeout=30)
-        except (subprocess.TimeoutExpired, ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
+        stop(proc, 30)
         log.close()
     leftover = subprocess.run(["pgrep", "-f", "--", f"-p {port}"], capture_output=True, text=True).stdout.split()
     assert not leftover, f"processes left running: {leftover}"
+
+
+def start(argv: list[str], env: dict, log) -> subprocess.Popen:
+    """A command of this repository in its own process group, as a user starts it in a terminal."""
+    return subprocess.Popen(
+        [sys.executable, *argv],
+        cwd=REPO_ROOT,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        # a non-interactive shell starts children with SIGINT ignored, and dagster maps
+        # SIGTERM onto SIGINT: restore SIGINT so the test can stop what it started
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+
+
+def stop(proc: subprocess.Popen, timeout: float) -> None:
+    """Ctrl-C to the whole process group; killed when it has not ended within ``timeout`` s."""
+    try:
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=timeout)
+    except (subprocess.TimeoutExpired, ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+
+
+@contextlib.contextmanager
+def skillbank_ui(env: dict, log_path):
+    """`skillbank ui` (what `make ui` runs) with ``env``, until the Dagster UI and the review
+    page answer; yields (process, UI port, review page port) and stops it with Ctrl-C after."""
+    port, review_port = free_port(), free_port()
+    log = open(log_path, "w")
+    proc = start(["-m", "pipelines.app.cli", "ui", "--port", str(port), "--review-port", str(review_port)], env, log)
+    try:
+        wait(
+            lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200,
+            180,
+            "the Dagster UI",
+            proc,
+        )
+        wait(
+            lambda: urllib.request.urlopen(f"http://127.0.0.1:{review_port}/", timeout=2).status == 200,
+            60,
+            "the review page",
+            proc,
+        )
+        yield proc, port, review_port
+    finally:
+        stop(proc, 60)
+        log.close()

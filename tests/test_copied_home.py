@@ -14,7 +14,6 @@ import graphlib
 import json
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import urllib.request
@@ -22,7 +21,7 @@ import urllib.request
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from dagster_dev import free_port, wait
+from dagster_dev import skillbank_ui
 
 from skillbank.columns import table_description
 from skillbank.home import REPO_ROOT, Home
@@ -91,31 +90,9 @@ def test_a_copied_home_works_where_it_is_copied(small_session, ran_home, tmp_pat
     summary = json.loads(again.stdout)
     assert summary["ok"] and summary["runs"] == [] and summary["new"] == 0  # the copy is up to date as it is
 
-    port, review_port = free_port(), free_port()
     env = {k: v for k, v in os.environ.items() if k != "DAGSTER_HOME"} | {"SKILLBANK_HOME": str(copy.root)}
-    log = open(tmp_path / "ui.log", "w")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "pipelines.app.cli", "ui", "--port", str(port), "--review-port", str(review_port)],
-        cwd=REPO_ROOT,
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
-    try:
-        wait(
-            lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200,
-            180,
-            "the Dagster UI",
-            proc,
-        )
-        queue = wait(
-            lambda: urllib.request.urlopen(f"http://127.0.0.1:{review_port}/", timeout=2).read().decode(),
-            60,
-            "the review page",
-            proc,
-        )
+    with skillbank_ui(env, tmp_path / "ui.log") as (_, port, review_port):
+        queue = urllib.request.urlopen(f"http://127.0.0.1:{review_port}/", timeout=30).read().decode()
         task = next(s.recording_id for s in specs if s.kind == "task")
         assert task in queue
         page = urllib.request.urlopen(f"http://127.0.0.1:{review_port}/api/recording/{task}", timeout=30)
@@ -126,14 +103,6 @@ def test_a_copied_home_works_where_it_is_copied(small_session, ran_home, tmp_pat
         )
         nodes = json.loads(urllib.request.urlopen(request, timeout=30).read())["data"]["assetNodes"]
         assert {"raw_recordings", "segment_proposals"} <= {"/".join(n["assetKey"]["path"]) for n in nodes}
-    finally:
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
-        log.close()
 
 
 PATH_OF_A_RECORDING = ["raw_recording", "trajectories", "preprocessed", "segment_proposals", "segment_predictions"]

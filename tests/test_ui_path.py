@@ -7,15 +7,13 @@ Chromium, and Ctrl-C stops every process that was started."""
 import json
 import os
 import shutil
-import signal
 import subprocess
-import sys
 import time
 import urllib.request
 
 import pytest
 from conftest import CHROMIUM, DRIVER
-from dagster_dev import free_port, wait
+from dagster_dev import skillbank_ui, wait
 
 from skillbank.home import REPO_ROOT
 
@@ -37,31 +35,8 @@ def graphql(port: int, query: str, variables: dict | None = None) -> dict:
 def test_the_ui_path_end_to_end(small_session, home, tmp_path):
     # long: the UI path as a user takes it, step after step
     src, specs, results = small_session
-    port, review_port = free_port(), free_port()
     env = {k: v for k, v in os.environ.items() if k != "DAGSTER_HOME"}  # skillbank ui picks the home's own instance
-    log = open(tmp_path / "ui.log", "w")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "pipelines.app.cli", "ui", "--port", str(port), "--review-port", str(review_port)],
-        cwd=REPO_ROOT,
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
-    try:
-        wait(
-            lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200,
-            180,
-            "the Dagster UI",
-            proc,
-        )
-        wait(
-            lambda: urllib.request.urlopen(f"http://127.0.0.1:{review_port}/", timeout=2).status == 200,
-            60,
-            "the review page",
-            proc,
-        )
+    with skillbank_ui(env, tmp_path / "ui.log") as (proc, port, review_port):
         assert (home.dagster_home / "dagster.yaml").read_text() == (REPO_ROOT / "deploy" / "dagster.yaml").read_text()
 
         nodes = graphql(port, "{ assetNodes { assetKey { path } } }")["assetNodes"]
@@ -144,14 +119,6 @@ def test_the_ui_path_end_to_end(small_session, home, tmp_path):
                 assert "preprocessed" in text and "Missing (0)" in text
             finally:
                 browser.quit()
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C
-            proc.wait(timeout=60)
-        except (subprocess.TimeoutExpired, ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
-        log.close()
     time.sleep(2)
     leftover = subprocess.run(
         ["pgrep", "-f", "--", f"-p {port}|--port {review_port}|--port {port}"], capture_output=True, text=True

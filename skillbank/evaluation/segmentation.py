@@ -285,6 +285,19 @@ def _skill_and_flag(recognizer, piece) -> tuple[str, bool]:
     return answer.skill, answer.novel
 
 
+def _about(recording, method: str, parameter: str) -> dict:
+    """The columns a row of the accuracy and segment tables opens with: which demonstration, which method."""
+    return {
+        "recording_id": recording.recording_id,
+        "split": getattr(recording, "split", "dev"),
+        "kind": recording.kind,
+        "label": recording.label,
+        "demonstrator": recording.demonstrator,
+        "method": method,
+        "parameter": parameter,
+    }
+
+
 def segmentation_accuracy(runs: list[dict], tolerance_s: float = TOLERANCE_S) -> pd.DataFrame:
     """One row per demonstration and method of ``segmentations``: counts, precision, recall,
     F1, errors against the true boundaries (s)."""
@@ -297,13 +310,7 @@ def segmentation_accuracy(runs: list[dict], tolerance_s: float = TOLERANCE_S) ->
             score = score_boundaries(predicted, run["truth_s"], tolerance_s)
             rows.append(
                 {
-                    "recording_id": recording.recording_id,
-                    "split": getattr(recording, "split", "dev"),
-                    "kind": recording.kind,
-                    "label": recording.label,
-                    "demonstrator": recording.demonstrator,
-                    "method": method,
-                    "parameter": parameter,
+                    **_about(recording, method, parameter),
                     "change_points_s": predicted,
                     "true_change_points_s": run["truth_s"],
                     **asdict(score),
@@ -338,13 +345,7 @@ def segment_classification(runs: list[dict], recognizer) -> pd.DataFrame:
                 skill = str(list(recording.skill_sequence)[int(np.argmax(overlap))])
                 rows.append(
                     {
-                        "recording_id": recording.recording_id,
-                        "split": getattr(recording, "split", "dev"),
-                        "kind": recording.kind,
-                        "label": recording.label,
-                        "demonstrator": recording.demonstrator,
-                        "method": method,
-                        "parameter": parameter,
+                        **_about(recording, method, parameter),
                         "segment": i,
                         "start_s": float(t[a]),
                         "end_s": float(t[b - 1]),
