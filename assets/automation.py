@@ -1,6 +1,6 @@
 """When assets rebuild, declared on each asset (declarative automation).
 
-after_upstream  the catalogue, library, training set, models and proposals: after their
+after_upstream  the catalogue and library: after their
                 upstream changed and settled. Not ``eager()``: on an asset that reads every partition it never
                 fires while any recording lacks an upstream partition (DAGSTER_NOTES,
                 section 4). Waiting until no upstream run is in progress makes one rebuild
@@ -10,6 +10,9 @@ nightly         at 02:00 (UTC), only if an upstream changed since the last time:
                 every decision, nor in the way of a re-training: they share its pool), and
                 a second chance for the models if a change was missed. `skillbank run`
                 also makes the reports that do not exist yet.
+after_change    the training set, models and reports: after an upstream's content
+                changed (its data version), so a new recording that changes no template
+                re-trains nothing.
 can_be_made     a training set, model or proposal that is missing while its inputs are
                 there (a run that was stopped). Not for the catalogue: on a home with no
                 recordings yet its inputs are "there" and empty, and the library would
@@ -45,9 +48,37 @@ can_be_made = (
     & ~dg.AutomationCondition.in_progress()
     & ~dg.AutomationCondition.execution_failed()
 )
-# the library, the training set and the models; a missing training set or model whose inputs are
-# there is made (a stopped run: the updates it made to their inputs count as handled by it)
+# the library; a missing one whose inputs are there is made (a stopped run: the updates it
+# made to its inputs count as handled by it)
 retrain = after_upstream | nightly | can_be_made
+
+# An upstream's content changed, not only its materialisation: the catalogue, library,
+# training set and models give data versions of what they hold, so a library rebuilt the
+# same from a lab's new recording is no change for the training set, the models, the
+# proposals or the reports.
+deps_changed = dg.AutomationCondition.any_deps_match(dg.AutomationCondition.data_version_changed())
+after_change = (
+    deps_changed.since_last_handled()
+    & ~dg.AutomationCondition.any_deps_in_progress()
+    & ~dg.AutomationCondition.in_progress()
+)
+nightly_after_change = (
+    cron_tick.since_last_handled() & deps_changed.since_last_handled() & ~dg.AutomationCondition.in_progress()
+)
+# the training set and the models
+retrain_on_change = after_change | nightly_after_change | can_be_made
+
+# The reports: when what they score changed (the recordings whose skills are known, the
+# models they use), nightly after any upstream update (a change of code that rebuilt a
+# recording's tables), and missing ones by `skillbank run`. A recording's own tables are
+# read through the catalogue, whose row holds the file's hash: they count only nightly.
+PER_RECORDING_INPUTS = dg.AssetSelection.assets("raw_recording", "trajectories", "preprocessed")
+report_inputs_changed = (
+    deps_changed.ignore(PER_RECORDING_INPUTS)
+    & ~dg.AutomationCondition.any_deps_in_progress()
+    & ~dg.AutomationCondition.in_progress()
+)
+report_rebuild = report_inputs_changed | nightly
 
 # Per-recording assets that exist only where a person decided: refreshed when an upstream
 # partition changes (a re-trained model's proposals), never created where one is missing.

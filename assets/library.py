@@ -5,11 +5,11 @@ from typing import TYPE_CHECKING, Any
 import dagster as dg
 import pandas as pd
 
-from assets.automation import retrain
+from assets.automation import retrain, retrain_on_change
 from assets.params import DomainConfig, config_class
 from assets.partitions import FanIn, all_partitions
 from assets.resources import SkillbankHome
-from assets.schema import column_schema
+from assets.schema import column_schema, content_output
 from skillbank.io import write_lake_bytes
 from skillbank.lake import figure_path
 from skillbank.learning.augment import TRAINING_COLUMNS, AugmentConfig, training_table
@@ -99,9 +99,9 @@ def skill_library(
         context.log.warning(f"template {template_id} refused: {problem}")
     library = build_library(templates, tables, config.to_domain())
     counts = library.groupby("skill").size().to_dict() if len(library) else {}
-    yield dg.Output(
+    yield content_output(
         library,
-        metadata={
+        {
             "dagster/row_count": len(library),
             "skills": len(counts),
             "templates_per_skill": dg.MetadataValue.json(counts),
@@ -121,7 +121,7 @@ def skill_library(
     group_name="library",
     kinds={"parquet"},
     metadata=column_schema(TRAINING_COLUMNS),
-    automation_condition=retrain,
+    automation_condition=retrain_on_change,
     check_specs=[
         dg.AssetCheckSpec(
             "series_finite", asset="training_set", blocking=True, description="no NaN in any augmented series"
@@ -149,7 +149,7 @@ def training_set(
             figure=dg.MetadataValue.path(str(figure)),
             augmentations=dg.MetadataValue.md(markdown_image(png, "templates and augmentations")),
         )
-    yield dg.Output(table, metadata=metadata)
+    yield content_output(table, metadata)
     per_template = table.groupby("template_id").size() if len(table) else pd.Series(dtype=int)
     yield dg.AssetCheckResult(check_name="series_finite", passed=bool(len(table) == 0 or finite_series(table)))
     yield dg.AssetCheckResult(

@@ -36,11 +36,15 @@ def for_each_recording(
     context: dg.AssetExecutionContext, fn: Callable[[str], tuple[Any, dict]], failed: Callable[[str, str], Any]
 ) -> tuple[Any, dict[str, str]]:
     """``fn(key) -> (value, metadata)`` for every partition of the run; each partition's
-    metadata goes to its own materialisation. A recording fails only itself: when ``fn``
-    raises, whatever the error, its value is ``failed(key, problem)``, the problem is logged
-    and kept in its metadata as ``error``, and the batch goes on. Returns (one value, or
+    metadata goes to its own materialisation; how far it got is logged every few seconds. A
+    recording fails only itself: when ``fn`` raises, whatever the error, its value is
+    ``failed(key, problem)``, the problem is logged and kept in its metadata as ``error``,
+    and the batch goes on. Returns (one value, or
     {key: value} for a batch as the IO manager expects; {key: problem} of the failed ones)."""
+    from skillbank.progress import Progress
+
     values, errors = {}, {}
+    progress = Progress(context.op_def.name, len(context.partition_keys), context.log.info, unit="recordings")
     for key in context.partition_keys:
         try:
             values[key], metadata = fn(key)
@@ -49,6 +53,7 @@ def for_each_recording(
             values[key], metadata = failed(key, errors[key]), {"error": errors[key]}
             context.log.warning(f"{key}: {errors[key]}")
         context.add_asset_metadata(metadata, partition_key=key)
+        progress.advance()
     return batch_output(context, values), errors
 
 

@@ -3,10 +3,10 @@
 import dagster as dg
 import pandas as pd
 
-from assets.automation import after_upstream
+from assets.automation import after_upstream, can_be_made
 from assets.partitions import all_partitions, for_each_recording, per_recording
 from assets.resources import SkillbankHome
-from assets.schema import column_schema
+from assets.schema import column_schema, content_output
 from skillbank.errors import SkillbankError
 from skillbank.names import as_text
 from skillbank.recordings.catalog import CATALOGUE_COLUMNS, describe
@@ -61,16 +61,30 @@ def raw_recording(context: dg.AssetExecutionContext, home: SkillbankHome):
     metadata=column_schema(CATALOGUE_COLUMNS),
     automation_condition=after_upstream,
 )
-def raw_recordings(context: dg.AssetExecutionContext, raw_recording) -> pd.DataFrame:
-    """The catalogue of every registered recording, one row each (columns in the README)."""
+def raw_recordings(context: dg.AssetExecutionContext, raw_recording):
+    """The catalogue of every registered recording, one row each (columns in the README);
+    its data version is its content."""
     rows = [df for _, df in sorted(all_partitions(context, "raw_recording", raw_recording).items())]
     table = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(columns=list(CATALOGUE_COLUMNS))
-    context.add_output_metadata(
-        {
-            "dagster/row_count": len(table),
-            "total_duration_s": float(table["duration_s"].sum()) if len(table) else 0.0,
-            "truncated": int(table["truncated"].sum()) if len(table) else 0,
-            "preview": dg.MetadataValue.md(table[_PREVIEW].head(30).to_markdown(index=False)),
-        }
-    )
-    return table
+    metadata = {
+        "dagster/row_count": len(table),
+        "total_duration_s": float(table["duration_s"].sum()) if len(table) else 0.0,
+        "truncated": int(table["truncated"].sum()) if len(table) else 0,
+        "preview": dg.MetadataValue.md(table[_PREVIEW].head(30).to_markdown(index=False)),
+    }
+    return content_output(table, metadata)
+
+
+@dg.asset(
+    group_name="ingest",
+    kinds={"parquet"},
+    metadata=column_schema(CATALOGUE_COLUMNS),
+    automation_condition=after_upstream | can_be_made,  # made on a home of an earlier version too
+)
+def evaluation_recordings(raw_recordings: pd.DataFrame):
+    """The catalogue's recordings whose skills are known (a plan's simulated sessions: the
+    reports score against their ground truth). Its data version is its content: a lab's new
+    recording leaves it, and so the reports, as they are."""
+    table = raw_recordings[raw_recordings["plan"].fillna("") != ""].reset_index(drop=True)
+    metadata = {"dagster/row_count": len(table), "plans": dg.MetadataValue.json(sorted(set(table["plan"])))}
+    return content_output(table, metadata)

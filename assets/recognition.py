@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import dagster as dg
 import pandas as pd
 
-from assets.automation import retrain
+from assets.automation import retrain_on_change
 from assets.params import DomainConfig, config_class
 from assets.resources import SkillbankHome
 from skillbank.io import atomic_write_bytes
@@ -60,7 +60,7 @@ def templates_preprocessing(context: dg.AssetExecutionContext, skill_library: pd
     return next(iter(made), PreprocessConfig())
 
 
-@dg.asset(group_name="recognition", kinds={"sklearn"}, automation_condition=retrain, pool="cpu_heavy")
+@dg.asset(group_name="recognition", kinds={"sklearn"}, automation_condition=retrain_on_change, pool="cpu_heavy")
 def skill_classifier(
     context: dg.AssetExecutionContext,
     config: RecognitionParams,
@@ -112,7 +112,9 @@ def skill_classifier(
     )
 
 
-@dg.asset(deps=["skill_classifier"], group_name="recognition", kinds={"sklearn"}, automation_condition=retrain)
+@dg.asset(
+    deps=["skill_classifier"], group_name="recognition", kinds={"sklearn"}, automation_condition=retrain_on_change
+)
 def novelty_detector(
     context: dg.AssetExecutionContext,
     config: RecognitionParams,

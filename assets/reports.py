@@ -9,7 +9,7 @@ from typing import Any, TypedDict
 import dagster as dg
 import pandas as pd
 
-from assets.automation import nightly
+from assets.automation import report_rebuild
 from assets.partitions import FanIn, all_partitions
 from assets.resources import SkillbankHome
 from assets.schema import column_schema
@@ -58,7 +58,7 @@ def report(columns: Columns | None = None) -> Report:
         key_prefix="reports",
         group_name="reports",
         kinds={"parquet"},
-        automation_condition=nightly,
+        automation_condition=report_rebuild,
         metadata=TUNED | (column_schema(columns) if columns else {}),
     )
 
@@ -68,7 +68,7 @@ def report_out(description: str, columns: Columns | None = None) -> dg.AssetOut:
     return dg.AssetOut(
         key_prefix="reports",
         kinds={"parquet"},
-        automation_condition=nightly,
+        automation_condition=report_rebuild,
         description=description,
         metadata=TUNED | (column_schema(columns) if columns else {}),
     )
@@ -81,21 +81,29 @@ def report_out(description: str, columns: Columns | None = None) -> dg.AssetOut:
         ),
         "downsampling_sweep": report_out("accuracy as the test downsampling factor grows", DOWNSAMPLING_COLUMNS),
     },
-    ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in), "trajectories": dg.AssetIn(**fan_in)},
+    ins={
+        "evaluation_recordings": dg.AssetIn(),
+        "preprocessed": dg.AssetIn(**fan_in),
+        "trajectories": dg.AssetIn(**fan_in),
+    },
     group_name="reports",
     can_subset=False,
 )
 def classification_reports(
-    context: dg.AssetExecutionContext, home: SkillbankHome, raw_recordings: pd.DataFrame, preprocessed, trajectories
+    context: dg.AssetExecutionContext,
+    home: SkillbankHome,
+    evaluation_recordings: pd.DataFrame,
+    preprocessed,
+    trajectories,
 ):
     """Accuracy on the expert's second recordings (library: the first ones, the thesis'
     protocol) and on non-expert demonstrations, also with the whole library (as in
     production), per skill with a confusion matrix; then the thesis' model on test series
     downsampled x10 .. x200."""
     tables = all_partitions(context, "preprocessed", preprocessed)
-    table, model = classification(raw_recordings, tables)
+    table, model = classification(evaluation_recordings, tables)
     full = all_partitions(context, "trajectories", trajectories)
-    sweep = downsampling_sweep(raw_recordings, full, model)
+    sweep = downsampling_sweep(evaluation_recordings, full, model)
     metadata: dict[str, Any] = {"dagster/row_count": len(table)}
     if len(table):
         assert model is not None  # a table of rows comes with the model that made them
@@ -120,12 +128,12 @@ def classification_reports(
     )
 
 
-@dg.asset(**report(NOVELTY_COLUMNS), ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
-def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, preprocessed) -> pd.DataFrame:
+@dg.asset(**report(NOVELTY_COLUMNS), ins={"evaluation_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})
+def novelty(context: dg.AssetExecutionContext, evaluation_recordings: pd.DataFrame, preprocessed) -> pd.DataFrame:
     """Leave one category of skills out of the library; precision, recall and F1 of flagging
     its demonstrations as new: the distance to the nearest template (the default) with and
     without SVD alignment, and the thesis' LOF, beside the thesis' F1."""
-    table = novelty_leave_one_out(raw_recordings, all_partitions(context, "preprocessed", preprocessed))
+    table = novelty_leave_one_out(evaluation_recordings, all_partitions(context, "preprocessed", preprocessed))
     context.add_output_metadata(
         {
             "dagster/row_count": len(table),
@@ -139,18 +147,18 @@ def novelty(context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, pre
     key=["reports", "rocket_variants"],
     group_name="reports",
     kinds={"parquet"},
-    automation_condition=nightly,
+    automation_condition=report_rebuild,
     pool="cpu_heavy",
     metadata=TUNED | column_schema(ROCKET_VARIANT_COLUMNS),
-    ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)},
+    ins={"evaluation_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)},
 )
 def rocket_variants_report(
-    context: dg.AssetExecutionContext, raw_recordings: pd.DataFrame, preprocessed
+    context: dg.AssetExecutionContext, evaluation_recordings: pd.DataFrame, preprocessed
 ) -> pd.DataFrame:
     """ROCKET, MINIROCKET and MULTIROCKET under Detach-ROCKET on the same training set (both
     expert recordings of each skill): features, kept features, fit time, accuracy on the
     non-expert demonstrations."""
-    table = rocket_variants(raw_recordings, all_partitions(context, "preprocessed", preprocessed))
+    table = rocket_variants(evaluation_recordings, all_partitions(context, "preprocessed", preprocessed))
     context.add_output_metadata(
         {
             "dagster/row_count": len(table),
@@ -173,13 +181,21 @@ def rocket_variants_report(
             "every segment of every method (and of the true boundaries) recognised", SEGMENT_CLASSIFICATION_COLUMNS
         ),
     },
-    ins={"raw_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in), "trajectories": dg.AssetIn(**fan_in)},
+    ins={
+        "evaluation_recordings": dg.AssetIn(),
+        "preprocessed": dg.AssetIn(**fan_in),
+        "trajectories": dg.AssetIn(**fan_in),
+    },
     deps=["novelty_detector"],
     group_name="reports",
     can_subset=False,
 )
 def segmentation_reports(
-    context: dg.AssetExecutionContext, home: SkillbankHome, raw_recordings: pd.DataFrame, preprocessed, trajectories
+    context: dg.AssetExecutionContext,
+    home: SkillbankHome,
+    evaluation_recordings: pd.DataFrame,
+    preprocessed,
+    trajectories,
 ):
     """The thesis' segmentation tables on the task demonstrations, and every method scored
     against the true boundaries; skillbank's default, the online baseline and the segment
@@ -205,14 +221,14 @@ def segmentation_reports(
     # method of a demonstration first (they share its kernel matrix), then the tables reuse them
     segmenter = KernelSegmentations()
     runs = segmentations(
-        raw_recordings, tables, true_boundaries(raw_recordings, home.get().root), recognizer, segmenter
+        evaluation_recordings, tables, true_boundaries(evaluation_recordings, home.get().root), recognizer, segmenter
     )
-    consistency = segmentation_consistency(raw_recordings, tables, segmenter)
+    consistency = segmentation_consistency(evaluation_recordings, tables, segmenter)
     yield dg.Output(
         consistency, output_name="segmentation_consistency", metadata={"dagster/row_count": len(consistency)}
     )
     downsampled = segmentation_downsampling(
-        raw_recordings, all_partitions(context, "trajectories", trajectories), segmenter=segmenter
+        evaluation_recordings, all_partitions(context, "trajectories", trajectories), segmenter=segmenter
     )
     yield dg.Output(
         downsampled, output_name="segmentation_downsampling", metadata={"dagster/row_count": len(downsampled)}
@@ -272,7 +288,7 @@ FOREIGN_CLASSES_ENV = "SKILLBANK_FOREIGN_CLASSES"  # a few skills of each data s
     key=["reports", "foreign_library"],
     group_name="reports",
     kinds={"parquet"},
-    automation_condition=nightly,
+    automation_condition=report_rebuild,
     pool="cpu_heavy",
     metadata={
         "tuned_on": "real recordings no parameter was chosen on; the novelty_method 'auto' rule "

@@ -1,15 +1,18 @@
 """The documented columns of each lake table, declared on its asset: the UI's asset
 catalogue shows them before anything is made, the IO manager (pipelines.io_managers) writes
 them with the real types into each Parquet file and each materialisation, and the docs'
-column tables are made from them (``<!-- skillbank columns: TABLE -->`` blocks)."""
+column tables are made from them (``<!-- skillbank columns: TABLE -->`` blocks). Library-wide
+tables carry their content as their data version (``content_output``)."""
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 
 import dagster as dg
+import pandas as pd
 
-from skillbank.columns import Column, Columns, column, column_table
+from skillbank.columns import Column, Columns, column, column_table, content_version
 
 SCHEMA_KEY = "dagster/column_schema"
 COLUMNS_BLOCK = "skillbank columns"  # <!-- skillbank columns: TABLE --> ... <!-- end --> in the docs
@@ -58,3 +61,11 @@ def lake_tables() -> dict[str, Columns]:
 def column_blocks() -> dict[str, str]:
     """Each ``<!-- skillbank columns: TABLE -->`` block's text."""
     return {name: column_table(columns) for name, columns in lake_tables().items()}
+
+
+def content_output(table: pd.DataFrame, metadata: dict | None = None) -> dg.Output:
+    """``table`` as an output whose data version is what it holds (``content_version``): a
+    table rebuilt the same is no change for what is downstream (assets/automation.py)."""
+    with warnings.catch_warnings():  # Output's data_version is beta in 1.13; what we rely on is tested
+        warnings.simplefilter("ignore", dg.BetaWarning)
+        return dg.Output(table, metadata=metadata, data_version=dg.DataVersion(content_version(table)))

@@ -17,6 +17,7 @@ from skillbank.io import write_lake_bytes
 from skillbank.lake import figure_path
 from skillbank.learning.library import CHANNELS
 from skillbank.plots import markdown_image, segmentation_figure
+from skillbank.progress import Progress
 from skillbank.segmentation.change_points import SegmentConfig
 from skillbank.segmentation.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
 
@@ -74,7 +75,9 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
     # each figure beside its recording's predictions table
     lake, beside = home.get().lake, context.asset_key_for_output("segment_predictions").to_user_string()
     proposals, predictions = {}, {}
-    for key, table in as_batch(context, preprocessed).items():
+    batch = as_batch(context, preprocessed)
+    progress = Progress("segmentation", len(batch), context.log.info, unit="recordings")
+    for key, table in batch.items():
         metadata: dict[str, Any] = {"model_version": recognizer.version}
         try:
             if len(table) < 2:
@@ -101,5 +104,6 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
         context.add_asset_metadata(
             {"dagster/row_count": len(predictions[key])}, asset_key="segment_predictions", partition_key=key
         )
+        progress.advance()
     yield dg.Output(batch_output(context, proposals), output_name="segment_proposals")
     yield dg.Output(batch_output(context, predictions), output_name="segment_predictions")

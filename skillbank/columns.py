@@ -9,6 +9,7 @@ N m, Hz, ns)."""
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 from dataclasses import dataclass
@@ -83,6 +84,17 @@ def parquet_bytes(data: pd.DataFrame, columns: Columns, **about: Any) -> bytes:
     buffer = io.BytesIO()
     pq.write_table(table, buffer, compression="zstd")
     return buffer.getvalue()
+
+
+def content_version(data: pd.DataFrame) -> str:
+    """A table's version by what it holds (SHA-256 of its Arrow stream, first 16 hex): equal
+    tables, equal versions, however and whenever they were made. What a Dagster data version
+    needs so that a rebuilt table that came out the same does not count as a change."""
+    table = pa.Table.from_pandas(data, preserve_index=False)
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_stream(sink, table.schema) as writer:
+        writer.write_table(table)
+    return hashlib.sha256(sink.getvalue().to_pybytes()).hexdigest()[:16]
 
 
 def table_description(source) -> dict[str, Any]:

@@ -1,6 +1,7 @@
 """Shared fixtures: a temporary SKILLBANK_HOME and a small simulated session, made once."""
 
 import contextlib
+import json
 import os
 import shutil
 import socket
@@ -114,6 +115,25 @@ def small_session(tmp_path_factory):
     specs = expand(plan)
     results = simulate_plan(specs, Home(root).raw, workers=2)
     return Home(root), specs, results
+
+
+@pytest.fixture(scope="session")
+def ran_home(small_session, tmp_path_factory):
+    """The small session after one `skillbank run` (read-only: tests copy it)."""
+    from dagster_dev import cli
+
+    from skillbank.home import Home
+
+    src, _, _ = small_session
+    home = Home(tmp_path_factory.mktemp("ran") / "home")
+    shutil.copytree(src.raw, home.raw)
+    # Dagster notes each asset with more updated partitions than this on every round: a lab's
+    # hundreds of recordings, here with the bound lowered to the small session's size
+    first = cli(home, "run", "--json", DAGSTER_MAX_PARTITIONS_FOR_DA_TIMESTAMP_FETCH="1")
+    assert first.returncode == 0, first.stderr
+    assert json.loads(first.stdout)["ok"]
+    assert "per-partition timestamp fetching" not in first.stderr  # not printed between the progress lines
+    return home
 
 
 @pytest.fixture

@@ -1,5 +1,6 @@
 """Start `dagster dev` on a home as a user would, wait for things, and stop everything it
-started (shared by the tests that need the real webserver and daemon)."""
+started (shared by the tests that need the real webserver and daemon); the `skillbank`
+command in a subprocess on a home (``cli``)."""
 
 import contextlib
 import os
@@ -13,6 +14,14 @@ import urllib.request
 
 from pipelines.environment import DAGSTER_YAML
 from skillbank.home import REPO_ROOT
+
+
+def cli(home, *argv: str, **extra_env: str) -> subprocess.CompletedProcess:
+    """`skillbank ARGV` on ``home`` in a fresh process, as a person types it."""
+    env = {k: v for k, v in os.environ.items() if k != "DAGSTER_HOME"} | {"SKILLBANK_HOME": str(home.root), **extra_env}
+    return subprocess.run(
+        [sys.executable, "-m", "pipelines.app.cli", *argv], capture_output=True, text=True, env=env, cwd=REPO_ROOT
+    )
 
 
 def free_port() -> int:

@@ -14,38 +14,16 @@ import graphlib
 import json
 import os
 import shutil
-import subprocess
 import sys
 import urllib.request
 
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from dagster_dev import skillbank_ui
+from dagster_dev import cli, skillbank_ui
 
 from skillbank.columns import table_description
-from skillbank.home import REPO_ROOT, Home
-
-
-def cli(home: Home, *argv: str, **extra_env: str) -> subprocess.CompletedProcess:
-    env = {k: v for k, v in os.environ.items() if k != "DAGSTER_HOME"} | {"SKILLBANK_HOME": str(home.root), **extra_env}
-    return subprocess.run(
-        [sys.executable, "-m", "pipelines.app.cli", *argv], capture_output=True, text=True, env=env, cwd=REPO_ROOT
-    )
-
-
-@pytest.fixture(scope="module")
-def ran_home(small_session, tmp_path_factory) -> Home:
-    src, _, _ = small_session
-    home = Home(tmp_path_factory.mktemp("ran") / "home")
-    shutil.copytree(src.raw, home.raw)
-    # Dagster notes each asset with more updated partitions than this on every round: a lab's
-    # hundreds of recordings, here with the bound lowered to the small session's size
-    first = cli(home, "run", "--json", DAGSTER_MAX_PARTITIONS_FOR_DA_TIMESTAMP_FETCH="1")
-    assert first.returncode == 0, first.stderr
-    assert json.loads(first.stdout)["ok"]
-    assert "per-partition timestamp fetching" not in first.stderr  # not printed between the progress lines
-    return home
+from skillbank.home import Home
 
 
 @pytest.mark.slow

@@ -161,4 +161,5 @@ def test_every_lake_table_is_documented_as_its_asset_declares_it():
             assert name in expected, f"{page}: no lake table named {name!r}"
             assert body == expected[name], f"{page}: the columns of {name!r} differ from the code's"
             seen.add(name)
-    assert seen == set(expected) - {"raw_recording"}, f"tables the docs do not show: {sorted(set(expected) - seen)}"
+    catalogue_columns = {"raw_recording", "evaluation_recordings"}  # shown as raw_recordings' columns
+    assert seen == set(expected) - catalogue_columns, f"tables the docs do not show: {sorted(set(expected) - seen)}"

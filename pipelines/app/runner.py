@@ -22,6 +22,7 @@ import signal
 import sys
 import threading
 import time
+import uuid
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ from dataclasses import dataclass
 import dagster as dg
 
 from assets.partitions import RECORDINGS
+from pipelines.app.run_progress import RunProgress, last_step_seconds
 from pipelines.intake import (
     RecordingIntake,
     decisions_taken_in,
@@ -39,6 +41,7 @@ from pipelines.intake import (
 from pipelines.sensors import SETTLE_S
 from skillbank.home import Home
 from skillbank.lake import REPORTS, ROCKET_VARIANTS, table_folder, table_path
+from skillbank.progress import clock
 from skillbank.recordings.registry import Registration, Registry
 from skillbank.review.store import AnnotationFolders
 
@@ -373,7 +376,9 @@ def run_all(
     runs: list[dict] = []
 
     def execute(launch: Launch) -> None:
-        runs.append(_execute(job, launch, instance, tags, stop, progress))
+        if progress:
+            print(f"[run {len(runs) + 1}, {clock(time.monotonic() - started)}] {launch.describe()}", flush=True)
+        runs.append(_execute(defs, job, launch, instance, tags, stop, progress))
 
     taken = register(instance, home, progress, stop)
     for launch in launches_of(taken.run_requests):
@@ -419,12 +424,18 @@ def _starting_cursor(defs, instance: dg.DagsterInstance):
     return cursor
 
 
-def _execute(job, launch: Launch, instance: dg.DagsterInstance, tags: dict, stop: SignalStop, progress: bool) -> dict:
-    """Materialise one launch in process; what ran and whether it succeeded. A signal taken
-    during the run cancels the run and raises KeyboardInterrupt."""
+def _execute(
+    defs, job, launch: Launch, instance: dg.DagsterInstance, tags: dict, stop: SignalStop, progress: bool
+) -> dict:
+    """Materialise one launch in process, its steps followed as they go (``RunProgress``)
+    when ``progress``; what ran and whether it succeeded. A signal taken during the run
+    cancels the run and raises KeyboardInterrupt."""
     stop.check()
-    if progress:
-        print(f"materialising {launch.describe()}", flush=True)
+    run_id = str(uuid.uuid4())
+    steps = list(dict.fromkeys(defs.resolve_assets_def(key).op.name for key in launch.assets))
+    # a range of recordings took as long last time as its size then: the steps' own lines estimate it
+    expected = {} if launch.partitions else last_step_seconds(instance, defs, launch.assets)
+    follow = RunProgress(instance, run_id, steps, expected) if progress else contextlib.nullcontext()
     run_tags = {**tags, **dict(launch.tags)}
     if launch.partitions:
         run_tags.update(
@@ -433,13 +444,15 @@ def _execute(job, launch: Launch, instance: dg.DagsterInstance, tags: dict, stop
                 "dagster/asset_partition_range_end": launch.partitions[1],
             }
         )
-    result = job.execute_in_process(
-        instance=instance,
-        asset_selection=list(launch.assets),
-        run_config=QUIET,
-        tags=run_tags,
-        raise_on_error=False,
-    )
+    with follow:
+        result = job.execute_in_process(
+            instance=instance,
+            asset_selection=list(launch.assets),
+            run_config=QUIET,
+            tags=run_tags,
+            raise_on_error=False,
+            run_id=run_id,
+        )
     try:
         stop.check()  # a signal Dagster took during the run: no further run
     except KeyboardInterrupt:  # and the run stopped is canceled, not failed: made again next time
