@@ -290,6 +290,7 @@ FOREIGN_CLASSES_ENV = "SKILLBANK_FOREIGN_CLASSES"  # a few skills of each data s
     kinds={"parquet"},
     automation_condition=report_rebuild,
     pool="cpu_heavy",
+    op_tags={"dagster/priority": "1"},  # the longest report starts first, the others fill the other core
     metadata={
         "tuned_on": "real recordings no parameter was chosen on; the novelty_method 'auto' rule "
         "was chosen looking at BasicMotions (rows untouched=False), not at LASA",

@@ -11,3 +11,5 @@ concurrency:
     max_concurrent_runs: 2  # a 2-core machine: more runs only fight for the cores
   pools:
     default_limit: 1  # one step of a pool at a time: the cpu_heavy fits use both cores each
+python_logs:
+  python_log_level: INFO  # a step's own process prints no DEBUG engine events to the terminal

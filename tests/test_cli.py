@@ -295,6 +295,43 @@ def test_a_signal_stops_skillbank_run(small_session, home, signum):
     instance.dispose()
 
 
+def processes_of(home) -> list[int]:
+    """Processes still running with this home in their environment (a step's own process)."""
+    mine = f"SKILLBANK_HOME={home.root}".encode()
+    found = []
+    for proc in Path("/proc").iterdir():
+        try:
+            if proc.name.isdigit() and mine in (proc / "environ").read_bytes().split(b"\0"):
+                found.append(int(proc.name))
+        except OSError:  # gone, or not ours to read
+            continue
+    return found
+
+
+def test_a_signal_stops_the_reports_running_side_by_side(small_session, home):
+    # the reports run as one run with a process per step: Ctrl-C stops them all, quietly
+    shutil.copytree(small_session[0].raw, home.raw)
+    proc = subprocess.Popen([SKILLBANK, "run"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        lines = []
+        for line in proc.stdout:  # lines come while the runs work
+            lines.append(line)
+            if line.strip().startswith("step 2/") and "reports" in "".join(lines[-3:]):
+                break  # two report steps are running side by side
+        assert proc.poll() is None, "".join(lines)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "Stack Trace" not in err, err
+    assert err.strip().splitlines()[-1].startswith("skillbank run: stopped by SIGINT"), err
+    time.sleep(1.0)
+    assert processes_of(home) == [], "a step's process went on after the signal"
+
+
 def test_a_signal_that_lands_in_a_garbage_collection_callback_still_stops_the_run(capfd):
     """Python discards what a signal handler raises inside a weakref callback (with a traceback
     on stderr): the interrupt must come again, not be lost with the run going on."""

@@ -21,6 +21,7 @@ import dagster as dg
 from skillbank.progress import clock
 
 POLL_S = 0.5
+LAUNCH_TAG = "skillbank/launch"  # which launch a run is: a run made by execute_job is found by it
 QUIET_S = 30.0  # in a log: a "still running" line after this long without one
 STEP_EVENTS = {
     dg.DagsterEventType.STEP_START,
@@ -49,26 +50,27 @@ def last_step_seconds(instance: dg.DagsterInstance, defs, keys) -> dict[str, flo
 class RunProgress:
     """Follows one run (``with RunProgress(...)`` around its execution) and says how it goes.
 
-    ``steps``: the op names the run will execute, in order; ``expected``: {op: seconds it
-    took last time}, for the estimate."""
+    ``launch``: the run's id, or the value of its ``skillbank/launch`` tag (a run made by
+    ``execute_job`` gets its id there); ``steps``: the op names the run will execute, in
+    order; ``expected``: {op: seconds it took last time}, for the estimate."""
 
     def __init__(
         self,
         instance: dg.DagsterInstance,
-        run_id: str,
+        launch: str,
         steps: list[str],
         expected: dict[str, float],
         out: TextIO | None = None,
         tty: bool | None = None,
         now: Callable[[], float] = time.monotonic,
     ):
-        self.instance, self.run_id, self.steps, self.expected = instance, run_id, steps, expected
+        self.instance, self.launch, self.steps, self.expected = instance, launch, steps, expected
+        self.run_id: str | None = None
         self.out = out or sys.stdout
         self.tty = self.out.isatty() if tty is None else tty
         self.now = now
         self.started = now()
-        self.current: str | None = None
-        self.step_started = self.started
+        self.running: dict[str, float] = {}  # step -> when it started (steps may run side by side)
         self.done: list[str] = []
         self._cursor: str | None = None
         self._said = self.started
@@ -95,7 +97,16 @@ class RunProgress:
                 continue
             self._heartbeat()
 
+    def _find_run(self) -> str | None:
+        if self.instance.get_run_by_id(self.launch) is not None:
+            return self.launch
+        runs = self.instance.get_runs(filters=dg.RunsFilter(tags={LAUNCH_TAG: self.launch}), limit=1)
+        return runs[0].run_id if runs else None
+
     def _poll(self) -> None:
+        self.run_id = self.run_id or self._find_run()
+        if self.run_id is None:  # not made yet
+            return
         while True:
             page = self.instance.get_records_for_run(self.run_id, cursor=self._cursor, limit=200)
             for record in page.records:
@@ -114,13 +125,18 @@ class RunProgress:
             return
         step = event.step_key or ""
         if event.event_type == dg.DagsterEventType.STEP_START:
-            self.current, self.step_started = step, self.now()
-            self.say(f"  step {len(self.done) + 1}/{len(self.steps)}: {step}{self._estimate(step)}")
+            self.running[step] = self.now()
+            started = len(self.done) + len(self.running)
+            self.say(f"  step {started}/{len(self.steps)}: {step}{self._estimate(step)}")
         else:
             self.done.append(step)
-            how = "done" if event.event_type == dg.DagsterEventType.STEP_SUCCESS else "FAILED"
-            self.say(f"  {step} {how} in {clock(self.now() - self.step_started)}")
-            self.current = None
+            took = clock(self.now() - self.running.pop(step, self.started))
+            if event.event_type == dg.DagsterEventType.STEP_SUCCESS:
+                self.say(f"  {step} done in {took}")
+            else:  # what went wrong in one line; the whole trace is in the run's log in the UI
+                error = event.step_failure_data.error if event.step_failure_data else None
+                why = (error.message.strip().splitlines() or [""])[0] if error else ""
+                self.say(f"  {step} FAILED after {took}: {why}".rstrip(": "))
 
     def _estimate(self, step: str) -> str:
         return f" (took {clock(self.expected[step])} last time)" if step in self.expected else ""
@@ -130,8 +146,9 @@ class RunProgress:
         todo = [s for s in self.steps if s not in self.done]
         if not all(s in self.expected for s in todo):
             return None
-        running = self.now() - self.step_started if self.current else 0.0
-        return max(0.0, sum(self.expected[s] for s in todo) - running)
+        # steps side by side: as long as the longest share of what is left, at most the sum
+        ran = sum(min(self.now() - at, self.expected[s]) for s, at in self.running.items())
+        return max(0.0, (sum(self.expected[s] for s in todo) - ran) / max(1, len(self.running)))
 
     def timing(self) -> str:
         """``0:31 elapsed, about 4:45 left`` (the estimate where there is one)."""
@@ -140,7 +157,7 @@ class RunProgress:
         return f"{clock(self.now() - self.started)} elapsed{tail}"
 
     def status(self) -> str:
-        doing = f" {self.current}," if self.current else ""
+        doing = f" {', '.join(self.running)}," if self.running else ""
         return f"  [{len(self.done)}/{len(self.steps)} steps]{doing} {self.timing()}"
 
     def say(self, line: str) -> None:
@@ -155,8 +172,8 @@ class RunProgress:
         if self.tty:
             self.out.write(f"\r\033[K{self._bar()}")
             self.out.flush()
-        elif self.current and self.now() - self._said >= QUIET_S:
-            self.say(f"  still running {self.current}: {self.timing()}")
+        elif self.running and self.now() - self._said >= QUIET_S:
+            self.say(f"  still running {', '.join(self.running)}: {self.timing()}")
 
     def _bar(self, width: int = 24) -> str:
         total = sum(self.expected.get(s, 0.0) for s in self.steps)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import dagster as dg
 
 from assets.partitions import RECORDINGS
-from pipelines.app.run_progress import RunProgress, last_step_seconds
+from pipelines.app.run_progress import LAUNCH_TAG, RunProgress, last_step_seconds
 from pipelines.intake import (
     RecordingIntake,
     decisions_taken_in,
@@ -39,7 +39,7 @@ from pipelines.intake import (
     unprocessed_recordings,
 )
 from pipelines.sensors import SETTLE_S
-from skillbank.home import Home
+from skillbank.home import REPO_ROOT, Home
 from skillbank.lake import REPORTS, ROCKET_VARIANTS, table_folder, table_path
 from skillbank.progress import clock
 from skillbank.recordings.registry import Registration, Registry
@@ -204,6 +204,32 @@ def slow_variant_fits(home: Home) -> dict[str, float]:
 
 
 QUIET = {"loggers": {"console": {"config": {"log_level": "WARNING"}}}}
+SILENT = {"loggers": {"console": {"config": {"log_level": "CRITICAL"}}}}
+
+
+def implicit_asset_job():
+    """The job every launch runs, as the multiprocess executor rebuilds it in each step's own
+    process: by where the code location's definitions are (the way `dagster job execute -m` does)."""
+    from dagster._core.definitions.reconstruct import ReconstructableRepository
+
+    from pipelines.definitions import defs
+
+    repository = ReconstructableRepository.for_module("pipelines.definitions", "defs", str(REPO_ROOT))
+    return repository.get_reconstructable_job(defs.resolve_implicit_global_asset_job_def().name)
+
+
+# Reports are independent of each other, each a minute or more: a launch of reports runs
+# them side by side, a process per step and as many at once as there are cores, each
+# process forked from one that has already imported the code (not started afresh).
+PRELOADED = ["pipelines.definitions", "skillbank.evaluation.recognition", "skillbank.evaluation.segmentation"]
+
+
+def side_by_side_config(steps: int) -> dict:
+    workers = max(1, min(steps, os.cpu_count() or 1))
+    start = {"forkserver": {"preload_modules": PRELOADED}}
+    return {"execution": {"config": {"multiprocess": {"max_concurrent": workers, "start_method": start}}}}
+
+
 LAUNCHED_BY = {"skillbank/launched_by": "skillbank run"}
 # where `skillbank run` keeps the automation's cursor between runs, in the instance (its
 # own: the daemon's automation sensor keeps another)
@@ -376,6 +402,9 @@ def run_all(
     runs: list[dict] = []
 
     def execute(launch: Launch) -> None:
+        if all(k.path[0] == REPORTS for k in launch.assets):  # the missing ones beside them, side by side
+            missing = [k for k in missing_reports(defs, graph, instance) if k not in launch.assets]
+            launch = Launch(launch.assets + tuple(missing), launch.partitions, launch.tags)
         if progress:
             print(f"[run {len(runs) + 1}, {clock(time.monotonic() - started)}] {launch.describe()}", flush=True)
         runs.append(_execute(defs, job, launch, instance, tags, stop, progress))
@@ -431,12 +460,12 @@ def _execute(
     when ``progress``; what ran and whether it succeeded. A signal taken during the run
     cancels the run and raises KeyboardInterrupt."""
     stop.check()
-    run_id = str(uuid.uuid4())
+    launch_id = str(uuid.uuid4())
     steps = list(dict.fromkeys(defs.resolve_assets_def(key).op.name for key in launch.assets))
     # a range of recordings took as long last time as its size then: the steps' own lines estimate it
     expected = {} if launch.partitions else last_step_seconds(instance, defs, launch.assets)
-    follow = RunProgress(instance, run_id, steps, expected) if progress else contextlib.nullcontext()
-    run_tags = {**tags, **dict(launch.tags)}
+    follow = RunProgress(instance, launch_id, steps, expected) if progress else contextlib.nullcontext()
+    run_tags = {**tags, **dict(launch.tags), LAUNCH_TAG: launch_id}
     if launch.partitions:
         run_tags.update(
             {
@@ -444,15 +473,27 @@ def _execute(
                 "dagster/asset_partition_range_end": launch.partitions[1],
             }
         )
+    side_by_side = launch.partitions is None and len(steps) > 1 and all(k.path[0] == REPORTS for k in launch.assets)
     with follow:
-        result = job.execute_in_process(
-            instance=instance,
-            asset_selection=list(launch.assets),
-            run_config=QUIET,
-            tags=run_tags,
-            raise_on_error=False,
-            run_id=run_id,
-        )
+        if side_by_side:
+            result = dg.execute_job(
+                implicit_asset_job(),
+                instance,
+                # the steps' processes print nothing: a failure is one line (RunProgress), in full in the UI
+                run_config={**SILENT, **side_by_side_config(len(steps))},
+                tags=run_tags,
+                asset_selection=list(launch.assets),
+                raise_on_error=False,
+            )
+        else:
+            result = job.execute_in_process(
+                instance=instance,
+                asset_selection=list(launch.assets),
+                run_config=QUIET,
+                tags=run_tags,
+                raise_on_error=False,
+                run_id=launch_id,
+            )
     try:
         stop.check()  # a signal Dagster took during the run: no further run
     except KeyboardInterrupt:  # and the run stopped is canceled, not failed: made again next time
