@@ -133,7 +133,8 @@ def novelty(context: dg.AssetExecutionContext, evaluation_recordings: pd.DataFra
     """Leave one category of skills out of the library; precision, recall and F1 of flagging
     its demonstrations as new: the distance to the nearest template (the default) with and
     without SVD alignment, and the thesis' LOF, beside the thesis' F1."""
-    table = novelty_leave_one_out(evaluation_recordings, all_partitions(context, "preprocessed", preprocessed))
+    tables = all_partitions(context, "preprocessed", preprocessed)
+    table = novelty_leave_one_out(evaluation_recordings, tables, say=context.log.info)
     context.add_output_metadata(
         {
             "dagster/row_count": len(table),
@@ -310,7 +311,7 @@ def foreign_library_report(context: dg.AssetExecutionContext) -> pd.DataFrame:
 
     per_class = int(os.environ.get(FOREIGN_PER_CLASS_ENV) or 0) or None
     classes = int(os.environ.get(FOREIGN_CLASSES_ENV) or 0) or None
-    table, calibrated = foreign_library(per_class, classes)
+    table, calibrated = foreign_library(per_class, classes, say=context.log.info)
     context.add_output_metadata(
         {
             "dagster/row_count": len(table),

@@ -26,9 +26,12 @@ def _pyplot():
     return plt
 
 
-def _png(fig) -> bytes:
+def _png(fig, laid_out: bool = False) -> bytes:
+    """The figure as PNG; ``laid_out``: its layout is set already (``tight_layout``), so it is
+    drawn once, not measured first (``bbox_inches="tight"`` draws it twice: per recording, that
+    is most of a proposal's time)."""
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=72, bbox_inches="tight")
+    fig.savefig(buffer, format="png", dpi=72, bbox_inches=None if laid_out else "tight")
     return buffer.getvalue()
 
 
@@ -150,7 +153,7 @@ def segmentation_figure(
     ax.legend(fontsize=7, loc="lower right", ncol=3)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    png = _png(fig)
+    png = _png(fig, laid_out=True)
     plt.close(fig)
     return png
 

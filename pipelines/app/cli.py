@@ -19,6 +19,7 @@ from typing import Any
 from skillbank import __version__
 from skillbank.errors import SkillbankError
 from skillbank.home import DEFAULT_PLAN, REPO_ROOT, Home
+from skillbank.progress import clock
 
 
 def _print_json(obj) -> None:
@@ -120,10 +121,11 @@ def cmd_run(args) -> int:
     if args.json:
         _print_json(summary)
     else:
+        failed = sum(not r["success"] for r in summary["runs"])
         print(
             f"{summary['recordings']} recordings registered ({summary['new']} new); "
-            f"{len(summary['runs'])} runs, all {'succeeded' if summary['ok'] else 'NOT successful'}; "
-            f"{summary['seconds'] / 60:.1f} min"
+            f"{len(summary['runs'])} runs, {f'{failed} FAILED' if failed else 'all succeeded'}, "
+            f"in {clock(summary['seconds'])}"
         )
         if not summary["runs"]:
             print("  nothing new since the last run: nothing to materialise")
@@ -132,7 +134,7 @@ def cmd_run(args) -> int:
         for rel in summary["unsettled"]:
             print(f"  left for the next run: {rel} (still being written after {runner.SETTLE_WAIT_MAX_S:g} s)")
         print(f"Parquet lake: {summary['lake']}")
-        for name, path in summary["tables"].items():
+        for name, path in sorted(summary["tables"].items()):  # each one there: made, not only declared
             print(f"  {name}: {path}")
         if home.models.exists():
             print(f"Models: {home.models}")

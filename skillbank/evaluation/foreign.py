@@ -52,6 +52,7 @@ from skillbank.learning.augment import AugmentConfig
 from skillbank.learning.library import SENSOR_ALIGNMENT, LibraryConfig
 from skillbank.learning.preprocess import PreprocessConfig, preprocess
 from skillbank.learning.recognition import RecognitionConfig
+from skillbank.progress import Progress
 from skillbank.recordings.tabular import (
     holds_positions,
     import_tabular,
@@ -279,8 +280,10 @@ def evaluate(
     classes: int | None = None,
     recognition: RecognitionConfig = RecognitionConfig(),
     augment: AugmentConfig = AugmentConfig(),
+    say: Callable[[str], object] | None = None,
 ) -> tuple[pd.DataFrame, dict]:
-    """One data set's rows of the report and what its models calibrated."""
+    """One data set's rows of the report and what its models calibrated; ``say`` gets a
+    line of progress every few seconds (``skillbank.progress``)."""
     catalogue, tables, channels = imported(data_set, per_class, classes)
     positions = bool(catalogue["positions"].all())
     # the import's statement decides the library's channels and invariance, not the data set
@@ -289,7 +292,10 @@ def evaluate(
     truth = test["label"].to_numpy()
     common = {"data_set": data_set.name, "untouched": data_set.untouched, "n": len(test)}
 
+    groups = left_out_groups(sorted(set(train["label"])), data_set.novelty_groups)
+    progress = Progress(f"{data_set.name} models", 1 + len(groups), say or (lambda line: None), unit="fitted")
     predicted, scores, library, clf, novelty = _scored(train, tables, test, library_config, augment, recognition)
+    progress.advance()
     rows = [_classification_row(common, predicted, truth, scores, library, clf, novelty)]
     calibrated: dict = {
         "classification": {
@@ -302,7 +308,7 @@ def evaluate(
         },
         "novelty": {},
     }
-    for left_out in left_out_groups(sorted(set(train["label"])), data_set.novelty_groups):
+    for left_out in groups:
         name = ", ".join(left_out)
         predicted, scores, library, clf, novelty = _scored(
             train[~train["label"].isin(left_out)], tables, test, library_config, augment, recognition
@@ -311,6 +317,7 @@ def evaluate(
             _novelty_row(common, name, np.isin(truth, left_out), predicted, truth, scores, library, clf, novelty)
         )
         calibrated["novelty"][name] = novelty.calibration_
+        progress.advance()
     return frame(rows, FOREIGN_COLUMNS), calibrated
 
 
@@ -378,6 +385,7 @@ def foreign_library(
     recognition: RecognitionConfig = RecognitionConfig(),
     augment: AugmentConfig = AugmentConfig(),
     data_sets=DATA_SETS,
+    say: Callable[[str], object] | None = None,
 ) -> tuple[pd.DataFrame, dict]:
     """The report (per data set: one row for classification, one per left-out group; columns
     in the module's docstring) and what the models calibrated ({data set: {"classification":
@@ -386,7 +394,7 @@ def foreign_library(
     tables, calibrated = [], {}
     for data_set in data_sets:
         started = time.perf_counter()
-        table, calibrated[data_set.name] = evaluate(data_set, per_class, classes, recognition, augment)
+        table, calibrated[data_set.name] = evaluate(data_set, per_class, classes, recognition, augment, say)
         calibrated[data_set.name]["run_s"] = time.perf_counter() - started
         tables.append(table)
     return pd.concat(tables, ignore_index=True), calibrated

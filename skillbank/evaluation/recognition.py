@@ -19,6 +19,7 @@ so the held-out figures are of recordings no choice looked at.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -33,6 +34,7 @@ from skillbank.learning.recognition import RecognitionConfig, fit_classifier, fi
 from skillbank.learning.rocket.detach import DetachRocketClassifier
 from skillbank.learning.rocket.transforms import KINDS
 from skillbank.learning.template_distance import TemplateDistance
+from skillbank.progress import Progress
 
 CATEGORIES = {
     "lines": ["line_py", "line_ny", "line_px", "diagonal_pxpy"],
@@ -334,12 +336,18 @@ NOVELTY_VARIANTS = (("auto", "centre"), ("dtw", "svd"))  # (novelty_method, alig
 
 
 def novelty_leave_one_out(
-    catalogue, preprocessed, recognition=RecognitionConfig(), augment=AugmentConfig(), variants=NOVELTY_VARIANTS
+    catalogue,
+    preprocessed,
+    recognition=RecognitionConfig(),
+    augment=AugmentConfig(),
+    variants=NOVELTY_VARIANTS,
+    say: Callable[[str], object] | None = None,
 ) -> pd.DataFrame:
     """Per category left out, novelty method, alignment and test set (the expert's held-out
     recordings, as in the thesis, and those with the non-expert demonstrations): precision,
     recall, F1 of flagging the left-out category's demonstrations as new. With "auto", both
-    detectors it chose between are scored, ``chosen`` saying which one the model keeps."""
+    detectors it chose between are scored, ``chosen`` saying which one the model keeps.
+    ``say`` gets a line of progress every few seconds."""
     templates, tests = protocol(catalogue)
     usable = [k for k, v in preprocessed.items() if len(v)]
     test = (
@@ -348,32 +356,29 @@ def novelty_leave_one_out(
         else pd.DataFrame(columns=["recording_id"])
     )
     test = test[test["recording_id"].isin(usable)].reset_index(drop=True)
+    # a category can be left out when it has templates and at least two skills stay
+    left_out = {
+        category: skills
+        for category, skills in CATEGORIES.items()
+        if templates["label"].isin(skills).any() and templates[~templates["label"].isin(skills)]["label"].nunique() >= 2
+    }
+    fits = [(m, a, c, s) for m, a in variants for c, s in left_out.items()] if not test.empty else []
+    progress = Progress("novelty models", len(fits), say or (lambda line: None), unit="fitted")
     rows = []
-    for method, alignment in variants:
-        for category, skills in CATEGORIES.items():
-            kept_templates = templates[~templates["label"].isin(skills)]
-            if kept_templates["label"].nunique() < 2 or not templates["label"].isin(skills).any() or test.empty:
-                continue  # nothing to leave out, or too little left to classify
-            library, clf, novelty = fit_evaluation_models(
-                kept_templates,
-                preprocessed,
-                LibraryConfig(alignment=alignment),
-                augment,
-                replace(recognition, novelty_method=method),
-            )
-            series = library_panel(preprocessed, list(test["recording_id"]), int(library["length"].iloc[0]), alignment)
-            kept = clf.kept_features(series)
-            for detector in getattr(novelty, "candidates_", {novelty.method: novelty}).values():
-                rows += _novelty_rows(
-                    detector,
-                    detector is novelty,
-                    detector.score_demonstrations(series, kept),
-                    test,
-                    skills,
-                    alignment,
-                    category,
-                    clf,
-                )
+    for method, alignment, category, skills in fits:
+        library, clf, novelty = fit_evaluation_models(
+            templates[~templates["label"].isin(skills)],
+            preprocessed,
+            LibraryConfig(alignment=alignment),
+            augment,
+            replace(recognition, novelty_method=method),
+        )
+        series = library_panel(preprocessed, list(test["recording_id"]), int(library["length"].iloc[0]), alignment)
+        kept = clf.kept_features(series)
+        for detector in getattr(novelty, "candidates_", {novelty.method: novelty}).values():
+            scores = detector.score_demonstrations(series, kept)
+            rows += _novelty_rows(detector, detector is novelty, scores, test, skills, alignment, category, clf)
+        progress.advance()
     return frame(rows, NOVELTY_COLUMNS)
 
 
