@@ -28,6 +28,7 @@ def test_dagster_definitions_validate_passes(tmp_path):
 
 
 def test_asset_graph_snapshot():
+    # long: one literal of the whole graph, read at a glance as it is
     from pipelines.definitions import defs
 
     graph = defs.resolve_asset_graph()
