@@ -41,7 +41,8 @@ def test_our_features_are_sktimes_bit_for_bit(kind, n, channels, length, normali
 
 
 def test_the_portable_paths_of_the_kernels_give_sktimes_features_too(tmp_path, monkeypatch):
-    """The C kernels without their AVX2 code (what a machine without it compiles)."""
+    """The C kernels without their vector code (what a machine without AVX2 compiles), and
+    MULTIROCKET's AVX2 code on a machine with AVX-512 (which uses its own otherwise)."""
     monkeypatch.setenv("SKILLBANK_CACHE_DIR", str(tmp_path))
     X = _panel(3, 3, 50, seed=2)
     fitted = Rocket(num_kernels=300, random_state=4).fit(X)
@@ -49,10 +50,12 @@ def test_the_portable_paths_of_the_kernels_give_sktimes_features_too(tmp_path, m
     np.testing.assert_array_equal(
         rocket._run(kernel, rocket.prepared(X, True), fitted.kernels, None, 1), _sktime(fitted, X)
     )
+    X = _panel(3, 3, 270, seed=2)  # several of the kernel's blocks of samples
     fitted = MultiRocketMultivariate(num_kernels=168, random_state=4).fit(X)
-    kernel = multirocket._bind(compiled.library(multirocket.SOURCE, "test", defines=("MULTIROCKET_SCALAR",)))
-    ours = multirocket._run(kernel, *multirocket.prepared(X, False), multirocket.parameters(fitted), None, 1)
-    np.testing.assert_array_equal(ours, _sktime(fitted, X))
+    for path in ("MULTIROCKET_SCALAR", "MULTIROCKET_AVX2"):
+        kernel = multirocket._bind(compiled.library(multirocket.SOURCE, "test", defines=(path,)))
+        ours = multirocket._run(kernel, *multirocket.prepared(X, False), multirocket.parameters(fitted), None, 1)
+        np.testing.assert_array_equal(ours, _sktime(fitted, X))
 
 
 @pytest.fixture

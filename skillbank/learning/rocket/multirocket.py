@@ -5,9 +5,9 @@ series (standardised if asked) and on its first difference, four features per bi
 stretch below it, mean of the values above it, mean of their indices). ``multirocket.c``
 does the same arithmetic in the same order and dtypes (see the C file for what numba's
 fastmath made of it), so the features are bit for bit the same (a test checks it, and
-``compiled.verified`` once per machine), with one branch-free pass over 8 kernels side
-by side instead of a branchy pass per kernel and bias, ~3.5x faster
-(``benchmarks/bench_recognition.py``); with ``wanted`` only the biases
+``compiled.verified`` once per machine), with one branch-free pass over 16 kernels side
+by side (8 without AVX-512), a block of the series at a time, instead of a branchy pass
+per kernel and bias, ~5x faster (``benchmarks/bench_recognition.py``); with ``wanted`` only the biases
 (and kernels and dilations) that own a kept feature are computed. Without a compiler or
 where the check fails, sktime's kernel is used (same features).
 """
