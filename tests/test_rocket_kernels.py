@@ -46,14 +46,17 @@ def test_the_portable_paths_of_the_kernels_give_sktimes_features_too(tmp_path, m
     monkeypatch.setenv("SKILLBANK_CACHE_DIR", str(tmp_path))
     X = _panel(3, 3, 50, seed=2)
     fitted = Rocket(num_kernels=300, random_state=4).fit(X)
-    kernel = rocket._bind(compiled.library(rocket.SOURCE, "test", defines=("ROCKET_SCALAR",)))
+    kernel = compiled.bind(
+        compiled.library(rocket.SOURCE, "test", defines=("ROCKET_SCALAR",)), rocket.FUNCTION, rocket.SIGNATURE
+    )
     np.testing.assert_array_equal(
         rocket._run(kernel, rocket.prepared(X, True), fitted.kernels, None, 1), _sktime(fitted, X)
     )
     X = _panel(3, 3, 270, seed=2)  # several of the kernel's blocks of samples
     fitted = MultiRocketMultivariate(num_kernels=168, random_state=4).fit(X)
     for path in ("MULTIROCKET_SCALAR", "MULTIROCKET_AVX2"):
-        kernel = multirocket._bind(compiled.library(multirocket.SOURCE, "test", defines=(path,)))
+        lib = compiled.library(multirocket.SOURCE, "test", defines=(path,))
+        kernel = compiled.bind(lib, multirocket.FUNCTION, multirocket.SIGNATURE)
         ours = multirocket._run(kernel, *multirocket.prepared(X, False), multirocket.parameters(fitted), None, 1)
         np.testing.assert_array_equal(ours, _sktime(fitted, X))
 

@@ -92,14 +92,35 @@ def verified(lib: ctypes.CDLL, name: str, check: Callable[[], bool], what: str, 
     return same
 
 
-def checked_kernel(source: Path, what: str, name: str, bind: Callable, same_as_sktime: Callable) -> Callable | None:
-    """A kernel built, its function bound (``bind(library)``) and checked against sktime on
-    this machine (``same_as_sktime(kernel)``), or None with a warning where it cannot be
-    built or gives other features: the caller then uses sktime's."""
+# the argument types of a kernel's C signature, one letter each
+ARGUMENT_TYPES = {"p": ctypes.c_void_p, "i": ctypes.c_int, "l": ctypes.c_int64}
+
+
+def bind(lib: ctypes.CDLL, function: str, signature: str) -> Callable[..., int]:
+    """The C function ``int function(...)`` of a built kernel as a Python function whose
+    arguments are declared by ``signature``, one letter each ("p" a pointer, "i" an int,
+    "l" an int64_t; spaces group them), and which takes numpy arrays for the pointers (their data, not copied:
+    the caller passes C-contiguous arrays of the dtypes the C side reads)."""
+    c_function = getattr(lib, function)
+    c_function.restype = ctypes.c_int
+    c_function.argtypes = [ARGUMENT_TYPES[letter] for letter in signature.replace(" ", "")]
+
+    def call(*arguments) -> int:
+        return c_function(*(a.ctypes.data if isinstance(a, np.ndarray) else a for a in arguments))
+
+    return call
+
+
+def checked_kernel(
+    source: Path, what: str, name: str, function: str, signature: str, same_as_sktime: Callable
+) -> Callable | None:
+    """A kernel built, its ``function`` bound (``bind``) and checked against sktime on this
+    machine (``same_as_sktime(kernel)``), or None with a warning where it cannot be built or
+    gives other features: the caller then uses sktime's."""
     lib = library(source, what, stacklevel=5)
     if lib is None:
         return None
-    kernel = bind(lib)
+    kernel = bind(lib, function, signature)
     return kernel if verified(lib, name, lambda: same_as_sktime(kernel), what, stacklevel=5) else None
 
 

@@ -20,7 +20,6 @@ kernel is used instead (same features, slower) and a warning says so.
 
 from __future__ import annotations
 
-import ctypes
 from functools import cache
 from pathlib import Path
 
@@ -31,32 +30,16 @@ from skillbank.learning.rocket import compiled
 SOURCE = Path(__file__).with_name("minirocket.c")
 
 
+# minirocket_transform(X, first, last, n_channels, length, n_channels_per_combination,
+# channel_indices, dilations, n_dilations, n_features_per_dilation, biases, wanted, n_features, out)
+FUNCTION, SIGNATURE = "minirocket_transform", "p ll ii pppipp plp"
+
+
 @cache
 def _kernel():
     """The compiled kernel, or None (with a warning) where nothing can compile it."""
     lib = compiled.library(SOURCE, "MINIROCKET features")
-    if lib is None:
-        return None
-    kernel = lib.minirocket_transform
-    kernel.restype = ctypes.c_int
-    pointer = ctypes.c_void_p
-    kernel.argtypes = [
-        pointer,
-        ctypes.c_int64,
-        ctypes.c_int64,
-        ctypes.c_int,
-        ctypes.c_int,
-        pointer,
-        pointer,
-        pointer,
-        ctypes.c_int,
-        pointer,
-        pointer,
-        pointer,
-        ctypes.c_int64,
-        pointer,
-    ]
-    return kernel
+    return None if lib is None else compiled.bind(lib, FUNCTION, SIGNATURE)
 
 
 def transform(
@@ -87,21 +70,9 @@ def transform(
 
     def run(first: int, last: int) -> int:
         return kernel(
-            X.ctypes.data,
-            first,
-            last,
-            n_channels,
-            length,
-            counts.ctypes.data,
-            channels.ctypes.data,
-            dilations.ctypes.data,
-            len(dilations),
-            per_dilation.ctypes.data,
-            biases.ctypes.data,
-            wanted.ctypes.data,
-            len(biases),
-            out.ctypes.data,
-        )
+            X, first, last, n_channels, length, counts, channels, dilations, len(dilations),
+            per_dilation, biases, wanted, len(biases), out,
+        )  # fmt: skip
 
     compiled.run_on_threads(run, n_series, n_jobs, "MINIROCKET")
     return out

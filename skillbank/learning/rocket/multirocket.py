@@ -14,7 +14,6 @@ where the check fails, sktime's kernel is used (same features).
 
 from __future__ import annotations
 
-import ctypes
 from functools import cache
 from pathlib import Path
 
@@ -26,43 +25,19 @@ SOURCE = Path(__file__).with_name("multirocket.c")
 WHAT = "MULTIROCKET features"
 
 
+# multirocket_transform(X, X1, first, last, n_channels, length, n_channels_per_combination,
+# channel_indices, dilations, n_dilations, n_features_per_dilation, biases, dilations1,
+# n_dilations1, n_features_per_dilation1, biases1, n_features, width, wanted, out)
+FUNCTION, SIGNATURE = "multirocket_transform", "pp ll ii pppipp pipp ll pp"
+
+
 @cache
 def _kernel():
     """The compiled kernel, or None (with a warning) where nothing can compile it or it
     does not give sktime's features on this machine."""
     return compiled.checked_kernel(
-        SOURCE, WHAT, "multirocket", _bind, lambda kernel: _same_as_sktime(kernel)
+        SOURCE, WHAT, "multirocket", FUNCTION, SIGNATURE, lambda kernel: _same_as_sktime(kernel)
     )  # looked up late: tests replace it
-
-
-def _bind(lib):
-    """The kernel's function in a built library, its arguments declared."""
-    kernel = lib.multirocket_transform
-    kernel.restype = ctypes.c_int
-    pointer, i64, i32 = ctypes.c_void_p, ctypes.c_int64, ctypes.c_int
-    kernel.argtypes = [
-        pointer,
-        pointer,
-        i64,
-        i64,
-        i32,
-        i32,
-        pointer,
-        pointer,
-        pointer,
-        i32,
-        pointer,
-        pointer,
-        pointer,
-        i32,
-        pointer,
-        pointer,
-        i64,
-        i64,
-        pointer,
-        pointer,
-    ]
-    return kernel
 
 
 def _same_as_sktime(kernel) -> bool:
@@ -132,27 +107,11 @@ def _run(kernel, X: np.ndarray, X1: np.ndarray, params, wanted, n_jobs: int) -> 
 
     def run(first: int, last: int) -> int:
         return kernel(
-            X.ctypes.data,
-            X1.ctypes.data,
-            first,
-            last,
-            n_channels,
-            length,
-            per_combination.ctypes.data,
-            channels.ctypes.data,
-            dilations.ctypes.data,
-            len(dilations),
-            per_dilation.ctypes.data,
-            biases.ctypes.data,
-            dilations1.ctypes.data,
-            len(dilations1),
-            per_dilation1.ctypes.data,
-            biases1.ctypes.data,
-            len(biases),
-            width,
-            wanted.ctypes.data,
-            out.ctypes.data,
-        )
+            X, X1, first, last, n_channels, length,
+            per_combination, channels, dilations, len(dilations), per_dilation, biases,
+            dilations1, len(dilations1), per_dilation1, biases1,
+            len(biases), width, wanted, out,
+        )  # fmt: skip
 
     compiled.run_on_threads(run, n_series, n_jobs, "MULTIROCKET")
     return out

@@ -15,7 +15,6 @@ over channels instead) or where the check fails, sktime's kernel is used (same f
 
 from __future__ import annotations
 
-import ctypes
 from functools import cache
 from pathlib import Path
 
@@ -29,38 +28,18 @@ MAX_CHANNELS = 7  # a kernel on 8 or more channels sums them in vector lanes in 
 MAX_TAPS = 15  # sktime's kernels have 7, 9 or 11; from 16 its vector lanes would take two rounds
 
 
+# rocket_transform(X, first, last, n_channels, length, weights, lengths, biases, dilations,
+# paddings, n_channel_indices, channel_indices, n_kernels, wanted, out)
+FUNCTION, SIGNATURE = "rocket_transform", "p ll ii ppppppp l pp"
+
+
 @cache
 def _kernel():
     """The compiled kernel, or None (with a warning) where nothing can compile it or it
     does not give sktime's features on this machine."""
     return compiled.checked_kernel(
-        SOURCE, WHAT, "rocket", _bind, lambda kernel: _same_as_sktime(kernel)
+        SOURCE, WHAT, "rocket", FUNCTION, SIGNATURE, lambda kernel: _same_as_sktime(kernel)
     )  # looked up late: tests replace it
-
-
-def _bind(lib):
-    """The kernel's function in a built library, its arguments declared."""
-    kernel = lib.rocket_transform
-    kernel.restype = ctypes.c_int
-    pointer = ctypes.c_void_p
-    kernel.argtypes = [
-        pointer,
-        ctypes.c_int64,
-        ctypes.c_int64,
-        ctypes.c_int,
-        ctypes.c_int,
-        pointer,
-        pointer,
-        pointer,
-        pointer,
-        pointer,
-        pointer,
-        pointer,
-        ctypes.c_int64,
-        pointer,
-        pointer,
-    ]
-    return kernel
 
 
 def _same_as_sktime(kernel) -> bool:
@@ -108,22 +87,9 @@ def _run(kernel, X: np.ndarray, kernels: tuple[np.ndarray, ...], wanted, n_jobs:
 
     def run(first: int, last: int) -> int:
         return kernel(
-            X.ctypes.data,
-            first,
-            last,
-            n_channels,
-            length,
-            weights.ctypes.data,
-            lengths.ctypes.data,
-            biases.ctypes.data,
-            dilations.ctypes.data,
-            paddings.ctypes.data,
-            n_channel_indices.ctypes.data,
-            channel_indices.ctypes.data,
-            len(lengths),
-            wanted.ctypes.data,
-            out.ctypes.data,
-        )
+            X, first, last, n_channels, length, weights, lengths, biases, dilations, paddings,
+            n_channel_indices, channel_indices, len(lengths), wanted, out,
+        )  # fmt: skip
 
     compiled.run_on_threads(run, n_series, n_jobs, "ROCKET")
     return out
