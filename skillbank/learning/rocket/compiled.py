@@ -125,18 +125,23 @@ def checked_kernel(
 
 
 MIN_SERIES_PER_THREAD = 8  # a thread for fewer series costs more than it saves
+CHUNKS_PER_THREAD = 8
 
 
 def run_on_threads(run: Callable[[int, int], int], n_series: int, n_jobs: int, name: str) -> None:
     """``run(first, last)`` on ``n_jobs`` threads sharing the series (ctypes lets go of the
-    GIL, so they run in parallel); a non-zero return is a failed allocation."""
+    GIL, so they run in parallel); a non-zero return is a failed allocation. The series go
+    in chunks, several per thread, taken by whichever thread is free: on a machine shared
+    with other work, a thread slowed by it takes fewer instead of the others waiting for
+    it. Chunks start at multiples of 8 series, so no two threads write one cache line of
+    a feature's values laid side by side (``order="F"``)."""
     threads = max(1, min(n_jobs, n_series // MIN_SERIES_PER_THREAD))
-    edges = np.linspace(0, n_series, threads + 1).astype(int)
-    chunks = list(zip(edges[:-1], edges[1:]))
-    if len(chunks) == 1:
-        codes = [run(*chunks[0])]
+    if threads == 1:
+        codes = [run(0, n_series)]
     else:
-        with ThreadPoolExecutor(len(chunks)) as pool:
-            codes = list(pool.map(lambda bounds: run(*bounds), chunks))
+        size = 8 * -(-n_series // (8 * CHUNKS_PER_THREAD * threads))
+        edges = [*range(0, n_series, size), n_series]
+        with ThreadPoolExecutor(threads) as pool:
+            codes = list(pool.map(lambda bounds: run(*bounds), zip(edges[:-1], edges[1:])))
     if any(codes):
         raise MemoryError(f"the {name} kernel could not allocate its work space")
