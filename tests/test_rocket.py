@@ -10,8 +10,11 @@ from skillbank.learning.model_store import ModelError, load_model, save_model
 from skillbank.learning.novelty import NoveltyDetector
 from skillbank.learning.preprocess import resample
 from skillbank.learning.rocket import minirocket
-from skillbank.learning.rocket.detach import ALPHAS, DetachRocketClassifier
+from skillbank.learning.rocket.detach import ALPHAS, DetachRocketClassifier, _standardise, _standardise_by_feature
 from skillbank.learning.rocket.sfd import (
+    _compact,
+    _least_important,
+    _ranking,
     centred_covariance,
     centred_gram,
     loocv_alpha,
@@ -78,6 +81,9 @@ def test_our_minirocket_kernel_gives_sktimes_features_bit_for_bit(dataset):
         parameters = make_transform("minirocket", 840, 2, 1).fit(panel[:, :channels]).parameters
         reference = minirocket.reference_transform(panel[:, :channels], parameters)
         np.testing.assert_array_equal(minirocket.transform(panel[:, :channels], parameters, n_jobs=2), reference)
+        by_feature = minirocket.transform(panel[:, :channels], parameters, n_jobs=2, order="F")  # the fit's layout
+        assert by_feature.flags.f_contiguous
+        np.testing.assert_array_equal(by_feature, reference)
         wanted = rng.random(reference.shape[1]) < 0.02
         some = minirocket.transform(panel[:, :channels], parameters, wanted)
         np.testing.assert_array_equal(some[:, wanted], reference[:, wanted])
@@ -205,6 +211,41 @@ def test_fast_sfd_matches_naive_for_binary_and_extreme_alphas(classes, alpha):
     fast = sfd(X[~val], y[~val], X[val], y[val], alpha=alpha, method="fast")
     np.testing.assert_array_equal(fast.drop_step, naive.drop_step)
     np.testing.assert_array_equal(fast.accuracy, naive.accuracy)
+
+
+def test_fast_sfd_in_its_own_layout_and_work_space_gives_the_same_curve(fitted, dataset):
+    """The estimator's features a feature per row (Fortran order), standardised a block
+    of features at a time and overwritten by SFD: the naive curve, and the naive
+    standardisation up to round-off."""
+    X, y, _, _, _ = dataset
+    F = fitted._features(X, order="F")
+    codes = np.unique(y, return_inverse=True)[1]
+    val = np.random.default_rng(4).random(len(F)) < 0.25
+    train, held = np.flatnonzero(~val), np.flatnonzero(val)
+    Ft, Fv = _standardise_by_feature(F, train, held, block=7)
+    assert Ft.flags.f_contiguous and Fv.flags.f_contiguous
+    naive_t, naive_v = _standardise(F[train], F[held])
+    np.testing.assert_allclose(Ft, naive_t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(Fv, naive_v, rtol=0, atol=1e-12)
+    naive = sfd(naive_t, codes[train], naive_v, codes[held], alpha=1.0, method="naive")
+    fast = sfd(Ft, codes[train], Fv, codes[held], alpha=1.0, method="fast", overwrite=True)
+    np.testing.assert_array_equal(fast.drop_step, naive.drop_step)
+    np.testing.assert_array_equal(fast.accuracy, naive.accuracy)
+
+
+def test_the_least_important_are_the_first_of_the_ranking_and_rows_compact_in_place():
+    rng = np.random.default_rng(6)
+    for _ in range(300):
+        p = int(rng.integers(2, 50))
+        coef = rng.integers(0, 4, size=(p, 2)) * rng.choice([1.0, 0.5], size=(p, 1))  # many ties
+        n = int(rng.integers(1, p))
+        np.testing.assert_array_equal(_least_important(coef, n), np.sort(_ranking(coef)[:n]))
+    A = np.arange(40.0).reshape(10, 4)
+    live = rng.random(10) < 0.5
+    expected = A[live]
+    moved = _compact(A, live)
+    assert np.shares_memory(moved, A)
+    np.testing.assert_array_equal(moved, expected)
 
 
 def test_novelty_detector_scores_far_from_every_skill_as_new():

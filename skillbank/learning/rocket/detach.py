@@ -10,8 +10,11 @@ predict / decision_function: the same features, kept columns only (only those ar
 implementation "naive" is the straightforward Detach-ROCKET, the reference: sktime's
 kernels, scikit-learn's RidgeClassifierCV for the first alpha, a Ridge refitted at every
 SFD step. "fast" (the default) gives the same features, alpha, masks and curve with our
-kernels (``minirocket.py``, ``rocket.py``, ``multirocket.py``), one Gram matrix for the
-alpha and the first SFD step, the fast SFD and a Cholesky solve for the refit (``sfd.py``).
+kernels (``minirocket.py``, ``rocket.py``, ``multirocket.py``; MINIROCKET's written a
+feature per row, the layout the ridge maths reads, and standardised in that layout a
+block at a time), one Gram matrix for the alpha and the first SFD step, the fast SFD
+(working in the standardised copies, not new ones) and a Cholesky solve for the refit
+(``sfd.py``).
 Series come as numpy panels (n_series, n_channels, n_samples).
 """
 
@@ -44,6 +47,34 @@ def _standardise(train: np.ndarray, val: np.ndarray) -> tuple[np.ndarray, np.nda
     val -= mean
     val /= scale
     return train, val
+
+
+def _standardise_by_feature(
+    F: np.ndarray, train: np.ndarray, val: np.ndarray | None, F_val: np.ndarray | None = None, block: int = 64
+) -> tuple[np.ndarray, np.ndarray]:
+    """``_standardise(F[train], F[val] or F_val)`` for features laid out a feature per row
+    (Fortran order, as the fast fit's transform gives them), the results laid out the same
+    way: what the Gram matrix and SFD read, without a transposed copy. A block of features
+    at a time, so each value is read from memory once (the rest is in cache); the means
+    are summed in another order than ``_standardise``'s (the same values up to round-off)."""
+    FT, VT_from = F.T, (F if F_val is None else F_val).T  # (features, series)
+    XT, VT = np.empty((F.shape[1], len(train))), np.empty((F.shape[1], len(VT_from[0]) if val is None else len(val)))
+    for first in range(0, len(FT), block):
+        rows = slice(first, first + block)
+        t, v = XT[rows], VT[rows]
+        np.take(FT[rows], train, axis=1, out=t, mode="clip")  # clip: no checks, the indices are the split's
+        if val is None:
+            v[:] = VT_from[rows]
+        else:
+            np.take(VT_from[rows], val, axis=1, out=v, mode="clip")
+        mean = t.mean(axis=1)[:, None]
+        t -= mean
+        scale = np.sqrt(np.einsum("ij,ij->i", t, t) / t.shape[1])
+        scale[scale == 0] = 1.0
+        t /= scale[:, None]
+        v -= mean
+        v /= scale[:, None]
+    return XT.T, VT.T
 
 
 class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
@@ -110,6 +141,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
             gram,
             min_active=int(np.ceil(self.min_kept_fraction * F.shape[1])),
             covariance=covariance,
+            overwrite=True,  # Ft and Fv are this fit's copies, not read after SFD
         )
         self.feature_mask_ = self.sfd_.mask()
         self.timings_["sfd_s"] = time.perf_counter() - t0
@@ -125,7 +157,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         transform = make_transform(self.transform, self.num_kernels, self.random_state, self.n_jobs)
         transform.fit(X)
         self.transform_ = transform.parameters if self.transform == "minirocket" else transform
-        return self._features(X)
+        return self._features(X, order="F")
 
     def _standardised_split(
         self, F: np.ndarray, codes: np.ndarray, groups, validation
@@ -135,14 +167,17 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         ``trade_off_`` SFD uses (see ``fit``)."""
         train, val, self.held_out_templates_ = self._validation_split(codes, groups)
         self.trade_off_ = self.trade_off if self.held_out_templates_ or groups is None else 0.0
-        Fval, codes_val = F[val], codes[val]
+        Fval, codes_val = None, codes[val]
         if validation is not None and self.held_out_templates_:
             X_val, y_val = validation(np.unique(np.asarray(groups)[val]))
             Fval, codes_val = (
-                self._features(np.asarray(X_val, dtype=np.float64)),
+                self._features(np.asarray(X_val, dtype=np.float64), order="F"),
                 np.searchsorted(self.classes_, np.asarray(y_val)),
             )
-        Ft, Fv = _standardise(F[train], Fval)
+        if self.implementation == "fast" and F.flags.f_contiguous:  # our MINIROCKET's layout for the fit
+            Ft, Fv = _standardise_by_feature(F, train, val if Fval is None else None, Fval)
+        else:
+            Ft, Fv = _standardise(F[train], F[val] if Fval is None else Fval)
         return train, Ft, Fv, codes_val
 
     def _fit_full_alpha(self, Ft: np.ndarray, codes: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -192,11 +227,13 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         )
         return train, val, False
 
-    def _features(self, X, wanted=None) -> np.ndarray:
+    def _features(self, X, wanted=None, order="C") -> np.ndarray:
+        """Features (n_series, n_features); the fast MINIROCKET in ``order`` (the fit reads
+        them a feature at a time: "F")."""
         if isinstance(self.transform_, tuple):
             if self.implementation == "naive":
                 return minirocket.reference_transform(X, self.transform_, self.n_jobs).astype(np.float64)
-            return minirocket.transform(X, self.transform_, wanted, self.n_jobs)
+            return minirocket.transform(X, self.transform_, wanted, self.n_jobs, order)
         if self.implementation == "naive":
             return features(self.transform_, np.asarray(X, dtype=np.float64))
         ours = rocket if self.transform == "rocket" else multirocket

@@ -34,12 +34,15 @@ static void add_kernel(float *restrict C, const float *restrict alpha, const flo
         for (int t = start; t < stop; t++) C[t] += alpha[t] + gamma0[t] + gamma1[t] + gamma2[t];
 }
 
-/* features of series [first, last) of X (n x n_channels x length) into out (n x n_features):
-   float32 values, as sktime computes them, stored as doubles for the float64 maths after */
+/* features of series [first, last) of X (n x n_channels x length) into out: float32 values, as
+   sktime computes them, stored as doubles for the float64 maths after, feature f of series s at
+   out[s * series_stride + f * feature_stride]: (n_features, 1) for a row per series, (1, n)
+   for a row per feature (the layout the fit's ridge maths reads) */
 int minirocket_transform(const float *X, int64_t first, int64_t last, int n_channels, int length,
                          const int32_t *n_channels_per_combination, const int32_t *channel_indices,
                          const int32_t *dilations, int n_dilations, const int32_t *n_features_per_dilation,
-                         const float *biases, const uint8_t *wanted, int64_t n_features, double *out) {
+                         const float *biases, const uint8_t *wanted, int64_t n_features, int64_t series_stride,
+                         int64_t feature_stride, double *out) {
     int taps[84][3], k = 0;  /* the 84 kernels: 3 of the 9 taps, in itertools.combinations order */
     for (int i = 0; i < 9; i++)
         for (int j = i + 1; j < 9; j++)
@@ -50,7 +53,7 @@ int minirocket_transform(const float *X, int64_t first, int64_t last, int n_chan
     float *A = work, *G = A + plane, *c_alpha = G + plane, *c_gamma = c_alpha + plane, *C = c_gamma + 9 * plane;
     for (int64_t series = first; series < last; series++) {
         const float *x = X + series * plane;
-        double *row = out + series * n_features;
+        double *row = out + series * series_stride;
         for (size_t i = 0; i < plane; i++) { A[i] = -x[i]; G[i] = x[i] + x[i] + x[i]; }
         int64_t feature = 0;
         int combination = 0, channel = 0;
@@ -96,11 +99,13 @@ int minirocket_transform(const float *X, int64_t first, int64_t last, int n_chan
                             continue;
                         count_above_4(C, biases + feature + f, start, stop, positive);
                         for (int k = 0; k < 4; k++)
-                            if (wanted[feature + f + k]) row[feature + f + k] = proportion(positive[k], stop - start);
+                            if (wanted[feature + f + k])
+                                row[(feature + f + k) * feature_stride] = proportion(positive[k], stop - start);
                     }
                     for (; f < n_here; f++)
                         if (wanted[feature + f])
-                            row[feature + f] = proportion(count_above(C, biases[feature + f], start, stop), stop - start);
+                            row[(feature + f) * feature_stride] =
+                                proportion(count_above(C, biases[feature + f], start, stop), stop - start);
                 }
                 feature += n_here;
                 combination++;

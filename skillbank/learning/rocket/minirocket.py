@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from functools import cache
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -30,9 +31,10 @@ from skillbank.learning.rocket import compiled
 SOURCE = Path(__file__).with_name("minirocket.c")
 
 
-# minirocket_transform(X, first, last, n_channels, length, n_channels_per_combination,
-# channel_indices, dilations, n_dilations, n_features_per_dilation, biases, wanted, n_features, out)
-FUNCTION, SIGNATURE = "minirocket_transform", "p ll ii pppipp plp"
+# minirocket_transform(X, first, last, n_channels, length, n_channels_per_combination, channel_indices,
+# dilations, n_dilations, n_features_per_dilation, biases, wanted, n_features, series_stride,
+# feature_stride, out)
+FUNCTION, SIGNATURE = "minirocket_transform", "p ll ii pppipp p lll p"
 
 
 @cache
@@ -43,12 +45,18 @@ def _kernel():
 
 
 def transform(
-    panel: np.ndarray, parameters: tuple[np.ndarray, ...], wanted: np.ndarray | None = None, n_jobs: int = 1
+    panel: np.ndarray,
+    parameters: tuple[np.ndarray, ...],
+    wanted: np.ndarray | None = None,
+    n_jobs: int = 1,
+    order: Literal["C", "F"] = "C",
 ) -> np.ndarray:
     """Features (n_series, n_features) of ``panel`` (n_series, channels, samples) for sktime's
     fitted MINIROCKET ``parameters``: sktime's float32 values, as float64 (what the ridge
     maths needs, without a copy); with ``wanted`` (bool per feature) only those are
-    computed, the others are 0. ``n_jobs`` threads share the series."""
+    computed, the others are 0. ``n_jobs`` threads share the series. ``order`` "F" lays
+    each feature's values side by side (what the fit's ridge maths reads: a Gram matrix,
+    features detached by rows, without a transposed copy)."""
     counts, channels, dilations, per_dilation, biases = (np.ascontiguousarray(p) for p in parameters)
     X = np.ascontiguousarray(panel, dtype=np.float32)
     n_series, n_channels, length = X.shape
@@ -60,18 +68,20 @@ def transform(
     kernel = _kernel()
     if kernel is None:
         out = reference_transform(X, parameters, n_jobs).astype(np.float64)
-        return out if wanted is None else np.where(np.asarray(wanted, dtype=bool), out, 0.0)
+        out = out if wanted is None else np.where(np.asarray(wanted, dtype=bool), out, 0.0)
+        return np.asarray(out, order=order)
     wanted = np.ones(len(biases), dtype=np.uint8) if wanted is None else np.ascontiguousarray(wanted, dtype=np.uint8)
     counts, channels, dilations, per_dilation = (
         a.astype(np.int32) for a in (counts, channels, dilations, per_dilation)
     )
     biases = biases.astype(np.float32)
-    out = np.zeros((n_series, len(biases)), dtype=np.float64)
+    out = np.zeros((n_series, len(biases)), dtype=np.float64, order=order)
+    series_stride, feature_stride = (len(biases), 1) if order == "C" else (1, n_series)
 
     def run(first: int, last: int) -> int:
         return kernel(
             X, first, last, n_channels, length, counts, channels, dilations, len(dilations),
-            per_dilation, biases, wanted, len(biases), out,
+            per_dilation, biases, wanted, len(biases), series_stride, feature_stride, out,
         )  # fmt: skip
 
     compiled.run_on_threads(run, n_series, n_jobs, "MINIROCKET")

@@ -13,10 +13,13 @@ Two exact implementations of the same steps:
          (O(n^2 d) a step for d detached features, instead of O(n^2 p) for the p active;
          only the triangle the Cholesky factorisation reads),
          the p x p matrix X^T X of the primal is computed once when the primal starts and
-         only indexed afterwards, and no array of features is copied at a step: detached
-         columns get a zero coefficient until they are a third of the array, then it is
-         compacted. Each step is still a fresh Cholesky solve, so nothing drifts. The
-         validation split is scored on a second thread while the next step is solved.
+         only indexed afterwards, and no array of features is copied at a step: the
+         features are held a feature per row (the products read whole rows, detaching
+         drops rows), detached rows get a zero coefficient until they are a third of the
+         array, then the live rows are moved up in place (no fresh 10,000 x 1,100 array
+         and its page faults). Each step is still a fresh Cholesky solve, so nothing
+         drifts. The validation split is scored on a second thread while the next step
+         is solved; the features detached are found by a partition, not a full sort.
 X is standardised (column means 0), y given as class indices.
 """
 
@@ -57,11 +60,25 @@ def _predict(scores: np.ndarray) -> np.ndarray:
     return (scores[:, 0] > 0).astype(int) if scores.shape[1] == 1 else scores.argmax(axis=1)
 
 
-def _ranking(coef_t: np.ndarray) -> np.ndarray:
-    """Active features from least to most important (|coef| summed over classes); equal up
-    to round-off counts as equal, then the earlier feature goes first."""
+def _importance(coef_t: np.ndarray) -> np.ndarray:
+    """|coef| summed over classes, relative to the largest and rounded: equal up to
+    round-off counts as equal."""
     importance = np.abs(coef_t).sum(axis=1)
-    return np.argsort(np.round(importance / max(importance.max(), 1e-300), 10), kind="stable")
+    return np.round(importance / max(importance.max(), 1e-300), 10)
+
+
+def _ranking(coef_t: np.ndarray) -> np.ndarray:
+    """Active features from least to most important; of equal ones the earlier goes first."""
+    return np.argsort(_importance(coef_t), kind="stable")
+
+
+def _least_important(coef_t: np.ndarray, n: int) -> np.ndarray:
+    """The first ``n`` of ``_ranking`` (in feature order) without sorting them all: those
+    less important than the n-th, then the earliest of those as important as it."""
+    importance = _importance(coef_t)
+    nth = np.partition(importance, n - 1)[n - 1]
+    below = np.flatnonzero(importance < nth)
+    return np.sort(np.concatenate([below, np.flatnonzero(importance == nth)[: n - len(below)]]))
 
 
 def _n_drop(n_active: int, fraction: float) -> int:
@@ -88,15 +105,19 @@ def sfd(
     gram: np.ndarray | None = None,
     min_active: int = 1,
     covariance: np.ndarray | None = None,
+    overwrite: bool = False,
 ) -> SFDResult:
     """Run SFD; y and y_val are class indices 0..K-1; ``gram``: ``centred_gram(X)``, and
     ``covariance``: ``centred_covariance(X)``, if the caller has them already (the fast
     method then does not compute them again); the step chosen keeps at least
-    ``min_active`` features."""
+    ``min_active`` features. ``overwrite``: the fast method may reuse X and X_val (in
+    Fortran order, a feature's values side by side) as its work space, instead of copies."""
     n_classes = int(max(y.max(), y_val.max())) + 1
     targets = ridge_targets(y, n_classes)
     if method == "fast":
-        drop_step, n_active, accuracy = _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram, covariance)
+        drop_step, n_active, accuracy = _steps_fast(
+            X, targets, X_val, y_val, alpha, drop_fraction, gram, covariance, overwrite
+        )
     elif method == "naive":
         drop_step, n_active, accuracy = _steps_naive(X, targets, X_val, y_val, alpha, drop_fraction)
     else:
@@ -242,81 +263,126 @@ def _solve_spd(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return solution
 
 
-def _downdate(G: np.ndarray, D: np.ndarray) -> None:
-    """G -= D D^T in place, in the triangle ``_solve_spd`` reads (BLAS syrk: half the
-    products of D @ D.T and no n x n temporary)."""
+def _downdate(G: np.ndarray, DT: np.ndarray) -> None:
+    """G -= D D^T in place, D = DT^T (the detached features' rows), in the triangle
+    ``_solve_spd`` reads (BLAS syrk: half the products of D @ D.T and no n x n temporary)."""
     from scipy.linalg import blas
 
     if not G.flags.c_contiguous:  # G.T would be copied, and the copy updated instead
         raise ValueError("the Gram matrix to downdate must be C-contiguous")
-    blas.dsyrk(-1.0, D, beta=1.0, c=G.T, overwrite_c=1, lower=1)  # G.T: the same memory, in Fortran order
+    # DT.T and G.T: the same memory in Fortran order, as BLAS reads it (so neither is copied)
+    blas.dsyrk(-1.0, DT.T, beta=1.0, c=G.T, overwrite_c=1, lower=1)
 
 
-def _accuracy(V: np.ndarray, coef_t: np.ndarray, intercept: np.ndarray, y_val: np.ndarray) -> float:
-    return float(np.mean(_predict(V @ coef_t + intercept) == y_val))
+def _by_feature(X: np.ndarray, overwrite: bool) -> np.ndarray:
+    """X (n, p) as a C-contiguous (p, n) array, a feature per row, that SFD may overwrite:
+    X.T itself when X is laid out that way (Fortran order, as the estimator's features
+    are) and ``overwrite``, else a copy."""
+    return X.T if overwrite and X.T.flags.c_contiguous else np.array(X.T, order="C")
 
 
-def _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram=None, covariance=None):
+def _compact(A: np.ndarray, live: np.ndarray) -> np.ndarray:
+    """The rows of A where ``live``, moved to its front in place (no new array: a fresh
+    one of 10,000 x 1,100 costs its page faults), as a view of the first rows."""
+    edges = np.flatnonzero(np.diff(np.concatenate(([False], live, [False])).astype(np.int8)))
+    to = 0
+    for start, stop in zip(edges[::2], edges[1::2]):  # runs of live rows, moved forward
+        if start != to:
+            A[to : to + stop - start] = A[start:stop]
+        to += stop - start
+    return A[:to]
+
+
+class _Scorer:
+    """The validation accuracy of each step on a second thread, in the order submitted;
+    the validation features (a feature per row) compacted there too, between the steps
+    that read them, so no step sees them half moved."""
+
+    def __init__(self, VT: np.ndarray, y_val: np.ndarray, pool) -> None:
+        self.VT, self.y_val, self.pool = VT, y_val, pool
+
+    def score(self, coef_t: np.ndarray, intercept: np.ndarray):
+        return self.pool.submit(lambda: float(np.mean(_predict(self.VT.T @ coef_t + intercept) == self.y_val)))
+
+    def compact(self, live: np.ndarray) -> None:
+        live = live.copy()
+
+        def move() -> None:
+            self.VT = _compact(self.VT, live)
+
+        self.pool.submit(move)
+
+
+def _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram=None, covariance=None, overwrite=False):
     """Both cores, one BLAS thread each: this thread solves, ranks and detaches, a second
     one scores every step on the validation split as soon as its coefficients exist (two
-    BLAS threads per product were measured slower here: the products are too small)."""
+    BLAS threads per product were measured slower here: the products are too small).
+    Features are read a feature per row (detaching one drops a row, and the products
+    read whole rows), compacted in place: copies of X and X_val, or with ``overwrite``
+    (and Fortran order) X and X_val themselves."""
     from concurrent.futures import ThreadPoolExecutor
 
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(1, user_api="blas"), ThreadPoolExecutor(1) as scorer:
-        return _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, covariance, scorer)
+    XT, VT = _by_feature(X, overwrite), _by_feature(X_val, overwrite)
+    with threadpool_limits(1, user_api="blas"), ThreadPoolExecutor(1) as pool:
+        return _detach(XT, targets, _Scorer(VT, y_val, pool), alpha, drop_fraction, gram, covariance)
 
 
-def _detach(X, targets, X_val, y_val, alpha, drop_fraction, gram, covariance, scorer):
-    n, n_features = X.shape
-    Xc, x_mean = _centred(X)
-    V = X_val
+def _detach(XT, targets, scorer, alpha, drop_fraction, gram, covariance):
+    """SFD's steps on XT (n_features, n), centred, a feature per row (compacted in place)."""
+    n_features, n = XT.shape
+    x_mean = XT.mean(axis=1)  # ~0: the caller's rows are standardised on these series
+    if np.abs(x_mean).max() > 1e-9:
+        XT = XT - x_mean[:, None]
     y_mean = targets.mean(axis=0)
     Yc = targets - y_mean
-    columns = np.arange(n_features)  # the feature of each column of Xc / V
-    live = np.ones(n_features, dtype=bool)  # per column: still active
+    columns = np.arange(n_features)  # the feature of each row of XT
+    live = np.ones(n_features, dtype=bool)  # per row: still active
     # the n x n Gram matrix only while features outnumber samples (the dual): with more
     # samples than features the primal starts at once (and 40,000 series would need 13 GB)
-    G = None if n_features <= n else Xc @ Xc.T if gram is None else gram.copy()
-    primal = None  # (X^T X, X^T Y) over the columns of Xc once there are no more features than samples
+    G = None if n_features <= n else XT.T @ XT if gram is None else gram.copy()
+    A = None if G is None else np.empty_like(G)  # G + alpha I, factorised in place at every step
+    primal = None  # (X^T X, X^T Y) over the rows of XT once there are no more features than samples
     drop_step = np.full(n_features, -1)
     n_active, accuracy = [], []
     step = 0
     while True:
-        idx = np.flatnonzero(live)  # active columns, in feature order
+        idx = np.flatnonzero(live)  # active rows, in feature order
         if primal is None and len(idx) <= n:
-            if not live.all():  # compacted (not copied when nothing is detached yet: the primal from the start)
-                Xc, V, columns, live = Xc[:, live], V[:, live], columns[live], live[live]
-                covariance = None
+            if not live.all():  # compacted (nothing to move when nothing is detached yet)
+                XT, columns = _compact(XT, live), columns[live]
+                scorer.compact(live)
+                live, covariance = live[live], None
             idx = np.arange(len(columns))
-            primal = (Xc.T @ Xc if covariance is None else covariance, Xc.T @ Yc)
+            primal = (XT @ XT.T if covariance is None else covariance, XT @ Yc)
         if primal is None:
-            assert G is not None  # the dual path (fewer samples than features) keeps its Gram matrix
-            A = G.copy()
+            assert G is not None and A is not None  # the dual path keeps its Gram matrix
+            np.copyto(A, G)
             A[np.diag_indices(n)] += alpha
-            coef_t = Xc.T @ _solve_spd(A, Yc)  # coef = X^T c
+            coef_t = XT @ _solve_spd(A, Yc)  # coef = X^T c
             coef_t[~live] = 0.0
             active_coef = coef_t[idx]
         else:
-            A = primal[0][np.ix_(idx, idx)]
-            A[np.diag_indices(len(idx))] += alpha
-            active_coef = _solve_spd(A, primal[1][idx])
+            B = primal[0][np.ix_(idx, idx)]
+            B[np.diag_indices(len(idx))] += alpha
+            active_coef = _solve_spd(B, primal[1][idx])
             coef_t = np.zeros((len(columns), Yc.shape[1]))
             coef_t[idx] = active_coef
-        intercept = y_mean - x_mean[columns] @ coef_t
-        accuracy.append(scorer.submit(_accuracy, V, coef_t, intercept, y_val))
+        accuracy.append(scorer.score(coef_t, y_mean - x_mean[columns] @ coef_t))
         n_active.append(len(idx))
         if len(idx) == 1:
             break
-        gone = idx[_ranking(active_coef)[: _n_drop(len(idx), drop_fraction)]]
+        gone = idx[_least_important(active_coef, _n_drop(len(idx), drop_fraction))]
         if primal is None:
             assert G is not None
-            _downdate(G, Xc[:, gone])
+            _downdate(G, XT[gone])
         drop_step[columns[gone]] = step
         live[gone] = False
         if primal is None and live.sum() < 2 * len(live) / 3:
-            Xc, V, columns, live = Xc[:, live], V[:, live], columns[live], live[live]
+            XT, columns = _compact(XT, live), columns[live]
+            scorer.compact(live)
+            live = live[live]
         step += 1
     drop_step[drop_step < 0] = step + 1
     return drop_step, np.array(n_active), np.array([a.result() for a in accuracy])
