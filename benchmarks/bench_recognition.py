@@ -1,10 +1,10 @@
 """Recognition speed: the straightforward Detach-ROCKET fit (sktime's MINIROCKET kernel,
 RidgeClassifierCV, a Ridge refitted at every SFD step) beside ours, on the same data in one
 run, with the same kept features required; then the latency of classifying one new
-demonstration. Goals (issue #4): the whole fit >= 4x faster, classification <= 50 ms.
-Then ROCKET's and MULTIROCKET's features of the whole training set (the rocket_variants
-report's sizes) from sktime's kernels and from ours, runs alternating, the same features
-required (np.array_equal).
+demonstration. Goals: the whole fit in <= 0.10 of the naive fit's time (issue #17; >= 4x
+faster in issue #4), classification <= 50 ms. Then ROCKET's and MULTIROCKET's features of
+the whole training set (the rocket_variants report's sizes) from sktime's kernels and from
+ours, runs alternating, the same features required (np.array_equal); goal >= 4x faster.
 
 Data: the default plan's training set (11 skills x 2 expert templates x 100 augmentations)
 from a home where `make run` has run (SKILLBANK_HOME, default datasets/).
@@ -120,10 +120,11 @@ def fits_beside_naive(X: np.ndarray, training: pd.DataFrame, repeats: int) -> De
         k: statistics.median(n[k] for n in fits["naive"]) / statistics.median(f[k] for f in fits["fast"])
         for k in ("transform_s", "alpha_s", "sfd_s")
     }
+    whole = statistics.median(walls["fast"]) / statistics.median(walls["naive"])
     print(
         f"  same alpha, kept features, SFD curve and predictions: {same}; transform {ratio['transform_s']:.1f}x, "
-        f"scaling + alpha {ratio['alpha_s']:.1f}x, SFD {ratio['sfd_s']:.1f}x, whole fit "
-        f"{statistics.median(walls['naive']) / statistics.median(walls['fast']):.1f}x faster (goal >= 4x)"
+        f"scaling + alpha {ratio['alpha_s']:.1f}x, SFD {ratio['sfd_s']:.1f}x, whole fit {1 / whole:.1f}x faster: "
+        f"fast / naive = {whole:.2f} (goal <= 0.10)"
     )
     if not same:
         raise SystemExit("the fast fit did not give the naive fit's model: a bug")
@@ -196,7 +197,7 @@ def transforms_beside_sktime(X: np.ndarray, repeats: int, n_jobs: int) -> None:
         sktime_s, ours_s = statistics.median(seconds["sktime"]), statistics.median(seconds["ours"])
         print(
             f"  {kind} features ({kernels} kernels, {out['ours'].shape[1]} features, {n_jobs} threads): sktime median "
-            f"{sktime_s:.2f} s, ours {ours_s:.2f} s of {repeats}: {sktime_s / ours_s:.1f}x faster; "
+            f"{sktime_s:.2f} s, ours {ours_s:.2f} s of {repeats}: {sktime_s / ours_s:.1f}x faster (goal >= 4x); "
             f"same features: {same}"
         )
         if not same:

@@ -194,7 +194,7 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
     def _refit(self, F: np.ndarray, codes: np.ndarray) -> None:
         """The scaler and the ridge classifier (LOOCV alpha) refitted on every series with
         only the kept features."""
-        kept = F[:, self.feature_mask_]
+        kept = np.ascontiguousarray(F[:, self.feature_mask_])  # rows of series, whatever the layout of F
         self.mean_, self.scale_ = kept.mean(axis=0), kept.std(axis=0)
         self.scale_[self.scale_ == 0] = 1.0
         kept = (kept - self.mean_) / self.scale_
