@@ -329,6 +329,23 @@ def _steps_fast(X, targets, X_val, y_val, alpha, drop_fraction, gram=None, covar
         return _detach(XT, targets, _Scorer(VT, y_val, pool), alpha, drop_fraction, gram, covariance)
 
 
+def _coefficients(XT, Yc, alpha, live, idx, G, A, primal) -> tuple[np.ndarray, np.ndarray]:
+    """(coefficients of every row of XT, 0 where detached; of the active rows ``idx``):
+    from the Gram matrix G (the dual, A its work space) or the primal's matrices."""
+    if primal is None:
+        np.copyto(A, G)
+        A[np.diag_indices(len(A))] += alpha
+        coef_t = XT @ _solve_spd(A, Yc)  # coef = X^T c
+        coef_t[~live] = 0.0
+        return coef_t, coef_t[idx]
+    B = primal[0][np.ix_(idx, idx)]
+    B[np.diag_indices(len(idx))] += alpha
+    active_coef = _solve_spd(B, primal[1][idx])
+    coef_t = np.zeros((len(live), Yc.shape[1]))
+    coef_t[idx] = active_coef
+    return coef_t, active_coef
+
+
 def _detach(XT, targets, scorer, alpha, drop_fraction, gram, covariance):
     """SFD's steps on XT (n_features, n), centred, a feature per row (compacted in place)."""
     n_features, n = XT.shape
@@ -356,19 +373,7 @@ def _detach(XT, targets, scorer, alpha, drop_fraction, gram, covariance):
                 live, covariance = live[live], None
             idx = np.arange(len(columns))
             primal = (XT @ XT.T if covariance is None else covariance, XT @ Yc)
-        if primal is None:
-            assert G is not None and A is not None  # the dual path keeps its Gram matrix
-            np.copyto(A, G)
-            A[np.diag_indices(n)] += alpha
-            coef_t = XT @ _solve_spd(A, Yc)  # coef = X^T c
-            coef_t[~live] = 0.0
-            active_coef = coef_t[idx]
-        else:
-            B = primal[0][np.ix_(idx, idx)]
-            B[np.diag_indices(len(idx))] += alpha
-            active_coef = _solve_spd(B, primal[1][idx])
-            coef_t = np.zeros((len(columns), Yc.shape[1]))
-            coef_t[idx] = active_coef
+        coef_t, active_coef = _coefficients(XT, Yc, alpha, live, idx, G, A, primal)
         accuracy.append(scorer.score(coef_t, y_mean - x_mean[columns] @ coef_t))
         n_active.append(len(idx))
         if len(idx) == 1:
@@ -379,8 +384,13 @@ def _detach(XT, targets, scorer, alpha, drop_fraction, gram, covariance):
             _downdate(G, XT[gone])
         drop_step[columns[gone]] = step
         live[gone] = False
-        if primal is None and live.sum() < 2 * len(live) / 3:
-            XT, columns = _compact(XT, live), columns[live]
+        if live.sum() < 2 * len(live) / 3:  # the scorer's rows too, or it lags behind the primal's small solves
+            if primal is None:
+                XT = _compact(XT, live)
+            else:
+                keep = np.flatnonzero(live)
+                primal = (primal[0][np.ix_(keep, keep)], primal[1][keep])
+            columns = columns[live]
             scorer.compact(live)
             live = live[live]
         step += 1
