@@ -92,30 +92,56 @@ def verified(lib: ctypes.CDLL, name: str, check: Callable[[], bool], what: str, 
     return same
 
 
-def checked_kernel(source: Path, what: str, name: str, bind: Callable, same_as_sktime: Callable) -> Callable | None:
-    """A kernel built, its function bound (``bind(library)``) and checked against sktime on
-    this machine (``same_as_sktime(kernel)``), or None with a warning where it cannot be
-    built or gives other features: the caller then uses sktime's."""
+# the argument types of a kernel's C signature, one letter each
+ARGUMENT_TYPES = {"p": ctypes.c_void_p, "i": ctypes.c_int, "l": ctypes.c_int64}
+
+
+def bind(lib: ctypes.CDLL, function: str, signature: str) -> Callable[..., int]:
+    """The C function ``int function(...)`` of a built kernel as a Python function whose
+    arguments are declared by ``signature``, one letter each ("p" a pointer, "i" an int,
+    "l" an int64_t; spaces group them), and which takes numpy arrays for the pointers (their data, not copied:
+    the caller passes C-contiguous arrays of the dtypes the C side reads)."""
+    c_function = getattr(lib, function)
+    c_function.restype = ctypes.c_int
+    c_function.argtypes = [ARGUMENT_TYPES[letter] for letter in signature.replace(" ", "")]
+
+    def call(*arguments) -> int:
+        return c_function(*(a.ctypes.data if isinstance(a, np.ndarray) else a for a in arguments))
+
+    return call
+
+
+def checked_kernel(
+    source: Path, what: str, name: str, function: str, signature: str, same_as_sktime: Callable
+) -> Callable | None:
+    """A kernel built, its ``function`` bound (``bind``) and checked against sktime on this
+    machine (``same_as_sktime(kernel)``), or None with a warning where it cannot be built or
+    gives other features: the caller then uses sktime's."""
     lib = library(source, what, stacklevel=5)
     if lib is None:
         return None
-    kernel = bind(lib)
+    kernel = bind(lib, function, signature)
     return kernel if verified(lib, name, lambda: same_as_sktime(kernel), what, stacklevel=5) else None
 
 
 MIN_SERIES_PER_THREAD = 8  # a thread for fewer series costs more than it saves
+CHUNKS_PER_THREAD = 8
 
 
 def run_on_threads(run: Callable[[int, int], int], n_series: int, n_jobs: int, name: str) -> None:
     """``run(first, last)`` on ``n_jobs`` threads sharing the series (ctypes lets go of the
-    GIL, so they run in parallel); a non-zero return is a failed allocation."""
+    GIL, so they run in parallel); a non-zero return is a failed allocation. The series go
+    in chunks, several per thread, taken by whichever thread is free: on a machine shared
+    with other work, a thread slowed by it takes fewer instead of the others waiting for
+    it. Chunks start at multiples of 8 series, so no two threads write one cache line of
+    a feature's values laid side by side (``order="F"``)."""
     threads = max(1, min(n_jobs, n_series // MIN_SERIES_PER_THREAD))
-    edges = np.linspace(0, n_series, threads + 1).astype(int)
-    chunks = list(zip(edges[:-1], edges[1:]))
-    if len(chunks) == 1:
-        codes = [run(*chunks[0])]
+    if threads == 1:
+        codes = [run(0, n_series)]
     else:
-        with ThreadPoolExecutor(len(chunks)) as pool:
-            codes = list(pool.map(lambda bounds: run(*bounds), chunks))
+        size = 8 * -(-n_series // (8 * CHUNKS_PER_THREAD * threads))
+        edges = [*range(0, n_series, size), n_series]
+        with ThreadPoolExecutor(threads) as pool:
+            codes = list(pool.map(lambda bounds: run(*bounds), zip(edges[:-1], edges[1:])))
     if any(codes):
         raise MemoryError(f"the {name} kernel could not allocate its work space")
