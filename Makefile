@@ -22,6 +22,7 @@ $(STAMP): pyproject.toml requirements.lock
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade "pip==26.3"
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -c requirements.lock -e ".[dev]"
 	$(BIN)/python -m pip check
+	$(BIN)/python -m skillbank.warmup  # our C kernels and numba's functions compiled now, not in the first run
 	@rm -f $(VENV)/.installed-*
 	@touch $@
 
