@@ -17,12 +17,13 @@ SHELL := /bin/bash
 
 install: $(STAMP)
 
+# then what the first run would stop to compile (our C kernels, numba's functions): skillbank.warmup
 $(STAMP): pyproject.toml requirements.lock
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade "pip==26.3"
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -c requirements.lock -e ".[dev]"
 	$(BIN)/python -m pip check
-	$(BIN)/python -m skillbank.warmup  # our C kernels and numba's functions compiled now, not in the first run
+	$(BIN)/python -m skillbank.warmup
 	@rm -f $(VENV)/.installed-*
 	@touch $@
 

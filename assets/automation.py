@@ -1,25 +1,23 @@
 """When assets rebuild, declared on each asset (declarative automation).
 
-after_upstream  the catalogue and library: after their
-                upstream changed and settled. Not ``eager()``: on an asset that reads every partition it never
-                fires while any recording lacks an upstream partition (DAGSTER_NOTES,
-                section 4). Waiting until no upstream run is in progress makes one rebuild
-                out of a batch that lands in steps.
-nightly         at 02:00 (UTC), only if an upstream changed since the last time: the
-                reports (each refits its own models, minutes on a lab's library, so not on
-                every decision, nor in the way of a re-training: they share its pool), and
-                a second chance for the models if a change was missed. `skillbank run`
-                also makes the reports that do not exist yet.
-after_change    the training set, models and reports: after an upstream's content
-                changed (its data version), so a new recording that changes no template
-                re-trains nothing.
+after_upstream  the catalogue, the library and the proposals: after their upstream
+                changed and settled. Not ``eager()``: on an asset that reads every
+                partition it never fires while any recording lacks an upstream partition
+                (DAGSTER_NOTES, section 4). Waiting until no upstream run is in progress
+                makes one rebuild out of a batch that lands in steps.
+after_change    the training set and the models: after an upstream's content changed
+                (its data version: tables and models carry what they hold as their
+                version), so a new recording that adds no template re-trains nothing.
+report_rebuild  the reports: when what they score changed (``evaluation_recordings``,
+                the models they use), and at 02:00 (UTC) if any upstream was updated
+                since (``nightly``: a change of code that rebuilt a recording's tables).
+                `skillbank run` also makes the reports that do not exist yet.
 can_be_made     a training set, model or proposal that is missing while its inputs are
                 there (a run that was stopped). Not for the catalogue: on a home with no
                 recordings yet its inputs are "there" and empty, and the library would
                 follow it, fitted on nothing (the library itself never has every input:
                 most recordings have no decision).
-where_decided   the annotation assets of the recordings people decided on.
-"""
+where_decided   the annotation assets of the recordings people decided on."""
 
 import dagster as dg
 
@@ -48,9 +46,9 @@ can_be_made = (
     & ~dg.AutomationCondition.in_progress()
     & ~dg.AutomationCondition.execution_failed()
 )
-# the library; a missing one whose inputs are there is made (a stopped run: the updates it
-# made to its inputs count as handled by it)
-retrain = after_upstream | nightly | can_be_made
+# the library (cheap: rebuilt the same, its version stays and nothing follows); a missing
+# one whose inputs are there is made (a stopped run: its updates count as handled by it)
+library_rebuild = after_upstream | nightly | can_be_made
 
 # An upstream's content changed, not only its materialisation: the catalogue, library,
 # training set and models give data versions of what they hold, so a library rebuilt the
@@ -62,16 +60,16 @@ after_change = (
     & ~dg.AutomationCondition.any_deps_in_progress()
     & ~dg.AutomationCondition.in_progress()
 )
-nightly_after_change = (
-    cron_tick.since_last_handled() & deps_changed.since_last_handled() & ~dg.AutomationCondition.in_progress()
-)
-# the training set and the models
-retrain_on_change = after_change | nightly_after_change | can_be_made
+# the training set and the models (a change is remembered until they are made: none is missed)
+retrain_on_change = after_change | can_be_made
 
 # The reports: when what they score changed (the recordings whose skills are known, the
 # models they use), nightly after any upstream update (a change of code that rebuilt a
 # recording's tables), and missing ones by `skillbank run`. A recording's own tables are
 # read through the catalogue, whose row holds the file's hash: they count only nightly.
+# Not since_last_handled: with it the reports were made again after a recording that changed
+# nothing (the remembered state outlived the round that handled it); a change that comes
+# while a report runs is taken up nightly.
 PER_RECORDING_INPUTS = dg.AssetSelection.assets("raw_recording", "trajectories", "preprocessed")
 report_inputs_changed = (
     deps_changed.ignore(PER_RECORDING_INPUTS)

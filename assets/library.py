@@ -5,7 +5,7 @@ from typing import TYPE_CHECKING, Any
 import dagster as dg
 import pandas as pd
 
-from assets.automation import retrain, retrain_on_change
+from assets.automation import library_rebuild, retrain_on_change
 from assets.params import DomainConfig, config_class
 from assets.partitions import FanIn, all_partitions
 from assets.resources import SkillbankHome
@@ -51,7 +51,7 @@ def _source(row) -> str:
     group_name="library",
     kinds={"parquet"},
     metadata=column_schema(LIBRARY_COLUMNS),
-    automation_condition=retrain,
+    automation_condition=library_rebuild,
     check_specs=[
         dg.AssetCheckSpec(
             "templates_finite", asset="skill_library", blocking=True, description="no NaN in any template"

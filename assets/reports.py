@@ -1,8 +1,8 @@
 """Reports for analysts: Parquet under lake/reports/, figures beside them. Each refits its
 own models on the thesis' protocol (see skillbank.evaluation.recognition), never the
-production model (the segmentation reports also score it). They rebuild nightly when
-something changed (assets/automation.py), from the UI, and with `skillbank run` when they
-do not exist yet."""
+production model (the segmentation reports also score it). They rebuild when what they
+score changed, nightly after any upstream update (assets/automation.py), from the UI, and
+with `skillbank run` when they do not exist yet."""
 
 from typing import Any, TypedDict
 
@@ -149,7 +149,6 @@ def novelty(context: dg.AssetExecutionContext, evaluation_recordings: pd.DataFra
     group_name="reports",
     kinds={"parquet"},
     automation_condition=report_rebuild,
-    pool="cpu_heavy",
     metadata=TUNED | column_schema(ROCKET_VARIANT_COLUMNS),
     ins={"evaluation_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)},
 )
@@ -290,7 +289,6 @@ FOREIGN_CLASSES_ENV = "SKILLBANK_FOREIGN_CLASSES"  # a few skills of each data s
     group_name="reports",
     kinds={"parquet"},
     automation_condition=report_rebuild,
-    pool="cpu_heavy",
     op_tags={"dagster/priority": "1"},  # the longest report starts first, the others fill the other core
     metadata={
         "tuned_on": "real recordings no parameter was chosen on; the novelty_method 'auto' rule "

@@ -69,4 +69,4 @@ concurrency:
   runs:
     max_concurrent_runs: 8  # eight run pods at a time, 16 cores requested
   pools:
-    default_limit: 2  # cpu_heavy (the classifier fit, the rocket_variants report): two at a time in the cluster
+    default_limit: 2  # cpu_heavy (the classifier fit): two at a time in the cluster
