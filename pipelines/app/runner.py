@@ -402,8 +402,14 @@ def run_all(
     runs: list[dict] = []
 
     def execute(launch: Launch) -> None:
-        if all(k.path[0] == REPORTS for k in launch.assets):  # the missing ones beside them, side by side
-            missing = [k for k in missing_reports(defs, graph, instance) if k not in launch.assets]
+        if all(k.path[0] == REPORTS for k in launch.assets):
+            # the missing reports beside them, side by side; not one that reads a report of this
+            # launch: the automation makes it next, once, from what this launch made
+            missing = [
+                k
+                for k in missing_reports(defs, graph, instance)
+                if k not in launch.assets and not set(graph.get(k).parent_keys) & set(launch.assets)
+            ]
             launch = Launch(launch.assets + tuple(missing), launch.partitions, launch.tags)
         if progress:
             print(f"[run {len(runs) + 1}, {clock(time.monotonic() - started)}] {launch.describe()}", flush=True)
