@@ -4,7 +4,9 @@ A home made by `skillbank run` on the small session gets one new demonstration, 
 drops it into the inbox (a real recording: no plan, no ground truth). The next run makes
 that recording's tables and proposal, and the catalogue and library, which come out the
 same but for its row: no training set, model or report is made again. The home is then
-compared, table by table, with one made from scratch from the same files.
+compared, table by table, with one made from scratch from the same files. A person naming
+a new skill re-trains the library, the training set and the models once each, proposes
+every recording again once, and rebuilds the reports that score the models.
 """
 
 import json
@@ -84,3 +86,27 @@ def test_one_new_recording_makes_only_its_own_tables_and_the_same_as_from_scratc
     assert new_key in set(pd.read_parquet(table_path(home.lake, "raw_recordings"))["recording_id"])
     for name, table in from_scratch.items():
         pd.testing.assert_frame_equal(incremental[name], table, obj=name)
+
+
+@pytest.mark.slow
+def test_a_new_template_retrains_each_model_and_proposal_once(small_session, ran_home, tmp_path):
+    home = Home(tmp_path / "home")
+    shutil.copytree(ran_home.root, home.root, symlinks=True)
+    task = next(s.recording_id for s in small_session[1] if s.kind == "task")
+    named = cli(home, "review", "new-skill", task, "0", "whole_flow", "--reviewer", "tester")
+    assert named.returncode == 0, named.stderr
+    summary = json.loads(cli(home, "run", "--json").stdout)
+    assert summary["ok"]
+    runs_of: dict[str, list] = {}
+    for run in summary["runs"]:
+        for asset in run["assets"]:
+            runs_of.setdefault(asset, []).append(run["range"])
+    for asset in ("skill_library", "training_set", "skill_classifier", "novelty_detector", "reports/headline"):
+        assert len(runs_of[asset]) == 1, f"{asset} made {len(runs_of[asset])} times"
+    recordings = sorted(s.recording_id for s in small_session[1])
+    (proposals,) = runs_of["segment_proposals"]  # every recording's proposal, in one run
+    assert proposals == [recordings[0], recordings[-1]]
+    assert len(runs_of["reports/segmentation_accuracy"]) == 1  # the reports that score the models
+    # the reports that fit models of their own on the plans' recordings have nothing new
+    assert not {"reports/classification", "reports/novelty", "reports/rocket_variants"} & set(runs_of)
+    assert "whole_flow" in set(pd.read_parquet(table_path(home.lake, "skill_library"))["skill"])
