@@ -87,14 +87,16 @@ PATH_OF_A_RECORDING = ["raw_recording", "trajectories", "preprocessed", "segment
 
 
 @pytest.mark.slow
-def test_one_recording_visits_each_module_once_in_order(small_session, ran_home, monkeypatch):
+def test_one_recording_visits_each_module_once_in_order(small_session, ran_home, monkeypatch, tmp_path):
     import dagster as dg
 
     from pipelines.definitions import defs
 
     _, specs, _ = small_session
     task = next(s.recording_id for s in specs if s.kind == "task")
-    monkeypatch.setenv("SKILLBANK_HOME", str(ran_home.root))
+    home = Home(tmp_path / "home")  # a copy: the shared home is the other tests' too
+    shutil.copytree(ran_home.root, home.root, symlinks=True)
+    monkeypatch.setenv("SKILLBANK_HOME", str(home.root))
     calls: dict[tuple[str, str], str] = {}
 
     def record(frame, event, _):
@@ -107,7 +109,7 @@ def test_one_recording_visits_each_module_once_in_order(small_session, ran_home,
                 calls.setdefault((caller, callee), frame.f_code.co_qualname)
 
     job = defs.resolve_implicit_global_asset_job_def()
-    with dg.DagsterInstance.from_config(str(ran_home.dagster_home)) as instance:  # its recordings are partitions there
+    with dg.DagsterInstance.from_config(str(home.dagster_home)) as instance:  # its recordings are partitions there
         sys.setprofile(record)
         try:
             result = job.execute_in_process(

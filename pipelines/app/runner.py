@@ -8,9 +8,12 @@ the daemon's automation sensor evaluates, and materialises what they ask for, ro
 round, until they ask for nothing: one run per phase and contiguous range of partitions
 (their single-run backfill policy loops over the range), not one per recording. What
 changed since the last ``skillbank run`` (its cursor is kept in the instance) is what runs:
-nothing new, nothing runs. One thing the daemon leaves for the night it does now: the
-reports that do not exist yet (``missing_reports``). Files still being written are waited for before anything runs
-(``register``); SIGINT and SIGTERM stop it, within a run or between runs (``SignalStop``).
+nothing new, nothing runs. It also makes the reports that do not exist yet
+(``missing_reports``), and runs a launch of reports side by side, a process per report
+(``side_by_side_config``); every other run is in process. While a run works it says how it
+goes (pipelines.app.run_progress). Files still being written are waited for before
+anything runs (``register``); SIGINT and SIGTERM stop it, within a run or between runs
+(``SignalStop``).
 """
 
 from __future__ import annotations
@@ -219,15 +222,12 @@ def implicit_asset_job():
 
 
 # Reports are independent of each other, each a minute or more: a launch of reports runs
-# them side by side, a process per step and as many at once as there are cores, each
-# process forked from one that has already imported the code (not started afresh).
-PRELOADED = ["pipelines.definitions", "skillbank.evaluation.recognition", "skillbank.evaluation.segmentation"]
-
-
+# them side by side, a process per step and as many at once as there are cores. Spawned,
+# not forked from a server: a fork server keeps the environment it started with, so a
+# process that runs homes one after the other (the tests) would write into an earlier one.
 def side_by_side_config(steps: int) -> dict:
     workers = max(1, min(steps, os.cpu_count() or 1))
-    start = {"forkserver": {"preload_modules": PRELOADED}}
-    return {"execution": {"config": {"multiprocess": {"max_concurrent": workers, "start_method": start}}}}
+    return {"execution": {"config": {"multiprocess": {"max_concurrent": workers, "start_method": {"spawn": {}}}}}}
 
 
 LAUNCHED_BY = {"skillbank/launched_by": "skillbank run"}
@@ -402,15 +402,7 @@ def run_all(
     runs: list[dict] = []
 
     def execute(launch: Launch) -> None:
-        if all(k.path[0] == REPORTS for k in launch.assets):
-            # the missing reports beside them, side by side; not one that reads a report of this
-            # launch: the automation makes it next, once, from what this launch made
-            missing = [
-                k
-                for k in missing_reports(defs, graph, instance)
-                if k not in launch.assets and not set(graph.get(k).parent_keys) & set(launch.assets)
-            ]
-            launch = Launch(launch.assets + tuple(missing), launch.partitions, launch.tags)
+        launch = _with_missing_reports(launch, defs, graph, instance)
         if progress:
             print(f"[run {len(runs) + 1}, {clock(time.monotonic() - started)}] {launch.describe()}", flush=True)
         runs.append(_execute(defs, job, launch, instance, tags, stop, progress))
@@ -447,6 +439,20 @@ def run_all(
         "lake": str(home.lake),
         "tables": tables,
     }
+
+
+def _with_missing_reports(launch: Launch, defs, graph, instance: dg.DagsterInstance) -> Launch:
+    """A launch of reports with the missing reports beside it, to run side by side; not one
+    that reads a report of the launch: the automation makes it next, once, from what this
+    launch made. Any other launch as it is."""
+    if not all(k.path[0] == REPORTS for k in launch.assets):
+        return launch
+    missing = [
+        k
+        for k in missing_reports(defs, graph, instance)
+        if k not in launch.assets and not set(graph.get(k).parent_keys) & set(launch.assets)
+    ]
+    return Launch(launch.assets + tuple(missing), launch.partitions, launch.tags)
 
 
 def _starting_cursor(defs, instance: dg.DagsterInstance):
