@@ -47,6 +47,11 @@ def wait(predicate, timeout: float, what: str, proc):
     raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
 
 
+def answers(url: str):
+    """A ``wait`` predicate: ``url`` answers 200."""
+    return lambda: urllib.request.urlopen(url, timeout=2).status == 200
+
+
 @contextlib.contextmanager
 def dagster_dev(home, log_path):
     """`dagster dev` on ``home`` (its own instance with the project's dagster.yaml), the
@@ -61,12 +66,7 @@ def dagster_dev(home, log_path):
     log = open(log_path, "w")
     proc = start(["-m", "dagster", "dev", "-w", "workspace.yaml", "-h", "127.0.0.1", "-p", str(port)], env, log)
     try:
-        wait(
-            lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200,
-            180,
-            "the webserver",
-            proc,
-        )
+        wait(answers(f"http://127.0.0.1:{port}/server_info"), 180, "the webserver", proc)
         yield proc, port
     finally:
         stop(proc, 30)
@@ -108,14 +108,9 @@ def skillbank_ui(env: dict, log_path):
     log = open(log_path, "w")
     proc = start(["-m", "pipelines.app.cli", "ui", "--port", str(port), "--review-port", str(review_port)], env, log)
     try:
+        wait(answers(f"http://127.0.0.1:{port}/server_info"), 180, "the Dagster UI", proc)
         wait(
-            lambda: urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2).status == 200,
-            180,
-            "the Dagster UI",
-            proc,
-        )
-        wait(
-            lambda: urllib.request.urlopen(f"http://127.0.0.1:{review_port}/", timeout=2).status == 200,
+            answers(f"http://127.0.0.1:{review_port}/"),
             60,
             "the review page",
             proc,
