@@ -1,0 +1,264 @@
+"""The promotion gate: a re-trained model becomes current only if it does not make known
+skills worse (DESIGN.md, "How results are earned").
+
+The evaluation set grows with the loop (``evaluation_items``):
+  heldout    the held-out plan's single-skill recordings, whole (their skill is the plan's)
+  confirmed  every segment a person confirmed or relabelled as a skill of the library
+  template   every segment a person declared a new skill: it is in the candidate's training
+             set, so it is scored by a model fitted without its recording's templates
+             (leave one recording out, ``GateInputs.left_out``)
+
+``decide`` compares the candidate with the current model on the items whose skill the
+current model knows (known-skill accuracy), and checks that the new skills, the ones the
+change was made for, are recognised in their left-out recordings. It passes when known-skill
+accuracy falls by at most ``GateConfig.margin`` and every new skill that can be checked (its
+templates come from two recordings or more) is recognised; a new skill taught from one
+recording cannot be checked by leaving it out, and the reason says so. The margin is a
+stated policy (how much worse a person accepts), not a figure fitted to a data set.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from skillbank.columns import Columns
+from skillbank.io import atomic_write_bytes
+from skillbank.learning.library import pieces_as_library_series
+
+GATE_COLUMNS: Columns = {
+    "item_id": "<recording> for a whole recording, <recording>#<segment> for a decided segment",
+    "recording_id": "the recording",
+    "source": "heldout (a held-out plan's recording), confirmed (a person's decision), template (declared new)",
+    "skill": "the true skill: the plan's, or the person's",
+    "start_s": "segment start on the recording's clock, s (the recording's first sample for a whole one)",
+    "end_s": "segment end, s",
+    "known": "the current model knows the skill: the item counts for known-skill accuracy",
+    "current": "what the current model reads (empty: no current model)",
+    "candidate": "what the candidate reads (a template: the candidate fitted without its recording)",
+}
+
+
+@dataclass(frozen=True)
+class GateConfig:
+    margin: float = 0.02  # known-skill accuracy may fall by at most this (2 points), a stated policy
+    new_skill_recall: float = 0.5  # of a new skill's left-out templates, at least this share read as it
+
+
+def evaluation_items(catalogue: pd.DataFrame, decided: list[pd.DataFrame]) -> pd.DataFrame:
+    """The items (``GATE_COLUMNS`` up to ``end_s``): held-out single skills of the catalogue,
+    then every decided segment of ``decided`` (``review.tables.decision_table``s)."""
+    heldout = catalogue[(catalogue["split"] == "heldout") & (catalogue["kind"] == "skill") & (catalogue["label"] != "")]
+    rows = [
+        {"item_id": r, "recording_id": r, "source": "heldout", "skill": s, "start_s": -np.inf, "end_s": np.inf}
+        for r, s in zip(heldout["recording_id"], heldout["label"])
+    ]
+    for table in decided:
+        rows += [
+            {
+                "item_id": f"{s.recording_id}#{s.segment}",
+                "recording_id": s.recording_id,
+                "source": "template" if s.template else "confirmed",
+                "skill": s.skill,
+                "start_s": float(s.start_s),
+                "end_s": float(s.end_s),
+            }
+            for s in table.itertuples()
+        ]
+    return pd.DataFrame(rows, columns=list(GATE_COLUMNS)[:6])
+
+
+def item_spans(items: pd.DataFrame, t: np.ndarray) -> list[tuple[int, int]]:
+    """Sample spans (a, b) of one recording's items on its preprocessed clock ``t``: a
+    segment from its first sample at or after start_s to its first at or after end_s."""
+    a = np.searchsorted(t, items["start_s"].to_numpy(), side="left")
+    b = np.searchsorted(t, items["end_s"].to_numpy(), side="left")
+    return [(int(x), int(max(y, x + 2))) for x, y in zip(a, np.minimum(b, len(t)))]
+
+
+def with_tables(items: pd.DataFrame, tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """The items whose recording has a preprocessed table of two samples or more."""
+    readable = {r for r, t in tables.items() if t is not None and len(t) >= 2}
+    return items[items["recording_id"].isin(readable)].reset_index(drop=True)
+
+
+def readings(
+    read: Callable[[np.ndarray, list[tuple[int, int]]], list[str]],
+    items: pd.DataFrame,
+    tables: dict[str, pd.DataFrame],
+    channels: tuple[str, ...] = ("x", "y", "z"),
+) -> list[str]:
+    """The skill ``read(series, spans)`` gives each item, a recording's items in one batch."""
+    out = pd.Series("", index=items.index, dtype=object)
+    for recording, mine in items.groupby("recording_id", sort=False):
+        table = tables[str(recording)]
+        out[mine.index] = read(table[list(channels)].to_numpy(), item_spans(mine, table["t"].to_numpy()))
+    return [str(s) for s in out]
+
+
+def classifier_reader(classifier, length: int, alignment: str) -> Callable:
+    """``read`` for ``readings`` of a Detach-ROCKET classifier of library series of
+    ``length`` and ``alignment``: the skill of the best decision score."""
+
+    def read(series: np.ndarray, spans: list[tuple[int, int]]) -> list[str]:
+        X = np.stack([p.T for p in pieces_as_library_series(series, spans, length, alignment)])
+        scores = classifier.decision_from_kept(classifier.kept_features(X))
+        return [str(classifier.classes_[i]) for i in scores.argmax(axis=1)]
+
+    return read
+
+
+def left_out_readings(
+    items: pd.DataFrame, tables: dict[str, pd.DataFrame], refit: Callable[[str], Callable]
+) -> dict[str, str]:
+    """{template item_id: the skill read by ``refit(recording)``, a model fitted without that
+    recording's templates}, for the recordings whose templates can be checked this way: of a
+    skill with templates from two recordings or more (each is a fit, so only where it tells)."""
+    templates = items[items["source"] == "template"]
+    recordings_of = templates.groupby("skill")["recording_id"].nunique()
+    checkable = templates[templates["skill"].map(recordings_of) >= 2]
+    out: dict[str, str] = {}
+    for recording, mine in checkable.groupby("recording_id", sort=True):
+        out.update(zip(mine["item_id"], readings(refit(str(recording)), mine, tables)))
+    return out
+
+
+@dataclass
+class GateInputs:
+    """The items and what each model reads: ``current`` None when there is no current model,
+    ``left_out`` the templates' readings by the candidate fitted without their recording."""
+
+    items: pd.DataFrame
+    candidate: list[str]
+    current: list[str] | None
+    current_skills: set[str]
+    candidate_skills: set[str]
+    left_out: dict[str, str] = field(default_factory=dict)  # template item_id -> skill read
+
+
+@dataclass(frozen=True)
+class GateResult:
+    passed: bool
+    reason: str  # one sentence an operator can act on
+    candidate: str
+    current: str | None
+    n_known: int
+    known_current: float | None
+    known_candidate: float | None
+    margin: float
+    new_skills: dict[str, dict] = field(default_factory=dict)  # skill -> {recordings, left_out, recognised, checked}
+    pulled: dict[str, int] = field(default_factory=dict)  # new skill -> known items the candidate reads as it
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def scored(inputs: GateInputs) -> pd.DataFrame:
+    """The items with what each model reads (``GATE_COLUMNS``)."""
+    table = inputs.items.copy()
+    table["known"] = table["skill"].isin(inputs.current_skills) & (table["source"] != "template")
+    table["current"] = inputs.current if inputs.current is not None else ""
+    table["candidate"] = [
+        inputs.left_out.get(i, "") if src == "template" else read
+        for i, src, read in zip(table["item_id"], table["source"], inputs.candidate)
+    ]
+    return table[list(GATE_COLUMNS)]
+
+
+def _new_skills(table: pd.DataFrame, new: set[str], recall: float) -> dict[str, dict]:
+    out = {}
+    for skill in sorted(new):
+        mine = table[(table["source"] == "template") & (table["skill"] == skill)]
+        recordings = int(mine["recording_id"].nunique())
+        recognised = int((mine["candidate"] == skill).sum())
+        out[skill] = {
+            "recordings": recordings,
+            "left_out": len(mine),
+            "recognised": recognised,
+            "checked": recordings >= 2,
+            "passed": recordings < 2 or recognised >= recall * len(mine),
+        }
+    return out
+
+
+def _percent(x: float) -> str:
+    return f"{100 * x:.0f} %"
+
+
+def decide(inputs: GateInputs, candidate: str, current: str | None, config: GateConfig = GateConfig()) -> GateResult:
+    """The gate's verdict on ``candidate`` against ``current`` (model versions)."""
+    table = scored(inputs)
+    new = inputs.candidate_skills - inputs.current_skills
+    known = table[table["known"]]
+    common = {"candidate": candidate, "current": current, "n_known": len(known), "margin": config.margin}
+    if inputs.current is None or not len(known):
+        why = "no current model" if inputs.current is None else "no item of a known skill to compare on"
+        return GateResult(
+            True, f"{why}: the candidate becomes current", known_current=None, known_candidate=None, **common
+        )
+    before = float((known["current"] == known["skill"]).mean())
+    after = float((known["candidate"] == known["skill"]).mean())
+    skills = _new_skills(table, new, config.new_skill_recall)
+    pulled = {s: int(((known["candidate"] == s) & (known["current"] == known["skill"])).sum()) for s in sorted(new)}
+    worse = after < before - config.margin - 1e-12
+    missed = [s for s, v in skills.items() if not v["passed"]]
+    figures = {"known_current": before, "known_candidate": after, "new_skills": skills, "pulled": pulled}
+    return GateResult(
+        not (worse or missed),
+        _reason(len(known), before, after, skills, pulled, worse, missed, config),
+        **figures,
+        **common,
+    )
+
+
+def _reason(n, before, after, skills, pulled, worse, missed, config) -> str:
+    """The verdict in a sentence, with what a person can do about a refusal."""
+    change = f"known-skill accuracy from {_percent(before)} to {_percent(after)} on {n} items"
+    unchecked = [s for s, v in skills.items() if not v["checked"]]
+    if worse:
+        blamed = max(pulled, key=lambda s: pulled[s]) if pulled and max(pulled.values()) else None
+        what = f"this template would drop {change}"
+        if blamed:
+            what += f" ({pulled[blamed]} now read as {blamed}): teach one more demonstration of {blamed} or relabel"
+        else:
+            what += f" (more than the {100 * config.margin:.0f}-point margin)"
+        return what
+    if missed:
+        s = missed[0]
+        return (
+            f"{s} is not recognised in its left-out recordings ({skills[s]['recognised']} of {skills[s]['left_out']}): "
+            f"teach one more demonstration of {s} or relabel"
+        )
+    said = f"{change} (margin {100 * config.margin:.0f} points)"
+    if unchecked:
+        said += (
+            f"; {', '.join(unchecked)} taught from one recording: not checked by leaving it out "
+            "(teach one more demonstration to check it)"
+        )
+    return said
+
+
+GATE_FOLDER = "promotion_gate"
+
+
+def gate_path(models: Path, candidate: str) -> Path:
+    return Path(models) / GATE_FOLDER / f"{candidate}.json"
+
+
+def write_verdict(models: Path, result: GateResult) -> Path:
+    """The verdict beside the models, for `skillbank review` and the review page to say."""
+    return atomic_write_bytes(gate_path(models, result.candidate), json.dumps(result.to_dict(), indent=1).encode())
+
+
+def read_verdict(models: Path, candidate: str) -> dict | None:
+    """A stored verdict, or None when there is none or it cannot be read."""
+    try:
+        verdict = json.loads(gate_path(models, candidate).read_bytes())
+    except (OSError, ValueError):
+        return None
+    return verdict if isinstance(verdict, dict) else None
