@@ -12,6 +12,7 @@ report_rebuild  the reports: when what they score changed (``evaluation_recordin
                 the models they use), and at 02:00 (UTC) if any upstream was updated
                 since (``nightly``: a change of code that rebuilt a recording's tables).
                 `skillbank run` also makes the reports that do not exist yet.
+after_candidate the current models: after a new candidate (the gate decides).
 can_be_made     a training set, model or proposal that is missing while its inputs are
                 there (a run that was stopped). Not for the catalogue: on a home with no
                 recordings yet its inputs are "there" and empty, and the library would
@@ -62,6 +63,22 @@ after_change = (
 )
 # the training set and the models (a change is remembered until they are made: none is missed)
 retrain_on_change = after_change | can_be_made
+
+# The current models: when there is a new candidate (the novelty detector completes the pair);
+# not when the evaluation set grows (a new recording or decision), which is read when it comes.
+# Missing (a home made before the gate) is made once the candidate is there: the recordings'
+# tables and decisions it reads are never all there (most recordings have no decision).
+EVIDENCE = dg.AssetSelection.assets("annotation_decisions", "preprocessed")
+after_candidate = (
+    deps_changed.allow(dg.AssetSelection.assets("novelty_detector")).since_last_handled()
+    & ~dg.AutomationCondition.any_deps_in_progress()
+    & ~dg.AutomationCondition.in_progress()
+) | (
+    dg.AutomationCondition.missing()
+    & ~dg.AutomationCondition.any_deps_missing().ignore(EVIDENCE)
+    & ~dg.AutomationCondition.in_progress()
+    & ~dg.AutomationCondition.execution_failed()
+)
 
 # The reports: when what they score changed (the recordings whose skills are known, the
 # models they use), nightly after any upstream update (a change of code that rebuilt a

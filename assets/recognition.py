@@ -1,5 +1,7 @@
 """Recognition: the Detach-ROCKET skill classifier and the LOF novelty detector, fitted on
-the training set and kept by the model store (``SKILLBANK_HOME/models``), never pickled."""
+the training set and kept by the model store (``SKILLBANK_HOME/models``), never pickled.
+They are candidates: ``current_models`` makes them current only through the promotion gate
+(skillbank.evaluation.gate), and what cuts and names recordings follows it."""
 
 import time
 from dataclasses import asdict
@@ -8,9 +10,11 @@ from typing import TYPE_CHECKING
 import dagster as dg
 import pandas as pd
 
-from assets.automation import retrain_on_change
+from assets.automation import after_candidate, retrain_on_change
 from assets.params import DomainConfig, config_class
+from assets.partitions import FanIn, all_partitions
 from assets.resources import SkillbankHome
+from skillbank.evaluation.gate import GateConfig, evaluation_items, judge
 from skillbank.io import atomic_write_bytes
 from skillbank.learning.calibration import segmentation_calibration
 from skillbank.learning.preprocess import PreprocessConfig
@@ -22,11 +26,15 @@ from skillbank.learning.recognition import (
     load_classifier,
     model_version,
     panel,
+    promote,
     save_classifier,
     save_novelty,
 )
 from skillbank.plots import markdown_image, sfd_figure
+from skillbank.review.promotions import promotion_of, write_verdict
 from skillbank.review.queue import calibration_line
+from skillbank.review.store import AnnotationFolders
+from skillbank.review.tables import decided_segments
 
 if TYPE_CHECKING:  # made at run time by config_class: the type checker knows its base
     RecognitionParams = DomainConfig
@@ -138,7 +146,7 @@ def novelty_detector(
         clf, novelty, int(params["length"]), params["alignment"], preprocessing, manifest["version"]
     )
     segmentation = segmentation_calibration(skill_library, recognizer).to_dict()
-    save_novelty(models, manifest["version"], novelty, segmentation)
+    save_novelty(models, manifest["version"], novelty, segmentation, current=False)  # a candidate: see current_models
     training_panel = panel(training_set)
     scores = novelty.score_demonstrations(training_panel, clf.kept_features(training_panel))
     calibrated = {
@@ -161,3 +169,87 @@ def novelty_detector(
             "training_flagged_fraction": float((scores > novelty.threshold_).mean()),
         },
     )
+
+
+if TYPE_CHECKING:  # made at run time by config_class: the type checker knows its base
+    GateParams = DomainConfig
+else:
+    GateParams = config_class(GateConfig, "GateParams", "When a re-trained model may become current.")
+
+
+@dg.asset(
+    deps=["novelty_detector", "annotation_decisions"],  # decisions read from the store: most recordings have none
+    ins={
+        "evaluation_recordings": dg.AssetIn(),
+        "preprocessed": dg.AssetIn(**FanIn(metadata={"allow_missing_partitions": True})),
+    },
+    group_name="recognition",
+    kinds={"sklearn"},
+    automation_condition=after_candidate,
+    check_specs=[
+        dg.AssetCheckSpec(
+            "promotion_gate",
+            asset="current_models",
+            blocking=True,
+            description="the candidate reads known skills no worse than the margin allows, and its new skills",
+        )
+    ],
+)
+def current_models(
+    context: dg.AssetExecutionContext,
+    config: GateParams,
+    home: SkillbankHome,
+    evaluation_recordings: pd.DataFrame,
+    preprocessed,
+    training_set: pd.DataFrame,
+    skill_library: pd.DataFrame,
+):
+    """The models in use: the newest candidate (``novelty_detector``'s version) if it passes
+    the promotion gate on the evaluation set that grows with the loop, else the models that
+    were current. Its data version is the current models' version, so a refused candidate
+    changes nothing downstream; the verdict is kept beside the models for `skillbank review`."""
+    models = home.get().models
+    latest = context.instance.get_latest_materialization_event(dg.AssetKey("novelty_detector"))
+    if latest is None or latest.asset_materialization is None:
+        raise dg.Failure("no novelty_detector materialised yet: no candidate to promote")
+    candidate = str(latest.asset_materialization.metadata["version"].value)
+    items = evaluation_items(evaluation_recordings, decided_segments(AnnotationFolders(home.get().annotations)))
+    tables = all_partitions(context, "preprocessed", preprocessed)
+    verdict, table = judge(models, candidate, items, tables, training_set, skill_library, config.to_domain())
+    write_verdict(models, verdict.to_dict())
+    anyway = None if verdict.passed else promotion_of(home.get().annotations, candidate)
+    if verdict.passed or anyway:
+        promote(models, candidate)
+    else:
+        context.log.warning(f"candidate {candidate} not made current: {verdict.reason}")
+    current = candidate if verdict.passed or anyway else verdict.current
+    figures = _gate_figures(candidate, verdict, anyway)
+    yield dg.MaterializeResult(
+        data_version=dg.DataVersion(str(current)),
+        metadata={
+            "version": str(current),
+            **figures,
+            "evaluation_set": dg.MetadataValue.md(
+                table.groupby(["source", "known"]).size().reset_index(name="items").to_markdown(index=False)
+            ),
+            "dagster/row_count": len(table),
+        },
+        check_results=[
+            dg.AssetCheckResult(check_name="promotion_gate", passed=bool(verdict.passed or anyway), metadata=figures)
+        ],
+    )
+
+
+def _gate_figures(candidate: str, verdict, anyway) -> dict:
+    """The verdict as the UI shows it, on the asset and on its check."""
+    nan = float("nan")
+    return {
+        "candidate": candidate,
+        "verdict": verdict.reason,
+        "known_items": verdict.n_known,
+        "known_accuracy_current": nan if verdict.known_current is None else verdict.known_current,
+        "known_accuracy_candidate": nan if verdict.known_candidate is None else verdict.known_candidate,
+        "margin": verdict.margin,
+        "new_skills": dg.MetadataValue.json(verdict.new_skills),
+        "promoted_anyway_by": f"{anyway.reviewer} ({anyway.decided_at.isoformat()}): {anyway.reason}" if anyway else "",
+    }

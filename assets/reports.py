@@ -186,7 +186,7 @@ def rocket_variants_report(
         "preprocessed": dg.AssetIn(**fan_in),
         "trajectories": dg.AssetIn(**fan_in),
     },
-    deps=["novelty_detector"],
+    deps=["current_models"],
     group_name="reports",
     can_subset=False,
 )

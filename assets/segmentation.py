@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 import dagster as dg
 from pydantic import Field
 
-from assets.automation import after_upstream, can_be_made
+from assets.automation import after_change, can_be_made
 from assets.params import DomainConfig, config_class
 from assets.partitions import as_batch, batch_output, per_recording, problem_of
 from assets.resources import SkillbankHome
@@ -21,8 +21,9 @@ from skillbank.progress import Progress
 from skillbank.segmentation.change_points import SegmentConfig
 from skillbank.segmentation.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
 
-# after the models exist: a proposal without a classifier to name its segments is no proposal
-after_models = (after_upstream | can_be_made) & ~dg.AutomationCondition.any_deps_missing()
+# after the models exist: a proposal without a classifier to name its segments is no proposal;
+# again when the current models' version changes (not when the gate kept them) or the recording's
+after_models = (after_change | can_be_made) & ~dg.AutomationCondition.any_deps_missing()
 
 
 if TYPE_CHECKING:  # made at run time by config_class: the type checker knows its base
@@ -59,7 +60,7 @@ else:
         ),
     },
     ins={"preprocessed": dg.AssetIn()},
-    deps=["novelty_detector"],
+    deps=["current_models"],
     group_name="segmentation",
     can_subset=False,
     **per_recording,

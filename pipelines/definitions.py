@@ -17,7 +17,9 @@ automation_sensor = dg.AutomationConditionSensorDefinition(
 weekly_full_retrain = dg.ScheduleDefinition(
     name="weekly_full_retrain",
     cron_schedule="0 3 * * 0",
-    target=dg.AssetSelection.assets("skill_library", "training_set", "skill_classifier", "novelty_detector"),
+    target=dg.AssetSelection.assets(
+        "skill_library", "training_set", "skill_classifier", "novelty_detector", "current_models"
+    ),
     default_status=dg.DefaultScheduleStatus.STOPPED,
     description="Sundays 03:00 UTC: rebuild the library and re-train the models whether or not anything changed "
     "(switch it on where the on-change and nightly automation is not enough).",

@@ -22,6 +22,7 @@ from skillbank.review.store import AnnotationFolders, intake
 BATCH = 200  # recordings per run: one run's start-up is paid per batch, not per file
 PER_RECORDING = [raw_recording.key, trajectories.key, preprocessed.key]
 ANNOTATIONS = [annotation_decisions.key, confirmed_segments.key, task_programs.key]
+CURRENT_MODELS = dg.AssetKey("current_models")
 DECISION_TAG = "skillbank/decision"  # the decision file's sha256 (16 hex digits) on the run that took it in
 
 
@@ -125,3 +126,26 @@ def decisions_taken_in(instance: dg.DagsterInstance) -> set[str]:
     """The decisions (sha16) a successful run took in, whoever launched it."""
     runs = instance.get_runs(filters=dg.RunsFilter(statuses=[dg.DagsterRunStatus.SUCCESS]))
     return {r.tags[DECISION_TAG] for r in runs if DECISION_TAG in r.tags}
+
+
+def waiting_promotion(instance: dg.DagsterInstance, models, annotations) -> str | None:
+    """The newest candidate's version when a person promoted it anyway and it is not current
+    yet (skillbank.review.promotions), else None: ``current_models`` makes it current."""
+    from skillbank.learning.model_store import ModelError, current_version
+    from skillbank.review.promotions import promotion_of
+
+    latest = instance.get_latest_materialization_event(dg.AssetKey("novelty_detector"))
+    if latest is None or latest.asset_materialization is None:
+        return None
+    candidate = str(latest.asset_materialization.metadata["version"].value)
+    try:
+        current = current_version(models, "skill_classifier")
+    except ModelError:
+        current = None
+    return candidate if candidate != current and promotion_of(annotations, candidate) else None
+
+
+def promotion_run_requests(instance: dg.DagsterInstance, models, annotations) -> list[dg.RunRequest]:
+    """A run of ``current_models`` for a promotion waiting, keyed by its version (once)."""
+    version = waiting_promotion(instance, models, annotations)
+    return [dg.RunRequest(run_key=f"promotion-{version}", asset_selection=[CURRENT_MODELS])] if version else []

@@ -12,7 +12,8 @@ twice, and a re-written file runs again.
 against the current proposal and library (skillbank.review.store.intake): a refused one is
 moved to rejected/ with its reason, a valid one is kept and its recording's annotation
 assets run, with a run key from the file's hash. Kept decisions not yet requested (a tick
-that stopped between keeping and requesting) are requested on the next tick.
+that stopped between keeping and requesting) are requested on the next tick. A person's
+promotion of a model the gate refused (`skillbank review promote`) runs ``current_models``.
 """
 
 import json
@@ -21,7 +22,15 @@ import dagster as dg
 
 from assets.partitions import RECORDINGS, recordings
 from assets.resources import SkillbankHome
-from pipelines.intake import ANNOTATIONS, DECISION_TAG, PER_RECORDING, take_in_decisions, take_in_recordings
+from pipelines.intake import (
+    ANNOTATIONS,
+    CURRENT_MODELS,
+    DECISION_TAG,
+    PER_RECORDING,
+    promotion_run_requests,
+    take_in_decisions,
+    take_in_recordings,
+)
 
 SETTLE_S = 5.0  # a file written to in the last seconds may still be being copied in
 # A tick reads (checks and hashes) at most this much of new files, the rest wait for the next
@@ -66,7 +75,7 @@ def recordings_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome):
 
 @dg.sensor(
     name="annotations_sensor",
-    target=ANNOTATIONS,
+    target=[*ANNOTATIONS, CURRENT_MODELS],
     minimum_interval_seconds=15,
     default_status=dg.DefaultSensorStatus.RUNNING,
     description=(
@@ -82,6 +91,7 @@ def annotations_sensor(context: dg.SensorEvaluationContext, home: SkillbankHome)
     for name, reason in refused.items():
         context.log.warning(f"decision {name} refused, moved to {folders.rejected}: {reason}")
     cursor = json.dumps(sorted(requested | {r.tags[DECISION_TAG] for r in requests}))
+    requests += promotion_run_requests(context.instance, home.get().models, home.get().annotations)
     if not requests:
         return dg.SensorResult(skip_reason=f"no new decisions ({len(refused)} refused this tick)", cursor=cursor)
     return dg.SensorResult(run_requests=requests, cursor=cursor)

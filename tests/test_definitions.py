@@ -46,6 +46,15 @@ def test_asset_graph_snapshot():
         "training_set": ["skill_library"],
         "skill_classifier": ["skill_library", "training_set"],
         "novelty_detector": ["skill_classifier", "skill_library", "training_set"],
+        # the candidate becomes current through the promotion gate, on the evaluation set
+        "current_models": [
+            "annotation_decisions",
+            "evaluation_recordings",
+            "novelty_detector",
+            "preprocessed",
+            "skill_library",
+            "training_set",
+        ],
         "reports/classification": ["evaluation_recordings", "preprocessed", "trajectories"],
         "reports/downsampling_sweep": ["evaluation_recordings", "preprocessed", "trajectories"],
         "reports/foreign_library": [],
@@ -58,21 +67,21 @@ def test_asset_graph_snapshot():
             "reports/segmentation_accuracy",
         ],
         "reports/segmentation_consistency": [
+            "current_models",
             "evaluation_recordings",
-            "novelty_detector",
             "preprocessed",
             "trajectories",
         ],
         "reports/segmentation_downsampling": [
+            "current_models",
             "evaluation_recordings",
-            "novelty_detector",
             "preprocessed",
             "trajectories",
         ],
-        "reports/segmentation_accuracy": ["evaluation_recordings", "novelty_detector", "preprocessed", "trajectories"],
-        "reports/segment_classification": ["evaluation_recordings", "novelty_detector", "preprocessed", "trajectories"],
-        "segment_proposals": ["novelty_detector", "preprocessed"],
-        "segment_predictions": ["novelty_detector", "preprocessed"],
+        "reports/segmentation_accuracy": ["current_models", "evaluation_recordings", "preprocessed", "trajectories"],
+        "reports/segment_classification": ["current_models", "evaluation_recordings", "preprocessed", "trajectories"],
+        "segment_proposals": ["current_models", "preprocessed"],
+        "segment_predictions": ["current_models", "preprocessed"],
         # decisions come from people (no upstream asset): proposal -> decision -> library is no cycle
         "annotation_decisions": [],
         "confirmed_segments": ["annotation_decisions", "segment_predictions", "segment_proposals"],
@@ -92,6 +101,7 @@ def test_asset_graph_snapshot():
     assert {graph.get(dg.AssetKey(k)).partitions_def.name for k in per_recording} == {"recordings"}
     checks = {(c.asset_key.to_user_string(), c.name) for c in graph.asset_check_keys}
     assert ("preprocessed", "no_nan") in checks and ("training_set", "count_per_template") in checks
+    assert ("current_models", "promotion_gate") in checks
     sensors = {s.name: s.default_status for s in defs.sensors}
     running = dg.DefaultSensorStatus.RUNNING
     assert sensors == {"recordings_sensor": running, "annotations_sensor": running, "automation_sensor": running}

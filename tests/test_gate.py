@@ -13,11 +13,10 @@ from skillbank.evaluation.gate import (
     evaluation_items,
     item_spans,
     left_out_readings,
-    read_verdict,
     readings,
     with_tables,
-    write_verdict,
 )
+from skillbank.review.promotions import read_verdict, write_verdict
 
 KNOWN = {"line_px", "circle_ccw", "updown_z"}
 
@@ -130,7 +129,7 @@ def test_the_evaluation_set_is_the_heldout_single_skills_and_every_decided_segme
 def test_the_verdict_is_kept_beside_the_models(tmp_path):
     table = items(44, {"figure_eight": ["task-1"]})
     result = decide(inputs(table, candidate_wrong=16), "cand", "cur")
-    write_verdict(tmp_path, result)
+    write_verdict(tmp_path, result.to_dict())
     assert read_verdict(tmp_path, "cand") == result.to_dict()
     assert read_verdict(tmp_path, "other") is None
     (tmp_path / "promotion_gate" / "bad.json").write_bytes(b"\xff not json")

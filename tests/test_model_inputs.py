@@ -56,9 +56,9 @@ def trained(small_session, tmp_path_factory):
             {"preprocessed": {"config": FIFTY_HZ}},
             **{"dagster/asset_partition_range_start": keys[0], "dagster/asset_partition_range_end": keys[-1]},
         )
-        assert run(["raw_recordings"])
+        assert run(["raw_recordings", "evaluation_recordings"])
         assert run(
-            ["skill_library", "training_set", "skill_classifier", "novelty_detector"],
+            ["skill_library", "training_set", "skill_classifier", "novelty_detector", "current_models"],
             {
                 "training_set": {"config": {"per_template": 10}},
                 "skill_classifier": {"config": SMALL},

@@ -139,7 +139,7 @@ def test_a_new_skill_named_by_a_person_is_learnt(home, tmp_path):
         nodes = json.loads(urllib.request.urlopen(request, timeout=30).read())["data"]["assetNodes"]
         parents = {"/".join(n["assetKey"]["path"]): {"/".join(d["path"]) for d in n["dependencyKeys"]} for n in nodes}
         assert parents["confirmed_segments"] == {"annotation_decisions", "segment_proposals", "segment_predictions"}
-        assert "annotation_decisions" in parents["skill_library"] and "novelty_detector" in parents["segment_proposals"]
+        assert "annotation_decisions" in parents["skill_library"] and "current_models" in parents["segment_proposals"]
         with dg.DagsterInstance.from_config(str(home.dagster_home)) as instance:
             runs = instance.get_runs(filters=dg.RunsFilter(tags={"dagster/sensor_name": "annotations_sensor"}))
             assert runs and all(r.tags["dagster/partition"] == TASK for r in runs)  # none for the refused files

@@ -298,8 +298,13 @@ def cmd_review(args) -> int:
         serve(Home.from_env(), args.host, args.port)
         return 0
     review = Review(Home.from_env())
+    if args.action in ("gate", "promote"):
+        return _gate_action(args, review.home)
     if args.action == "list":
         queue = review.queue(everything=args.all)
+        refused = None if args.json else _refusal(review.home)
+        if refused:
+            print(f"{refused}\n")
         if args.json:
             _print_json(queue)
         elif not queue:
@@ -340,6 +345,46 @@ def cmd_review(args) -> int:
     else:
         path = review.new_skill(args.id, args.segment, args.name, reviewer, shown)
     print(f"decision written to {path}; the annotation sensor (or the next `skillbank run`) takes it in")
+    return 0
+
+
+def _refusal(home: Home) -> str | None:
+    """The newest refusal of the promotion gate in a line an operator can act on, or None."""
+    from skillbank.learning.model_store import ModelError, current_version
+    from skillbank.review.promotions import refusal
+
+    try:
+        current: str | None = current_version(home.models, "skill_classifier")
+    except ModelError:
+        current = None
+    verdict = refusal(home.models, home.annotations, current)
+    if verdict is None:
+        return None
+    return (
+        f"re-trained model {verdict['candidate']} NOT made current (still {verdict['current']}): {verdict['reason']}"
+        f"\n  to use it anyway: skillbank review promote {verdict['candidate']} --reviewer NAME [--reason TEXT]"
+    )
+
+
+def _gate_action(args, home: Home) -> int:
+    """`review gate`: the newest verdict of the promotion gate; `review promote`: a person
+    makes a refused candidate current anyway (a decision kept under annotations/promotions/)."""
+    from skillbank.review.promotions import promote_anyway, refusal
+    from skillbank.review.queue import default_reviewer
+
+    if args.action == "promote":
+        path = promote_anyway(
+            home.models, home.annotations, args.version, args.reviewer or default_reviewer(), args.reason
+        )
+        print(
+            f"promotion of {args.version} written to {path}; the next `skillbank run` (or the daemon) makes it current"
+        )
+        return 0
+    verdict = refusal(home.models, home.annotations, None)
+    if args.json:
+        _print_json({"refused": verdict})
+    else:
+        print(_refusal(home) or "no re-trained model waits: the newest candidate passed the gate or was promoted")
     return 0
 
 
@@ -688,7 +733,9 @@ def _add_segment(sub: argparse._SubParsersAction) -> None:
 
 
 def _add_review(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("review", help="review proposals: list, show, and decide (confirm, move, label, new-skill)")
+    p = sub.add_parser(
+        "review", help="review proposals: list, show, and decide (confirm, move, label, new-skill); the promotion gate"
+    )
     actions = p.add_subparsers(dest="action", required=True)
     a = actions.add_parser("list", help="recordings waiting for review, oldest first")
     a.add_argument("--all", action="store_true", help="the reviewed ones too")
@@ -701,6 +748,14 @@ def _add_review(sub: argparse._SubParsersAction) -> None:
     )
     a.add_argument("id", help="recording id (see `review list`)")
     a.add_argument("--json", action="store_true")
+    a = actions.add_parser(
+        "gate", help="whether the newest re-trained model was refused by the promotion gate, and why"
+    )
+    a.add_argument("--json", action="store_true")
+    a = actions.add_parser("promote", help="make a model the promotion gate refused current anyway (recorded)")
+    a.add_argument("version", help="the refused model's version (`review gate` prints it)")
+    a.add_argument("--reviewer", help="who decides (default: $SKILLBANK_REVIEWER or the login name)")
+    a.add_argument("--reason", default="", help="why, kept with the decision")
     for name, text in (
         ("confirm", "accept the proposal as it is (with the changes already decided on it)"),
         ("move", "set the change points"),

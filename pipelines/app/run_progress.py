@@ -135,6 +135,10 @@ class RunProgress:
                 self.say(f"  {step} done in {took}")
             else:  # what went wrong in one line; the whole trace is in the run's log in the UI
                 error = event.step_failure_data.error if event.step_failure_data else None
+                if error is not None and error.cls_name == "DagsterAssetCheckFailedError":
+                    checks = " ".join(error.message.strip().splitlines()[1:])  # "<asset>: <check>,<check>"
+                    self.say(f"  {step} stopped by its blocking check after {took} ({checks}; the reason above)")
+                    return
                 why = (error.message.strip().splitlines() or [""])[0] if error else ""
                 self.say(f"  {step} FAILED after {took}: {why}".rstrip(": "))
 

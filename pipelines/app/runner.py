@@ -37,6 +37,7 @@ from pipelines.app.run_progress import LAUNCH_TAG, RunProgress, last_step_second
 from pipelines.intake import (
     RecordingIntake,
     decisions_taken_in,
+    promotion_run_requests,
     recording_intake,
     take_in_decisions,
     unprocessed_recordings,
@@ -414,7 +415,7 @@ def run_all(
     decisions, refused = take_in_decisions(folders, home.lake, decisions_taken_in(instance))
     for name, reason in refused.items():
         print(f"decision {name} refused, moved to {folders.rejected}: {reason}", flush=True)
-    for launch in launches_of(decisions):
+    for launch in launches_of(decisions + promotion_run_requests(instance, home.models, home.annotations)):
         execute(launch)
     cursor = _automation_rounds(defs, graph, instance, cursor, execute, stop)
     reports = missing_reports(defs, graph, instance)
@@ -513,12 +514,34 @@ def _execute(
         assert run is not None and stop.signum is not None  # the run just made; check raised on a signal
         instance.report_run_canceled(run, f"stopped by {signal.Signals(stop.signum).name}")
         raise
+    refused = None if result.success else gate_refusal(instance, result.run_id)
+    if refused and progress:
+        print(f"  to use it anyway: skillbank review promote {refused['candidate']} --reviewer NAME", flush=True)
     return {
         "run_id": result.run_id,
         "assets": [k.to_user_string() for k in launch.assets],
         "range": list(launch.partitions) if launch.partitions else None,
-        "success": result.success,
+        "success": result.success or refused is not None,  # a refused candidate is the gate working
+        "not_made_current": refused or {},
     }
+
+
+def gate_refusal(instance: dg.DagsterInstance, run_id: str) -> dict | None:
+    """{candidate, reason} when the run failed only because the promotion gate refused a
+    candidate (``current_models``' blocking check), else None."""
+    failed = instance.get_records_for_run(run_id, of_type=dg.DagsterEventType.STEP_FAILURE).records
+    if not failed or any(r.event_log_entry.step_key != "current_models" for r in failed):
+        return None
+    event = failed[0].event_log_entry.dagster_event
+    error = event.step_failure_data.error if event and event.step_failure_data else None
+    if error is None or error.cls_name != "DagsterAssetCheckFailedError":
+        return None
+    made = instance.get_records_for_run(run_id, of_type=dg.DagsterEventType.ASSET_MATERIALIZATION).records
+    materialization = made[-1].event_log_entry.asset_materialization if made else None
+    metadata = materialization.metadata if materialization else {}
+    if "candidate" not in metadata:
+        return None
+    return {"candidate": str(metadata["candidate"].value), "reason": str(metadata["verdict"].value)}
 
 
 def _automation_rounds(defs, graph, instance: dg.DagsterInstance, cursor, execute, stop: SignalStop):

@@ -19,17 +19,16 @@ stated policy (how much worse a person accepts), not a figure fitted to a data s
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from skillbank.columns import Columns
-from skillbank.io import atomic_write_bytes
 from skillbank.learning.library import pieces_as_library_series
+from skillbank.parameters import setting
 
 GATE_COLUMNS: Columns = {
     "item_id": "<recording> for a whole recording, <recording>#<segment> for a decided segment",
@@ -46,8 +45,9 @@ GATE_COLUMNS: Columns = {
 
 @dataclass(frozen=True)
 class GateConfig:
-    margin: float = 0.02  # known-skill accuracy may fall by at most this (2 points), a stated policy
-    new_skill_recall: float = 0.5  # of a new skill's left-out templates, at least this share read as it
+    # a stated policy, how much worse a person accepts, not a figure fitted to a data set
+    margin: float = setting(0.02, "known-skill accuracy may fall by at most this (a fraction: 0.02 is 2 points)")
+    new_skill_recall: float = setting(0.5, "of a new skill's left-out templates, at least this share read as it")
 
 
 def evaluation_items(catalogue: pd.DataFrame, decided: list[pd.DataFrame]) -> pd.DataFrame:
@@ -193,32 +193,29 @@ def _percent(x: float) -> str:
 def decide(inputs: GateInputs, candidate: str, current: str | None, config: GateConfig = GateConfig()) -> GateResult:
     """The gate's verdict on ``candidate`` against ``current`` (model versions)."""
     table = scored(inputs)
-    new = inputs.candidate_skills - inputs.current_skills
     known = table[table["known"]]
-    common = {"candidate": candidate, "current": current, "n_known": len(known), "margin": config.margin}
     if inputs.current is None or not len(known):
         why = "no current model" if inputs.current is None else "no item of a known skill to compare on"
         return GateResult(
-            True, f"{why}: the candidate becomes current", known_current=None, known_candidate=None, **common
+            True, f"{why}: the candidate becomes current", candidate, current, len(known), None, None, config.margin
         )
+    new = inputs.candidate_skills - inputs.current_skills
     before = float((known["current"] == known["skill"]).mean())
     after = float((known["candidate"] == known["skill"]).mean())
     skills = _new_skills(table, new, config.new_skill_recall)
+    # known items the current model read right and the candidate reads as a new skill
     pulled = {s: int(((known["candidate"] == s) & (known["current"] == known["skill"])).sum()) for s in sorted(new)}
     worse = after < before - config.margin - 1e-12
     missed = [s for s, v in skills.items() if not v["passed"]]
-    figures = {"known_current": before, "known_candidate": after, "new_skills": skills, "pulled": pulled}
+    reason = _reason(len(known), before, after, skills, pulled, worse, missed, config)
     return GateResult(
-        not (worse or missed),
-        _reason(len(known), before, after, skills, pulled, worse, missed, config),
-        **figures,
-        **common,
+        not (worse or missed), reason, candidate, current, len(known), before, after, config.margin, skills, pulled
     )
 
 
 def _reason(n, before, after, skills, pulled, worse, missed, config) -> str:
     """The verdict in a sentence, with what a person can do about a refusal."""
-    change = f"known-skill accuracy from {_percent(before)} to {_percent(after)} on {n} items"
+    change = f"known-skill accuracy from {_percent(before)} to {_percent(after)} on {n} item{'s' * (n != 1)}"
     unchecked = [s for s, v in skills.items() if not v["checked"]]
     if worse:
         blamed = max(pulled, key=lambda s: pulled[s]) if pulled and max(pulled.values()) else None
@@ -243,22 +240,56 @@ def _reason(n, before, after, skills, pulled, worse, missed, config) -> str:
     return said
 
 
-GATE_FOLDER = "promotion_gate"
+def judge(
+    models: Path,
+    candidate: str,
+    items: pd.DataFrame,
+    tables: dict[str, pd.DataFrame],
+    training: pd.DataFrame,
+    library: pd.DataFrame,
+    config: GateConfig = GateConfig(),
+) -> tuple[GateResult, pd.DataFrame]:
+    """The verdict on the stored ``candidate`` against the current model, and the scored
+    items (``GATE_COLUMNS``). ``training`` and ``library``: the candidate's, for the models
+    fitted without a recording's templates (with its stored settings)."""
+    from dataclasses import fields
 
+    from skillbank.learning.model_store import ModelError, current_version
+    from skillbank.learning.recognition import CLASSIFIER, RecognitionConfig, fit_classifier, load_classifier
 
-def gate_path(models: Path, candidate: str) -> Path:
-    return Path(models) / GATE_FOLDER / f"{candidate}.json"
+    def reader(version: str) -> tuple[Callable, set[str], dict]:
+        clf, manifest = load_classifier(models, version)
+        params = manifest["params"]
+        return classifier_reader(clf, int(params["length"]), params["alignment"]), set(map(str, clf.classes_)), params
 
-
-def write_verdict(models: Path, result: GateResult) -> Path:
-    """The verdict beside the models, for `skillbank review` and the review page to say."""
-    return atomic_write_bytes(gate_path(models, result.candidate), json.dumps(result.to_dict(), indent=1).encode())
-
-
-def read_verdict(models: Path, candidate: str) -> dict | None:
-    """A stored verdict, or None when there is none or it cannot be read."""
     try:
-        verdict = json.loads(gate_path(models, candidate).read_bytes())
-    except (OSError, ValueError):
-        return None
-    return verdict if isinstance(verdict, dict) else None
+        current: str | None = current_version(models, CLASSIFIER)
+    except ModelError:
+        current = None
+    items = with_tables(items, tables)
+    read_candidate, candidate_skills, stored = reader(candidate)
+    read = readings(read_candidate, items, tables)
+    if current is None or current == candidate:
+        inputs = GateInputs(items, read, None, set(), candidate_skills)
+        result = decide(inputs, candidate, None, config)
+        if current == candidate:  # a run again after promotion: nothing to compare with
+            result = replace(result, current=current, reason="already the current model")
+        return result, scored(inputs)
+    settings = RecognitionConfig(**{f.name: stored[f.name] for f in fields(RecognitionConfig) if f.name in stored})
+
+    def refit(recording: str) -> Callable:
+        mine = training["template_id"].astype(str).str.startswith(f"{recording}#")
+        ours = library["template_id"].astype(str).str.startswith(f"{recording}#")
+        clf = fit_classifier(training[~mine], settings, library[~ours])
+        return classifier_reader(clf, int(library["length"].iloc[0]), str(library["alignment"].iloc[0]))
+
+    read_current, current_skills, _ = reader(current)
+    inputs = GateInputs(
+        items,
+        read,
+        readings(read_current, items, tables),
+        current_skills,
+        candidate_skills,
+        left_out_readings(items, tables, refit),
+    )
+    return decide(inputs, candidate, current, config), scored(inputs)

@@ -210,11 +210,16 @@ def load_classifier(models: Path, version: str | None = None) -> tuple[DetachRoc
 
 
 def save_novelty(
-    models: Path, version: str, novelty: NoveltyDetector | TemplateDistance, segmentation: dict | None = None
+    models: Path,
+    version: str,
+    novelty: NoveltyDetector | TemplateDistance,
+    segmentation: dict | None = None,
+    current: bool = True,
 ) -> Path:
     """The detector of the classifier ``version``, with the segmentation calibrated for them
-    (skillbank.learning.calibration.SegmentCalibration as a dict); then both become the current
-    models together, so `classify` never finds one without the other."""
+    (skillbank.learning.calibration.SegmentCalibration as a dict); then, unless ``current``
+    is False (a candidate for the promotion gate), both become the current models together
+    (``promote``)."""
     params = {
         "method": novelty.method,
         "threshold": novelty.threshold_,
@@ -227,9 +232,16 @@ def save_novelty(
         arrays = {"training_features": novelty.training_features_, "columns": np.asarray(novelty.columns, dtype=bool)}
         params["n_neighbors"] = novelty.n_neighbors_
     path = save_model(models, DETECTOR, version, arrays, params, current=False)
+    if current:
+        promote(models, version)
+    return path
+
+
+def promote(models: Path, version: str) -> None:
+    """The classifier and detector ``version`` become the current models, together, so
+    `classify` never finds one without the other."""
     make_current(models, CLASSIFIER, version)
     make_current(models, DETECTOR, version)
-    return path
 
 
 @dataclass(frozen=True)
