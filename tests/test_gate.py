@@ -122,8 +122,16 @@ def test_the_evaluation_set_is_the_heldout_single_skills_and_every_decided_segme
 
     assert readings(read, readable, tables) == ["line_px", "figure_eight"]
     fitted = []
-    left_out = left_out_readings(readable, tables, lambda rec: fitted.append(rec) or read)
+    left_out = left_out_readings(readable, tables, lambda rec: fitted.append(rec) or read, {"figure_eight"})
     assert left_out == {} and fitted == []  # one recording of figure_eight: no fit, nothing to check
+    second = pd.DataFrame(
+        {"recording_id": ["lab-2"], "segment": [0], "skill": ["figure_eight"], "template": [True], "start_s": [1.0]}
+    ).assign(end_s=5.5)
+    tables["lab-2"] = tables["lab-1"]
+    twice = with_tables(evaluation_items(catalogue, [decided, second]), tables)
+    left_out = left_out_readings(twice, tables, lambda rec: fitted.append(rec) or read, {"figure_eight"})
+    assert left_out == {"lab-1#1": "figure_eight", "lab-2#0": "figure_eight"} and fitted == ["lab-1", "lab-2"]
+    assert left_out_readings(twice, tables, read, set()) == {}  # not a new skill: no fit
 
 
 def test_the_verdict_is_kept_beside_the_models(tmp_path):

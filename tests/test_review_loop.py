@@ -39,6 +39,12 @@ def skillbank(*args, home):
     return done.stdout
 
 
+def current_model_version(home):
+    from skillbank.learning.model_store import current_version
+
+    return current_version(home.models, "skill_classifier")
+
+
 def current_classes(home):
     from skillbank.learning.recognition import load_recognizer
 
@@ -147,3 +153,10 @@ def test_a_new_skill_named_by_a_person_is_learnt(home, tmp_path):
                 dg.AssetRecordsFilter(asset_key=dg.AssetKey("annotation_decisions"), asset_partitions=[TASK]), limit=1
             ).records
             assert decided.asset_materialization.metadata["reviewer"].value == "tester"
+            # the re-trained models became current through the promotion gate, run by the daemon
+            gate = dg.AssetCheckKey(dg.AssetKey("current_models"), "promotion_gate")
+            checked = instance.event_log_storage.get_latest_asset_check_execution_by_key([gate])[gate]
+            assert checked.event.dagster_event.event_specific_data.passed
+            assert checked.event.dagster_event.event_specific_data.metadata["candidate"].value == current_model_version(
+                home
+            )

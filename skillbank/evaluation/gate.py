@@ -114,12 +114,12 @@ def classifier_reader(classifier, length: int, alignment: str) -> Callable:
 
 
 def left_out_readings(
-    items: pd.DataFrame, tables: dict[str, pd.DataFrame], refit: Callable[[str], Callable]
+    items: pd.DataFrame, tables: dict[str, pd.DataFrame], refit: Callable[[str], Callable], skills: set[str]
 ) -> dict[str, str]:
     """{template item_id: the skill read by ``refit(recording)``, a model fitted without that
-    recording's templates}, for the recordings whose templates can be checked this way: of a
-    skill with templates from two recordings or more (each is a fit, so only where it tells)."""
-    templates = items[items["source"] == "template"]
+    recording's templates}, for the templates of ``skills`` (the new ones) that can be
+    checked this way: of a skill taught from two recordings or more (each is a fit)."""
+    templates = items[(items["source"] == "template") & items["skill"].isin(skills)]
     recordings_of = templates.groupby("skill")["recording_id"].nunique()
     checkable = templates[templates["skill"].map(recordings_of) >= 2]
     out: dict[str, str] = {}
@@ -290,6 +290,6 @@ def judge(
         readings(read_current, items, tables),
         current_skills,
         candidate_skills,
-        left_out_readings(items, tables, refit),
+        left_out_readings(items, tables, refit, candidate_skills - current_skills),
     )
     return decide(inputs, candidate, current, config), scored(inputs)
