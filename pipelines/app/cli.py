@@ -287,7 +287,7 @@ def cmd_segment(args) -> int:
 
 
 def cmd_review(args) -> int:
-    from skillbank.review.queue import Review, calibration_line, default_reviewer
+    from skillbank.review.queue import Review, named_reviewer
 
     if args.action == "serve":
         from pipelines.app.review_app import serve
@@ -299,38 +299,13 @@ def cmd_review(args) -> int:
         return 0
     review = Review(Home.from_env())
     if args.action == "list":
-        queue = review.queue(everything=args.all)
-        if args.json:
-            _print_json(queue)
-        elif not queue:
-            print("nothing to review")
-        for r in [] if args.json else queue:
-            flagged = f", {r['flagged_new']} flagged new" if r["flagged_new"] else ""
-            print(f"{r['recording_id']:40s} {r['status']:13s} {' | '.join(r['skills'])}{flagged}")
-        return 0
+        return _review_list(review, args)
     if args.action == "show":
-        shown = review.show(args.id)
-        if args.json:
-            _print_json(shown)
-            return 0
-        cuts = ", ".join(f"{c:.2f}" for c in shown["change_points_s"]) or "none"
-        print(
-            f"{shown['recording_id']} ({shown['status']}), proposal {shown['proposal_id']}, "
-            f"model {shown['model_version']}"
-        )
-        print(f"  {shown['start_s']:.2f} .. {shown['end_s']:.2f} s, change points at: {cuts}")
-        print(f"  model: {calibration_line(shown['model'])}")
-        for s in shown["segments"]:
-            others = ", ".join(f"{o['skill']} {o['score']:+.2f}" for o in s["runners_up"])
-            flag = "  NEW?" if s["novel"] else ""
-            print(
-                f"  #{s['segment']} {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']} {s['decision_score']:+.2f} "
-                f"(then {others})  novelty {s['novelty_score']:.2f}{flag}"
-            )
-        print(f"  figure: {shown['figure'] or '(none)'}")
-        print(f"  library: {', '.join(shown['library'])}")
-        return 0
-    reviewer, shown = args.reviewer or default_reviewer(), args.proposal
+        return _review_show(review, args)
+    reviewer = named_reviewer(args.reviewer)  # none given: a DecisionError, exit 2
+    if args.action == "confirm-unflagged":
+        return _review_confirm_unflagged(review, reviewer, args)
+    shown = args.proposal
     if args.action == "confirm":
         path = review.confirm(args.id, reviewer, shown)
     elif args.action == "move":
@@ -341,6 +316,58 @@ def cmd_review(args) -> int:
         path = review.new_skill(args.id, args.segment, args.name, reviewer, shown)
     print(f"decision written to {path}; the annotation sensor (or the next `skillbank run`) takes it in")
     return 0
+
+
+def _review_list(review, args) -> int:
+    """The queue, most useful first, each row with why it stands there (``--json``: the numbers too)."""
+    from skillbank.review.queue import filter_queue
+
+    queue = filter_queue(review.queue(everything=args.all), args.flagged, args.uncertain, args.kind or "")
+    if args.json:
+        _print_json(queue)
+        return 0
+    if not queue:
+        print("nothing to review")
+    for r in queue:
+        print(f"{r['recording_id']:40s} {r['status']:13s} {r['confidence'] or '-':10s} {' | '.join(r['skills'])}")
+        print(f"{'':40s} {r['reason']}")
+    return 0
+
+
+def _review_show(review, args) -> int:
+    from skillbank.review.queue import calibration_line
+
+    shown = review.show(args.id)
+    if args.json:
+        _print_json(shown)
+        return 0
+    cuts = ", ".join(f"{c:.2f}" for c in shown["change_points_s"]) or "none"
+    print(
+        f"{shown['recording_id']} ({shown['status']}), proposal {shown['proposal_id']}, model {shown['model_version']}"
+    )
+    print(f"  {shown['start_s']:.2f} .. {shown['end_s']:.2f} s, change points at: {cuts}")
+    print(f"  model: {calibration_line(shown['model'])}")
+    cut = shown["unsure_below"]
+    print(f"  unsure: a margin between the two best skills below {cut['value']:.2f} ({cut['source']})")
+    for s in shown["segments"]:
+        print(f"  #{s['segment']} {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} {s['confidence_text']}")
+    print(f"  figure: {shown['figure'] or '(none)'}")
+    print(f"  library: {', '.join(shown['library'])}")
+    return 0
+
+
+def _review_confirm_unflagged(review, reviewer: str, args) -> int:
+    """Every unflagged single skill confirmed, each on its own: how many, and which were refused and why."""
+    answer = review.confirm_unflagged(reviewer)
+    if args.json:
+        _print_json(answer)
+    else:
+        print(f"confirmed {len(answer['confirmed'])} single-skill recording(s) as {reviewer}")
+        for r in answer["refused"]:
+            print(f"refused {r['recording_id']}: {r['reason']}")
+        if answer["confirmed"]:
+            print("the annotation sensor (or the next `skillbank run`) takes the decisions in")
+    return 1 if answer["refused"] else 0
 
 
 def _ui_conflict(args) -> str | None:
@@ -688,19 +715,34 @@ def _add_segment(sub: argparse._SubParsersAction) -> None:
 
 
 def _add_review(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("review", help="review proposals: list, show, and decide (confirm, move, label, new-skill)")
+    p = sub.add_parser(
+        "review", help="review proposals: list, show, and decide (confirm, confirm-unflagged, move, label, new-skill)"
+    )
     actions = p.add_subparsers(dest="action", required=True)
-    a = actions.add_parser("list", help="recordings waiting for review, oldest first")
+    a = actions.add_parser(
+        "list", help="recordings waiting for review, the most useful answer first (each with the reason)"
+    )
     a.add_argument("--all", action="store_true", help="the reviewed ones too")
-    a.add_argument("--json", action="store_true")
+    a.add_argument("--flagged", action="store_true", help="only those with a segment that looks new")
+    a.add_argument("--uncertain", action="store_true", help="only those with a segment the model is unsure of")
+    a.add_argument("--kind", choices=["task", "skill"], help="only task demonstrations, or only single skills")
+    a.add_argument("--json", action="store_true", help="one JSON list: each row with its reason, margin and scores")
     a = actions.add_parser("serve", help="the review page for operators, in a browser")
     a.add_argument("--host", default="127.0.0.1", help="address to bind (default: localhost only)")
     a.add_argument("--port", type=PORT, default=8080)
     a = actions.add_parser(
-        "show", help="one recording's proposal: segments, skills, scores, figure, what the model was calibrated to"
+        "show", help="one recording's proposal: segments, skills, how sure, figure, what the model was calibrated to"
     )
     a.add_argument("id", help="recording id (see `review list`)")
     a.add_argument("--json", action="store_true")
+    _add_decision_commands(actions)
+    p.set_defaults(func=cmd_review)
+
+
+REVIEWER_HELP = "who decides (required, else $SKILLBANK_REVIEWER; the login name is never taken)"
+
+
+def _add_decision_commands(actions: argparse._SubParsersAction) -> None:
     for name, text in (
         ("confirm", "accept the proposal as it is (with the changes already decided on it)"),
         ("move", "set the change points"),
@@ -724,11 +766,17 @@ def _add_review(sub: argparse._SubParsersAction) -> None:
                 "skill" if name == "label" else "name",
                 help="a library skill" if name == "label" else "the new skill's name (lower case, digits, _)",
             )
-        a.add_argument("--reviewer", help="who decides (default: $SKILLBANK_REVIEWER or the login name)")
+        a.add_argument("--reviewer", help=REVIEWER_HELP)
         a.add_argument(
             "--proposal", help="the proposal id `review show` printed: refused if it has been recomputed since"
         )
-    p.set_defaults(func=cmd_review)
+    a = actions.add_parser(
+        "confirm-unflagged",
+        help="confirm every waiting single skill proposed as one segment with nothing flagged new, "
+        "each as its own decision; exit 1 if any was refused (each named with the reason)",
+    )
+    a.add_argument("--reviewer", help=REVIEWER_HELP)
+    a.add_argument("--json", action="store_true", help="reviewer, confirmed (recording_id, written), refused (reason)")
 
 
 def _add_figures(sub: argparse._SubParsersAction) -> None:

@@ -46,7 +46,7 @@ from skillbank.learning.library import CHANNELS
 from skillbank.learning.model_store import ModelError, current_version
 from skillbank.names import KEY_PATTERN
 from skillbank.review.decisions import Decision, DecisionError, UnknownRecording
-from skillbank.review.queue import Review, calibration_line, default_reviewer, model_calibration
+from skillbank.review.queue import Review, calibration_line, model_calibration
 from skillbank.review.tables import current_proposal
 
 PAGES = Path(__file__).with_name("review_page")
@@ -247,7 +247,7 @@ def _review_pages(home: Home, review: Review) -> list[Route]:
 
     async def recording(request: Request):
         rid = _known(request.path_params["id"])
-        return _page("recording.html", recording_id=rid, reviewer=default_reviewer(), model=calibrated(rid))
+        return _page("recording.html", recording_id=rid, reviewer="", model=calibrated(rid))  # the page asks
 
     return [Route("/", queue), Route("/recording/{id}", recording)]
 

@@ -7,12 +7,18 @@ waiting       no decision yet
 pending       a decision is in the inbox, not yet taken in by the sensor
 review again  decided, but a re-trained model now proposes something that disagrees
 reviewed      decided, and the current proposal agrees or is the one decided on
+unreadable    its tables cannot be read (listed with the reason, so the others still are)
+
+Every decision carries a reviewer's name, given by the person (``--reviewer``,
+$SKILLBANK_REVIEWER, the review page's name field): never the login name, which says who
+runs the process, not who looked at the recording.
 """
 
 from __future__ import annotations
 
-import getpass
+import math
 import os
+import re
 import statistics
 from datetime import UTC, datetime
 from pathlib import Path
@@ -30,7 +36,15 @@ from skillbank.lake import (
     table_path,
 )
 from skillbank.learning.model_store import ModelError, read_manifest
-from skillbank.review.decisions import Decision, DecisionError, SegmentDecision, parse_decision, predicted_over
+from skillbank.review.confidence import segment_confidence, unsure_margin, worst
+from skillbank.review.decisions import (
+    REVIEWER,
+    Decision,
+    DecisionError,
+    SegmentDecision,
+    parse_decision,
+    predicted_over,
+)
 from skillbank.review.store import AnnotationFolders
 from skillbank.review.tables import check_decision, confirmed_table, current_proposal, decision_table, library_skills
 
@@ -39,8 +53,23 @@ DETECTOR = (
 )
 
 
-def default_reviewer() -> str:
-    return os.environ.get("SKILLBANK_REVIEWER") or getpass.getuser()
+REVIEWER_VARIABLE = "SKILLBANK_REVIEWER"
+KINDS = ("task", "skill")  # raw_recordings.kind: a sequence of skills, or one skill
+# what a table that cannot be read raises (pyarrow's errors are ValueErrors, a missing column a KeyError)
+UNREADABLE = (OSError, ValueError, KeyError, IndexError)
+
+
+def named_reviewer(given: str | None = None) -> str:
+    """Who decides: ``given``, else $SKILLBANK_REVIEWER; DecisionError when neither names one."""
+    name = (given or os.environ.get(REVIEWER_VARIABLE, "")).strip()
+    if not name:
+        raise DecisionError(
+            f"who decides? give --reviewer NAME or set {REVIEWER_VARIABLE} "
+            "(a decision records the person who made it; the login name is not taken for it)"
+        )
+    if not re.match(REVIEWER, name):
+        raise DecisionError(f"{name!r} is not a reviewer's name (letters, digits, spaces, . @ _ -; at most 64)")
+    return name
 
 
 class Review:
@@ -80,36 +109,53 @@ class Review:
         return "review again" if table["review_again"].iloc[0] else "reviewed"
 
     def queue(self, everything: bool = False) -> list[dict]:
-        """Recordings to review, oldest recording first: waiting, pending and review again
-        (with ``everything``: the reviewed too)."""
+        """Recordings to review, the most useful answer first (``usefulness``): waiting,
+        pending and review again (with ``everything``: the reviewed too). A recording whose
+        tables cannot be read is listed as unreadable, with the reason, and the others still are."""
         catalogue = self._catalogue().set_index("recording_id")
         pending = self._pending()
+        models: dict[str, dict] = {}  # model_calibration by version
         rows = []
         for path in recording_tables(self.lake, SEGMENT_PROPOSALS):
             rid = path.stem
             info = catalogue.loc[rid] if rid in catalogue.index else None
             if info is not None and info["role"] == "library":
                 continue
-            proposal = read_table(path).iloc[0]
-            if proposal["error"]:
-                continue
-            status = self.status(rid, pending)
-            if status == "reviewed" and not everything:
-                continue
-            predictions = self.predictions(rid)
-            rows.append(
-                {
-                    "recording_id": rid,
-                    "status": status,
-                    "kind": "" if info is None else info["kind"],
-                    "recorded": "" if info is None else str(info["start_time"]),
-                    "segments": len(predictions),
-                    "skills": list(predictions["skill"]),
-                    "flagged_new": int(predictions["novel"].sum()),
-                    "proposal_id": proposal["proposal_id"],
-                }
-            )
-        return sorted(rows, key=lambda r: (r["recorded"], r["recording_id"]))
+            try:
+                row = self._row(rid, path, info, pending, models)
+            except (DecisionError, *UNREADABLE) as exc:
+                row = _unreadable_row(rid, info, _problem(exc, self.home.root))
+            if row is not None and (everything or row["status"] != "reviewed"):
+                rows.append(row)
+        return sorted(rows, key=usefulness)
+
+    def _row(self, rid: str, path, info, pending: dict, models: dict) -> dict | None:
+        """One recording's line of the queue (None: its proposal failed, nothing to review)."""
+        proposal = read_table(path).iloc[0]
+        if proposal["error"]:
+            return None
+        status = self.status(rid, pending)
+        predictions = self.predictions(rid)
+        version = str(proposal["model_version"])
+        if version not in models:  # one manifest read per model, not per recording
+            models[version] = model_calibration(self.home.models, version)
+        segments = segment_confidences(predictions, models[version])
+        row = {
+            "recording_id": rid,
+            "status": status,
+            "kind": "" if info is None else str(info["kind"]),
+            "recorded": "" if info is None else str(info["start_time"]),
+            "segments": len(predictions),
+            "skills": list(predictions["skill"]),
+            "flagged_new": int(predictions["novel"].sum()),
+            "proposal_id": proposal["proposal_id"],
+            "confidence": worst([s["confidence"] for s in segments]),
+            "unsure": any(s["confidence"] == "unsure" for s in segments),
+            "segment_confidence": segments,
+            **_least_margin(segments),
+            "unsure_below": unsure_margin(models[version]).to_dict(),
+        }
+        return {**row, "reason": reason_of(row)}
 
     def predictions(self, recording_id: str) -> pd.DataFrame:
         return read_table(table_path(self.lake, SEGMENT_PREDICTIONS, recording_id)).sort_values("segment")
@@ -118,6 +164,8 @@ class Review:
         """The proposal of a recording as a reviewer sees it."""
         proposal, _ = current_proposal(self.lake, recording_id)
         predictions = self.predictions(recording_id)
+        model = model_calibration(self.home.models, proposal["model_version"])
+        words = segment_confidences(predictions, model)
         segments = [
             {
                 "segment": int(s.segment),
@@ -131,8 +179,9 @@ class Review:
                 "decision_score": float(s.decision_score),
                 "novelty_score": float(s.novelty_score),
                 "novel": bool(s.novel),
+                **{k: said[k] for k in ("confidence", "confidence_text", "margin", "second_skill")},
             }
-            for s in predictions.itertuples()
+            for s, said in zip(predictions.itertuples(), words)
         ]
         figure = figure_path(self.lake, SEGMENT_PREDICTIONS, recording_id)
         return {
@@ -144,7 +193,9 @@ class Review:
             "change_points_s": [float(c) for c in proposal["change_points_s"]],
             "segments": segments,
             "model_version": proposal["model_version"],
-            "model": model_calibration(self.home.models, proposal["model_version"]),
+            "model": model,
+            "confidence": worst([w["confidence"] for w in words]),
+            "unsure_below": unsure_margin(model).to_dict(),
             "figure": str(figure) if figure.exists() else "",
             "library": sorted(library_skills(self.lake)),
         }
@@ -185,6 +236,28 @@ class Review:
     def confirm(self, recording_id: str, reviewer: str, shown: str | None = None) -> Path:
         return self.submit(self.draft(recording_id, reviewer, shown))
 
+    def confirm_unflagged(self, reviewer: str, rows: list[dict] | None = None) -> dict:
+        """Confirm every unflagged single skill (``batch_confirmable``) of ``rows`` (default:
+        the queue now), each as its own decision through ``submit``, so each is checked as the
+        sensor checks it. One refused (a stale proposal, a table that cannot be read) is named
+        with the reason and the others go on: a batch never fails as a whole."""
+        reviewer = named_reviewer(reviewer)
+        confirmed, refused = [], []
+        for row in self.queue() if rows is None else rows:
+            rid = row["recording_id"]
+            if row["status"] == "unreadable" and row["kind"] == "skill":
+                refused.append({"recording_id": rid, "reason": row["reason"]})
+                continue
+            if not batch_confirmable(row):
+                continue
+            try:
+                path = self.confirm(rid, reviewer, shown=row["proposal_id"])
+            except (DecisionError, *UNREADABLE) as exc:
+                refused.append({"recording_id": rid, "reason": _problem(exc, self.home.root)})
+            else:
+                confirmed.append({"recording_id": rid, "written": path.relative_to(self.home.root).as_posix()})
+        return {"reviewer": reviewer, "confirmed": confirmed, "refused": refused}
+
     def move(self, recording_id: str, change_points_s: list[float], reviewer: str, shown: str | None = None) -> Path:
         """New change points; with as many segments as before each keeps its decision, else
         each new segment is named as the proposal's skill it overlaps most (relabel later)."""
@@ -213,6 +286,117 @@ class Review:
         segments = list(draft.segments)
         segments[segment] = choice
         return self.submit(draft.model_copy(update={"segments": segments}))
+
+
+def segment_confidences(predictions: pd.DataFrame, model: dict) -> list[dict]:
+    """Each proposed segment's confidence in words (skillbank.review.confidence), with its numbers."""
+    cut = unsure_margin(model)
+    return [
+        {
+            "segment": int(s.segment),
+            "skill": str(s.skill),
+            "novelty_score": float(s.novelty_score),
+            "novel": bool(s.novel),
+            **segment_confidence(s.ranked_skills, s.ranked_scores, float(s.novelty_score), bool(s.novel), model, cut),
+        }
+        for s in predictions.itertuples()
+    ]
+
+
+def _least_margin(segments: list[dict]) -> dict:
+    """The segment the classifier is least sure of: its margin and the two skills it lies between."""
+    told = [s for s in segments if s["margin"] is not None]
+    if not told:
+        return {"margin": None, "margin_segment": None, "margin_between": []}
+    least = min(told, key=lambda s: s["margin"])
+    return {
+        "margin": least["margin"],
+        "margin_segment": least["segment"],
+        "margin_between": [least["skill"], least["second_skill"]],
+    }
+
+
+def reason_of(row: dict) -> str:
+    """Why the row stands where it stands in the queue, in a line a script can read too."""
+    if row["status"] in ("review again", "pending", "reviewed"):
+        return {
+            "review again": "review again: a re-trained model now disagrees with the decision",
+            "pending": "answered: the decision waits for the annotation sensor",
+            "reviewed": "reviewed",
+        }[row["status"]]
+    flagged = [s for s in row["segment_confidence"] if s["novel"]]
+    if flagged:
+        most = max(flagged, key=lambda s: s["novelty_score"])
+        return f"segment #{most['segment']} {most['confidence_text']}"
+    if row["margin"] is None:
+        return "one skill in the library: nothing to tell apart"
+    best, second = row["margin_between"]
+    return f"margin {row['margin']:.2f} between {best} and {second} (segment #{row['margin_segment']})"
+
+
+# the order of the queue, by what an answer teaches (``usefulness``)
+TIERS = {"review again": 0, "looks new": 1, "waiting": 2, "pending": 3, "reviewed": 4, "unreadable": 5}
+
+
+def usefulness(row: dict) -> tuple:
+    """The queue's sort key: the answer that would teach the most comes first.
+
+    1. review again: a person's answer and a re-trained model disagree; one of them is
+       wrong, and the answer corrects the library (or the model) directly.
+    2. flagged new: the segment may be a skill the library lacks; naming it grows the library.
+    3. the rest by the lowest margin between the best and second-best skill of any segment:
+       the classifier is least sure there, so an answer moves it most (a confident proposal
+       would be confirmed as it is and teach little).
+    Then the answered (pending, reviewed) and the unreadable. Ties: the oldest recording first.
+    """
+    tier = "looks new" if row["status"] == "waiting" and row["flagged_new"] else row["status"]
+    margin = math.inf if row.get("margin") is None else row["margin"]
+    return TIERS[tier], margin, row["recorded"], row["recording_id"]
+
+
+def _unreadable_row(rid: str, info, problem: str) -> dict:
+    return {
+        "recording_id": rid,
+        "status": "unreadable",
+        "kind": "" if info is None else str(info["kind"]),
+        "recorded": "" if info is None else str(info["start_time"]),
+        "segments": 0,
+        "skills": [],
+        "flagged_new": 0,
+        "proposal_id": "",
+        "confidence": "",
+        "unsure": False,
+        "segment_confidence": [],
+        "margin": None,
+        "margin_segment": None,
+        "margin_between": [],
+        "unsure_below": None,
+        "reason": f"its tables cannot be read: {problem}",
+    }
+
+
+def _problem(exc: Exception, root: Path) -> str:
+    """An error in a line, the home's path left out (the review page may be seen by others)."""
+    text = (str(exc).splitlines() or [""])[0] or type(exc).__name__
+    return text.replace(str(root), "$SKILLBANK_HOME")
+
+
+def filter_queue(rows: list[dict], flagged: bool = False, uncertain: bool = False, kind: str = "") -> list[dict]:
+    """The rows with a segment flagged new (``flagged``), with an unsure one (``uncertain``),
+    of one kind ("task" or "skill"); each filter given narrows the others, the order stays."""
+    if kind and kind not in KINDS:
+        raise DecisionError(f"kind {kind!r}: a recording is a {' or a '.join(KINDS)}")
+    return [
+        r
+        for r in rows
+        if (not flagged or r["flagged_new"]) and (not uncertain or r["unsure"]) and (not kind or r["kind"] == kind)
+    ]
+
+
+def batch_confirmable(row: dict) -> bool:
+    """What "confirm every unflagged single skill" confirms: a waiting single-skill recording
+    proposed as one segment, nothing flagged new (a single skill cut in two is a wrong cut)."""
+    return row["kind"] == "skill" and row["status"] == "waiting" and row["segments"] == 1 and not row["flagged_new"]
 
 
 def model_calibration(models: Path, version: str) -> dict:

@@ -1,0 +1,233 @@
+"""The queue for people: the most useful question first, filters, confidence in plain words,
+"confirm every unflagged single skill" as one action, and the reviewer's name that is never
+the login name; on a small lake the tests write (proposals as the segmentation asset writes
+them, a novelty detector's manifest as the model store writes it)."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from skillbank.home import Home
+from skillbank.learning.model_store import save_model
+from skillbank.learning.recognition import Classification, RecognizedSegment, RecognizedSegmentation
+from skillbank.review.confidence import UNSURE_FRACTION, UNSURE_MARGIN, segment_confidence, unsure_margin
+from skillbank.review.decisions import DecisionError, parse_decision
+from skillbank.review.queue import Review, filter_queue, named_reviewer
+from skillbank.review.store import intake
+from skillbank.segmentation.change_points import SegmentConfig
+from skillbank.segmentation.proposals import proposal_tables
+
+MODEL = "model-1"
+THRESHOLD, MEDIAN_MARGIN = 1.2, 0.8  # the detector's manifest: unsure below 0.5 x 0.8 = 0.4
+
+
+def write_recording(lake, rec, segments, model=MODEL):
+    """A recording of 10 s at 100 Hz cut into equal ``segments``: (scores by skill, novel) each."""
+    t = np.round(np.arange(0, 1000) / 100.0 + 100.0, 6)
+    edges = np.linspace(0, len(t), len(segments) + 1).astype(int)
+    found = RecognizedSegmentation(
+        change_points=tuple(int(e) for e in edges[1:-1]),
+        change_points_s=tuple(float(t[e]) for e in edges[1:-1]),
+        method="pelt",
+        rate_hz=100.0,
+        min_size=200,
+        segments=tuple(
+            RecognizedSegment(
+                start_s=float(t[a]),
+                end_s=float(t[min(b, len(t) - 1)]),
+                start_sample=int(a),
+                end_sample=int(b),
+                classification=Classification(
+                    skill=max(scores, key=scores.get),
+                    scores=scores,
+                    novelty_score=1.84 if novel else 0.5,
+                    novel=novel,
+                ),
+            )
+            for (a, b), (scores, novel) in zip(zip(edges[:-1], edges[1:]), segments)
+        ),
+    )
+    proposal, predictions = proposal_tables(rec, t, found, SegmentConfig(), model)
+    for name, table in (("segment_proposals", proposal), ("segment_predictions", predictions)):
+        (lake / name).mkdir(parents=True, exist_ok=True)
+        table.to_parquet(lake / name / f"{rec}.parquet")
+
+
+SURE = {"line_px": 1.0, "line_py": -0.5, "circle_cw": -0.9}  # margin 1.5
+CLOSE = {"line_px": 0.52, "line_py": 0.48, "circle_cw": -0.9}  # margin 0.04
+MIDDLE = {"line_px": 0.3, "line_py": 0.0, "circle_cw": -0.9}  # margin 0.30
+OTHER = {"line_py": 1.0, "line_px": -0.5, "circle_cw": -0.9}  # another skill, surely
+
+# (id, kind, recorded, segments): recorded oldest first in the order of this list
+RECORDINGS = [
+    ("old-sure-01", "skill", [(SURE, False)]),
+    ("task-close-01", "task", [(SURE, False), (CLOSE, False)]),
+    ("single-middle-01", "skill", [(MIDDLE, False)]),
+    ("single-new-01", "skill", [(SURE, True)]),
+    ("late-sure-01", "skill", [(SURE, False)]),
+]
+
+
+@pytest.fixture
+def home(tmp_path):
+    home = Home(tmp_path / "home")
+    home.lake.mkdir(parents=True)
+    pd.DataFrame({"skill": ["line_px", "line_py", "circle_cw"], "source": ["simulated:p/expert"] * 3}).to_parquet(
+        home.lake / "skill_library.parquet"
+    )
+    pd.DataFrame(
+        {
+            "recording_id": [r for r, _, _ in RECORDINGS],
+            "role": "demo",
+            "kind": [k for _, k, _ in RECORDINGS],
+            "label": "",
+            "start_time": [f"2026-01-05T09:0{i}:00Z" for i in range(len(RECORDINGS))],
+        }
+    ).to_parquet(home.lake / "raw_recordings.parquet")
+    for rec, _, segments in RECORDINGS:
+        write_recording(home.lake, rec, segments)
+    params = {"threshold": THRESHOLD, "segmentation": {"median_margin": MEDIAN_MARGIN}}
+    save_model(home.models, "novelty_detector", MODEL, {"none": np.zeros(1)}, params, current=False)
+    return home
+
+
+def test_the_queue_asks_what_an_answer_teaches_most_first(home):
+    review = Review(home)
+    review.confirm("late-sure-01", "anna")
+    intake(review.folders, home.lake)
+    # a re-trained model now proposes another skill for it: the decision is disagreed with
+    write_recording(home.lake, "late-sure-01", [(OTHER, False)])
+    queue = review.queue()
+    assert [r["recording_id"] for r in queue] == [
+        "late-sure-01",  # review again
+        "single-new-01",  # flagged new
+        "task-close-01",  # margin 0.04
+        "single-middle-01",  # margin 0.30
+        "old-sure-01",  # margin 1.5
+    ]
+    reasons = {r["recording_id"]: r["reason"] for r in queue}
+    assert reasons["task-close-01"] == "margin 0.04 between line_px and line_py (segment #1)"
+    assert reasons["single-new-01"] == "segment #0 looks new: score 1.84, threshold 1.20"
+    assert reasons["late-sure-01"].startswith("review again")
+    close = queue[2]
+    assert close["margin"] == pytest.approx(0.04) and close["margin_between"] == ["line_px", "line_py"]
+    assert [s["confidence"] for s in close["segment_confidence"]] == ["sure", "unsure"]
+
+
+def test_ties_go_oldest_first_and_an_answered_one_waits_at_the_end(home):
+    review = Review(home)
+    review.confirm("task-close-01", "anna")  # in the inbox: answered, not yet taken in
+    queue = review.queue()
+    assert [r["recording_id"] for r in queue][-3:] == ["old-sure-01", "late-sure-01", "task-close-01"]
+    assert queue[-1]["status"] == "pending" and queue[-1]["reason"].startswith("answered")
+
+
+def test_filters_narrow_the_queue_and_keep_its_order(home):
+    queue = Review(home).queue()
+    ids = lambda rows: [r["recording_id"] for r in rows]  # noqa: E731
+    assert ids(filter_queue(queue, flagged=True)) == ["single-new-01"]
+    assert ids(filter_queue(queue, uncertain=True)) == ["task-close-01", "single-middle-01"]
+    assert ids(filter_queue(queue, kind="task")) == ["task-close-01"]
+    assert ids(filter_queue(queue, uncertain=True, kind="skill")) == ["single-middle-01"]
+    with pytest.raises(DecisionError, match="a task or a skill"):
+        filter_queue(queue, kind="tasks")
+
+
+def test_confidence_in_words_comes_from_the_model_or_says_it_is_the_default(home):
+    model = {"stored": True, "threshold": THRESHOLD, "segmentation": {"median_margin": MEDIAN_MARGIN}}
+    cut = unsure_margin(model)
+    assert cut.value == pytest.approx(UNSURE_FRACTION * MEDIAN_MARGIN) and "median margin" in cut.source
+    assert unsure_margin({"stored": False}).value == UNSURE_MARGIN
+    said = segment_confidence(["line_px", "line_py"], [0.52, 0.48], 0.5, False, model, cut)
+    assert said["confidence"] == "unsure" and said["confidence_text"] == (
+        "unsure: line_px or line_py (margin 0.04, unsure below 0.40)"
+    )
+    said = segment_confidence(["line_px", "line_py"], [1.0, -0.5], 0.5, False, model, cut)
+    assert said["confidence_text"] == "sure: line_px (margin 1.50 over line_py)"
+    said = segment_confidence(["line_px", "line_py"], [1.0, -0.5], 1.84, True, model, cut)
+    assert said["confidence_text"] == "looks new: score 1.84, threshold 1.20"
+    shown = Review(home).show("single-middle-01")
+    assert shown["confidence"] == "unsure" and shown["segments"][0]["margin"] == pytest.approx(0.3)
+    assert shown["unsure_below"]["value"] == pytest.approx(0.4)
+
+
+def test_confirm_every_unflagged_single_skill_refuses_one_and_confirms_the_rest(home):
+    review = Review(home)
+    listed = review.queue()  # what the operator saw
+    write_recording(home.lake, "late-sure-01", [(OTHER, False)])  # recomputed since: stale
+    (home.lake / "segment_predictions" / "single-middle-01.parquet").write_bytes(b"not parquet")  # damaged
+    answer = review.confirm_unflagged("bob", listed)
+    assert [c["recording_id"] for c in answer["confirmed"]] == ["old-sure-01"]
+    refused = {r["recording_id"]: r["reason"] for r in answer["refused"]}
+    assert set(refused) == {"late-sure-01", "single-middle-01"} and "stale" in refused["late-sure-01"]
+    assert str(home.root) not in " ".join(refused.values())
+    (written,) = (home.annotations / "inbox").glob("*.json")
+    decision = parse_decision(written.read_bytes())
+    assert decision.recording_id == "old-sure-01" and decision.reviewer == "bob"
+    # listed again: the damaged one is named as unreadable, and refused by the batch again
+    again = review.confirm_unflagged("bob")
+    assert again["confirmed"] == [{"recording_id": "late-sure-01", "written": again["confirmed"][0]["written"]}]
+    assert [r["recording_id"] for r in again["refused"]] == ["single-middle-01"]
+    assert "cannot be read" in again["refused"][0]["reason"]
+
+
+def test_the_reviewer_is_named_never_the_login_name(monkeypatch):
+    monkeypatch.delenv("SKILLBANK_REVIEWER", raising=False)
+    with pytest.raises(DecisionError, match="--reviewer NAME or set SKILLBANK_REVIEWER"):
+        named_reviewer(None)
+    with pytest.raises(DecisionError, match="not a reviewer's name"):
+        named_reviewer("<b>x</b>")
+    monkeypatch.setenv("SKILLBANK_REVIEWER", "carla")
+    assert named_reviewer(None) == "carla" and named_reviewer("dora") == "dora"
+
+
+@pytest.fixture
+def cli(home, monkeypatch, capsys):
+    """``skillbank ...`` in process on this home: (exit status, stdout, stderr)."""
+    from pipelines.app.cli import main
+
+    monkeypatch.setenv("SKILLBANK_HOME", str(home.root))
+    monkeypatch.delenv("SKILLBANK_LAKE", raising=False)
+    monkeypatch.delenv("SKILLBANK_REVIEWER", raising=False)
+
+    def run(*args):
+        code = main(list(args))
+        out = capsys.readouterr()
+        return code, out.out, out.err
+
+    return run
+
+
+def test_the_commands_need_a_reviewers_name(cli, monkeypatch):
+    for args in (("confirm", "old-sure-01"), ("confirm-unflagged",), ("label", "old-sure-01", "0", "line_py")):
+        code, out, err = cli("review", *args)
+        assert code == 2 and "--reviewer NAME or set SKILLBANK_REVIEWER" in err, (args, err)
+    monkeypatch.setenv("SKILLBANK_REVIEWER", "carla")
+    assert cli("review", "confirm", "old-sure-01")[0] == 0
+
+
+def test_review_list_says_why_in_words_and_filters(cli):
+    code, out, _ = cli("review", "list", "--uncertain", "--kind", "task")
+    assert code == 0 and "task-close-01" in out and "single-middle-01" not in out
+    assert "margin 0.04 between line_px and line_py" in out and "unsure" in out
+    code, out, _ = cli("review", "list", "--json", "--flagged")
+    (row,) = json.loads(out)
+    assert (
+        row["recording_id"] == "single-new-01" and row["reason"] == "segment #0 looks new: score 1.84, threshold 1.20"
+    )
+    code, out, _ = cli("review", "show", "task-close-01")
+    assert "unsure: line_px or line_py (margin 0.04, unsure below 0.40)" in out
+    assert "0.5 x the model's median margin on its own templates (0.80)" in out and "then" not in out
+
+
+def test_review_confirm_unflagged_says_how_many_and_which_were_refused(cli, home):
+    (home.lake / "segment_predictions" / "late-sure-01.parquet").write_bytes(b"damaged")
+    code, out, _ = cli("review", "confirm-unflagged", "--reviewer", "bob", "--json")
+    answer = json.loads(out)
+    assert code == 1 and [c["recording_id"] for c in answer["confirmed"]] == ["single-middle-01", "old-sure-01"]
+    assert [r["recording_id"] for r in answer["refused"]] == ["late-sure-01"]
+    code, out, _ = cli("review", "confirm-unflagged", "--reviewer", "bob")
+    assert code == 1 and "confirmed 0 single-skill recording(s) as bob" in out
+    assert "refused late-sure-01: its tables cannot be read" in out
