@@ -1,12 +1,15 @@
 """The review page in a real browser (Debian's headless chromium through Selenium): open the
 queue, open a recording, drag a cut, relabel a segment, name a new skill, see a refusal
-keep what was entered, save, and the annotation sensor turns the file into an asset."""
+keep what was entered, save, and the annotation sensor turns the file into an asset; the
+queue's order, filters and "confirm every unflagged single skill", the reviewer's name
+asked for and remembered, and the links to and from the Dagster UI."""
 
 import numpy as np
 import pandas as pd
 import pytest
 from conftest import CHROMIUM, DRIVER, NO_BROWSER, serving
 from test_annotations import REC, write_proposal
+from test_review_queue import queue_home
 
 pytestmark = pytest.mark.skipif(not (CHROMIUM and DRIVER), reason=NO_BROWSER)
 
@@ -91,7 +94,7 @@ def test_an_operator_decides_with_the_mouse(home, server, browser, tmp_path):
 
     wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, "#segments tbody tr")) == 2)
     rows = browser.find_elements(By.CSS_SELECTOR, "#segments tbody tr")
-    assert "line_px" in rows[0].text and "new?" in rows[1].text  # the proposal, its novelty flag
+    assert "line_px" in rows[0].text and "looks new" in rows[1].text  # the proposal, its novelty flag
     before = rows[0].find_element(By.CLASS_NAME, "to").text
     ActionChains(browser).click_and_hold(browser.find_element(By.CSS_SELECTOR, "#cut-0 rect")).move_by_offset(
         120, 0
@@ -160,3 +163,94 @@ def test_a_bad_recording_id_is_refused_not_a_path(home, server):
     with pytest.raises(urllib.error.HTTPError) as caught:  # a path through the id goes nowhere
         urllib.request.urlopen(f"{server}/api/recording/..%2F..%2Fraw_recordings", timeout=10)
     assert caught.value.code == 404
+
+
+@pytest.fixture
+def queue_server(tmp_path, monkeypatch):
+    from pipelines.app.review_app import create_app
+
+    monkeypatch.setenv("SKILLBANK_DAGSTER_URL", "http://dagster.example:3000")
+    home = queue_home(tmp_path / "queue_home")
+    with serving(create_app(home)) as url:
+        yield url, home
+
+
+def _listed(browser):
+    from selenium.webdriver.common.by import By
+
+    return [r.get_attribute("data-recording") for r in browser.find_elements(By.CSS_SELECTOR, "#queue tbody tr")]
+
+
+def test_the_queue_filters_and_confirms_every_unflagged_single_skill(queue_server, browser, monkeypatch):
+    # long: the queue page as an operator uses it: order, filters, the name asked for, the batch, the links
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import Select, WebDriverWait
+
+    from skillbank.review.decisions import parse_decision
+    from skillbank.review.links import review_page_url
+
+    url, home = queue_server
+    wait = WebDriverWait(browser, 20)
+    browser.get(url + "/")
+    order = ["single-new-01", "task-close-01", "single-middle-01", "old-sure-01", "late-sure-01"]
+    assert _listed(browser) == order  # flagged new, then the least sure; ties oldest first
+    assert "margin 0.04 between line_px and line_py" in browser.find_element(By.ID, "queue").text
+    browser.find_element(By.ID, "only-flagged").click()
+    browser.find_element(By.ID, "filter").click()
+    wait.until(lambda d: "flagged=1" in d.current_url)
+    assert _listed(browser) == ["single-new-01"] and browser.find_element(By.ID, "only-flagged").is_selected()
+    assert "looks new: score 1.84, threshold 1.20" in browser.find_element(By.ID, "queue").text
+    browser.find_element(By.ID, "only-flagged").click()
+    browser.find_element(By.ID, "only-uncertain").click()
+    Select(browser.find_element(By.ID, "only-kind")).select_by_value("skill")
+    browser.find_element(By.ID, "filter").click()
+    wait.until(lambda d: "kind=skill" in d.current_url)
+    assert _listed(browser) == ["single-middle-01"]
+
+    browser.get(url + "/")
+    assert "Who is reviewing?" in browser.find_element(By.ID, "reviewer-note").text  # none stored: asked for
+    (home.lake / "segment_predictions" / "late-sure-01.parquet").write_bytes(b"damaged")  # since the page was shown
+    browser.find_element(By.ID, "confirm-unflagged").click()
+    message = wait.until(lambda d: d.find_element(By.CSS_SELECTOR, "#message.error"))
+    assert "enter your name" in message.text and not (home.annotations / "inbox").exists()
+    browser.find_element(By.ID, "reviewer").send_keys("anna")
+    browser.find_element(By.ID, "confirm-unflagged").click()
+    wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, "#batch-result .batch-line"))
+    lines = [p.text for p in browser.find_elements(By.CSS_SELECTOR, "#batch-result .batch-line")]
+    assert lines[0] == "Confirmed 2 single-skill recording(s) as anna."
+    assert lines[1].startswith("Refused late-sure-01: its tables cannot be read") and len(lines) == 2
+    written = [parse_decision(p.read_bytes()) for p in (home.annotations / "inbox").glob("*.json")]
+    assert sorted(d.recording_id for d in written) == ["old-sure-01", "single-middle-01"]
+    assert {d.reviewer for d in written} == {"anna"}
+    statuses = {
+        r.get_attribute("data-recording"): r.find_element(By.CLASS_NAME, "status").text
+        for r in browser.find_elements(By.CSS_SELECTOR, "#queue tbody tr")
+    }
+    assert statuses["old-sure-01"] == "pending" and statuses["single-new-01"] == "waiting"
+    browser.refresh()
+    assert browser.find_element(By.ID, "reviewer").get_attribute("value") == "anna"  # remembered in this browser
+
+    # the partition's link (as its materialisation metadata has it) opens the recording's page, which links back
+    monkeypatch.setenv("SKILLBANK_REVIEW_URL", url)
+    browser.get(review_page_url("single-new-01"))
+    assert browser.find_element(By.ID, "title").text == "single-new-01"
+    link = browser.find_element(By.ID, "dagster-link").get_attribute("href")
+    assert link == "http://dagster.example:3000/assets/segment_proposals?view=partitions&partition=single-new-01"
+
+
+def test_the_recording_page_asks_for_a_name_and_keeps_what_was_entered(home, server, browser):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import Select, WebDriverWait
+
+    wait = WebDriverWait(browser, 20)
+    browser.get(server + f"/recording/{REC}")
+    wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, "#segments tbody tr")) == 2)
+    assert browser.find_element(By.ID, "reviewer").get_attribute("value") == ""  # never the login name
+    choice = Select(browser.find_elements(By.CSS_SELECTOR, "#segments .choice")[0])
+    choice.select_by_value("skill:updown_z")
+    browser.find_element(By.ID, "save").click()
+    message = wait.until(lambda d: d.find_element(By.CSS_SELECTOR, "#message.error"))
+    assert "enter your name" in message.text and not (home.annotations / "inbox").exists()
+    assert choice.first_selected_option.get_attribute("value") == "skill:updown_z"
+    row = browser.find_elements(By.CSS_SELECTOR, "#segments tbody tr")[1]
+    assert "looks new: score 1.50, threshold not stored" in row.text and "1.00" not in row.text  # words, not scores

@@ -70,9 +70,9 @@ RECORDINGS = [
 ]
 
 
-@pytest.fixture
-def home(tmp_path):
-    home = Home(tmp_path / "home")
+def queue_home(root) -> Home:
+    """A lake of RECORDINGS (recorded a minute apart, in that order), their model's detector manifest."""
+    home = Home(root)
     home.lake.mkdir(parents=True)
     pd.DataFrame({"skill": ["line_px", "line_py", "circle_cw"], "source": ["simulated:p/expert"] * 3}).to_parquet(
         home.lake / "skill_library.parquet"
@@ -91,6 +91,11 @@ def home(tmp_path):
     params = {"threshold": THRESHOLD, "segmentation": {"median_margin": MEDIAN_MARGIN}}
     save_model(home.models, "novelty_detector", MODEL, {"none": np.zeros(1)}, params, current=False)
     return home
+
+
+@pytest.fixture
+def home(tmp_path):
+    return queue_home(tmp_path / "home")
 
 
 def test_the_queue_asks_what_an_answer_teaches_most_first(home):
@@ -231,3 +236,17 @@ def test_review_confirm_unflagged_says_how_many_and_which_were_refused(cli, home
     code, out, _ = cli("review", "confirm-unflagged", "--reviewer", "bob")
     assert code == 1 and "confirmed 0 single-skill recording(s) as bob" in out
     assert "refused late-sure-01: its tables cannot be read" in out
+
+
+def test_links_escape_the_recording_id_and_follow_their_variables(monkeypatch):
+    from skillbank.review.links import dagster_partition_url, review_page_url
+
+    monkeypatch.delenv("SKILLBANK_REVIEW_URL", raising=False)
+    monkeypatch.delenv("SKILLBANK_DAGSTER_URL", raising=False)
+    assert review_page_url("a#b&c/d") == "http://127.0.0.1:8080/recording/a%23b%26c%2Fd"
+    assert dagster_partition_url("lab.1-x") == (
+        "http://127.0.0.1:3000/assets/segment_proposals?view=partitions&partition=lab.1-x"
+    )
+    monkeypatch.setenv("SKILLBANK_DAGSTER_URL", "https://dagster.lab/")
+    assert dagster_partition_url("a&b=c").startswith("https://dagster.lab/assets/segment_proposals?")
+    assert dagster_partition_url("a&b=c").endswith("&partition=a%26b%3Dc")

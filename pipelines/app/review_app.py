@@ -5,13 +5,16 @@ little JavaScript drawing SVG (pipelines/app/review_page/). It reads the lake an
 decision files through ``skillbank.review.queue.Review``, so a decision made here is checked and
 stored exactly as one made with ``skillbank review``; the annotation sensor takes it in.
 
-/                     the queue of recordings waiting for review
+/                     the queue of recordings waiting for review, the most useful answer
+                      first; ?flagged=1, ?uncertain=1, ?kind=task|skill filter it
 /recording/{id}       one recording: the TCP path, the channels with draggable cuts, a
                       choice of skill per segment, the library's templates, save
 /library              the skills, their templates, how many segments were recognised as each
 /api/recording/{id}   what the recording page draws (JSON)
 /api/decision         POST a decision (JSON): 200 with the file written, or 4xx with the reason
 /api/status/{id}      the review status, and whether the model was re-trained since
+/api/confirm-unflagged POST {"reviewer": NAME}: every unflagged single skill confirmed, each
+                      as its own decision; 200 with the confirmed and the refused (and why)
 /template/{id}.png    a template seen from above and from the side (the id URL-encoded: it may hold "#")
 
 Labels in the lake are data, never markup: a skill name may come from a table written before
@@ -46,7 +49,8 @@ from skillbank.learning.library import CHANNELS
 from skillbank.learning.model_store import ModelError, current_version
 from skillbank.names import KEY_PATTERN
 from skillbank.review.decisions import Decision, DecisionError, UnknownRecording
-from skillbank.review.queue import Review, calibration_line, model_calibration
+from skillbank.review.links import dagster_partition_url
+from skillbank.review.queue import Review, batch_confirmable, calibration_line, filter_queue, model_calibration
 from skillbank.review.tables import current_proposal
 
 PAGES = Path(__file__).with_name("review_page")
@@ -75,8 +79,8 @@ VOID = {"img", "input", "br"}
 
 
 def _tag(name: str, *children, **attrs) -> Markup:
-    """An element; ``class_`` gives class. Children and attribute values are escaped by ``_html``."""
-    attributes = "".join(f' {k.rstrip("_")}="{_html(v)}"' for k, v in attrs.items())
+    """An element; ``class_`` gives class, ``data_x`` data-x. Children and attribute values are escaped by ``_html``."""
+    attributes = "".join(f' {k.rstrip("_").replace("_", "-")}="{_html(v)}"' for k, v in attrs.items())
     inner = "" if name in VOID else "".join(_html(c) for c in children) + f"</{name}>"
     return Markup(f"<{name}{attributes}>{inner}")
 
@@ -194,7 +198,7 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
 
     async def static(request: Request):
         name = request.path_params["name"]
-        if name not in ("review.css", "recording.js"):
+        if name not in ("review.css", "page.js", "recording.js", "queue.js"):
             return Response(status_code=404)
         media = "text/css" if name.endswith(".css") else "text/javascript"
         return Response((PAGES / name).read_text(), media_type=media)
@@ -210,6 +214,7 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
             routes=[
                 *_review_pages(home, review),
                 *_recording_api(home, review),
+                *_batch_api(review),
                 *_library_pages(home),
                 Route("/static/{name}", static),
             ],
@@ -217,24 +222,65 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
     )
 
 
+def _queue_row(r: dict) -> Markup:
+    return _tag(
+        "tr",
+        _tag("td", _tag("a", r["recording_id"], href=_url("recording", r["recording_id"]))),
+        _tag("td", r["status"], class_="status " + r["status"].replace(" ", "-")),
+        _tag("td", r["confidence"], class_="confidence " + r["confidence"].replace(" ", "-")),
+        _tag("td", r["reason"], class_="reason"),
+        _tag("td", " | ".join(map(str, r["skills"]))),
+        _tag("td", r["kind"]),
+        _tag("td", r["recorded"][:19]),
+        data_recording=r["recording_id"],
+    )
+
+
+def _filter_form(query) -> Markup:
+    """The queue's filters as a form that reloads the page with them as query parameters."""
+
+    def box(name: str, text: str) -> Markup:
+        checked = {"checked": "checked"} if query.get(name) == "1" else {}
+        return _tag("label", _tag("input", type="checkbox", name_=name, value="1", id=f"only-{name}", **checked), text)
+
+    kind = query.get("kind", "")
+    options = [
+        _tag("option", text, value=value, **({"selected": "selected"} if value == kind else {}))
+        for value, text in (("", "tasks and single skills"), ("task", "tasks only"), ("skill", "single skills only"))
+    ]
+    everything = [_tag("input", type="hidden", name_="all", value="1")] if query.get("all") == "1" else []
+    return _tag(
+        "form",
+        box("flagged", "flagged new"),
+        box("uncertain", "uncertain"),
+        _tag("select", *options, name_="kind", id="only-kind"),
+        *everything,
+        _tag("button", "Filter", type="submit", id="filter"),
+        method="get",
+        action="/",
+        id="filters",
+        class_="actions",
+    )
+
+
 def _review_pages(home: Home, review: Review) -> list[Route]:
     """The queue of recordings to review (/) and the page of one recording."""
 
     async def queue(request: Request):
-        rows = review.queue(everything=request.query_params.get("all") == "1")
-        body = [
-            _tag(
-                "tr",
-                _tag("td", _tag("a", r["recording_id"], href=_url("recording", r["recording_id"]))),
-                _tag("td", r["status"], class_="status " + r["status"].replace(" ", "-")),
-                _tag("td", " | ".join(map(str, r["skills"]))),
-                _tag("td", f"\u26a0 {r['flagged_new']}" if r["flagged_new"] else ""),
-                _tag("td", r["recorded"][:19]),
-            )
-            for r in rows
-        ]
+        query = request.query_params
+        everything = review.queue(everything=query.get("all") == "1")
+        rows = filter_queue(
+            everything, query.get("flagged") == "1", query.get("uncertain") == "1", query.get("kind", "")
+        )
         empty = _tag("p", "Nothing to review.", class_="empty") if not rows else ""
-        return _page("queue.html", rows=Markup("".join(body)), empty=empty, count=len(rows))
+        return _page(
+            "queue.html",
+            rows=Markup("".join(map(_queue_row, rows))),
+            empty=empty,
+            count=len(rows),
+            filters=_filter_form(query),
+            batchable=sum(map(batch_confirmable, everything)),
+        )
 
     def calibrated(recording_id: str) -> str:
         """What the model of the recording's proposal was calibrated to, in words ("" without a proposal)."""
@@ -247,7 +293,7 @@ def _review_pages(home: Home, review: Review) -> list[Route]:
 
     async def recording(request: Request):
         rid = _known(request.path_params["id"])
-        return _page("recording.html", recording_id=rid, reviewer="", model=calibrated(rid))  # the page asks
+        return _page("recording.html", recording_id=rid, model=calibrated(rid), dagster=dagster_partition_url(rid))
 
     return [Route("/", queue), Route("/recording/{id}", recording)]
 
@@ -305,6 +351,27 @@ def _recording_api(home: Home, review: Review) -> list[Route]:
         Route("/api/decision", decide, methods=["POST"]),
         Route("/api/status/{id}", status),
     ]
+
+
+def _batch_api(review: Review) -> list[Route]:
+    """The queue page's "confirm every unflagged single skill" (JSON)."""
+
+    async def confirm_unflagged(request: Request):
+        refusal = _cross_site(request)
+        if refusal:
+            return _error(refusal, 403)
+        try:
+            body = json.loads((await _body(request)).decode("utf-8"))
+        except BodyTooLarge:
+            return _error(f"a request is at most {MAX_BODY_BYTES} bytes", 413)
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            return _error("the request is not JSON text", 400)
+        reviewer = str(body.get("reviewer", "")).strip() if isinstance(body, dict) else ""
+        if not reviewer:  # never the server's $SKILLBANK_REVIEWER: the person at this browser
+            return _error("enter your name: every decision records who made it", 400)
+        return JSONResponse(review.confirm_unflagged(reviewer))  # a bad name: a DecisionError, 400
+
+    return [Route("/api/confirm-unflagged", confirm_unflagged, methods=["POST"])]
 
 
 def _library_pages(home: Home) -> list[Route]:

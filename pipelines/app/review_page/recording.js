@@ -128,13 +128,11 @@ function segmentRows() {
     const p = predictedOver(b[i], b[i + 1]);
     const tr = document.createElement("tr");
     tr.id = `segment-${i}`;
-    const then = p.runners_up.map(r => `${r.skill} ${r.score.toFixed(2)}`).join(", ");
-    const novelty = `${p.novelty_score.toFixed(2)}${p.novel ? " new?" : ""}`;
     const number = html("td", `#${i}`);
     number.style.color = COLOURS[i % COLOURS.length];
+    // how sure in words (sure / unsure / looks new, with the cut-off); the scores are in the JSON
     tr.append(number, html("td", `${b[i].toFixed(2)} s`, "from"), html("td", `${b[i + 1].toFixed(2)} s`, "to"),
-              html("td", `${p.skill} ${p.decision_score.toFixed(2)}`), html("td", then),
-              html("td", novelty, p.novel ? "novel" : ""), html("td"));
+              html("td", p.skill), html("td", p.confidence_text, `confidence ${p.confidence.replace(" ", "-")}`), html("td"));
     const select = document.createElement("select");
     select.className = "choice";
     const options = [["accept", `${p.skill} (as recognised)`], ...data.library.map(s => [`skill:${s}`, s]), ["new", "a new skill..."]];
@@ -178,16 +176,12 @@ function decision() {
     if (c.value.startsWith("skill:")) return {decision: "relabel", skill: c.value.slice(6)};
     return sameCount ? {decision: "accept"} : {decision: "relabel", skill: predictedOver(b[i], b[i + 1]).skill};
   });
-  return {recording_id: recordingId, proposal_id: data.proposal_id, reviewer: document.getElementById("reviewer").value,
-          change_points_s: cuts, segments};
-}
-
-function say(text, kind) {
-  const m = document.getElementById("message");
-  m.textContent = text; m.className = `message ${kind}`;
+  return {recording_id: recordingId, proposal_id: data.proposal_id, reviewer: "", change_points_s: cuts, segments};
 }
 
 async function save(body) {
+  body.reviewer = reviewerName();
+  if (!body.reviewer) return;  // asked for; the cuts and choices stay as they are
   const answer = await fetch("/api/decision", {method: "POST", headers: {"Content-Type": "application/json"}, body: JSON.stringify(body)});
   const out = await answer.json();
   if (!answer.ok) { say(`Not saved: ${out.error}`, "error"); return; }
