@@ -329,8 +329,8 @@ def _review_list(review, args) -> int:
     if not queue:
         print("nothing to review")
     for r in queue:
-        print(f"{r['recording_id']:40s} {r['status']:13s} {r['confidence'] or '-':10s} {' | '.join(r['skills'])}")
-        print(f"{'':40s} {r['reason']}")
+        skills = " | ".join(r["skills"])
+        print(f"{r['recording_id']:40s} {r['status']:13s} {r['confidence'] or '-':10s} {skills}: {r['reason']}")
     return 0
 
 
