@@ -18,6 +18,7 @@ from skillbank.lake import figure_path
 from skillbank.learning.library import CHANNELS
 from skillbank.plots import markdown_image, segmentation_figure
 from skillbank.progress import Progress
+from skillbank.review.links import review_page_url
 from skillbank.segmentation.change_points import SegmentConfig
 from skillbank.segmentation.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
 
@@ -78,7 +79,11 @@ def segmentation(context: dg.AssetExecutionContext, config: SegmentParams, home:
     batch = as_batch(context, preprocessed)
     progress = Progress("segmentation", len(batch), context.log.info, unit="recordings")
     for key, table in batch.items():
-        metadata: dict[str, Any] = {"model_version": recognizer.version}
+        # the partition's review page (SKILLBANK_REVIEW_URL), with or without a proposal: it says which
+        metadata: dict[str, Any] = {
+            "model_version": recognizer.version,
+            "review_page": dg.MetadataValue.url(review_page_url(key)),
+        }
         try:
             if len(table) < 2:
                 raise SkillbankError("no preprocessed data (see the preprocessed asset's error)")

@@ -49,6 +49,7 @@ def current_classes(home):
 def test_a_new_skill_named_by_a_person_is_learnt(home, tmp_path):
     # long: the review loop as a person goes round it, decision after decision
     from skillbank.recordings.bag import read_ground_truth
+    from skillbank.review.links import review_page_url
     from skillbank.sim.plan import expand, load_plan
     from skillbank.sim.session import simulate_plan
 
@@ -147,3 +148,9 @@ def test_a_new_skill_named_by_a_person_is_learnt(home, tmp_path):
                 dg.AssetRecordsFilter(asset_key=dg.AssetKey("annotation_decisions"), asset_partitions=[TASK]), limit=1
             ).records
             assert decided.asset_materialization.metadata["reviewer"].value == "tester"
+            # the partition links to its review page (SKILLBANK_REVIEW_URL, else the default)
+            (proposed,) = instance.fetch_materializations(
+                dg.AssetRecordsFilter(asset_key=dg.AssetKey("segment_proposals"), asset_partitions=[TASK]), limit=1
+            ).records
+            link = proposed.asset_materialization.metadata["review_page"]
+            assert isinstance(link, dg.UrlMetadataValue) and link.url == review_page_url(TASK)
