@@ -192,7 +192,7 @@ def test_the_queue_filters_and_confirms_every_unflagged_single_skill(queue_serve
     url, home = queue_server
     wait = WebDriverWait(browser, 20)
     browser.get(url + "/")
-    order = ["single-new-01", "task-close-01", "single-middle-01", "old-sure-01", "late-sure-01"]
+    order = ["single-new-01", "task-close-01", "single-middle-01", "old-sure-01", "late-sure-01", "single-cut-01"]
     assert _listed(browser) == order  # flagged new, then the least sure; ties oldest first
     assert "margin 0.04 between line_px and line_py" in browser.find_element(By.ID, "queue").text
     browser.find_element(By.ID, "only-flagged").click()

@@ -67,6 +67,7 @@ RECORDINGS = [
     ("single-middle-01", "skill", [(MIDDLE, False)]),
     ("single-new-01", "skill", [(SURE, True)]),
     ("late-sure-01", "skill", [(SURE, False)]),
+    ("single-cut-01", "skill", [(SURE, False), (SURE, False)]),  # a single skill cut in two: a person looks
 ]
 
 
@@ -111,6 +112,7 @@ def test_the_queue_asks_what_an_answer_teaches_most_first(home):
         "task-close-01",  # margin 0.04
         "single-middle-01",  # margin 0.30
         "old-sure-01",  # margin 1.5
+        "single-cut-01",  # margin 1.5, recorded later
     ]
     reasons = {r["recording_id"]: r["reason"] for r in queue}
     assert reasons["task-close-01"] == "margin 0.04 between line_px and line_py (segment #1)"
@@ -125,7 +127,7 @@ def test_ties_go_oldest_first_and_an_answered_one_waits_at_the_end(home):
     review = Review(home)
     review.confirm("task-close-01", "anna")  # in the inbox: answered, not yet taken in
     queue = review.queue()
-    assert [r["recording_id"] for r in queue][-3:] == ["old-sure-01", "late-sure-01", "task-close-01"]
+    assert [r["recording_id"] for r in queue][-4:] == ["old-sure-01", "late-sure-01", "single-cut-01", "task-close-01"]
     assert queue[-1]["status"] == "pending" and queue[-1]["reason"].startswith("answered")
 
 
