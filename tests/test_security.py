@@ -67,6 +67,25 @@ def test_a_decision_cannot_be_posted_from_another_site(page):
     assert len(list((home.annotations / "inbox").iterdir())) == 1
 
 
+def test_the_batch_confirm_cannot_be_posted_from_another_site_or_without_a_name(page):
+    url, _, home = page
+    body = json.dumps({"reviewer": "mallory"})
+    status, answer = _call(url, "/api/confirm-unflagged", body, {"Content-Type": "text/plain"})
+    assert status == 403 and "application/json" in answer["error"]
+    status, answer = _call(
+        url, "/api/confirm-unflagged", body, {"Content-Type": "application/json", "Origin": "http://evil.example"}
+    )
+    assert status == 403 and "another site" in answer["error"]
+    for nameless in ("{}", '{"reviewer": "  "}', "[]"):  # never the server's login name or $SKILLBANK_REVIEWER
+        status, answer = _call(url, "/api/confirm-unflagged", nameless, {"Content-Type": "application/json"})
+        assert status == 400 and "enter your name" in answer["error"], answer
+    status, answer = _call(url, "/api/confirm-unflagged", '{"reviewer": "<b>"}', {"Content-Type": "application/json"})
+    assert status == 400 and "not a reviewer's name" in answer["error"]
+    assert not (home.annotations / "inbox").exists()  # nothing written
+    status, answer = _call(url, "/api/confirm-unflagged", body, {"Content-Type": "application/json"})
+    assert status == 200 and answer == {"reviewer": "mallory", "confirmed": [], "refused": []}  # a task: not batched
+
+
 def test_the_page_answers_only_to_its_localhost_names(page):
     url, _, _ = page
     port = url.rsplit(":", 1)[1]
@@ -132,6 +151,8 @@ def test_every_answer_forbids_inline_script_and_sniffing(page):
         ("/api/recording/demo-task-01", {}),
         ("/api/status/demo-task-01", {}),
         ("/static/recording.js", {}),
+        ("/static/page.js", {}),
+        ("/static/queue.js", {}),
         ("/api/recording/nobody-01", {}),
         ("/no/such/page", {}),
         ("/", {"Host": f"rebound.evil.example:{port}"}),
@@ -171,8 +192,8 @@ def test_the_pages_hold_no_inline_script_handlers_or_styles(page):
         parser.found = []
         parser.feed(text)
         assert parser.found == [], parser.found
-    script = (PAGES / "recording.js").read_text()
-    assert "innerHTML" not in script and "insertAdjacentHTML" not in script and "outerHTML" not in script
+    for script in (p.read_text() for p in PAGES.glob("*.js")):
+        assert "innerHTML" not in script and "insertAdjacentHTML" not in script and "outerHTML" not in script
 
 
 @pytest.mark.parametrize(
