@@ -252,3 +252,15 @@ def test_links_escape_the_recording_id_and_follow_their_variables(monkeypatch):
     monkeypatch.setenv("SKILLBANK_DAGSTER_URL", "https://dagster.lab/")
     assert dagster_partition_url("a&b=c").startswith("https://dagster.lab/assets/segment_proposals?")
     assert dagster_partition_url("a&b=c").endswith("&partition=a%26b%3Dc")
+
+
+def test_skillbank_ui_links_its_two_pages_where_it_serves_them():
+    from pipelines.app.cli import ui_links
+
+    assert ui_links("127.0.0.1", 3000, 8080) == {
+        "SKILLBANK_DAGSTER_URL": "http://127.0.0.1:3000",
+        "SKILLBANK_REVIEW_URL": "http://127.0.0.1:8080",
+    }
+    assert ui_links("0.0.0.0", 3001, 8081)["SKILLBANK_REVIEW_URL"] == "http://127.0.0.1:8081"  # bound to all
+    assert ui_links("::1", 3000, 8080)["SKILLBANK_DAGSTER_URL"] == "http://[::1]:3000"
+    assert ui_links("lab-pc.local", 3000, 8080)["SKILLBANK_REVIEW_URL"] == "http://lab-pc.local:8080"

@@ -553,6 +553,9 @@ def cmd_ui(args) -> int:
 
     home = Home.from_env()
     prepare_dagster_home(home)
+    # the partitions link to the review page and the page back to them where this serves them
+    for variable, value in ui_links(args.host, args.port, args.review_port).items():
+        os.environ.setdefault(variable, value)  # unless the operator set them (a proxy, another name)
 
     # started from a script, children inherit SIGINT ignored, and Ctrl-C would not stop dagster dev
     def interruptible() -> None:
@@ -600,6 +603,16 @@ def cmd_ui(args) -> int:
     finally:
         page.terminate()
         page.wait(timeout=10)
+
+
+def ui_links(host: str, port: int, review_port: int) -> dict[str, str]:
+    """SKILLBANK_DAGSTER_URL and SKILLBANK_REVIEW_URL for `skillbank ui` bound to ``host``
+    (skillbank.review.links); a page bound to every address is linked on localhost."""
+    from skillbank.review.links import DAGSTER_URL_VARIABLE, REVIEW_URL_VARIABLE
+
+    name = "127.0.0.1" if host in ("", "0.0.0.0", "::") else host
+    name = f"[{name.strip('[]')}]" if ":" in name else name  # an IPv6 address in a URL
+    return {DAGSTER_URL_VARIABLE: f"http://{name}:{port}", REVIEW_URL_VARIABLE: f"http://{name}:{review_port}"}
 
 
 def build_parser() -> argparse.ArgumentParser:
