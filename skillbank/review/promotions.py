@@ -106,3 +106,21 @@ def promote_anyway(models: Path, annotations: Path, version: str, reviewer: str,
 
 def _is_version(text: str) -> bool:
     return bool(re.match(VERSION, text)) and ".." not in text
+
+
+def refusal_line(models: Path, annotations: Path) -> str | None:
+    """The newest refusal (``refusal``) in words an operator can act on, or None; what
+    `skillbank review list`, `review gate` and the review page's queue say."""
+    from skillbank.learning.model_store import ModelError, current_version
+
+    try:
+        current: str | None = current_version(models, "skill_classifier")
+    except ModelError:
+        current = None
+    verdict = refusal(models, annotations, current)
+    if verdict is None:
+        return None
+    return (
+        f"re-trained model {verdict['candidate']} NOT made current (still {verdict['current']}): {verdict['reason']}"
+        f"\n  to use it anyway: skillbank review promote {verdict['candidate']} --reviewer NAME [--reason TEXT]"
+    )
