@@ -254,3 +254,23 @@ def test_the_recording_page_asks_for_a_name_and_keeps_what_was_entered(home, ser
     assert choice.first_selected_option.get_attribute("value") == "skill:updown_z"
     row = browser.find_elements(By.CSS_SELECTOR, "#segments tbody tr")[1]
     assert "looks new: score 1.50, threshold not stored" in row.text and "1.00" not in row.text  # words, not scores
+
+
+def test_the_queue_says_when_the_gate_kept_the_models_and_why(queue_server, browser):
+    from selenium.webdriver.common.by import By
+
+    from skillbank.review.promotions import promote_anyway, write_verdict
+
+    url, home = queue_server
+    browser.get(url + "/")
+    assert not browser.find_elements(By.ID, "gate")  # nothing refused: nothing said
+    reason = "this template would drop known-skill accuracy from 100 % to 76 % on 68 items <b>(15 now read as x)</b>"
+    write_verdict(home.models, {"candidate": "cand01", "current": "cur01", "passed": False, "reason": reason})
+    browser.get(url + "/")
+    said = browser.find_element(By.ID, "gate").text
+    assert "re-trained model cand01 NOT made current (still cur01)" in said
+    assert "<b>(15 now read as x)</b>" in said  # shown as text, never as markup
+    assert "skillbank review promote cand01 --reviewer NAME" in said
+    promote_anyway(home.models, home.annotations, "cand01", "anna", "needed")
+    browser.get(url + "/")
+    assert not browser.find_elements(By.ID, "gate")  # promoted by a person: no refusal waits
