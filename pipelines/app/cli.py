@@ -107,6 +107,9 @@ def cmd_run(args) -> int:
 
     home = Home.from_env()
     prepare_dagster_home(home)
+    # a signal that lands while the instance's pool closes a SQLite connection is logged by
+    # the pool with a traceback; the stop says it in a line (the run is marked canceled)
+    logging.getLogger("sqlalchemy.pool").setLevel(logging.CRITICAL)
     with runner.SignalStop() as stop:
         try:
             summary = runner.run_all(home, progress=not args.json, stop=stop)
