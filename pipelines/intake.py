@@ -131,17 +131,14 @@ def decisions_taken_in(instance: dg.DagsterInstance) -> set[str]:
 def waiting_promotion(instance: dg.DagsterInstance, models, annotations) -> str | None:
     """The newest candidate's version when a person promoted it anyway and it is not current
     yet (skillbank.review.promotions), else None: ``current_models`` makes it current."""
-    from skillbank.learning.model_store import ModelError, current_version
+    from skillbank.learning.model_store import current_or_none
     from skillbank.review.promotions import promotion_of
 
     latest = instance.get_latest_materialization_event(dg.AssetKey("novelty_detector"))
     if latest is None or latest.asset_materialization is None:
         return None
     candidate = str(latest.asset_materialization.metadata["version"].value)
-    try:
-        current = current_version(models, "skill_classifier")
-    except ModelError:
-        current = None
+    current = current_or_none(models, "skill_classifier")
     return candidate if candidate != current and promotion_of(annotations, candidate) else None
 
 

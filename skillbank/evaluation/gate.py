@@ -254,7 +254,7 @@ def judge(
     fitted without a recording's templates (with its stored settings)."""
     from dataclasses import fields
 
-    from skillbank.learning.model_store import ModelError, current_version
+    from skillbank.learning.model_store import current_or_none
     from skillbank.learning.recognition import CLASSIFIER, RecognitionConfig, fit_classifier, load_classifier
 
     def reader(version: str) -> tuple[Callable, set[str], dict]:
@@ -262,10 +262,7 @@ def judge(
         params = manifest["params"]
         return classifier_reader(clf, int(params["length"]), params["alignment"]), set(map(str, clf.classes_)), params
 
-    try:
-        current: str | None = current_version(models, CLASSIFIER)
-    except ModelError:
-        current = None
+    current = current_or_none(models, CLASSIFIER)
     items = with_tables(items, tables)
     read_candidate, candidate_skills, stored = reader(candidate)
     read = readings(read_candidate, items, tables)

@@ -89,6 +89,14 @@ def current_version(folder: Path, name: str) -> str:
     return version
 
 
+def current_or_none(folder: Path, name: str) -> str | None:
+    """The current version, or None when there is none yet (or its pointer is damaged)."""
+    try:
+        return current_version(folder, name)
+    except ModelError:
+        return None
+
+
 def read_manifest(folder: Path, name: str, version: str | None = None) -> dict:
     """The manifest of a stored model (the current one by default), to say what the model
     is; its arrays are neither read nor checked (``load_model`` does that before any use)."""

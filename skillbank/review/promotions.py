@@ -111,13 +111,9 @@ def _is_version(text: str) -> bool:
 def refusal_line(models: Path, annotations: Path) -> str | None:
     """The newest refusal (``refusal``) in words an operator can act on, or None; what
     `skillbank review list`, `review gate` and the review page's queue say."""
-    from skillbank.learning.model_store import ModelError, current_version
+    from skillbank.learning.model_store import current_or_none
 
-    try:
-        current: str | None = current_version(models, "skill_classifier")
-    except ModelError:
-        current = None
-    verdict = refusal(models, annotations, current)
+    verdict = refusal(models, annotations, current_or_none(models, "skill_classifier"))
     if verdict is None:
         return None
     return (
