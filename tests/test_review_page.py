@@ -274,3 +274,44 @@ def test_the_queue_says_when_the_gate_kept_the_models_and_why(queue_server, brow
     promote_anyway(home.models, home.annotations, "cand01", "anna", "needed")
     browser.get(url + "/")
     assert not browser.find_elements(By.ID, "gate")  # promoted by a person: no refusal waits
+
+
+def test_an_added_cut_makes_segments_the_model_reads(small_session, ran_home, browser, tmp_path):
+    # a real model: the segments of an added cut are as the model reads them, not named after the proposal's
+    import shutil
+
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    from pipelines.app.review_app import create_app
+    from skillbank.home import Home
+    from skillbank.review.decisions import parse_decision
+    from skillbank.review.queue import Review
+
+    _, specs, _ = small_session
+    home = Home(tmp_path / "home")
+    shutil.copytree(ran_home.root, home.root, symlinks=True)
+    task = next(s.recording_id for s in specs if s.kind == "task")
+    proposed = Review(home).show(task)
+    wait = WebDriverWait(browser, 30)
+    with serving(create_app(home)) as url:
+        browser.get(url + f"/recording/{task}")
+        rows = "#segments tbody tr"
+        wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, rows)) == len(proposed["segments"]))
+        assert {r.get_attribute("data-read-by") for r in browser.find_elements(By.CSS_SELECTOR, rows)} == {"proposal"}
+        browser.find_element(By.ID, "add-cut").click()
+        read = wait.until(
+            lambda d: (lambda r: r if {e.get_attribute("data-read-by") for e in r} == {"model"} else None)(
+                d.find_elements(By.CSS_SELECTOR, rows)
+            )
+        )
+        cuts = [float(r.find_element(By.CLASS_NAME, "from").text.split()[0]) for r in read[1:]]
+        expected = Review(home).read(task, cuts)
+        assert len(read) == len(proposed["segments"]) + 1
+        assert [r.find_elements(By.TAG_NAME, "td")[3].text for r in read] == [e["skill"] for e in expected]
+        browser.find_element(By.ID, "reviewer").send_keys("anna")
+        browser.find_element(By.ID, "save").click()
+        wait.until(lambda d: d.find_element(By.CSS_SELECTOR, "#message.ok"))
+    (written,) = (home.annotations / "inbox").glob("*.json")
+    decision = parse_decision(written.read_bytes())
+    assert [(s.decision, s.skill) for s in decision.segments] == [("relabel", e["skill"]) for e in expected]

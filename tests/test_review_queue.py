@@ -264,3 +264,40 @@ def test_skillbank_ui_links_its_two_pages_where_it_serves_them():
     assert ui_links("0.0.0.0", 3001, 8081)["SKILLBANK_REVIEW_URL"] == "http://127.0.0.1:8081"  # bound to all
     assert ui_links("::1", 3000, 8080)["SKILLBANK_DAGSTER_URL"] == "http://[::1]:3000"
     assert ui_links("lab-pc.local", 3000, 8080)["SKILLBANK_REVIEW_URL"] == "http://lab-pc.local:8080"
+
+
+def test_a_moved_cut_is_read_by_the_model_not_named_after_its_neighbour(small_session, ran_home, tmp_path):
+    # a real model of the small session: the novice's task cut where the truth changes skill
+    import shutil
+
+    from skillbank.learning.recognition import load_recognizer
+    from skillbank.recordings.bag import read_ground_truth
+
+    _, specs, _ = small_session
+    home = Home(tmp_path / "home")
+    shutil.copytree(ran_home.root, home.root, symlinks=True)
+    task = next(s for s in specs if s.kind == "task")
+    truth = read_ground_truth(home.raw / task.plan / f"{task.recording_id}.mcap")["skills"]
+    cuts = [s["start_s"] for s in truth[1:]]
+    review = Review(home)
+    read = review.read(task.recording_id, cuts)
+
+    # what the model says of each span, asked directly
+    proposal = pd.read_parquet(home.lake / "segment_proposals" / f"{task.recording_id}.parquet").iloc[0]
+    recognizer = load_recognizer(home.models, proposal["model_version"])
+    table = pd.read_parquet(home.lake / "preprocessed" / f"{task.recording_id}.parquet")
+    t = table["t"].to_numpy()
+    bounds = [0, *(int(np.searchsorted(t, c)) for c in cuts), len(t)]
+    direct = recognizer.classify_pieces(table[["x", "y", "z"]].to_numpy(), list(zip(bounds[:-1], bounds[1:])))
+    assert [r["skill"] for r in read] == [d.skill for d in direct]
+    assert [r["read_by"] for r in read] == ["model"] * len(truth)
+    assert [r["start_s"] for r in read[1:]] == cuts and all(r["confidence_text"] for r in read)
+    assert read[-1]["skill"] == truth[-1]["skill"] == "circle_ccw"  # the one skill of the task the library has
+
+    written = parse_decision(review.move(task.recording_id, cuts, "bob").read_bytes())
+    assert [(s.decision, s.skill) for s in written.segments] == [("relabel", r["skill"]) for r in read]
+    assert written.change_points_s == cuts
+
+    for bad, problem in (([cuts[0], cuts[0] + 1e-4], "closer than two samples"), ([1e9], "outside the recording")):
+        with pytest.raises(DecisionError, match=problem):
+            review.read(task.recording_id, bad)

@@ -56,6 +56,7 @@ from skillbank.review.tables import current_proposal
 
 PAGES = Path(__file__).with_name("review_page")
 MAX_POINTS = 600  # samples drawn per channel: enough for the eye, light for the browser
+MAX_CUTS = 100  # change points /api/read reads at once: far more than a person draws
 MAX_BODY_BYTES = 2**20  # a decision is a few kB; a body larger than this is refused unread (413)
 SECURITY_HEADERS = [
     (
@@ -322,6 +323,18 @@ def _recording_api(home: Home, review: Review) -> list[Route]:
         )
         return JSONResponse(shown)
 
+    async def read(request: Request):
+        # the segments between the page's cuts as the proposal's model reads them (nothing written)
+        rid = _known(request.path_params["id"])
+        given = request.query_params.get("cuts", "")
+        try:
+            cuts = [float(c) for c in given.split(",") if c.strip()]
+        except ValueError:
+            raise DecisionError(f"{rid}: the change points must be numbers, comma-separated") from None
+        if len(cuts) > MAX_CUTS:
+            raise DecisionError(f"{rid}: at most {MAX_CUTS} change points are read at once")
+        return JSONResponse({"segments": review.read(rid, cuts)})
+
     async def decide(request: Request):
         refusal = _cross_site(request)
         if refusal:
@@ -351,6 +364,7 @@ def _recording_api(home: Home, review: Review) -> list[Route]:
 
     return [
         Route("/api/recording/{id}", recording_data),
+        Route("/api/read/{id}", read),
         Route("/api/decision", decide, methods=["POST"]),
         Route("/api/status/{id}", status),
     ]

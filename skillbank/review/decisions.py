@@ -137,20 +137,28 @@ def _check_answers(decision: Decision, proposal: dict) -> None:
         )
 
 
-def _checked_change_points(decision: Decision, start: float, end: float) -> np.ndarray:
-    """The decision's change points, once they are numbers inside the recording (``start``
-    .. ``end`` s), in increasing order, and one fewer than its segments; DecisionError else."""
-    cps = np.asarray(decision.change_points_s, dtype=float)
+def checked_change_points(recording_id: str, change_points_s, start: float, end: float) -> np.ndarray:
+    """``change_points_s`` once they are numbers inside the recording (``start`` .. ``end``
+    s) in increasing order; DecisionError else."""
+    try:
+        cps = np.asarray(change_points_s, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise DecisionError(f"{recording_id}: a change point is not a number") from None
     if not np.all(np.isfinite(cps)):
-        raise DecisionError(f"{decision.recording_id}: a change point is not a number")
+        raise DecisionError(f"{recording_id}: a change point is not a number")
     outside = [c for c in cps if not start < c < end]
     if outside:
         raise DecisionError(
-            f"{decision.recording_id}: change points {_numbers(outside)} lie outside the recording "
-            f"({start:.2f} .. {end:.2f} s)"
+            f"{recording_id}: change points {_numbers(outside)} lie outside the recording ({start:.2f} .. {end:.2f} s)"
         )
     if np.any(np.diff(cps) <= 0):
-        raise DecisionError(f"{decision.recording_id}: change points {_numbers(cps)} are not in increasing order")
+        raise DecisionError(f"{recording_id}: change points {_numbers(cps)} are not in increasing order")
+    return cps
+
+
+def _checked_change_points(decision: Decision, start: float, end: float) -> np.ndarray:
+    """The decision's change points (``checked_change_points``), one fewer than its segments."""
+    cps = checked_change_points(decision.recording_id, decision.change_points_s, start, end)
     if len(decision.segments) != len(cps) + 1:
         raise DecisionError(
             f"{decision.recording_id}: {len(cps)} change points make {len(cps) + 1} segments, "

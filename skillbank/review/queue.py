@@ -28,6 +28,7 @@ import pandas as pd
 from skillbank.home import Home
 from skillbank.io import read_table
 from skillbank.lake import (
+    PREPROCESSED,
     RAW_RECORDINGS,
     SEGMENT_PREDICTIONS,
     SEGMENT_PROPOSALS,
@@ -42,6 +43,7 @@ from skillbank.review.decisions import (
     Decision,
     DecisionError,
     SegmentDecision,
+    checked_change_points,
     parse_decision,
     predicted_over,
 )
@@ -260,18 +262,65 @@ class Review:
 
     def move(self, recording_id: str, change_points_s: list[float], reviewer: str, shown: str | None = None) -> Path:
         """New change points; with as many segments as before each keeps its decision, else
-        each new segment is named as the proposal's skill it overlaps most (relabel later)."""
+        each new segment is named as the proposal's model reads it (``read``; relabel later)."""
         draft = self.draft(recording_id, reviewer, shown)
         if len(change_points_s) == len(draft.change_points_s):
             segments = draft.segments
         else:
-            proposal, predicted = current_proposal(self.lake, recording_id)
-            edges = [float(proposal["start_s"]), *sorted(change_points_s), float(proposal["end_s"])]
-            segments = [
-                SegmentDecision(decision="relabel", skill=predicted_over(proposal, predicted, a, b))
+            read = self.read(recording_id, change_points_s)
+            segments = [SegmentDecision(decision="relabel", skill=r["skill"]) for r in read]
+        return self.submit(draft.model_copy(update={"change_points_s": list(change_points_s), "segments": segments}))
+
+    def read(self, recording_id: str, change_points_s: list[float]) -> list[dict]:
+        """Each segment between other change points than the proposal's, as the proposal's
+        model reads it: skill, runners-up, novelty and confidence in words. A segment the
+        proposal never had gets its own reading, not the skill of the proposed segment it
+        overlaps (a cut added beside a motion the library lacks would otherwise name the
+        known motion after it). Where the model or the preprocessed table cannot be read:
+        the proposal's skill over most of the segment, said so (``read_by`` "overlap")."""
+        import numpy as np
+
+        proposal, predicted = current_proposal(self.lake, recording_id)
+        start, end = float(proposal["start_s"]), float(proposal["end_s"])
+        edges = [start, *checked_change_points(recording_id, change_points_s, start, end).tolist(), end]
+        model = model_calibration(self.home.models, proposal["model_version"])
+        try:
+            from skillbank.learning.recognition import load_recognizer
+
+            recognizer = load_recognizer(self.home.models, proposal["model_version"])
+            table = read_table(table_path(self.lake, PREPROCESSED, recording_id))
+        except (ModelError, *UNREADABLE):
+            return [
+                {"start_s": a, "end_s": b, "skill": predicted_over(proposal, predicted, a, b), "read_by": "overlap"}
                 for a, b in zip(edges[:-1], edges[1:])
             ]
-        return self.submit(draft.model_copy(update={"change_points_s": list(change_points_s), "segments": segments}))
+        t = table["t"].to_numpy()
+        cuts = [int(np.searchsorted(t, edge)) for edge in edges[1:-1]]
+        bounds = [0, *cuts, len(t)]
+        spans = list(zip(bounds[:-1], bounds[1:]))
+        if any(b - a < 2 for a, b in spans):
+            raise DecisionError(f"{recording_id}: two change points lie closer than two samples: a segment needs more")
+        answers = recognizer.classify_pieces(table[list(recognizer.channels)].to_numpy(), spans)
+        cut = unsure_margin(model)
+        out = []
+        for a, b, answer in zip(edges[:-1], edges[1:], answers):
+            ranked = answer.ranked
+            said = segment_confidence(
+                [k for k, _ in ranked], [v for _, v in ranked], answer.novelty_score, answer.novel, model, cut
+            )
+            out.append(
+                {
+                    "start_s": a,
+                    "end_s": b,
+                    "skill": answer.skill,
+                    "runners_up": [{"skill": k, "score": float(v)} for k, v in ranked[1:3]],
+                    "novelty_score": float(answer.novelty_score),
+                    "novel": bool(answer.novel),
+                    **{k: said[k] for k in ("confidence", "confidence_text", "margin", "second_skill")},
+                    "read_by": "model",
+                }
+            )
+        return out
 
     def label(self, recording_id: str, segment: int, skill: str, reviewer: str, shown: str | None = None) -> Path:
         return self._set(recording_id, segment, SegmentDecision(decision="relabel", skill=skill), reviewer, shown)

@@ -10,6 +10,7 @@ const MIN_GAP_S = 0.5;  // a segment is at least this long
 let data = null;        // the proposal, as /api/recording gives it
 let cuts = [];          // change points, s
 let choices = [];       // per segment: {value: "accept" | "skill:<name>" | "new", name}
+let readings = null;    // per segment: the model's reading of the cuts as they are (null: the proposal's)
 
 const svgNS = "http://www.w3.org/2000/svg";
 function el(name, attrs, parent) {
@@ -37,6 +38,27 @@ function predictedOver(a, b) {
     if (overlap > most) { most = overlap; best = s; }
   }
   return best;
+}
+
+// what the segment [a, b] (number i) is recognised as: the model's reading of the cuts
+// as they are now, once read by the model; else the proposal's segment that overlaps it most
+function readingOf(i, a, b) {
+  return readings && readings[i] && readings[i].read_by === "model" ? readings[i] : predictedOver(a, b);
+}
+
+// with other segments than the proposal's (a cut added or removed), ask the model to read
+// them as they are, again after each move (a cut added beside a motion the library lacks
+// makes a segment the proposal never had); an answer for cuts moved since is dropped. As
+// many segments as proposed: each keeps the proposal's answer, as `skillbank review move`
+async function reread() {
+  if (cuts.length === data.change_points_s.length) { if (readings) { readings = null; segmentRows(); } return; }
+  const asked = cuts.join(",");
+  const answer = await fetch(`/api/read/${encodeURIComponent(recordingId)}?cuts=${encodeURIComponent(asked)}`);
+  const out = await answer.json();
+  if (asked !== cuts.join(",")) return;
+  readings = answer.ok ? out.segments : null;
+  if (!answer.ok) say(`The segments could not be read again: ${out.error}`, "error");
+  segmentRows();
 }
 
 function segmentOf(t) {
@@ -107,17 +129,19 @@ function startDrag(ev, i, tx) {
     cuts[i] = Math.round(t * 100) / 100;
     redraw(false);
   };
-  const up = () => { window.removeEventListener("pointermove", move); window.removeEventListener("pointerup", up); };
+  const up = () => { window.removeEventListener("pointermove", move); window.removeEventListener("pointerup", up); reread(); };
   window.addEventListener("pointermove", move);
   window.addEventListener("pointerup", up);
 }
 
 function changedCount() {
-  // the segments are new: each starts as what the proposal recognised over most of it
+  // the segments are new: each starts as the model reads it (``reread``)
   const b = bounds();
   choices = [];
   for (let i = 0; i + 1 < b.length; i++) choices.push({value: "accept", name: ""});
+  readings = null;
   redraw(true);
+  reread();
 }
 
 function segmentRows() {
@@ -125,9 +149,10 @@ function segmentRows() {
   body.replaceChildren();
   const b = bounds();
   for (let i = 0; i + 1 < b.length; i++) {
-    const p = predictedOver(b[i], b[i + 1]);
+    const p = readingOf(i, b[i], b[i + 1]);
     const tr = document.createElement("tr");
     tr.id = `segment-${i}`;
+    tr.dataset.readBy = p.read_by || "proposal";
     const number = html("td", `#${i}`);
     number.style.color = COLOURS[i % COLOURS.length];
     // how sure in words (sure / unsure / looks new, with the cut-off); the scores are in the JSON
@@ -174,7 +199,7 @@ function decision() {
   const segments = choices.map((c, i) => {
     if (c.value === "new") return {decision: "new", skill: c.name};
     if (c.value.startsWith("skill:")) return {decision: "relabel", skill: c.value.slice(6)};
-    return sameCount ? {decision: "accept"} : {decision: "relabel", skill: predictedOver(b[i], b[i + 1]).skill};
+    return sameCount ? {decision: "accept"} : {decision: "relabel", skill: readingOf(i, b[i], b[i + 1]).skill};
   });
   return {recording_id: recordingId, proposal_id: data.proposal_id, reviewer: "", change_points_s: cuts, segments};
 }
@@ -237,6 +262,7 @@ document.getElementById("add-cut").addEventListener("click", () => {
 document.getElementById("save").addEventListener("click", () => save(decision()));
 document.getElementById("confirm").addEventListener("click", () => {
   cuts = data.change_points_s.slice();
+  readings = null;
   choices = data.segments.map(() => ({value: "accept", name: ""}));
   redraw(true);
   save(decision());
