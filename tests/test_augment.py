@@ -50,8 +50,44 @@ def test_a_template_augmented_at_once_is_each_copy_augmented_alone(channels, kno
     config = AugmentConfig(
         per_template=17, drift_knots=knots, min_speed_changes=changes[0], max_speed_changes=changes[1]
     )
-    for params, series in augment_template(template, "tpl", config):
+    for params, series in augment_template(template, "tpl", config, jitter_sd=0.05 * channels):
         np.testing.assert_array_equal(augment(template, params), series)
+
+
+def _library(jitter_mm: float):
+    """A steady circle and a line, and a second circle with a tremor of ``jitter_mm``."""
+    import pandas as pd
+
+    u = np.linspace(0, 1, 400)
+    circle = _template(400)
+    shaky = circle + jitter_mm / 1000 * np.random.default_rng(7).standard_normal(circle.shape)
+    line = np.column_stack([0.3 * u, 0 * u, 0 * u])
+    return pd.DataFrame(
+        [
+            {"template_id": tid, "skill": skill, "version": "v", "x": s[:, 0], "y": s[:, 1], "z": s[:, 2]}
+            for tid, skill, s in (("c1", "circle", circle), ("c2", "circle", shaky), ("l1", "line", line))
+        ]
+    )
+
+
+def test_every_template_gets_the_jitter_its_library_holds():
+    from skillbank.learning.augment import library_jitter, template_jitter, training_table, validation_table
+
+    steady = template_jitter(_template(400))
+    assert steady < 0.0002  # a steady path's curvature: a fraction of a millimetre in metres
+    shaky = _library(3.0)
+    level = library_jitter(shaky, ("x", "y", "z"))
+    assert level == pytest.approx(0.003, rel=0.15)  # the tremor of the shakiest template, not the mean
+    table = training_table(shaky, AugmentConfig(per_template=20))
+    assert set(table["jitter_sd"]) == {level}
+    line = np.stack(table.loc[table["template_id"] == "l1", "x"].to_list())
+    # the steady line's copies shake too, each at its own level up to the library's
+    shakes = [template_jitter(np.column_stack([row, 0 * row, 0 * row])) for row in line]
+    assert 0.2 * level < np.median(shakes) < level and max(shakes) < 1.1 * level
+    assert set(training_table(shaky, AugmentConfig(per_template=2, jitter_scale=0))["jitter_sd"]) == {0.0}
+    # SFD's validation replays one template with the training set's level, not that template's own
+    assert set(validation_table(shaky, table, ["l1"])["jitter_sd"]) == {level}
+    assert library_jitter(_library(0.0), ("x", "y", "z")) < 0.0002  # steady templates: little jitter for all
 
 
 def test_the_drift_is_the_cubic_spline_through_its_knots():

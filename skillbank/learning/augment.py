@@ -9,6 +9,15 @@ drift      an additive smooth random curve per channel (cubic through a few rand
            (non-experts' lines were read as S shapes and up-downs)
 time warp  the template replayed at a varying speed: ``n_speed_changes`` changes, the
            speeds within [1, max_speed_ratio] of each other, smoothly joined
+jitter     white noise on every sample, each augmentation at its own level, drawn uniformly
+           up to ``jitter_sd``: the library's largest template jitter (``template_jitter``:
+           a template less its own 9-sample moving average, RMS) x ``jitter_scale``. A
+           person's tremor is jitter; with only experts' steady templates beside one
+           non-expert's, jitter alone told that template's skill from every other, and
+           other non-experts' demonstrations of known skills were read as it (the
+           walkthrough of docs/review.md). Augmenting every template with the jitter its
+           library already holds makes jitter say nothing of the skill. Calibrated per
+           library: a library of steady templates gets little.
 Every sample is regenerated exactly from its template and its row of parameters.
 """
 
@@ -38,15 +47,31 @@ class AugmentConfig:
     min_speed_changes: int = setting(1, "fewest speed changes of a time warp (uniform up to max_speed_changes)")
     max_speed_changes: int = setting(4, "most speed changes of a time warp")
     max_speed_ratio: float = setting(2.0, "fastest / slowest speed within one warp")
+    jitter_scale: float = setting(
+        1.0, "white jitter up to this x the library's largest template jitter (template_jitter); 0: none"
+    )
     seed: int = setting(0, "seed of every augmentation")
+
+
+JITTER_WINDOW = 9  # samples of the moving average a template's jitter is measured against
+
+
+def template_jitter(series: np.ndarray) -> float:
+    """How much a template shakes: the RMS of the series (n, c) less its own moving average
+    over JITTER_WINDOW samples (a steady path's curvature adds a little; a tremor a lot)."""
+    from scipy.ndimage import uniform_filter1d
+
+    smooth = uniform_filter1d(np.asarray(series, dtype=float), JITTER_WINDOW, axis=0, mode="nearest")
+    return float(np.sqrt(np.mean((series - smooth) ** 2)))
 
 
 def sample_seed(seed: int, template_id: str, index: int) -> int:
     return int(np.random.SeedSequence([seed, zlib.crc32(template_id.encode()), index]).generate_state(1)[0])
 
 
-def sample_parameters(config: AugmentConfig, template_id: str, index: int) -> dict:
-    """The parameters of augmentation ``index`` of a template (deterministic)."""
+def sample_parameters(config: AugmentConfig, template_id: str, index: int, jitter_sd: float = 0.0) -> dict:
+    """The parameters of augmentation ``index`` of a template (deterministic); ``jitter_sd``
+    the library's jitter level (``training_table``)."""
     seed = sample_seed(config.seed, template_id, index)
     rng = np.random.default_rng(seed)
     return {
@@ -55,6 +80,7 @@ def sample_parameters(config: AugmentConfig, template_id: str, index: int) -> di
         "drift_knots": config.drift_knots,
         "n_speed_changes": int(rng.integers(config.min_speed_changes, config.max_speed_changes + 1)),
         "max_speed_ratio": config.max_speed_ratio,
+        "jitter_sd": float(jitter_sd),
     }
 
 
@@ -85,9 +111,16 @@ def augment(series: np.ndarray, params: dict) -> np.ndarray:
     n, channels = series.shape
     warped = template_spline(series)(time_warp(n, params["n_speed_changes"], params["max_speed_ratio"], rng))
     spread = np.sqrt(np.mean(series.var(axis=0)))
-    return warped + drift(
+    drifted = warped + drift(
         rng.standard_normal((max(2, params["drift_knots"]), channels)) * params["drift_scale"] * spread, n
     )
+    return drifted + _jitter(rng, params.get("jitter_sd", 0.0), (n, channels))
+
+
+def _jitter(rng: np.random.Generator, jitter_sd: float, shape: tuple[int, ...]) -> np.ndarray:
+    """White noise at a level drawn uniformly up to ``jitter_sd`` (drawn after the drift)."""
+    level = rng.uniform(0.0, 1.0) * jitter_sd
+    return level * rng.standard_normal(shape)
 
 
 def drift(knot_values: np.ndarray, length: int) -> np.ndarray:
@@ -110,12 +143,17 @@ def _drift_basis(knots: int, length: int) -> np.ndarray:
     return basis
 
 
-def augment_template(series: np.ndarray, template_id: str, config: AugmentConfig) -> list[tuple[dict, np.ndarray]]:
+def augment_template(
+    series: np.ndarray, template_id: str, config: AugmentConfig, jitter_sd: float = 0.0
+) -> list[tuple[dict, np.ndarray]]:
     """``config.per_template`` (parameters, series) pairs for one template: ``augment`` of
     each parameter row, bit for bit, with one interpolant per template for all its copies
     (warps with as many speed changes, every drift) instead of three per copy."""
     n, channels = series.shape
-    rows = [{"sample": index, **sample_parameters(config, template_id, index)} for index in range(config.per_template)]
+    rows = [
+        {"sample": index, **sample_parameters(config, template_id, index, jitter_sd)}
+        for index in range(config.per_template)
+    ]
     if not rows:
         return []
     rngs = [np.random.default_rng(row["seed"]) for row in rows]
@@ -135,7 +173,9 @@ def augment_template(series: np.ndarray, template_id: str, config: AugmentConfig
         )
     spread = np.sqrt(np.mean(series.var(axis=0)))
     augmented = template_spline(series)(positions) + drift(knot_values * spread, n)  # (n, copies, channels)
-    return [(row, augmented[:, i]) for i, row in enumerate(rows)]
+    return [
+        (row, augmented[:, i] + _jitter(rng, jitter_sd, (n, channels))) for i, (rng, row) in enumerate(zip(rngs, rows))
+    ]
 
 
 def _warps(length: int, log_speed: np.ndarray, max_speed_ratio: float) -> np.ndarray:
@@ -165,24 +205,34 @@ TRAINING_COLUMNS: Columns = {
     "drift_knots": "points of the drift, cubic in between",
     "n_speed_changes": "speed changes of the time warp",
     "max_speed_ratio": "fastest / slowest speed within the warp",
+    "jitter_sd": "the library's jitter level: this augmentation's white jitter has an s.d. drawn uniformly "
+    "up to it (the library's unit, m for positions)",
     "channels": "the channels of the series, comma-separated (the library's)",
     **{axis: "list of floats: the augmented series of the channel" for axis in CHANNELS},
 }
 
 
-def training_table(library, config: AugmentConfig):
+def library_jitter(library, channels) -> float:
+    """The largest ``template_jitter`` of the library's templates (0 for no template)."""
+    return max((template_jitter(np.column_stack([t[c] for c in channels])) for _, t in library.iterrows()), default=0.0)
+
+
+def training_table(library, config: AugmentConfig, jitter_sd: float | None = None):
     """The training set of a library table: ``per_template`` augmentations of every
     template, one row each with its parameters and its series (a list column per channel of
-    the library: x, y, z by default; named in column ``channels``)."""
+    the library: x, y, z by default; named in column ``channels``). ``jitter_sd``: the
+    jitter level (default: ``config.jitter_scale`` x ``library_jitter``)."""
     import pandas as pd
 
     from skillbank.learning.library import channels_of
 
     channels = channels_of(library)
+    if jitter_sd is None:
+        jitter_sd = config.jitter_scale * library_jitter(library, channels)
     rows = []
     for _, template in library.iterrows():
         series = np.column_stack([template[c] for c in channels])
-        for params, augmented in augment_template(series, template["template_id"], config):
+        for params, augmented in augment_template(series, template["template_id"], config, jitter_sd):
             rows.append(
                 {
                     "template_id": template["template_id"],
@@ -225,5 +275,7 @@ def validation_table(library, training, template_ids):
             max_speed_ratio=float(row["max_speed_ratio"]) * VALIDATION_SPEED,
             seed=VALIDATION_SEED,
         )
-        tables.append(training_table(library[library["template_id"] == template_id], stress))
+        # the training set's jitter level (the whole library's), not this one template's
+        jitter_sd = float(row["jitter_sd"]) if "jitter_sd" in row else 0.0
+        tables.append(training_table(library[library["template_id"] == template_id], stress, jitter_sd))
     return pd.concat(tables, ignore_index=True)
