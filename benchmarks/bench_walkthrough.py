@@ -9,7 +9,7 @@ the operator answers from the simulator's ground truth, as `skillbank review` co
   answer 1  the task line_then_eight: the cut where the eight begins, line_px, then the
             eight declared the new skill figure_eight
   answer 2  the first lone figure eight: one segment, declared figure_eight
-After each, `skillbank run` and the gate's verdict. Then, for the library after answer 2,
+After each, `skillbank run` and the gate's verdict; then where the task is cut now. For the library after answer 2,
 classifiers fitted with and without jitter read the non-expert single skills of the
 default plan (dev: where jitter_scale was chosen) and of the held-out plan, and the two
 lone figure eights (the first is a template, the second unseen).
@@ -122,7 +122,20 @@ def main() -> None:
         verdict_after(home, "answer 1 (the task's eight)")
         answer(home, LONE[0], [], [("new-skill", "figure_eight")])
         verdict_after(home, "answer 2 (a lone eight)")
+        task_cut(home, truth[1]["start_s"])
         readings_by_jitter(home)
+
+
+def task_cut(home: Home, boundary_s: float) -> None:
+    """Where the current model's proposal cuts the task whose cut the operator confirmed."""
+    proposal = pd.read_parquet(home.lake / "segment_proposals" / f"{TASK}.parquet").iloc[0]
+    predicted = pd.read_parquet(home.lake / "segment_predictions" / f"{TASK}.parquet").sort_values("segment")
+    cuts = [float(c) for c in proposal["change_points_s"]]
+    off = min((abs(c - boundary_s) for c in cuts), default=float("nan"))
+    print(
+        f"the task re-proposed by model {proposal['model_version']}: cuts {[round(c, 2) for c in cuts]} s, "
+        f"the truth {boundary_s:.2f} s ({off:.2f} s off); skills {list(predicted['skill'])}"
+    )
 
 
 if __name__ == "__main__":
