@@ -23,6 +23,7 @@ import statistics
 from datetime import UTC, datetime
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from skillbank.home import Home
@@ -278,8 +279,6 @@ class Review:
         overlaps (a cut added beside a motion the library lacks would otherwise name the
         known motion after it). Where the model or the preprocessed table cannot be read:
         the proposal's skill over most of the segment, said so (``read_by`` "overlap")."""
-        import numpy as np
-
         proposal, predicted = current_proposal(self.lake, recording_id)
         start, end = float(proposal["start_s"]), float(proposal["end_s"])
         edges = [start, *checked_change_points(recording_id, change_points_s, start, end).tolist(), end]
