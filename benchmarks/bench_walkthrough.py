@@ -93,7 +93,8 @@ def readings_by_jitter(home: Home) -> None:
         training = training_table(library, AugmentConfig(jitter_scale=scale))
         clf = fit_classifier(training, RecognitionConfig(), library)
         read = classifier_reader(clf, int(library["length"].iloc[0]), str(library["alignment"].iloc[0]))
-        line = [f"jitter_scale {scale:g} (level {1000 * float(training['jitter_sd'].iloc[0]):.2f} mm)"]
+        level = float(training["jitter_sd"].iloc[0])  # the library series' unit: of a template's RMS radius
+        line = [f"jitter_scale {scale:g} (level {100 * level:.2f} % of a template's size)"]
         for name, rows in sets.items():
             items = pd.DataFrame({"item_id": rows.recording_id, "recording_id": rows.recording_id, "skill": rows.label})
             items = items.assign(source="heldout", start_s=-np.inf, end_s=np.inf).reset_index(drop=True)

@@ -206,7 +206,7 @@ TRAINING_COLUMNS: Columns = {
     "n_speed_changes": "speed changes of the time warp",
     "max_speed_ratio": "fastest / slowest speed within the warp",
     "jitter_sd": "the library's jitter level: this augmentation's white jitter has an s.d. drawn uniformly "
-    "up to it (the library's unit, m for positions)",
+    "up to it (the library series' unit: a fraction of a template's RMS radius, m with alignment none)",
     "channels": "the channels of the series, comma-separated (the library's)",
     **{axis: "list of floats: the augmented series of the channel" for axis in CHANNELS},
 }
