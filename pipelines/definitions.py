@@ -5,6 +5,7 @@ import dagster as dg
 from assets import annotations, ingest, library, preprocess, raw, recognition, reports, segmentation
 from assets.resources import SkillbankHome
 from pipelines.io_managers import LakeIOManager
+from pipelines.loggers import console
 from pipelines.sensors import annotations_sensor, recordings_sensor
 
 automation_sensor = dg.AutomationConditionSensorDefinition(
@@ -32,4 +33,5 @@ defs = dg.Definitions(
     sensors=[recordings_sensor, annotations_sensor, automation_sensor],
     schedules=[weekly_full_retrain],
     resources={"io_manager": LakeIOManager(), "home": SkillbankHome()},
+    loggers={"console": console},  # Dagster's, less the gate's refusal printed as a crash
 )

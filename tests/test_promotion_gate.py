@@ -37,6 +37,8 @@ def run(home: Home) -> dict:
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout)
     assert summary["ok"], summary
+    # the gate's refusal is said in the summary, not printed as the check's stack trace
+    assert "Traceback" not in done.stderr and "DagsterAssetCheckFailedError" not in done.stderr, done.stderr
     return summary
 
 

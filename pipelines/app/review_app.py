@@ -216,6 +216,7 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
             routes=[
                 *_review_pages(home, review),
                 *_recording_api(home, review),
+                *_reading_api(review),
                 *_batch_api(review),
                 *_library_pages(home),
                 Route("/static/{name}", static),
@@ -323,18 +324,6 @@ def _recording_api(home: Home, review: Review) -> list[Route]:
         )
         return JSONResponse(shown)
 
-    async def read(request: Request):
-        # the segments between the page's cuts as the proposal's model reads them (nothing written)
-        rid = _known(request.path_params["id"])
-        given = request.query_params.get("cuts", "")
-        try:
-            cuts = [float(c) for c in given.split(",") if c.strip()]
-        except ValueError:
-            raise DecisionError(f"{rid}: the change points must be numbers, comma-separated") from None
-        if len(cuts) > MAX_CUTS:
-            raise DecisionError(f"{rid}: at most {MAX_CUTS} change points are read at once")
-        return JSONResponse({"segments": review.read(rid, cuts)})
-
     async def decide(request: Request):
         refusal = _cross_site(request)
         if refusal:
@@ -364,10 +353,27 @@ def _recording_api(home: Home, review: Review) -> list[Route]:
 
     return [
         Route("/api/recording/{id}", recording_data),
-        Route("/api/read/{id}", read),
         Route("/api/decision", decide, methods=["POST"]),
         Route("/api/status/{id}", status),
     ]
+
+
+def _reading_api(review: Review) -> list[Route]:
+    """The recording page's reading of segments between other cuts than the proposal's (JSON)."""
+
+    async def read(request: Request):
+        # the segments between the page's cuts as the proposal's model reads them (nothing written)
+        rid = _known(request.path_params["id"])
+        given = request.query_params.get("cuts", "")
+        try:
+            cuts = [float(c) for c in given.split(",") if c.strip()]
+        except ValueError:
+            raise DecisionError(f"{rid}: the change points must be numbers, comma-separated") from None
+        if len(cuts) > MAX_CUTS:
+            raise DecisionError(f"{rid}: at most {MAX_CUTS} change points are read at once")
+        return JSONResponse({"segments": review.read(rid, cuts)})
+
+    return [Route("/api/read/{id}", read)]
 
 
 def _batch_api(review: Review) -> list[Route]:
