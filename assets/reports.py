@@ -16,6 +16,7 @@ from assets.schema import column_schema
 from skillbank.columns import Columns
 from skillbank.evaluation.foreign import FOREIGN_COLUMNS
 from skillbank.evaluation.headline import HEADLINE_COLUMNS, headline_figures
+from skillbank.evaluation.learning_curve import CURVE_COLUMNS
 from skillbank.evaluation.recognition import (
     CLASSIFICATION_COLUMNS,
     DOWNSAMPLING_COLUMNS,
@@ -33,6 +34,7 @@ from skillbank.evaluation.segmentation import (
     SEGMENTATION_DOWNSAMPLING_COLUMNS,
 )
 from skillbank.io import write_lake_bytes
+from skillbank.lake import LOOP_LEARNING_CURVE
 from skillbank.plots import confusion_figure, markdown_image
 
 fan_in = FanIn(metadata={"allow_missing_partitions": True})
@@ -346,3 +348,16 @@ def headline(
         }
     )
     return table
+
+
+# made outside the pipeline, by benchmarks/bench_learning_curve.py (rounds of `skillbank run`
+# cannot be an asset of the run they drive): declared so the UI shows it, its figure and
+# summary in the materialisation the benchmark reports
+loop_learning_curve = dg.AssetSpec(
+    key=dg.AssetKey.from_user_string(LOOP_LEARNING_CURVE),
+    group_name="reports",
+    kinds={"parquet"},
+    description="Held-out accuracy and novelty F1 after each round of ground-truth answers to the review queue, "
+    "most useful first against oldest first (python benchmarks/bench_learning_curve.py)",
+    metadata=column_schema(CURVE_COLUMNS),
+)

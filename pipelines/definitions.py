@@ -26,9 +26,12 @@ weekly_full_retrain = dg.ScheduleDefinition(
 )
 
 defs = dg.Definitions(
-    assets=dg.load_assets_from_modules(
-        [raw, ingest, preprocess, library, recognition, segmentation, annotations, reports]
-    ),
+    assets=[
+        *dg.load_assets_from_modules(
+            [raw, ingest, preprocess, library, recognition, segmentation, annotations, reports]
+        ),
+        reports.loop_learning_curve,  # an AssetSpec: load_assets_from_modules takes only assets definitions
+    ],
     sensors=[recordings_sensor, annotations_sensor, automation_sensor],
     schedules=[weekly_full_retrain],
     resources={"io_manager": LakeIOManager(), "home": SkillbankHome()},

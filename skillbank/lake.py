@@ -50,6 +50,8 @@ SEGMENTATION_ACCURACY = f"{REPORTS}/segmentation_accuracy"
 SEGMENT_CLASSIFICATION = f"{REPORTS}/segment_classification"
 FOREIGN_LIBRARY = f"{REPORTS}/foreign_library"
 ROCKET_VARIANTS = f"{REPORTS}/rocket_variants"
+# written by a benchmark (benchmarks/bench_learning_curve.py), not by an asset: Dagster sees it as external
+LOOP_LEARNING_CURVE = f"{REPORTS}/loop_learning_curve"
 
 
 def table_folder(lake: Lake, name: str) -> Lake:

@@ -182,6 +182,28 @@ def template_figure(series: np.ndarray, skill: str) -> bytes:
     return png
 
 
+def learning_curve_figure(curve: pd.DataFrame) -> bytes:
+    """Held-out accuracy against answers, one line per ordering of the queue (the report
+    ``loop_learning_curve``); a round whose model the gate refused is a hollow marker."""
+    plt = _pyplot()
+
+    fig, ax = plt.subplots(figsize=(5.6, 3.4))
+    for ordering, mine in curve.groupby("ordering", sort=True):
+        mine = mine.sort_values("round")
+        (line,) = ax.plot(mine["answers"], mine["accuracy"], "-o", lw=1.4, ms=4, label=str(ordering))
+        refused = mine[(mine["gate_reason"] != "") & ~mine["promoted"]]
+        ax.plot(refused["answers"], refused["accuracy"], "o", ms=7, mfc="white", color=line.get_color())
+    ax.set_xlabel("answers (recordings reviewed)")
+    ax.set_ylabel("held-out single-skill accuracy")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(title="queue order", fontsize=8, loc="lower right")
+    fig.tight_layout()
+    png = _png(fig)
+    plt.close(fig)
+    return png
+
+
 def markdown_image(png: bytes, alt: str) -> str:
     return f"![{alt}](data:image/png;base64,{base64.b64encode(png).decode()})"
 
