@@ -51,10 +51,15 @@ def lake_tables() -> dict[str, Columns]:
     tables: dict[str, Columns] = {}
     for module in (raw, ingest, preprocess, library, segmentation, annotations, reports):
         for definition in vars(module).values():
-            if isinstance(definition, dg.AssetsDefinition):
-                for spec in definition.specs:
-                    if SCHEMA_KEY in spec.metadata:
-                        tables[spec.key.to_user_string()] = declared_columns(spec.metadata)
+            if isinstance(definition, dg.AssetSpec):  # a table made outside the pipeline (a benchmark's report)
+                specs = [definition]
+            elif isinstance(definition, dg.AssetsDefinition):
+                specs = list(definition.specs)
+            else:
+                continue
+            for spec in specs:
+                if SCHEMA_KEY in spec.metadata:
+                    tables[spec.key.to_user_string()] = declared_columns(spec.metadata)
     return tables
 
 
