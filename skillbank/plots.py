@@ -184,13 +184,17 @@ def template_figure(series: np.ndarray, skill: str) -> bytes:
 
 def learning_curve_figure(curve: pd.DataFrame) -> bytes:
     """Held-out accuracy against answers, one line per ordering of the queue (the report
-    ``loop_learning_curve``); a round whose model the gate refused is a hollow marker."""
+    ``loop_learning_curve``) with its bootstrap interval shaded; a round whose candidate the
+    gate refused is a hollow marker."""
     plt = _pyplot()
 
     fig, ax = plt.subplots(figsize=(5.6, 3.4))
     for ordering, mine in curve.groupby("ordering", sort=True):
         mine = mine.sort_values("round")
         (line,) = ax.plot(mine["answers"], mine["accuracy"], "-o", lw=1.4, ms=4, label=str(ordering))
+        ax.fill_between(
+            mine["answers"], mine["accuracy_ci_low"], mine["accuracy_ci_high"], color=line.get_color(), alpha=0.12
+        )
         refused = mine[(mine["gate_reason"] != "") & ~mine["promoted"]]
         ax.plot(refused["answers"], refused["accuracy"], "o", ms=7, mfc="white", color=line.get_color())
     ax.set_xlabel("answers (recordings reviewed)")

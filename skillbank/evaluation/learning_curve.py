@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from skillbank.columns import Column, Columns, frame
-from skillbank.evaluation.recognition import flag_scores
+from skillbank.evaluation.recognition import bootstrap_interval, flag_scores
 from skillbank.home import Home
 from skillbank.io import read_table
 from skillbank.lake import PREPROCESSED, RAW_RECORDINGS, table_path
@@ -28,6 +28,8 @@ CURVE_COLUMNS: Columns = {
     "answers": "recordings answered so far (one decision each), of this ordering",
     "answered": "the recordings answered in this round",
     "accuracy": "held-out single skills read as their true skill by the models in use (a skill they lack: wrong)",
+    "accuracy_ci_low": "lower end of its bootstrap 95 % interval (over the held-out recordings)",
+    "accuracy_ci_high": "upper end of its bootstrap 95 % interval",
     "known_accuracy": "the same over the held-out single skills whose skill the models in use know",
     "novelty_f1": "F1 of flagging as new the held-out single skills whose skill the models lack (NaN: none is)",
     "heldout_items": "held-out single-skill recordings scored",
@@ -52,7 +54,7 @@ def heldout_reading(home: Home) -> dict:
     version = current_or_none(home.models, CLASSIFIER)
     empty = {"model_version": version or "", "skills": 0, "heldout_items": 0, "heldout_new": 0}
     if version is None or held.empty:
-        return {**empty, "accuracy": math.nan, "known_accuracy": math.nan, "novelty_f1": math.nan}
+        return {**empty, **scores([], [], [], set())}
     recognizer = load_recognizer(home.models, version)
     known = {str(c) for c in recognizer.classifier.classes_}
     truth, read, flagged = [], [], []
@@ -72,11 +74,14 @@ def scores(truth: list[str], read: list[str], flagged: list[bool], known: set[st
     items of skills ``truth`` by a model that knows the skills ``known``."""
     t, r = np.asarray(truth, dtype=object), np.asarray(read, dtype=object)
     new = np.array([s not in known for s in truth], dtype=bool)
-    correct = t == r
+    correct = (t == r).astype(float)
+    low, high = bootstrap_interval(correct)
     return {
         "heldout_items": len(truth),
         "heldout_new": int(new.sum()),
         "accuracy": float(correct.mean()) if len(t) else math.nan,
+        "accuracy_ci_low": low,
+        "accuracy_ci_high": high,
         "known_accuracy": float(correct[~new].mean()) if (~new).any() else math.nan,
         "novelty_f1": flag_scores(np.asarray(flagged, dtype=bool), new)[2] if new.any() else math.nan,
     }
