@@ -85,17 +85,17 @@ recordings:
 def plans(size: str) -> dict[str, str]:
     """{file name: YAML} of the session and its held-out plan at ``size``."""
     operators, skill_repeats, task_repeats = PEOPLE[size]
-    names = lambda prefix: "[" + ", ".join(f"{prefix}_{i}" for i in range(1, operators + 1)) + "]"  # noqa: E731
+    people = {p: "[" + ", ".join(f"{p}_{i}" for i in range(1, operators + 1)) + "]" for p in ("operator", "tester")}
     return {
         "loop.yaml": LOOP_PLAN.format(
             operators=operators,
             known=KNOWN[size],
             shown=SHOWN[size],
-            operator_list=names("operator"),
+            operator_list=people["operator"],
             skill_repeats=skill_repeats,
             task_repeats=task_repeats,
         ),
-        "loop_heldout.yaml": HELDOUT_PLAN.format(operators=operators, tester_list=names("tester"), shown=SHOWN[size]),
+        "loop_heldout.yaml": HELDOUT_PLAN.format(operators=operators, tester_list=people["tester"], shown=SHOWN[size]),
     }
 
 
