@@ -17,7 +17,7 @@ SKILLBANK_HOME (default datasets/), and a materialisation of the external asset
 metadata. Printed: each round, then the answers each ordering needed to reach oldest-first's
 final accuracy and their ratio.
 
-    python benchmarks/bench_learning_curve.py [--size small|full] [-k 4] [--rounds 8]
+    python benchmarks/bench_learning_curve.py [--size small|full] [-k 6] [--rounds 20]
 """
 
 from __future__ import annotations
@@ -238,8 +238,9 @@ def publish(curve: pd.DataFrame, home: Home, said: list[str]) -> tuple[Path, Pat
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", choices=sorted(KNOWN), default="full")
-    parser.add_argument("-k", type=int, default=4, help="answers a round")
-    parser.add_argument("--rounds", type=int, default=8, help="rounds at most per ordering")
+    parser.add_argument("-k", type=int, default=6, help="answers a round")
+    # a cap: each ordering answers until nothing is left (the full plan: 72 recordings, 12 rounds of 6)
+    parser.add_argument("--rounds", type=int, default=20, help="rounds at most per ordering")
     parser.add_argument("--workers", type=int, default=1, help="simulation worker processes")
     parser.add_argument(
         "--keep", type=Path, help="make the homes in this new folder and keep them (default: a temporary one)"
