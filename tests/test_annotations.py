@@ -360,3 +360,22 @@ def test_the_annotation_sensor_requests_one_run_per_decision_and_survives_restar
         # a tick that kept a decision but stopped before requesting it: the next one (no cursor) requests it
         fresh = annotations_sensor(dg.build_sensor_context(instance=instance, resources=resources))
         assert [r.run_key for r in fresh.run_requests] == [request.run_key]
+
+
+def test_a_held_out_recording_is_not_in_the_queue_and_takes_no_decision(lake):
+    # its segments would become templates and evaluation items of the models measured on it
+    proposal = pd.read_parquet(lake.lake / "segment_proposals" / f"{REC}.parquet").iloc[0].to_dict()
+    review = Review(lake)
+    assert [r["recording_id"] for r in review.queue()] == [REC]
+    catalogue = pd.read_parquet(lake.lake / "raw_recordings.parquet").assign(split=["heldout"])
+    catalogue.to_parquet(lake.lake / "raw_recordings.parquet")
+    assert review.queue() == []
+    with pytest.raises(DecisionError, match="held out for evaluation"):
+        review.confirm(REC, "anna")
+    folders = AnnotationFolders(lake.annotations)
+    dropped = folders.inbox / "dropped.json"
+    folders.inbox.mkdir(parents=True, exist_ok=True)
+    dropped.write_text(decision(proposal).model_dump_json())  # a file written by hand, past the command's check
+    kept, refused = intake(folders, lake.lake)
+    assert kept == [] and "held out for evaluation" in refused["dropped.json"]
+    assert (folders.rejected / "dropped.json").exists()

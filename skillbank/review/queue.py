@@ -49,7 +49,14 @@ from skillbank.review.decisions import (
     predicted_over,
 )
 from skillbank.review.store import AnnotationFolders
-from skillbank.review.tables import check_decision, confirmed_table, current_proposal, decision_table, library_skills
+from skillbank.review.tables import (
+    HELD_OUT,
+    check_decision,
+    confirmed_table,
+    current_proposal,
+    decision_table,
+    library_skills,
+)
 
 DETECTOR = (
     "novelty_detector"  # skillbank.learning.recognition.DETECTOR (not imported here: it loads the classifier's code)
@@ -122,8 +129,8 @@ class Review:
         for path in recording_tables(self.lake, SEGMENT_PROPOSALS):
             rid = path.stem
             info = catalogue.loc[rid] if rid in catalogue.index else None
-            if info is not None and info["role"] == "library":
-                continue
+            if info is not None and (info["role"] == "library" or info.get("split") == HELD_OUT):
+                continue  # templates are not reviewed; held-out recordings take no decision (check_decision)
             try:
                 row = self._row(rid, path, info, pending, models)
             except (DecisionError, *UNREADABLE) as exc:

@@ -8,8 +8,8 @@ from typing import TYPE_CHECKING
 
 from skillbank.columns import Column, Columns
 from skillbank.io import read_table
-from skillbank.lake import SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, SKILL_LIBRARY, table_path
-from skillbank.review.decisions import Decision, UnknownRecording, resolve
+from skillbank.lake import RAW_RECORDINGS, SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, SKILL_LIBRARY, table_path
+from skillbank.review.decisions import Decision, DecisionError, UnknownRecording, resolve
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -43,10 +43,32 @@ def library_skills(lake: UPath) -> dict[str, str]:
     return {str(skill): "review" if by_review else "library" for skill, by_review in reviewed.items()}
 
 
+HELD_OUT = "heldout"  # raw_recordings.split of the recordings results are reported on
+
+
+def held_out(lake: UPath, recording_id: str) -> bool:
+    """Whether a recording belongs to the held-out split: the data no choice looks at."""
+    from upath import UPath
+
+    path = table_path(UPath(lake), RAW_RECORDINGS)
+    if not path.exists():
+        return False
+    catalogue = read_table(path)
+    if "split" not in catalogue:  # a catalogue of recordings without plans: nothing is held out
+        return False
+    return bool((catalogue.loc[catalogue["recording_id"] == recording_id, "split"] == HELD_OUT).any())
+
+
 def check_decision(decision: Decision, lake: UPath) -> tuple[list[dict], list[str]]:
     """``resolve`` against what the lake holds now: (the resolved segments, the skills the
-    proposal predicted per segment)."""
+    proposal predicted per segment). A held-out recording takes no decision: its segments
+    would become templates and evaluation items of the models measured on it."""
     proposal, predicted = current_proposal(lake, decision.recording_id)
+    if held_out(lake, decision.recording_id):
+        raise DecisionError(
+            f"{decision.recording_id}: held out for evaluation (split {HELD_OUT}): the models are measured on it, "
+            "so it takes no decision (one would train them on their own test)"
+        )
     return resolve(decision, proposal, predicted, library_skills(lake)), predicted
 
 
