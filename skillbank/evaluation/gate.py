@@ -50,10 +50,15 @@ class GateConfig:
     new_skill_recall: float = setting(0.5, "of a new skill's left-out templates, at least this share read as it")
 
 
+def heldout_single_skills(catalogue: pd.DataFrame) -> pd.DataFrame:
+    """The catalogue's rows of the held-out split that are one labelled skill each."""
+    return catalogue[(catalogue["split"] == "heldout") & (catalogue["kind"] == "skill") & (catalogue["label"] != "")]
+
+
 def evaluation_items(catalogue: pd.DataFrame, decided: list[pd.DataFrame]) -> pd.DataFrame:
     """The items (``GATE_COLUMNS`` up to ``end_s``): held-out single skills of the catalogue,
     then every decided segment of ``decided`` (``review.tables.decision_table``s)."""
-    heldout = catalogue[(catalogue["split"] == "heldout") & (catalogue["kind"] == "skill") & (catalogue["label"] != "")]
+    heldout = heldout_single_skills(catalogue)
     rows = [
         {"item_id": r, "recording_id": r, "source": "heldout", "skill": s, "start_s": -np.inf, "end_s": np.inf}
         for r, s in zip(heldout["recording_id"], heldout["label"])

@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from skillbank.columns import Column, Columns, frame
+from skillbank.evaluation.gate import heldout_single_skills
 from skillbank.evaluation.recognition import bootstrap_interval, flag_scores
 from skillbank.home import Home
 from skillbank.io import read_table
@@ -50,7 +51,7 @@ def heldout_reading(home: Home) -> dict:
     from skillbank.learning.recognition import CLASSIFIER, load_recognizer
 
     catalogue = read_table(table_path(home.lake, RAW_RECORDINGS))
-    held = catalogue[(catalogue["split"] == "heldout") & (catalogue["kind"] == "skill") & (catalogue["label"] != "")]
+    held = heldout_single_skills(catalogue)
     version = current_or_none(home.models, CLASSIFIER)
     empty = {"model_version": version or "", "skills": 0, "heldout_items": 0, "heldout_new": 0}
     if version is None or held.empty:
