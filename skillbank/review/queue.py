@@ -37,7 +37,7 @@ from skillbank.lake import (
     recording_tables,
     table_path,
 )
-from skillbank.learning.model_store import ModelError, read_manifest
+from skillbank.learning.model_store import ModelError, current_or_none, read_manifest
 from skillbank.review.confidence import segment_confidence, unsure_margin, worst
 from skillbank.review.decisions import (
     REVIEWER,
@@ -58,9 +58,8 @@ from skillbank.review.tables import (
     library_skills,
 )
 
-DETECTOR = (
-    "novelty_detector"  # skillbank.learning.recognition.DETECTOR (not imported here: it loads the classifier's code)
-)
+# skillbank.learning.recognition's names (not imported here: it loads the classifier's code)
+CLASSIFIER, DETECTOR = "skill_classifier", "novelty_detector"
 
 
 REVIEWER_VARIABLE = "SKILLBANK_REVIEWER"
@@ -137,7 +136,49 @@ class Review:
                 row = _unreadable_row(rid, info, _problem(exc, self.home.root))
             if row is not None and (everything or row["status"] != "reviewed"):
                 rows.append(row)
+        self._group_flagged(rows)
         return sorted(rows, key=usefulness)
+
+    def _group_flagged(self, rows: list[dict]) -> None:
+        """Give each waiting row with a segment flagged new ``alike`` ({segment, group, turn,
+        size}: skillbank.review.alike, by the current model's template distance) and say it
+        in its reason. Left None when the current model's novelty detector is not the
+        template distance, or a row's tables cannot be read (that row only)."""
+        flagged = [r for r in rows if r["status"] == "waiting" and r["flagged_new"]]
+        version = current_or_none(self.home.models, DETECTOR)
+        model = model_calibration(self.home.models, version) if flagged and version else {}
+        if not model.get("stored") or model["calibration"].get("method") != "dtw":
+            return
+        try:
+            params = read_manifest(self.home.models, CLASSIFIER, version)["params"]
+        except (ModelError, OSError):
+            return
+        # numba's code: imported only when there is something to group
+        from skillbank.review.alike import alike, apart, segment_shapes
+
+        items, shapes = [], []
+        for row in flagged:
+            try:
+                predictions = self.predictions(row["recording_id"])
+                novel = predictions[predictions["novel"].astype(bool)]
+                table = read_table(table_path(self.lake, PREPROCESSED, row["recording_id"]))
+                series = table[list(params.get("channels", ("x", "y", "z")))].to_numpy(dtype=float)
+                spans = list(zip(novel["start_sample"].astype(int), novel["end_sample"].astype(int)))
+                shapes.append(segment_shapes(series, spans, params["alignment"]))
+            except UNREADABLE:
+                continue
+            items += [(row, int(s)) for s in novel["segment"]]
+        if not items:
+            return
+
+        def first(said: dict) -> tuple:  # a row with several flagged segments stands where its first to ask does
+            return said["turn"], -said["size"]
+
+        for (row, segment), said in zip(items, alike(np.concatenate(shapes), apart(model))):
+            if row.get("alike") is None or first(said) < first(row["alike"]):
+                row["alike"] = {"segment": segment, **said}
+        for row in flagged:
+            row["reason"] = reason_of(row)
 
     def _row(self, rid: str, path, info, pending: dict, models: dict) -> dict | None:
         """One recording's line of the queue (None: its proposal failed, nothing to review)."""
@@ -164,6 +205,7 @@ class Review:
             "segment_confidence": segments,
             **_least_margin(segments),
             "unsure_below": unsure_margin(models[version]).to_dict(),
+            "alike": None,  # the flagged segments that look alike (Review._group_flagged)
         }
         return {**row, "reason": reason_of(row)}
 
@@ -382,7 +424,12 @@ def reason_of(row: dict) -> str:
     flagged = [s for s in row["segment_confidence"] if s["novel"]]
     if flagged:
         most = max(flagged, key=lambda s: s["novelty_score"])
-        return f"segment #{most['segment']} {most['confidence_text']}"
+        said = f"segment #{most['segment']} {most['confidence_text']}"
+        alike = row.get("alike")
+        if alike and alike["size"] > 1:
+            which = "the most typical" if alike["turn"] == 0 else f"{_ordinal(alike['turn'] + 1)} to ask"
+            said += f"; segment #{alike['segment']} is one of {alike['size']} waiting segments alike ({which})"
+        return said
     if row["margin"] is None:
         return "one skill in the library: nothing to tell apart"
     best, second = row["margin_between"]
@@ -399,6 +446,9 @@ def usefulness(row: dict) -> tuple:
     1. review again: a person's answer and a re-trained model disagree; one of them is
        wrong, and the answer corrects the library (or the model) directly.
     2. flagged new: the segment may be a skill the library lacks; naming it grows the library.
+       Segments that look alike (``skillbank.review.alike``) take turns: the most typical
+       of each group first, larger groups first, then the second of each, and so on; one
+       new motion shown by five people is one question, not five in a row.
     3. the rest by the lowest margin between the best and second-best skill of any segment:
        the classifier is least sure there, so an answer moves it most (a confident proposal
        would be confirmed as it is and teach little).
@@ -406,7 +456,12 @@ def usefulness(row: dict) -> tuple:
     """
     tier = "looks new" if row["status"] == "waiting" and row["flagged_new"] else row["status"]
     margin = math.inf if row.get("margin") is None else row["margin"]
-    return TIERS[tier], margin, row["recorded"], row["recording_id"]
+    alike = row.get("alike") or {"turn": 0, "size": 0}
+    return TIERS[tier], alike["turn"], -alike["size"], margin, row["recorded"], row["recording_id"]
+
+
+def _ordinal(n: int) -> str:
+    return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
 
 
 def _unreadable_row(rid: str, info, problem: str) -> dict:
@@ -426,6 +481,7 @@ def _unreadable_row(rid: str, info, problem: str) -> dict:
         "margin_segment": None,
         "margin_between": [],
         "unsure_below": None,
+        "alike": None,
         "reason": f"its tables cannot be read: {problem}",
     }
 
