@@ -2,7 +2,9 @@
 in one batched run; declarative automation builds the catalogue, the skill library, the
 training set, the models and the proposals, the very tables `skillbank run` makes of the
 same files; the daemon is stopped, a file arrives meanwhile, and after the restart the
-sensor takes in exactly that file: no run twice, no file missed."""
+sensor takes in exactly that file: no run twice, no file missed. The daemon's automation
+runs the promotion gate: a template that makes a known skill worse is refused, and the
+models in use stay."""
 
 import shutil
 
@@ -10,7 +12,10 @@ import dagster as dg
 import pandas as pd
 import pytest
 from conftest import another_take
-from dagster_dev import dagster_dev, wait
+from dagster_dev import cli, dagster_dev, wait
+
+from skillbank.learning.model_store import current_version
+from skillbank.review.promotions import refusal
 
 
 def _catalogue_ids(home):
@@ -31,6 +36,15 @@ def assert_same_tables(home, other, names):
             a, b = (pd.read_parquet(x / f if f else x.with_suffix(".parquet")) for x in (ours, theirs))
             dropped = HOME_COLUMNS.get(name, [])
             pd.testing.assert_frame_equal(a.drop(columns=dropped), b.drop(columns=dropped), obj=f"{name}/{f}")
+
+
+def gate_evaluation(dagster_home, candidate: str):
+    """The promotion gate's latest check evaluation if it judged ``candidate``, else None."""
+    gate = dg.AssetCheckKey(dg.AssetKey("current_models"), "promotion_gate")
+    with dg.DagsterInstance.from_config(str(dagster_home)) as instance:
+        checked = instance.event_log_storage.get_latest_asset_check_execution_by_key([gate]).get(gate)
+    evaluation = checked.event.dagster_event.event_specific_data if checked and checked.event else None
+    return evaluation if evaluation and evaluation.metadata["candidate"].value == candidate else None
 
 
 @pytest.mark.slow
@@ -72,9 +86,12 @@ def test_sensor_and_automation_under_dagster_dev(small_session, home, tmp_path, 
     )
     monkeypatch.setenv("SKILLBANK_HOME", str(home.root))
 
-    # while the daemon is down a lab drops a new recording (an awkward file name) into the inbox
+    # while the daemon is down a lab drops a new recording (an awkward file name) into the
+    # inbox: a second take of the novice's circle, the same motion
+    circle = next(s.recording_id for s in specs if s.kind == "skill" and s.role != "library")
     home.inbox.mkdir()
-    another_take(home.raw / "small" / f"{specs[0].recording_id}.mcap", home.inbox / "new session 1.mcap")
+    another_take(home.raw / "small" / f"{circle}.mcap", home.inbox / "new session 1.mcap")
+    current = current_version(home.models, "skill_classifier")
     with dagster_dev(home, tmp_path / "dagster_dev_restarted.log") as (proc, port):
         ids = wait(
             lambda: (lambda i: i if len(i) == len(expected) + 1 else None)(_catalogue_ids(home)),
@@ -84,6 +101,21 @@ def test_sensor_and_automation_under_dagster_dev(small_session, home, tmp_path, 
         )
         (new,) = set(ids) - set(expected)
         assert new.startswith("new_session_1-")
+
+        # the promotion gate run by the daemon: the take confirmed as circle_ccw (a known
+        # skill, an evaluation item), then the first circle declared a new skill; the
+        # candidate learns it from the same motion and reads the take as it: refused
+        wait(lambda: (home.lake / "segment_proposals" / f"{new}.parquet").exists(), 240, "the take's proposal", proc)
+        assert cli(home, "review", "confirm", new, "--reviewer", "tester").returncode == 0
+        wait(lambda: (home.lake / "confirmed_segments" / f"{new}.parquet").exists(), 240, "the confirmed take", proc)
+        assert cli(home, "review", "new-skill", circle, "0", "my_circle", "--reviewer", "tester").returncode == 0
+        refused = wait(lambda: refusal(home.models, home.annotations, current), 600, "the gate's verdict", proc)
+        assert "from 100 % to 0 %" in refused["reason"] and "my_circle" in refused["reason"]
+        assert current_version(home.models, "skill_classifier") == current, "the models in use stay"
+        said = cli(home, "review", "list").stdout
+        assert f"re-trained model {refused['candidate']} NOT made current (still {current})" in said
+        evaluation = wait(lambda: gate_evaluation(dagster_home, refused["candidate"]), 60, "the check's result", proc)
+        assert not evaluation.passed and evaluation.metadata["verdict"].value == refused["reason"]  # what the UI shows
 
     with dg.DagsterInstance.from_config(str(dagster_home)) as instance:
         assert sorted(instance.get_dynamic_partitions("recordings")) == sorted(ids)
