@@ -301,3 +301,24 @@ def test_a_moved_cut_is_read_by_the_model_not_named_after_its_neighbour(small_se
     for bad, problem in (([cuts[0], cuts[0] + 1e-4], "closer than two samples"), ([1e9], "outside the recording")):
         with pytest.raises(DecisionError, match=problem):
             review.read(task.recording_id, bad)
+
+
+def test_a_skill_named_by_its_templates_is_sure_and_says_why():
+    from skillbank.review.confidence import UnsureMargin, segment_confidence
+
+    model = {"stored": True, "threshold": 0.18}
+    said = segment_confidence(
+        ["line_py", "line_ny"], [0.06, -0.34], 0.13, False, model, UnsureMargin(0.4, "x"), ("line_ny", "template")
+    )
+    assert said["confidence"] == "sure" and said["second_skill"] == "line_py"
+    assert said["confidence_text"] == (
+        "sure: line_ny (its template 0.13 away, every other skill's beyond the threshold 0.18; "
+        "the classifier said line_py)"
+    )
+    # read by the classifier, the same numbers are unsure
+    assert (
+        segment_confidence(["line_py", "line_ny"], [0.06, 0.0], 0.13, False, model, UnsureMargin(0.4, "x"))[
+            "confidence"
+        ]
+        == "unsure"
+    )

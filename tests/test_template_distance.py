@@ -78,3 +78,36 @@ def test_a_skill_of_one_template_is_calibrated_on_its_augmentations_and_the_mode
     np.testing.assert_array_equal(again.score(series), detector.score(series))
     fixed = TemplateDistance(threshold=0.3).fit(series, y, ids)
     assert fixed.threshold_ == 0.3 and fixed.calibration_ == {}
+
+
+def test_the_templates_name_a_skill_only_without_doubt_and_then_overrule_the_classifier():
+    from skillbank.learning.preprocess import PreprocessConfig
+    from skillbank.learning.recognition import Recognizer
+
+    rng = np.random.default_rng(11)
+    series, y, ids = _library(rng, 0.02)
+    detector = TemplateDistance().fit(series, y, ids)
+    drawn = np.stack([_shape("circle", rng, 0.05, warp=0.3), _shape("eight", rng, 0.05)])
+    novelty, named = detector.read(drawn)
+    assert named == ["circle", ""]  # a circle beyond doubt; a new shape near no skill names none
+    assert np.allclose(novelty, detector.score(drawn))
+    # a threshold so wide that two skills' templates are within it: no doubtless name
+    assert TemplateDistance(threshold=5.0).fit(series, y, ids).read(drawn)[1] == ["", ""]
+    # without a recording's templates, a skill of that recording alone is no longer named
+    assert detector.without("circle-").read(drawn)[1] == ["", ""]
+    assert len(detector.without("nothing-").templates_) == len(series)
+
+    class Mistaken:  # a classifier that reads everything as a line, by a hair
+        classes_ = np.array(["circle", "line", "s", "updown"])
+
+        def kept_features(self, X):
+            return X
+
+        def decision_from_kept(self, kept):
+            return np.tile([0.0, 0.01, -1.0, -1.0], (len(kept), 1))
+
+    recognizer = Recognizer(Mistaken(), detector, LENGTH, "centre", PreprocessConfig(), "v")
+    circle, eight = recognizer.classify_series(list(drawn))
+    assert (circle.skill, circle.named_by, circle.novel) == ("circle", "template", False)
+    assert circle.decision_score == 0.0  # the classifier's score of the skill named
+    assert (eight.skill, eight.named_by, eight.novel) == ("line", "classifier", True)

@@ -107,13 +107,23 @@ def readings(
 
 
 def classifier_reader(classifier, length: int, alignment: str) -> Callable:
-    """``read`` for ``readings`` of a Detach-ROCKET classifier of library series of
+    """``read`` for ``readings`` of a Detach-ROCKET classifier alone, of library series of
     ``length`` and ``alignment``: the skill of the best decision score."""
 
     def read(series: np.ndarray, spans: list[tuple[int, int]]) -> list[str]:
         X = np.stack([p.T for p in pieces_as_library_series(series, spans, length, alignment)])
         scores = classifier.decision_from_kept(classifier.kept_features(X))
         return [str(classifier.classes_[i]) for i in scores.argmax(axis=1)]
+
+    return read
+
+
+def recognizer_reader(recognizer) -> Callable:
+    """``read`` for ``readings`` of a ``Recognizer``: the skill it names, as a proposal does
+    (the classifier's, or its templates' where they leave no doubt)."""
+
+    def read(series: np.ndarray, spans: list[tuple[int, int]]) -> list[str]:
+        return [c.skill for c in recognizer.classify_pieces(series, spans)]
 
     return read
 
@@ -259,17 +269,17 @@ def judge(
     fitted without a recording's templates (with its stored settings)."""
     from dataclasses import fields
 
-    from skillbank.learning.model_store import current_or_none
-    from skillbank.learning.recognition import CLASSIFIER, RecognitionConfig, fit_classifier, load_classifier
+    from skillbank.learning.model_store import current_or_none, read_manifest
+    from skillbank.learning.recognition import CLASSIFIER, RecognitionConfig, fit_classifier, load_recognizer
+    from skillbank.learning.template_distance import TemplateDistance
 
-    def reader(version: str) -> tuple[Callable, set[str], dict]:
-        clf, manifest = load_classifier(models, version)
-        params = manifest["params"]
-        return classifier_reader(clf, int(params["length"]), params["alignment"]), set(map(str, clf.classes_)), params
+    def reader(version: str):
+        recognizer = load_recognizer(models, version)
+        return recognizer_reader(recognizer), set(map(str, recognizer.classifier.classes_)), recognizer
 
     current = current_or_none(models, CLASSIFIER)
     items = with_tables(items, tables)
-    read_candidate, candidate_skills, stored = reader(candidate)
+    read_candidate, candidate_skills, recognizer = reader(candidate)
     read = readings(read_candidate, items, tables)
     if current is None or current == candidate:
         inputs = GateInputs(items, read, None, set(), candidate_skills)
@@ -277,13 +287,19 @@ def judge(
         if current == candidate:  # a run again after promotion: nothing to compare with
             result = replace(result, current=current, reason="already the current model")
         return result, scored(inputs)
+    stored = read_manifest(models, CLASSIFIER, candidate)["params"]
     settings = RecognitionConfig(**{f.name: stored[f.name] for f in fields(RecognitionConfig) if f.name in stored})
 
     def refit(recording: str) -> Callable:
+        """The candidate without ``recording``'s templates: its classifier fitted again, its
+        templates (for the template distance's reading) without them."""
         mine = training["template_id"].astype(str).str.startswith(f"{recording}#")
         ours = library["template_id"].astype(str).str.startswith(f"{recording}#")
         clf = fit_classifier(training[~mine], settings, library[~ours])
-        return classifier_reader(clf, int(library["length"].iloc[0]), str(library["alignment"].iloc[0]))
+        novelty = recognizer.novelty
+        if isinstance(novelty, TemplateDistance):
+            novelty = novelty.without(f"{recording}#")
+        return recognizer_reader(replace(recognizer, classifier=clf, novelty=novelty))
 
     read_current, current_skills, _ = reader(current)
     inputs = GateInputs(

@@ -248,10 +248,11 @@ def promote(models: Path, version: str) -> None:
 class Classification:
     """What the models say of one demonstration or piece (``Recognizer.classify``)."""
 
-    skill: str  # the recognised skill: the best decision score
+    skill: str  # the recognised skill: the best decision score, unless the templates name another (named_by)
     scores: Mapping[str, float]  # the classifier's decision score of each library skill, in its class order
     novelty_score: float  # the novelty detector's: above its threshold the piece looks like no library skill
     novel: bool  # flagged as a possible new skill
+    named_by: str = "classifier"  # "template": the templates named it without doubt, and not the classifier's best
 
     @property
     def decision_score(self) -> float:
@@ -270,6 +271,7 @@ class Classification:
             "scores": dict(self.scores),
             "novelty_score": self.novelty_score,
             "novel": self.novel,
+            "named_by": self.named_by,
         }
 
 
@@ -312,21 +314,37 @@ class Recognizer:
     channels: tuple[str, ...] = CHANNELS  # the library's channels, in the order of a series' columns
 
     def classify_series(self, series: list[np.ndarray]) -> list[Classification]:
-        """For library series (length, channels): skill, scores per skill, novelty score and flag."""
+        """For library series (length, channels): skill, scores per skill, novelty score and flag.
+
+        The skill is the classifier's best score, except where the template distance names
+        a skill without doubt (``TemplateDistance.read``: within the threshold of one skill's
+        templates, beyond every other's): a skill taught from a single demonstration is
+        shaped by one template's augmentations, and the classifier can then read another
+        person's drawing of it as a neighbour by a hair (the learning curve's first round:
+        two line_ny read line_py by 0.02 and 0.10, 0.13 and 0.15 from line_ny's template,
+        0.66 and more from every other) while the shape leaves no doubt."""
         X = np.stack([s.T for s in series])
         kept = self.classifier.kept_features(X)
         scores = self.classifier.decision_from_kept(kept)
-        novelty = self.novelty.score_demonstrations(X, kept)
         classes = [str(c) for c in self.classifier.classes_]
-        return [
-            Classification(
-                skill=classes[int(np.argmax(s))],
-                scores=dict(zip(classes, map(float, s))),
-                novelty_score=float(n),
-                novel=bool(n > self.novelty.threshold_),
+        if isinstance(self.novelty, TemplateDistance):
+            novelty, named = self.novelty.read(np.transpose(X, (0, 2, 1)))
+        else:
+            novelty, named = self.novelty.score_demonstrations(X, kept), [""] * len(X)
+        out = []
+        for s, n, by_template in zip(scores, novelty, named):
+            best = classes[int(np.argmax(s))]
+            overruled = by_template not in ("", best) and by_template in classes
+            out.append(
+                Classification(
+                    skill=by_template if overruled else best,
+                    scores=dict(zip(classes, map(float, s))),
+                    novelty_score=float(n),
+                    novel=bool(n > self.novelty.threshold_),
+                    named_by="template" if overruled else "classifier",
+                )
             )
-            for s, n in zip(scores, novelty)
-        ]
+        return out
 
     def classify(self, t: np.ndarray, xyz: np.ndarray) -> Classification:
         """One demonstration at any rate: (t s, positions (n, 3) m)."""

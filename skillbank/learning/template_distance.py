@@ -139,9 +139,30 @@ class TemplateDistance:
         """The distance of each library series (n, length, channels) to its nearest template."""
         return distances(shapes(series), self.templates_).min(axis=1)
 
+    def read(self, series: np.ndarray) -> tuple[np.ndarray, list[str]]:
+        """Per library series (n, length, channels): the distance to its nearest template
+        (``score``), and the skill the templates name without doubt ('' where they do not):
+        one skill's template is within the threshold (a known demonstration of it, by the
+        library's own calibration) and every other skill's is beyond it (new to each of them)."""
+        d = distances(shapes(series), self.templates_)
+        skills = np.unique(self.skills_)
+        nearest = np.column_stack([d[:, self.skills_ == k].min(axis=1) for k in skills])  # (n, skills)
+        within = nearest <= self.threshold_
+        named = [str(skills[row.argmax()]) if row.sum() == 1 else "" for row in within]
+        return d.min(axis=1), named
+
     def score_demonstrations(self, panel: np.ndarray, kept_features: np.ndarray) -> np.ndarray:
         """The Recognizer's call: ``panel`` (n, channels, length) as the classifier sees it."""
         return self.score(np.transpose(panel, (0, 2, 1)))
+
+    def without(self, prefix: str) -> TemplateDistance:
+        """The same detector (its threshold too) without the templates whose id starts with
+        ``prefix`` (``<recording>#``: a recording's); itself when that would leave none."""
+        keep = ~np.char.startswith(self.template_ids_.astype(str), prefix)
+        if not keep.any() or keep.all():
+            return self
+        arrays = {k: v[keep] for k, v in self.to_arrays().items()}
+        return TemplateDistance.from_arrays(arrays, self.threshold_, self.calibration_)
 
     def is_novel(self, series: np.ndarray) -> np.ndarray:
         return self.score(series) > self.threshold_

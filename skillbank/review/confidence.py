@@ -2,7 +2,8 @@
 
 looks new  the segment was flagged: its novelty score is above the model's novelty threshold
 unsure     the best skill's score beats the second best by less than the unsure margin
-sure       neither
+sure       neither; or the templates named the skill without doubt (``Classification.named_by``
+           "template": within the novelty threshold of that skill's templates, beyond every other's)
 
 The unsure margin follows the model: UNSURE_FRACTION of the median margin (best decision
 score less the second best) by which the model tells the library's own templates apart,
@@ -54,12 +55,28 @@ def margin_of(ranked_skills: list[str], ranked_scores: list[float]) -> tuple[flo
 
 
 def segment_confidence(
-    ranked_skills, ranked_scores, novelty_score: float, novel: bool, model: dict, cut: UnsureMargin
+    ranked_skills,
+    ranked_scores,
+    novelty_score: float,
+    novel: bool,
+    model: dict,
+    cut: UnsureMargin,
+    named: tuple[str, str] = ("", "classifier"),
 ) -> dict:
-    """One segment's confidence: the word, a line saying why, and the numbers it rests on."""
+    """One segment's confidence: the word, a line saying why, and the numbers it rests on.
+    ``named``: (skill, named_by) of the reading when the templates named it, not the classifier."""
     margin, best, second = margin_of(list(ranked_skills), list(ranked_scores))
     threshold = model.get("threshold") if model.get("stored") else None
-    if novel:
+    skill, named_by = named
+    if named_by == "template" and skill:
+        limit = f"{threshold:.2f}" if threshold is not None else "not stored"
+        word = "sure"
+        text = (
+            f"sure: {skill} (its template {novelty_score:.2f} away, every other skill's beyond the threshold "
+            f"{limit}; the classifier said {best})"
+        )
+        second = best
+    elif novel:
         limit = f"threshold {threshold:.2f}" if threshold is not None else "threshold not stored"
         word, text = "looks new", f"looks new: score {novelty_score:.2f}, {limit}"
     elif margin is not None and margin < cut.value:

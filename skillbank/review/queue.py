@@ -226,7 +226,7 @@ class Review:
                 "skill": s.skill,
                 "runners_up": [
                     {"skill": k, "score": float(v)}
-                    for k, v in zip(list(s.ranked_skills)[1:3], list(s.ranked_scores)[1:3])
+                    for k, v in [(k, v) for k, v in zip(s.ranked_skills, s.ranked_scores) if k != s.skill][:2]
                 ],
                 "decision_score": float(s.decision_score),
                 "novelty_score": float(s.novelty_score),
@@ -354,14 +354,20 @@ class Review:
         for a, b, answer in zip(edges[:-1], edges[1:], answers):
             ranked = answer.ranked
             said = segment_confidence(
-                [k for k, _ in ranked], [v for _, v in ranked], answer.novelty_score, answer.novel, model, cut
+                [k for k, _ in ranked],
+                [v for _, v in ranked],
+                answer.novelty_score,
+                answer.novel,
+                model,
+                cut,
+                (answer.skill, answer.named_by),
             )
             out.append(
                 {
                     "start_s": a,
                     "end_s": b,
                     "skill": answer.skill,
-                    "runners_up": [{"skill": k, "score": float(v)} for k, v in ranked[1:3]],
+                    "runners_up": [{"skill": k, "score": float(v)} for k, v in ranked if k != answer.skill][:2],
                     "novelty_score": float(answer.novelty_score),
                     "novel": bool(answer.novel),
                     **{k: said[k] for k in ("confidence", "confidence_text", "margin", "second_skill")},
@@ -394,7 +400,15 @@ def segment_confidences(predictions: pd.DataFrame, model: dict) -> list[dict]:
             "skill": str(s.skill),
             "novelty_score": float(s.novelty_score),
             "novel": bool(s.novel),
-            **segment_confidence(s.ranked_skills, s.ranked_scores, float(s.novelty_score), bool(s.novel), model, cut),
+            **segment_confidence(
+                s.ranked_skills,
+                s.ranked_scores,
+                float(s.novelty_score),
+                bool(s.novel),
+                model,
+                cut,
+                (str(s.skill), str(getattr(s, "named_by", "classifier"))),  # a table from before named_by
+            ),
         }
         for s in predictions.itertuples()
     ]

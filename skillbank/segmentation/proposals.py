@@ -54,10 +54,13 @@ PREDICTION_COLUMNS: Columns = {
     "end_sample": "one past the last sample",
     "skill": "recognised skill",
     "decision_score": "the classifier's score of that skill (ridge decision value)",
-    "ranked_skills": "list: every library skill, best first",
+    "ranked_skills": "list: every library skill, the classifier's best first",
     "ranked_scores": "list: their decision scores",
-    "novelty_score": "local outlier factor: above the threshold the segment looks like no library skill",
+    "novelty_score": "the novelty detector's score (the distance to the nearest template, or LOF): above the "
+    "threshold the segment looks like no library skill",
     "novel": "flagged as a possible new skill",
+    "named_by": "classifier (the best decision score), or template: the templates named another skill "
+    "without doubt (within the novelty threshold of its templates, beyond every other skill's)",
 }
 
 
@@ -84,6 +87,7 @@ def proposal_tables(
                 "ranked_scores": [float(v) for _, v in ranked],
                 "novelty_score": answer.novelty_score,
                 "novel": answer.novel,
+                "named_by": answer.named_by,
             }
         )
     proposal: dict[str, Any] = {
@@ -157,5 +161,6 @@ def no_proposal(recording_id: str, error: str) -> tuple[pd.DataFrame, pd.DataFra
         "ranked_scores": "object",
         "novelty_score": "float64",
         "novel": "bool",
+        "named_by": "str",
     }
     return pd.DataFrame([row])[list(PROPOSAL_COLUMNS)], pd.DataFrame({c: pd.Series(dtype=t) for c, t in empty.items()})
