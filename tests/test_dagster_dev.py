@@ -47,8 +47,27 @@ def gate_evaluation(dagster_home, candidate: str):
     return evaluation if evaluation and evaluation.metadata["candidate"].value == candidate else None
 
 
+def refused_by_the_daemon(home, take: str, first: str, current: str, proc) -> None:
+    """The promotion gate run by the daemon: the ``take`` confirmed as circle_ccw (a known
+    skill, an evaluation item), then the ``first`` circle declared a new skill; the
+    candidate learns it from the same motion and reads the take as it: refused, with the
+    reason where the UI and `skillbank review` show it, and the models in use stay."""
+    wait(lambda: (home.lake / "segment_proposals" / f"{take}.parquet").exists(), 240, "the take's proposal", proc)
+    assert cli(home, "review", "confirm", take, "--reviewer", "tester").returncode == 0
+    wait(lambda: (home.lake / "confirmed_segments" / f"{take}.parquet").exists(), 240, "the confirmed take", proc)
+    assert cli(home, "review", "new-skill", first, "0", "my_circle", "--reviewer", "tester").returncode == 0
+    refused = wait(lambda: refusal(home.models, home.annotations, current), 600, "the gate's verdict", proc)
+    assert "from 100 % to 0 %" in refused["reason"] and "my_circle" in refused["reason"]
+    assert current_version(home.models, "skill_classifier") == current, "the models in use stay"
+    said = cli(home, "review", "list").stdout
+    assert f"re-trained model {refused['candidate']} NOT made current (still {current})" in said
+    evaluation = wait(lambda: gate_evaluation(home.dagster_home, refused["candidate"]), 60, "the check's result", proc)
+    assert not evaluation.passed and evaluation.metadata["verdict"].value == refused["reason"]  # what the UI shows
+
+
 @pytest.mark.slow
 def test_sensor_and_automation_under_dagster_dev(small_session, home, tmp_path, monkeypatch):
+    # long: one daemon's life as a story: started, the tables `skillbank run` makes, restarted, the gate
     from pipelines.app.runner import run_all
     from skillbank.home import Home
 
@@ -102,20 +121,7 @@ def test_sensor_and_automation_under_dagster_dev(small_session, home, tmp_path, 
         (new,) = set(ids) - set(expected)
         assert new.startswith("new_session_1-")
 
-        # the promotion gate run by the daemon: the take confirmed as circle_ccw (a known
-        # skill, an evaluation item), then the first circle declared a new skill; the
-        # candidate learns it from the same motion and reads the take as it: refused
-        wait(lambda: (home.lake / "segment_proposals" / f"{new}.parquet").exists(), 240, "the take's proposal", proc)
-        assert cli(home, "review", "confirm", new, "--reviewer", "tester").returncode == 0
-        wait(lambda: (home.lake / "confirmed_segments" / f"{new}.parquet").exists(), 240, "the confirmed take", proc)
-        assert cli(home, "review", "new-skill", circle, "0", "my_circle", "--reviewer", "tester").returncode == 0
-        refused = wait(lambda: refusal(home.models, home.annotations, current), 600, "the gate's verdict", proc)
-        assert "from 100 % to 0 %" in refused["reason"] and "my_circle" in refused["reason"]
-        assert current_version(home.models, "skill_classifier") == current, "the models in use stay"
-        said = cli(home, "review", "list").stdout
-        assert f"re-trained model {refused['candidate']} NOT made current (still {current})" in said
-        evaluation = wait(lambda: gate_evaluation(dagster_home, refused["candidate"]), 60, "the check's result", proc)
-        assert not evaluation.passed and evaluation.metadata["verdict"].value == refused["reason"]  # what the UI shows
+        refused_by_the_daemon(home, take=new, first=circle, current=current, proc=proc)
 
     with dg.DagsterInstance.from_config(str(dagster_home)) as instance:
         assert sorted(instance.get_dynamic_partitions("recordings")) == sorted(ids)
