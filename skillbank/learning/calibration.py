@@ -60,6 +60,9 @@ class SegmentCalibration:
     refine_s: float
     skill_duration_s: tuple[float, ...] | None = None  # per skill, classifier's class order (None: a model from before)
     skill_duration_factor: tuple[float, float] = (SKILL_FASTER, SKILL_SLOWER)
+    # re-chosen from people's confirmed cuts (skillbank.learning.confirmed_cuts): on what, and
+    # the cut error before and after; None: the library's calibration as it is
+    learnt_from: dict | None = None
 
     def config(self, base: SegmentConfig = SegmentConfig(method="score")) -> SegmentConfig:
         durations = None if self.skill_duration_s is None else tuple(float(d) for d in self.skill_duration_s)

@@ -11,17 +11,18 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from skillbank.io import atomic_write_bytes
 from skillbank.learning.augment import validation_table
 from skillbank.learning.calibration import SegmentCalibration
 from skillbank.learning.library import CHANNELS, SERIES_FORMAT, channels_of, pieces_as_library_series, series_of
-from skillbank.learning.model_store import ModelError, load_model, make_current, save_model
+from skillbank.learning.model_store import ModelError, load_model, make_current, read_manifest, save_model
 from skillbank.learning.novelty import NoveltyDetector
 from skillbank.learning.preprocess import PreprocessConfig, preprocess
 from skillbank.learning.rocket.detach import DetachRocketClassifier
@@ -39,6 +40,7 @@ from skillbank.segmentation.change_points import (
 )
 
 CLASSIFIER, DETECTOR = "skill_classifier", "novelty_detector"
+LEARNT_SEGMENTATION = "segmentation_settings"  # under models/: settings learnt from people's cuts, per model
 REFINE_STEP_S = 0.1  # candidate positions of a refined change point, s apart
 
 
@@ -457,6 +459,63 @@ def _seconds(grid: np.ndarray, changes) -> tuple[float, ...]:
     return tuple(round(float(grid[c]), 6) for c in changes)
 
 
+class RememberingRecognizer(Recognizer):
+    """A Recognizer that keeps every piece's decision scores: a search over segmentation
+    settings (skillbank.learning.confirmed_cuts) asks the same pieces of the same series
+    again, and the scores do not depend on the settings."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._remembered: dict[tuple[bytes, int, int], np.ndarray] = {}
+
+    def _scores(self, series: np.ndarray, spans, batch: int = 256) -> np.ndarray:
+        key = hashlib.sha1(repr(series.shape).encode() + np.ascontiguousarray(series).tobytes()).digest()
+        new = sorted({(int(a), int(b)) for a, b in spans if (key, int(a), int(b)) not in self._remembered})
+        if new:
+            for (a, b), row in zip(new, super()._scores(series, new, batch)):
+                self._remembered[key, a, b] = row
+        if not len(spans):
+            return np.zeros((0, len(self.classifier.classes_)))
+        return np.stack([self._remembered[key, int(a), int(b)] for a, b in spans])
+
+    def _best_scores(self, series: np.ndarray, spans) -> np.ndarray:
+        return self._scores(series, spans).max(axis=1)
+
+    def cuts(self, t: np.ndarray, xyz: np.ndarray, config: SegmentConfig) -> tuple[float, ...]:
+        """The change points (s) ``segment_preprocessed`` finds with ``config``."""
+        return self.segment_preprocessed(t, xyz, config).change_points_s
+
+
+def remembering(recognizer: Recognizer) -> RememberingRecognizer:
+    return RememberingRecognizer(**{f.name: getattr(recognizer, f.name) for f in fields(Recognizer)})
+
+
+def learnt_segmentation_path(models: Path, version: str) -> Path:
+    """Where the segmentation settings learnt from people's cuts for model ``version`` are kept."""
+    return Path(models) / LEARNT_SEGMENTATION / f"{version}.json"
+
+
+def save_learnt_segmentation(models: Path, version: str, calibration: SegmentCalibration) -> Path:
+    data = json.dumps(calibration.to_dict(), indent=1, sort_keys=True).encode()
+    return atomic_write_bytes(learnt_segmentation_path(models, version), data)
+
+
+def segment_calibration(models: Path, version: str) -> SegmentCalibration | None:
+    """The segmentation of model ``version``: learnt from people's cuts when it was
+    (``save_learnt_segmentation``), else calibrated from its library (the detector's
+    manifest); None for a model from before either."""
+    learnt = learnt_segmentation_path(models, version)
+    if learnt.exists():
+        return SegmentCalibration(**json.loads(learnt.read_text()))
+    return library_calibration(models, version)
+
+
+def library_calibration(models: Path, version: str) -> SegmentCalibration | None:
+    """The segmentation calibrated from model ``version``'s library, as its detector stored it."""
+    calibrated = read_manifest(models, DETECTOR, version)["params"].get("segmentation") or {}
+    return SegmentCalibration(**calibrated) if calibrated else None
+
+
 def load_recognizer(models: Path, version: str | None = None) -> Recognizer:
     clf, manifest = load_classifier(models, version)
     params = manifest["params"]
@@ -468,8 +527,8 @@ def load_recognizer(models: Path, version: str | None = None) -> Recognizer:
         novelty = NoveltyDetector(stored["n_neighbors"], stored["threshold"], novelty_arrays["columns"].astype(bool))
         # LOF is refitted on the stored features: deterministic, and no estimator is unpickled
         novelty.fit(novelty_arrays["training_features"], np.zeros(len(novelty_arrays["training_features"])))
-    calibrated = novelty_manifest["params"].get("segmentation") or {}
-    segmentation = SegmentCalibration(**calibrated).config() if calibrated else None
+    calibration = segment_calibration(models, manifest["version"])
+    segmentation = calibration.config() if calibration else None
     # how the model's inputs were made; a manifest from before they were recorded: the defaults
     if params.get("series_format", SERIES_FORMAT) != SERIES_FORMAT:
         raise ModelError(
