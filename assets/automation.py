@@ -13,6 +13,8 @@ report_rebuild  the reports: when what they score changed (``evaluation_recordin
                 since (``nightly``: a change of code that rebuilt a recording's tables).
                 `skillbank run` also makes the reports that do not exist yet.
 after_candidate the current models: after a new candidate (the gate decides).
+after_decision  the segmentation settings: after new current models or a person's decision.
+after_settings  the proposals: after the segmentation settings (which follow the models) changed.
 can_be_made     a training set, model or proposal that is missing while its inputs are
                 there (a run that was stopped). Not for the catalogue: on a home with no
                 recordings yet its inputs are "there" and empty, and the library would
@@ -78,6 +80,31 @@ after_candidate = (
     & ~dg.AutomationCondition.any_deps_missing().ignore(EVIDENCE)
     & ~dg.AutomationCondition.in_progress()
     & ~dg.AutomationCondition.execution_failed()
+)
+
+# The segmentation settings (learnt from people's cuts): when the current models change, or a
+# person decides (a cut confirmed or moved); not when a recording comes, whose tables count
+# only once someone decides on it. Missing: made once the current models are there.
+after_decision = (
+    (
+        deps_changed.allow(dg.AssetSelection.assets("current_models"))
+        | dg.AutomationCondition.any_deps_updated().allow(dg.AssetSelection.assets("annotation_decisions"))
+    ).since_last_handled()
+    & ~dg.AutomationCondition.any_deps_in_progress()
+    & ~dg.AutomationCondition.in_progress()
+) | (
+    dg.AutomationCondition.missing()
+    & ~dg.AutomationCondition.any_deps_missing().ignore(EVIDENCE)
+    & ~dg.AutomationCondition.in_progress()
+    & ~dg.AutomationCondition.execution_failed()
+)
+# The proposals: when the segmentation settings change (their version holds the current
+# models', so new models are a change) or the recording's tables; not on current_models
+# itself, which would propose once before the settings followed the new models and once after.
+after_settings = (
+    deps_changed.ignore(dg.AssetSelection.assets("current_models")).since_last_handled()
+    & ~dg.AutomationCondition.any_deps_in_progress()
+    & ~dg.AutomationCondition.in_progress()
 )
 
 # The reports: when what they score changed (the recordings whose skills are known, the

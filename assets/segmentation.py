@@ -1,15 +1,19 @@
 """Per recording: where skillbank proposes to cut it, and what it calls each segment, for a
-person to confirm or correct. Both come from the current models, so they wait for them and
-follow every re-training."""
+person to confirm or correct. Both come from the current models and the segmentation
+settings learnt for them from people's cuts, so they wait for them and follow every
+re-training and every change of the settings."""
 
+import hashlib
+import json
+from dataclasses import asdict
 from typing import TYPE_CHECKING, Any
 
 import dagster as dg
 from pydantic import Field
 
-from assets.automation import after_change, can_be_made
+from assets.automation import after_decision, after_settings, can_be_made
 from assets.params import DomainConfig, config_class
-from assets.partitions import as_batch, batch_output, per_recording, problem_of
+from assets.partitions import FanIn, all_partitions, as_batch, batch_output, per_recording, problem_of
 from assets.resources import SkillbankHome
 from assets.schema import column_schema
 from skillbank.errors import SkillbankError
@@ -19,12 +23,62 @@ from skillbank.learning.library import CHANNELS
 from skillbank.plots import markdown_image, segmentation_figure
 from skillbank.progress import Progress
 from skillbank.review.links import review_page_url
+from skillbank.review.store import AnnotationFolders
+from skillbank.review.tables import decided_segments
 from skillbank.segmentation.change_points import SegmentConfig
 from skillbank.segmentation.proposals import PREDICTION_COLUMNS, PROPOSAL_COLUMNS, no_proposal, proposal_tables
 
 # after the models exist: a proposal without a classifier to name its segments is no proposal;
-# again when the current models' version changes (not when the gate kept them) or the recording's
-after_models = (after_change | can_be_made) & ~dg.AutomationCondition.any_deps_missing()
+# again when the settings change (new current models, not when the gate kept them; a person's
+# cuts that teach other settings) or the recording's tables
+after_models = (after_settings | can_be_made) & ~dg.AutomationCondition.any_deps_missing()
+
+
+@dg.asset(
+    deps=["current_models", "annotation_decisions"],  # decisions read from the store: most recordings have none
+    ins={"preprocessed": dg.AssetIn(**FanIn(metadata={"allow_missing_partitions": True}))},
+    group_name="segmentation",
+    kinds={"json"},
+    automation_condition=after_decision,
+)
+def segmentation_settings(context: dg.AssetExecutionContext, home: SkillbankHome, preprocessed):
+    """The current models' segmentation settings, re-chosen from the cuts people confirmed or
+    moved on task demonstrations (skillbank.learning.confirmed_cuts), kept beside the models
+    (models/segmentation_settings/<version>.json, which load_recognizer reads). An asset of
+    its own, not a step of the model fit: a confirmed cut re-calibrates and, if the settings
+    change, re-proposes, without re-training any model (a confirmation that adds no
+    template changes no model). Its data version is the models' version and the settings."""
+    from skillbank.learning.confirmed_cuts import decided_recordings, learn_from_cuts, usable_confirmations
+    from skillbank.learning.recognition import (
+        library_calibration,
+        load_recognizer,
+        remembering,
+        save_learnt_segmentation,
+    )
+
+    models = home.get().models
+    recognizer = load_recognizer(models)
+    library = library_calibration(models, recognizer.version)
+    if library is None:  # a model from before calibration: the proposals use SegmentConfig's settings
+        return dg.MaterializeResult(data_version=dg.DataVersion(recognizer.version), metadata={"learnt": False})
+    decisions = decided_segments(AnnotationFolders(home.get().annotations))
+    tables = all_partitions(context, "preprocessed", preprocessed)
+    usable, problems = usable_confirmations(decided_recordings(decisions, tables))
+    for recording_id, problem in problems.items():
+        context.log.warning(f"cuts of {recording_id} not learnt from: {problem}")
+    learnt = learn_from_cuts(library, usable, remembering(recognizer).cuts)
+    save_learnt_segmentation(models, recognizer.version, learnt)
+    settings = json.dumps(asdict(learnt.config()), sort_keys=True, default=str)
+    version = hashlib.sha256(f"{recognizer.version}\n{settings}".encode()).hexdigest()[:16]
+    return dg.MaterializeResult(
+        data_version=dg.DataVersion(version),
+        metadata={
+            "model_version": recognizer.version,
+            "learnt": learnt.learnt_from is not None,
+            "segmentation": dg.MetadataValue.json(learnt.to_dict()),
+            "not_learnt_from": dg.MetadataValue.json(problems),
+        },
+    )
 
 
 if TYPE_CHECKING:  # made at run time by config_class: the type checker knows its base
@@ -61,7 +115,7 @@ else:
         ),
     },
     ins={"preprocessed": dg.AssetIn()},
-    deps=["current_models"],
+    deps=["current_models", "segmentation_settings"],
     group_name="segmentation",
     can_subset=False,
     **per_recording,

@@ -116,3 +116,21 @@ def test_learnt_settings_are_kept_beside_the_model_and_read_back(tmp_path):
     save_learnt_segmentation(tmp_path, "v1", learnt)
     read = segment_calibration(tmp_path, "v1")
     assert read.config() == learnt.config() and read.learnt_from == learnt.learnt_from
+
+
+def test_decided_tasks_are_read_with_their_tables_and_single_skills_teach_no_cut():
+    import pandas as pd
+
+    from skillbank.learning.confirmed_cuts import decided_recordings
+
+    t, xyz, starts = recording((4.0, 9.0), (0, 1))
+    table = pd.DataFrame({"t": t, "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]})
+
+    def decided(recording_id, segment_starts):  # rows in another order than time: sorted by segment
+        n = len(segment_starts)
+        return pd.DataFrame({"recording_id": recording_id, "segment": range(n), "start_s": segment_starts})[::-1]
+
+    decisions = [decided("task", starts), decided("single", [0.0]), decided("no-table", starts)]
+    usable, problems = usable_confirmations(decided_recordings(decisions, {"task": table, "single": table}))
+    assert [(c.recording_id, c.cuts_s) for c in usable] == [("task", (4.0,))]
+    assert problems == {"no-table": "no-table: no preprocessed table"}

@@ -80,8 +80,10 @@ def test_asset_graph_snapshot():
         ],
         "reports/segmentation_accuracy": ["current_models", "evaluation_recordings", "preprocessed", "trajectories"],
         "reports/segment_classification": ["current_models", "evaluation_recordings", "preprocessed", "trajectories"],
-        "segment_proposals": ["current_models", "preprocessed"],
-        "segment_predictions": ["current_models", "preprocessed"],
+        # learnt from people's cuts for the current models: a confirmed cut re-proposes, re-trains nothing
+        "segmentation_settings": ["annotation_decisions", "current_models", "preprocessed"],
+        "segment_proposals": ["current_models", "preprocessed", "segmentation_settings"],
+        "segment_predictions": ["current_models", "preprocessed", "segmentation_settings"],
         # decisions come from people (no upstream asset): proposal -> decision -> library is no cycle
         "annotation_decisions": [],
         "confirmed_segments": ["annotation_decisions", "segment_predictions", "segment_proposals"],

@@ -57,6 +57,8 @@ def confirmed_cuts(recording_id: str, t, xyz, segment_starts_s: Sequence[float])
     """A decided recording as ConfirmedCuts: ``segment_starts_s`` are the decided segments'
     starts in time order (the first starts the recording). Raises CutError for a cut that
     is not a finite time inside the series, or cuts out of order."""
+    if t is None or xyz is None:
+        raise CutError(f"{recording_id}: no preprocessed table")
     t, xyz = np.asarray(t, dtype=float), np.asarray(xyz, dtype=float)
     cuts = np.asarray(list(segment_starts_s)[1:], dtype=float)
     if len(t) < 2 or len(xyz) != len(t) or not np.all(np.isfinite(xyz)):
@@ -153,3 +155,19 @@ def learn_from_cuts(
             "library_refine_s": library.refine_s,
         },
     )
+
+
+def decided_recordings(decisions, tables: dict) -> list[tuple]:
+    """(recording_id, t, xyz, segment starts) of each decided recording with at least one cut
+    (a task: a single skill's one segment teaches no cut), for ``usable_confirmations``:
+    ``decisions`` the decision tables (skillbank.review.tables.decided_segments), ``tables``
+    the preprocessed table of each recording (one without a table comes with none)."""
+    out = []
+    for decided in decisions:
+        if len(decided) < 2:
+            continue
+        recording_id = str(decided["recording_id"].iloc[0])
+        table = tables.get(recording_id)
+        t, xyz = (None, None) if table is None else (table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy())
+        out.append((recording_id, t, xyz, list(decided.sort_values("segment")["start_s"])))
+    return out
