@@ -10,6 +10,7 @@ from types import SimpleNamespace
 
 import dagster as dg
 import numpy as np
+import pandas as pd
 import pytest
 from conftest import serving
 from test_annotations import REC
@@ -260,4 +261,38 @@ def test_the_review_page_shows_it_as_text(tmp_path):
     assert (
         "<b>x</b>" not in page
         and "Model &lt;b&gt;x&lt;/b&gt;: its novelty threshold and segmentation are not stored." in page
+    )
+
+
+def test_segmentation_settings_without_decisions_are_the_library_calibration(trained):
+    """The asset keeps the library's settings beside the model when no one decided a cut; on
+    the session's task, settings learnt from its true cuts cut it no worse, and the
+    recognizer that remembers scores cuts as the plain one does."""
+    from skillbank.lake import PREPROCESSED, table_path
+    from skillbank.learning.confirmed_cuts import confirmed_cuts, learn_from_cuts
+    from skillbank.learning.recognition import (
+        learnt_segmentation_path,
+        library_calibration,
+        load_recognizer,
+        remembering,
+    )
+    from skillbank.recordings.bag import read_ground_truth
+
+    assert trained.run(["segmentation_settings"])
+    shown = trained.instance.get_latest_materialization_event(dg.AssetKey("segmentation_settings"))
+    assert shown.asset_materialization.metadata["learnt"].value is False
+    recognizer = load_recognizer(trained.home.models)
+    library = library_calibration(trained.home.models, recognizer.version)
+    assert learnt_segmentation_path(trained.home.models, recognizer.version).exists()
+    assert recognizer.segmentation == library.config()
+    ((spec, result),) = [(s, r) for s, r in zip(trained.specs, trained.results) if s.kind == "task"]
+    table = pd.read_parquet(table_path(trained.home.lake, PREPROCESSED, spec.recording_id))
+    starts = [s["start_s"] for s in read_ground_truth(result.path)["skills"]]
+    task = confirmed_cuts(spec.recording_id, table["t"].to_numpy(), table[["x", "y", "z"]].to_numpy(), starts)
+    remembered = remembering(recognizer)
+    learnt = learn_from_cuts(library, [task], remembered.cuts)
+    assert learnt.learnt_from["error_after_s"] <= learnt.learnt_from["error_before_s"]
+    assert (
+        remembered.cuts(task.t, task.xyz, learnt.config())
+        == recognizer.segment_preprocessed(task.t, task.xyz, learnt.config()).change_points_s
     )
