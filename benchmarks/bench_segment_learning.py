@@ -78,6 +78,15 @@ def spread(values) -> str:
     return f"{statistics.median(values):.3f} [{min(values):.3f}-{max(values):.3f}]"
 
 
+def table_row(confirmed, figures: list[dict], learnt_from: list[dict]) -> str:
+    """One row of the table: the held-out figures of every draw, the dev error before and after."""
+    before = statistics.median(d["error_before_s"] for d in learnt_from)
+    after = statistics.median(d["error_after_s"] for d in learnt_from)
+    scales = sorted({f"{d['penalty_scale']:g}, {d['refine_scale']:g}" for d in learnt_from})
+    cells = [spread([f[name] for f in figures]) for name in ("within", "median_s", "f1", "count_right")]
+    return f"| {confirmed} | {' | '.join(cells)} | {before:.3f} -> {after:.3f} | {'; '.join(scales)} |"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--draws", type=int, default=5)
@@ -108,14 +117,7 @@ def main() -> None:
     for n in (*CONFIRMED, len(dev)):  # then every dev task: what the dev split can teach at most
         learnt = learnt_settings(calibration, recognizer, dev, n, args.draws if n < len(dev) else 1)
         figures = [held_out_figures(recognizer, c.config(), heldout) for c in learnt]
-        before = [c.learnt_from["error_before_s"] for c in learnt]
-        after = [c.learnt_from["error_after_s"] for c in learnt]
-        scales = sorted({f"{c.learnt_from['penalty_scale']:g}, {c.learnt_from['refine_scale']:g}" for c in learnt})
-        print(
-            f"| {n if n < len(dev) else f'all {n}'} | {spread([f['within'] for f in figures])} | {spread([f['median_s'] for f in figures])} "
-            f"| {spread([f['f1'] for f in figures])} | {spread([f['count_right'] for f in figures])} "
-            f"| {statistics.median(before):.3f} -> {statistics.median(after):.3f} | {'; '.join(scales)} |"
-        )
+        print(table_row(n if n < len(dev) else f"all {n}", figures, [c.learnt_from for c in learnt]))
     print(f"medians over draws [min-max]; ran in {time.perf_counter() - started:.0f} s")
 
 
