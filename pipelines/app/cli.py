@@ -761,7 +761,8 @@ def _add_segment(sub: argparse._SubParsersAction) -> None:
 def _add_review(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "review",
-        help="review proposals: list, show, decide (confirm, confirm-unflagged, move, label, new-skill); the promotion gate",
+        help="review proposals: list, show, decide (confirm, confirm-unflagged, move, label, new-skill); "
+        "the promotion gate",
     )
     actions = p.add_subparsers(dest="action", required=True)
     a = actions.add_parser(
