@@ -5,7 +5,7 @@ the operator (`skillbank review show`, the review page)."""
 
 import json
 import shutil
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from types import SimpleNamespace
 
 import dagster as dg
@@ -224,6 +224,17 @@ def test_review_show_says_what_the_model_was_calibrated_to(tmp_path, monkeypatch
     assert model["version"] == "model-1" and model["threshold"] == pytest.approx(detector.threshold_)
     assert model["n_neighbors"] == detector.n_neighbors_ and model["calibration"]["false_alarm_rate"] == 0.05
     assert model["segmentation"]["min_size_s"] == 2.0 and model["segmentation"]["max_size_s"] == 12.0
+
+    # settings learnt from people's cuts for the model: said, with how many taught them
+    from skillbank.learning.recognition import library_calibration, save_learnt_segmentation
+
+    library = library_calibration(home.models, "model-1")
+    save_learnt_segmentation(home.models, "model-1", replace(library, learnt_from={"confirmations": 3}))
+    assert cli.main(["review", "show", REC]) == 0
+    (line,) = [text for text in capsys.readouterr().out.splitlines() if text.startswith("  model: ")]
+    assert line.endswith(
+        "segments at least 2.00 s, at most 12.00 s long; cuts learnt from 3 confirmed task demonstration(s)"
+    )
 
 
 def test_the_review_page_shows_it_as_text(tmp_path):

@@ -16,6 +16,7 @@ runs the process, not who looked at the recording.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -51,6 +52,7 @@ from skillbank.review.tables import check_decision, confirmed_table, current_pro
 DETECTOR = (
     "novelty_detector"  # skillbank.learning.recognition.DETECTOR (not imported here: it loads the classifier's code)
 )
+LEARNT_SEGMENTATION = "segmentation_settings"  # skillbank.learning.recognition.LEARNT_SEGMENTATION, the same
 
 
 REVIEWER_VARIABLE = "SKILLBANK_REVIEWER"
@@ -417,8 +419,18 @@ def model_calibration(models: Path, version: str) -> dict:
         "threshold": params["threshold"],
         "n_neighbors": params.get("n_neighbors"),
         "calibration": calibration if isinstance(calibration, dict) else {},
-        "segmentation": segmentation if isinstance(segmentation, dict) else {},
+        "segmentation": _learnt_segmentation(models, version)
+        or (segmentation if isinstance(segmentation, dict) else {}),
     }
+
+
+def _learnt_segmentation(models: Path, version: str) -> dict | None:
+    """The segmentation learnt from people's cuts for model ``version``, if it was learnt and can be read."""
+    try:
+        learnt = json.loads((Path(models) / LEARNT_SEGMENTATION / f"{version}.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return learnt if isinstance(learnt, dict) else None
 
 
 def _number(value) -> bool:
@@ -461,6 +473,9 @@ def calibration_line(model: dict) -> str:
         )
     else:
         segments = "segments: the default settings (not calibrated)"
+    learnt = segmentation.get("learnt_from")
+    if isinstance(learnt, dict) and _number(learnt.get("confirmations")):
+        segments += f"; cuts learnt from {learnt['confirmations']} confirmed task demonstration(s)"
     return f"{novelty}; {segments}"
 
 
