@@ -65,8 +65,16 @@ def test_a_template_that_makes_known_skills_worse_is_refused_and_can_be_promoted
 
     assert cli(home, "review", "confirm", take, "--reviewer", "tester").returncode == 0
     models_before = sorted(p.name for p in home.models.rglob("*.npz"))
-    confirmed = runs_of(run(home))  # a confirm adds no template: its annotations, the library rebuilt the same
-    assert set(confirmed) == {"annotation_decisions", "confirmed_segments", "task_programs", "skill_library"}
+    # a confirm adds no template: its annotations, the library rebuilt the same, the segmentation
+    # settings learnt again (a single skill teaches no cut: the same, so no proposal follows)
+    confirmed = runs_of(run(home))
+    assert set(confirmed) == {
+        "annotation_decisions",
+        "confirmed_segments",
+        "task_programs",
+        "skill_library",
+        "segmentation_settings",
+    }
     assert sorted(p.name for p in home.models.rglob("*.npz")) == models_before, "no model fitted"
 
     assert cli(home, "review", "new-skill", first, "0", "my_circle", "--reviewer", "tester").returncode == 0
