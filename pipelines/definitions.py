@@ -5,6 +5,7 @@ import dagster as dg
 from assets import annotations, ingest, library, preprocess, raw, recognition, reports, segmentation
 from assets.resources import SkillbankHome
 from pipelines.io_managers import LakeIOManager
+from pipelines.loggers import console
 from pipelines.sensors import annotations_sensor, recordings_sensor
 
 automation_sensor = dg.AutomationConditionSensorDefinition(
@@ -26,10 +27,14 @@ weekly_full_retrain = dg.ScheduleDefinition(
 )
 
 defs = dg.Definitions(
-    assets=dg.load_assets_from_modules(
-        [raw, ingest, preprocess, library, recognition, segmentation, annotations, reports]
-    ),
+    assets=[
+        *dg.load_assets_from_modules(
+            [raw, ingest, preprocess, library, recognition, segmentation, annotations, reports]
+        ),
+        reports.loop_learning_curve,  # an AssetSpec: load_assets_from_modules takes only assets definitions
+    ],
     sensors=[recordings_sensor, annotations_sensor, automation_sensor],
     schedules=[weekly_full_retrain],
     resources={"io_manager": LakeIOManager(), "home": SkillbankHome()},
+    loggers={"console": console},  # Dagster's, less the gate's refusal printed as a crash
 )

@@ -254,3 +254,64 @@ def test_the_recording_page_asks_for_a_name_and_keeps_what_was_entered(home, ser
     assert choice.first_selected_option.get_attribute("value") == "skill:updown_z"
     row = browser.find_elements(By.CSS_SELECTOR, "#segments tbody tr")[1]
     assert "looks new: score 1.50, threshold not stored" in row.text and "1.00" not in row.text  # words, not scores
+
+
+def test_the_queue_says_when_the_gate_kept_the_models_and_why(queue_server, browser):
+    from selenium.webdriver.common.by import By
+
+    from skillbank.review.promotions import promote_anyway, write_verdict
+
+    url, home = queue_server
+    browser.get(url + "/")
+    assert not browser.find_elements(By.ID, "gate")  # nothing refused: nothing said
+    reason = "this template would drop known-skill accuracy from 100 % to 76 % on 68 items <b>(15 now read as x)</b>"
+    write_verdict(home.models, {"candidate": "cand01", "current": "cur01", "passed": False, "reason": reason})
+    browser.get(url + "/")
+    said = browser.find_element(By.ID, "gate").text
+    assert "re-trained model cand01 NOT made current (still cur01)" in said
+    assert "<b>(15 now read as x)</b>" in said  # shown as text, never as markup
+    assert "skillbank review promote cand01 --reviewer NAME" in said
+    promote_anyway(home.models, home.annotations, "cand01", "anna", "needed")
+    browser.get(url + "/")
+    assert not browser.find_elements(By.ID, "gate")  # promoted by a person: no refusal waits
+
+
+def test_an_added_cut_makes_segments_the_model_reads(small_session, ran_home, browser, tmp_path):
+    # a real model: the segments of an added cut are as the model reads them, not named after the proposal's
+    import shutil
+
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    from pipelines.app.review_app import create_app
+    from skillbank.home import Home
+    from skillbank.review.decisions import parse_decision
+    from skillbank.review.queue import Review
+
+    _, specs, _ = small_session
+    home = Home(tmp_path / "home")
+    shutil.copytree(ran_home.root, home.root, symlinks=True)
+    task = next(s.recording_id for s in specs if s.kind == "task")
+    proposed = Review(home).show(task)
+    wait = WebDriverWait(browser, 30)
+    with serving(create_app(home)) as url:
+        browser.get(url + f"/recording/{task}")
+        rows = "#segments tbody tr"
+        wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, rows)) == len(proposed["segments"]))
+        assert {r.get_attribute("data-read-by") for r in browser.find_elements(By.CSS_SELECTOR, rows)} == {"proposal"}
+        browser.find_element(By.ID, "add-cut").click()
+        read = wait.until(
+            lambda d: (lambda r: r if {e.get_attribute("data-read-by") for e in r} == {"model"} else None)(
+                d.find_elements(By.CSS_SELECTOR, rows)
+            )
+        )
+        cuts = [float(r.find_element(By.CLASS_NAME, "from").text.split()[0]) for r in read[1:]]
+        expected = Review(home).read(task, cuts)
+        assert len(read) == len(proposed["segments"]) + 1
+        assert [r.find_elements(By.TAG_NAME, "td")[3].text for r in read] == [e["skill"] for e in expected]
+        browser.find_element(By.ID, "reviewer").send_keys("anna")
+        browser.find_element(By.ID, "save").click()
+        wait.until(lambda d: d.find_element(By.CSS_SELECTOR, "#message.ok"))
+    (written,) = (home.annotations / "inbox").glob("*.json")
+    decision = parse_decision(written.read_bytes())
+    assert [(s.decision, s.skill) for s in decision.segments] == [("relabel", e["skill"]) for e in expected]

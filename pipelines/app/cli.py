@@ -107,6 +107,9 @@ def cmd_run(args) -> int:
 
     home = Home.from_env()
     prepare_dagster_home(home)
+    # a signal that lands while the instance's pool closes a SQLite connection is logged by
+    # the pool with a traceback; the stop says it in a line (the run is marked canceled)
+    logging.getLogger("sqlalchemy.pool").setLevel(logging.CRITICAL)
     with runner.SignalStop() as stop:
         try:
             summary = runner.run_all(home, progress=not args.json, stop=stop)
@@ -761,8 +764,7 @@ def _add_segment(sub: argparse._SubParsersAction) -> None:
 def _add_review(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "review",
-        help="review proposals: list, show, decide (confirm, confirm-unflagged, move, label, new-skill); "
-        "the promotion gate",
+        help="review proposals: list, show, decide (confirm, confirm-unflagged, move, label, new-skill); the gate",
     )
     actions = p.add_subparsers(dest="action", required=True)
     a = actions.add_parser(

@@ -56,6 +56,7 @@ from skillbank.review.tables import current_proposal
 
 PAGES = Path(__file__).with_name("review_page")
 MAX_POINTS = 600  # samples drawn per channel: enough for the eye, light for the browser
+MAX_CUTS = 100  # change points /api/read reads at once: far more than a person draws
 MAX_BODY_BYTES = 2**20  # a decision is a few kB; a body larger than this is refused unread (413)
 SECURITY_HEADERS = [
     (
@@ -215,6 +216,7 @@ def create_app(home: Home, allowed_hosts: list[str] | None = None) -> SecurityHe
             routes=[
                 *_review_pages(home, review),
                 *_recording_api(home, review),
+                *_reading_api(review),
                 *_batch_api(review),
                 *_library_pages(home),
                 Route("/static/{name}", static),
@@ -354,6 +356,24 @@ def _recording_api(home: Home, review: Review) -> list[Route]:
         Route("/api/decision", decide, methods=["POST"]),
         Route("/api/status/{id}", status),
     ]
+
+
+def _reading_api(review: Review) -> list[Route]:
+    """The recording page's reading of segments between other cuts than the proposal's (JSON)."""
+
+    async def read(request: Request):
+        # the segments between the page's cuts as the proposal's model reads them (nothing written)
+        rid = _known(request.path_params["id"])
+        given = request.query_params.get("cuts", "")
+        try:
+            cuts = [float(c) for c in given.split(",") if c.strip()]
+        except ValueError:
+            raise DecisionError(f"{rid}: the change points must be numbers, comma-separated") from None
+        if len(cuts) > MAX_CUTS:
+            raise DecisionError(f"{rid}: at most {MAX_CUTS} change points are read at once")
+        return JSONResponse({"segments": review.read(rid, cuts)})
+
+    return [Route("/api/read/{id}", read)]
 
 
 def _batch_api(review: Review) -> list[Route]:

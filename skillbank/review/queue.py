@@ -24,11 +24,13 @@ import statistics
 from datetime import UTC, datetime
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from skillbank.home import Home
 from skillbank.io import read_table
 from skillbank.lake import (
+    PREPROCESSED,
     RAW_RECORDINGS,
     SEGMENT_PREDICTIONS,
     SEGMENT_PROPOSALS,
@@ -36,23 +38,30 @@ from skillbank.lake import (
     recording_tables,
     table_path,
 )
-from skillbank.learning.model_store import ModelError, read_manifest
+from skillbank.learning.model_store import ModelError, current_or_none, read_manifest
 from skillbank.review.confidence import segment_confidence, unsure_margin, worst
 from skillbank.review.decisions import (
     REVIEWER,
     Decision,
     DecisionError,
     SegmentDecision,
+    checked_change_points,
     parse_decision,
     predicted_over,
 )
 from skillbank.review.store import AnnotationFolders
-from skillbank.review.tables import check_decision, confirmed_table, current_proposal, decision_table, library_skills
-
-DETECTOR = (
-    "novelty_detector"  # skillbank.learning.recognition.DETECTOR (not imported here: it loads the classifier's code)
+from skillbank.review.tables import (
+    HELD_OUT,
+    check_decision,
+    confirmed_table,
+    current_proposal,
+    decision_table,
+    library_skills,
 )
 LEARNT_SEGMENTATION = "segmentation_settings"  # skillbank.learning.recognition.LEARNT_SEGMENTATION, the same
+
+# skillbank.learning.recognition's names (not imported here: it loads the classifier's code)
+CLASSIFIER, DETECTOR = "skill_classifier", "novelty_detector"
 
 
 REVIEWER_VARIABLE = "SKILLBANK_REVIEWER"
@@ -121,15 +130,57 @@ class Review:
         for path in recording_tables(self.lake, SEGMENT_PROPOSALS):
             rid = path.stem
             info = catalogue.loc[rid] if rid in catalogue.index else None
-            if info is not None and info["role"] == "library":
-                continue
+            if info is not None and (info["role"] == "library" or info.get("split") == HELD_OUT):
+                continue  # templates are not reviewed; held-out recordings take no decision (check_decision)
             try:
                 row = self._row(rid, path, info, pending, models)
             except (DecisionError, *UNREADABLE) as exc:
                 row = _unreadable_row(rid, info, _problem(exc, self.home.root))
             if row is not None and (everything or row["status"] != "reviewed"):
                 rows.append(row)
+        self._group_flagged(rows)
         return sorted(rows, key=usefulness)
+
+    def _group_flagged(self, rows: list[dict]) -> None:
+        """Give each waiting row with a segment flagged new ``alike`` ({segment, group, turn,
+        size}: skillbank.review.alike, by the current model's template distance) and say it
+        in its reason. Left None when the current model's novelty detector is not the
+        template distance, or a row's tables cannot be read (that row only)."""
+        flagged = [r for r in rows if r["status"] == "waiting" and r["flagged_new"]]
+        version = current_or_none(self.home.models, DETECTOR)
+        model = model_calibration(self.home.models, version) if flagged and version else {}
+        if not model.get("stored") or model["calibration"].get("method") != "dtw":
+            return
+        try:
+            params = read_manifest(self.home.models, CLASSIFIER, version)["params"]
+        except (ModelError, OSError):
+            return
+        # numba's code: imported only when there is something to group
+        from skillbank.review.alike import alike, apart, segment_shapes
+
+        items, shapes = [], []
+        for row in flagged:
+            try:
+                predictions = self.predictions(row["recording_id"])
+                novel = predictions[predictions["novel"].astype(bool)]
+                table = read_table(table_path(self.lake, PREPROCESSED, row["recording_id"]))
+                series = table[list(params.get("channels", ("x", "y", "z")))].to_numpy(dtype=float)
+                spans = list(zip(novel["start_sample"].astype(int), novel["end_sample"].astype(int)))
+                shapes.append(segment_shapes(series, spans, params["alignment"]))
+            except UNREADABLE:
+                continue
+            items += [(row, int(s)) for s in novel["segment"]]
+        if not items:
+            return
+
+        def first(said: dict) -> tuple:  # a row with several flagged segments stands where its first to ask does
+            return said["turn"], -said["size"]
+
+        for (row, segment), said in zip(items, alike(np.concatenate(shapes), apart(model))):
+            if row.get("alike") is None or first(said) < first(row["alike"]):
+                row["alike"] = {"segment": segment, **said}
+        for row in flagged:
+            row["reason"] = reason_of(row)
 
     def _row(self, rid: str, path, info, pending: dict, models: dict) -> dict | None:
         """One recording's line of the queue (None: its proposal failed, nothing to review)."""
@@ -156,6 +207,7 @@ class Review:
             "segment_confidence": segments,
             **_least_margin(segments),
             "unsure_below": unsure_margin(models[version]).to_dict(),
+            "alike": None,  # the flagged segments that look alike (Review._group_flagged)
         }
         return {**row, "reason": reason_of(row)}
 
@@ -176,7 +228,7 @@ class Review:
                 "skill": s.skill,
                 "runners_up": [
                     {"skill": k, "score": float(v)}
-                    for k, v in zip(list(s.ranked_skills)[1:3], list(s.ranked_scores)[1:3])
+                    for k, v in [(k, v) for k, v in zip(s.ranked_skills, s.ranked_scores) if k != s.skill][:2]
                 ],
                 "decision_score": float(s.decision_score),
                 "novelty_score": float(s.novelty_score),
@@ -262,18 +314,69 @@ class Review:
 
     def move(self, recording_id: str, change_points_s: list[float], reviewer: str, shown: str | None = None) -> Path:
         """New change points; with as many segments as before each keeps its decision, else
-        each new segment is named as the proposal's skill it overlaps most (relabel later)."""
+        each new segment is named as the proposal's model reads it (``read``; relabel later)."""
         draft = self.draft(recording_id, reviewer, shown)
         if len(change_points_s) == len(draft.change_points_s):
             segments = draft.segments
         else:
-            proposal, predicted = current_proposal(self.lake, recording_id)
-            edges = [float(proposal["start_s"]), *sorted(change_points_s), float(proposal["end_s"])]
-            segments = [
-                SegmentDecision(decision="relabel", skill=predicted_over(proposal, predicted, a, b))
+            read = self.read(recording_id, change_points_s)
+            segments = [SegmentDecision(decision="relabel", skill=r["skill"]) for r in read]
+        return self.submit(draft.model_copy(update={"change_points_s": list(change_points_s), "segments": segments}))
+
+    def read(self, recording_id: str, change_points_s: list[float]) -> list[dict]:
+        """Each segment between other change points than the proposal's, as the proposal's
+        model reads it: skill, runners-up, novelty and confidence in words. A segment the
+        proposal never had gets its own reading, not the skill of the proposed segment it
+        overlaps (a cut added beside a motion the library lacks would otherwise name the
+        known motion after it). Where the model or the preprocessed table cannot be read:
+        the proposal's skill over most of the segment, said so (``read_by`` "overlap")."""
+        proposal, predicted = current_proposal(self.lake, recording_id)
+        start, end = float(proposal["start_s"]), float(proposal["end_s"])
+        edges = [start, *checked_change_points(recording_id, change_points_s, start, end).tolist(), end]
+        model = model_calibration(self.home.models, proposal["model_version"])
+        try:
+            from skillbank.learning.recognition import load_recognizer
+
+            recognizer = load_recognizer(self.home.models, proposal["model_version"])
+            table = read_table(table_path(self.lake, PREPROCESSED, recording_id))
+        except (ModelError, *UNREADABLE):
+            return [
+                {"start_s": a, "end_s": b, "skill": predicted_over(proposal, predicted, a, b), "read_by": "overlap"}
                 for a, b in zip(edges[:-1], edges[1:])
             ]
-        return self.submit(draft.model_copy(update={"change_points_s": list(change_points_s), "segments": segments}))
+        t = table["t"].to_numpy()
+        cuts = [int(np.searchsorted(t, edge)) for edge in edges[1:-1]]
+        bounds = [0, *cuts, len(t)]
+        spans = list(zip(bounds[:-1], bounds[1:]))
+        if any(b - a < 2 for a, b in spans):
+            raise DecisionError(f"{recording_id}: two change points lie closer than two samples: a segment needs more")
+        answers = recognizer.classify_pieces(table[list(recognizer.channels)].to_numpy(), spans)
+        cut = unsure_margin(model)
+        out = []
+        for a, b, answer in zip(edges[:-1], edges[1:], answers):
+            ranked = answer.ranked
+            said = segment_confidence(
+                [k for k, _ in ranked],
+                [v for _, v in ranked],
+                answer.novelty_score,
+                answer.novel,
+                model,
+                cut,
+                (answer.skill, answer.named_by),
+            )
+            out.append(
+                {
+                    "start_s": a,
+                    "end_s": b,
+                    "skill": answer.skill,
+                    "runners_up": [{"skill": k, "score": float(v)} for k, v in ranked if k != answer.skill][:2],
+                    "novelty_score": float(answer.novelty_score),
+                    "novel": bool(answer.novel),
+                    **{k: said[k] for k in ("confidence", "confidence_text", "margin", "second_skill")},
+                    "read_by": "model",
+                }
+            )
+        return out
 
     def label(self, recording_id: str, segment: int, skill: str, reviewer: str, shown: str | None = None) -> Path:
         return self._set(recording_id, segment, SegmentDecision(decision="relabel", skill=skill), reviewer, shown)
@@ -299,7 +402,15 @@ def segment_confidences(predictions: pd.DataFrame, model: dict) -> list[dict]:
             "skill": str(s.skill),
             "novelty_score": float(s.novelty_score),
             "novel": bool(s.novel),
-            **segment_confidence(s.ranked_skills, s.ranked_scores, float(s.novelty_score), bool(s.novel), model, cut),
+            **segment_confidence(
+                s.ranked_skills,
+                s.ranked_scores,
+                float(s.novelty_score),
+                bool(s.novel),
+                model,
+                cut,
+                (str(s.skill), str(getattr(s, "named_by", "classifier"))),  # a table from before named_by
+            ),
         }
         for s in predictions.itertuples()
     ]
@@ -329,7 +440,12 @@ def reason_of(row: dict) -> str:
     flagged = [s for s in row["segment_confidence"] if s["novel"]]
     if flagged:
         most = max(flagged, key=lambda s: s["novelty_score"])
-        return f"segment #{most['segment']} {most['confidence_text']}"
+        said = f"segment #{most['segment']} {most['confidence_text']}"
+        alike = row.get("alike")
+        if alike and alike["size"] > 1:
+            which = "the most typical" if alike["turn"] == 0 else f"{_ordinal(alike['turn'] + 1)} to ask"
+            said += f"; segment #{alike['segment']} is one of {alike['size']} waiting segments alike ({which})"
+        return said
     if row["margin"] is None:
         return "one skill in the library: nothing to tell apart"
     best, second = row["margin_between"]
@@ -346,6 +462,9 @@ def usefulness(row: dict) -> tuple:
     1. review again: a person's answer and a re-trained model disagree; one of them is
        wrong, and the answer corrects the library (or the model) directly.
     2. flagged new: the segment may be a skill the library lacks; naming it grows the library.
+       Segments that look alike (``skillbank.review.alike``) take turns: the most typical
+       of each group first, larger groups first, then the second of each, and so on; one
+       new motion shown by five people is one question, not five in a row.
     3. the rest by the lowest margin between the best and second-best skill of any segment:
        the classifier is least sure there, so an answer moves it most (a confident proposal
        would be confirmed as it is and teach little).
@@ -353,7 +472,12 @@ def usefulness(row: dict) -> tuple:
     """
     tier = "looks new" if row["status"] == "waiting" and row["flagged_new"] else row["status"]
     margin = math.inf if row.get("margin") is None else row["margin"]
-    return TIERS[tier], margin, row["recorded"], row["recording_id"]
+    alike = row.get("alike") or {"turn": 0, "size": 0}
+    return TIERS[tier], alike["turn"], -alike["size"], margin, row["recorded"], row["recording_id"]
+
+
+def _ordinal(n: int) -> str:
+    return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
 
 
 def _unreadable_row(rid: str, info, problem: str) -> dict:
@@ -373,6 +497,7 @@ def _unreadable_row(rid: str, info, problem: str) -> dict:
         "margin_segment": None,
         "margin_between": [],
         "unsure_below": None,
+        "alike": None,
         "reason": f"its tables cannot be read: {problem}",
     }
 
