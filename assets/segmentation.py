@@ -74,7 +74,7 @@ def segmentation_settings(context: dg.AssetExecutionContext, home: SkillbankHome
         data_version=dg.DataVersion(version),
         metadata={
             "model_version": recognizer.version,
-            "learnt": learnt.learnt_from is not None,
+            "learnt": bool(learnt.learnt_from and learnt.learnt_from["adopted"]),
             "segmentation": dg.MetadataValue.json(learnt.to_dict()),
             "not_learnt_from": dg.MetadataValue.json(problems),
         },

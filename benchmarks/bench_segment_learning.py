@@ -84,7 +84,18 @@ def table_row(confirmed, figures: list[dict], learnt_from: list[dict]) -> str:
     after = statistics.median(d["error_after_s"] for d in learnt_from)
     scales = sorted({f"{d['penalty_scale']:g}, {d['refine_scale']:g}" for d in learnt_from})
     cells = [spread([f[name] for f in figures]) for name in ("within", "median_s", "f1", "count_right")]
-    return f"| {confirmed} | {' | '.join(cells)} | {before:.3f} -> {after:.3f} | {'; '.join(scales)} |"
+    left_out = [d for d in learnt_from if d["left_out_error_s"] is not None]
+    checked = (
+        f"{statistics.median(d['left_out_error_s'] for d in left_out):.3f} vs "
+        f"{statistics.median(d['library_left_out_error_s'] for d in left_out):.3f}"
+        if left_out
+        else "- (one: none to leave out)"
+    )
+    adopted = sum(bool(d["adopted"]) for d in learnt_from)
+    return (
+        f"| {confirmed} | {' | '.join(cells)} | {before:.3f} -> {after:.3f} | {'; '.join(scales)} "
+        f"| {checked} | {adopted}/{len(learnt_from)} |"
+    )
 
 
 def main() -> None:
@@ -106,13 +117,13 @@ def main() -> None:
     )
     print(
         "| confirmed (dev) | held-out cuts within 0.5 s | median cut error (s) | boundary F1 | count right "
-        "| dev error before -> after (s) | penalty x, refine x |"
+        "| dev error before -> after (s) | penalty x, refine x | left out: learnt vs library (s) | adopted |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     base = held_out_figures(recognizer, calibration.config(), heldout)
     print(
         f"| 0 (library) | {base['within']:.3f} | {base['median_s']:.3f} | {base['f1']:.3f} "
-        f"| {base['count_right']:.3f} | - | 1, 1 |"
+        f"| {base['count_right']:.3f} | - | 1, 1 | - | - |"
     )
     for n in (*CONFIRMED, len(dev)):  # then every dev task: what the dev split can teach at most
         learnt = learnt_settings(calibration, recognizer, dev, n, args.draws if n < len(dev) else 1)

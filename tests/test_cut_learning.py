@@ -62,10 +62,34 @@ def test_the_library_penalty_misses_the_cuts_the_learnt_one_finds_them():
     learnt = learn_from_cuts(LIBRARY, confirmations(), toy_cuts)
     assert learnt.segment_penalty < LIBRARY.segment_penalty
     assert toy_cuts(t, xyz, learnt.config()) == pytest.approx(starts[1:])
-    assert learnt.learnt_from["confirmations"] == 2
+    assert learnt.learnt_from["confirmations"] == 2 and learnt.learnt_from["adopted"]
     assert learnt.learnt_from["error_after_s"] == 0.0 < learnt.learnt_from["error_before_s"]
+    assert learnt.learnt_from["left_out_error_s"] < learnt.learnt_from["library_left_out_error_s"]
     # what does not place a cut stays the library's
     assert (learnt.min_size_s, learnt.max_size_s) == (LIBRARY.min_size_s, LIBRARY.max_size_s)
+
+
+def test_learning_that_does_not_carry_over_to_a_left_out_recording_keeps_the_library_settings():
+    # each recording's cuts are found by a setting of its own that misses the other's
+    a, b = confirmations()
+    own = {len(a.t): 0.25, len(b.t): 4.0}  # penalty scale that finds each recording's cut exactly
+
+    def one_each(t, xyz, config):
+        truth = a.cuts_s[0] if len(t) == len(a.t) else b.cuts_s[0]
+        scale = config.segment_penalty / LIBRARY.segment_penalty
+        if scale == own[len(t)]:
+            return [truth]
+        return [] if scale in own.values() else [truth + 0.3]  # the other's setting misses it
+
+    learnt = learn_from_cuts(LIBRARY, [a, b], one_each)
+    said = learnt.learnt_from
+    assert said["error_after_s"] < said["error_before_s"]  # it fits the two it was chosen on
+    assert said["left_out_error_s"] > said["library_left_out_error_s"] and not said["adopted"]
+    assert (learnt.segment_penalty, learnt.refine_s) == (LIBRARY.segment_penalty, LIBRARY.refine_s)
+    # one confirmation cannot be left out: learnt from, not adopted
+    alone = learn_from_cuts(LIBRARY, [a], toy_cuts)
+    assert alone.learnt_from["left_out_error_s"] is None and not alone.learnt_from["adopted"]
+    assert alone.config() == LIBRARY.config()
 
 
 def test_no_confirmation_keeps_the_library_calibration():

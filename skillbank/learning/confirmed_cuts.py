@@ -12,11 +12,19 @@ refine_s         the library's x each of REFINE_SCALES (how far a cut may move t
 Every pair is scored by ``cut_error`` (the mean distance of the segmenter's cuts from the
 people's, a missed or extra cut costing TOLERANCE_S) on the confirmed recordings, and the
 lowest wins; equal errors go to the pair nearest the library's own, so the same decisions
-give the same settings. With fewer than MIN_CONFIRMATIONS usable confirmations, or when no
-pair beats the library's, the library's calibration stands. min_size_s, max_size_s and the
-skill durations stay the library's: they bound which segments exist, not where a cut goes.
-What was learnt from (confirmations, error before and after) is kept in the calibration's
-``learnt_from``, so it is stored and shown with the settings.
+give the same settings. min_size_s, max_size_s and the skill durations stay the library's:
+they bound which segments exist, not where a cut goes.
+
+The learnt pair is used only if learning carries over to recordings it did not see: each
+confirmed recording in turn is left out, the pair is chosen on the others and scored on
+it; the learnt settings replace the library's only when that left-out error is below the
+library's on the same recordings. Fitting a few demonstrations' cuts is easy (measured:
+the error on the confirmed recordings always fell, while the held-out plan's cuts got
+worse: benchmarks.md, "Segmentation learnt from confirmed cuts"); so one confirmation,
+which cannot be left out, keeps the library's settings, and so does learning that does not
+carry over. What was learnt from (confirmations, error before and after, the left-out
+errors, whether it was adopted) is kept in the calibration's ``learnt_from`` either way, so
+it is stored and shown with the settings.
 """
 
 from __future__ import annotations
@@ -110,9 +118,9 @@ def scaled(calibration: SegmentCalibration, penalty_scale: float, refine_scale: 
     )
 
 
-def mean_cut_error(config: SegmentConfig, confirmations: Sequence[ConfirmedCuts], segment_cuts: SegmentCuts) -> float:
-    """``cut_error`` of ``config``'s cuts, averaged over the confirmed recordings; a recording
-    it cannot segment counts as every cut missed."""
+def cut_errors(config: SegmentConfig, confirmations: Sequence[ConfirmedCuts], segment_cuts: SegmentCuts) -> np.ndarray:
+    """``cut_error`` of ``config``'s cuts on each confirmed recording; a recording it cannot
+    segment counts as every cut missed."""
     errors = []
     for c in confirmations:
         try:
@@ -120,7 +128,28 @@ def mean_cut_error(config: SegmentConfig, confirmations: Sequence[ConfirmedCuts]
         except SkillbankError:
             found = []
         errors.append(cut_error(found, c.cuts_s))
-    return float(np.mean(errors))
+    return np.asarray(errors, dtype=float)
+
+
+def mean_cut_error(config: SegmentConfig, confirmations: Sequence[ConfirmedCuts], segment_cuts: SegmentCuts) -> float:
+    """``cut_errors`` averaged over the confirmed recordings."""
+    return float(np.mean(cut_errors(config, confirmations, segment_cuts)))
+
+
+def _best(errors: dict[tuple[float, float], np.ndarray], rows: np.ndarray) -> tuple[float, float]:
+    """The pair of the lowest mean error over ``rows`` (the first of equals: the nearest the library's)."""
+    return min(errors, key=lambda pair: float(errors[pair][rows].mean()))
+
+
+def left_out_errors(errors: dict[tuple[float, float], np.ndarray]) -> tuple[float, float] | None:
+    """(the learnt pair's error on each recording left out of its choice, the library's on
+    the same recordings), means; None with fewer than two recordings (none to leave out)."""
+    n = len(errors[1.0, 1.0])
+    if n < 2:
+        return None
+    everyone = np.arange(n)
+    learnt = [errors[_best(errors, everyone[everyone != i])][i] for i in range(n)]
+    return float(np.mean(learnt)), float(np.mean(errors[1.0, 1.0]))
 
 
 def learn_from_cuts(
@@ -130,31 +159,34 @@ def learn_from_cuts(
     min_confirmations: int = MIN_CONFIRMATIONS,
 ) -> SegmentCalibration:
     """The library's ``calibration`` with segment_penalty and refine_s re-chosen on the
-    ``confirmations`` (see the module's docstring); ``segment_cuts`` segments a series with
-    given settings (the recognizer's ``segment_preprocessed``). With fewer than
-    ``min_confirmations``, the library's calibration as it is."""
+    ``confirmations`` when that carries over to a confirmation left out (see the module's
+    docstring); ``segment_cuts`` segments a series with given settings (the recognizer's
+    ``segment_preprocessed``). With fewer than ``min_confirmations``, the library's
+    calibration as it is."""
     library = replace(calibration, learnt_from=None)
     if len(confirmations) < min_confirmations:
         return library
     errors = {
-        pair: mean_cut_error(scaled(library, *pair).config(), confirmations, segment_cuts)
-        for pair in candidate_scales()
+        pair: cut_errors(scaled(library, *pair).config(), confirmations, segment_cuts) for pair in candidate_scales()
     }
-    best = min(errors, key=errors.__getitem__)  # the first of equals: the nearest the library's
-    return replace(
-        scaled(library, *best),
-        learnt_from={
-            "confirmations": len(confirmations),
-            "recordings": [c.recording_id for c in confirmations],
-            "tolerance_s": TOLERANCE_S,
-            "error_before_s": round(errors[1.0, 1.0], 4),
-            "error_after_s": round(errors[best], 4),
-            "penalty_scale": best[0],
-            "refine_scale": best[1],
-            "library_segment_penalty": library.segment_penalty,
-            "library_refine_s": library.refine_s,
-        },
-    )
+    best = _best(errors, np.arange(len(confirmations)))
+    checked = left_out_errors(errors)
+    adopted = checked is not None and checked[0] < checked[1]
+    learnt_from = {
+        "confirmations": len(confirmations),
+        "recordings": [c.recording_id for c in confirmations],
+        "tolerance_s": TOLERANCE_S,
+        "error_before_s": round(float(errors[1.0, 1.0].mean()), 4),
+        "error_after_s": round(float(errors[best].mean()), 4),
+        "penalty_scale": best[0],
+        "refine_scale": best[1],
+        "left_out_error_s": None if checked is None else round(checked[0], 4),
+        "library_left_out_error_s": None if checked is None else round(checked[1], 4),
+        "adopted": adopted,
+        "library_segment_penalty": library.segment_penalty,
+        "library_refine_s": library.refine_s,
+    }
+    return replace(scaled(library, *best) if adopted else library, learnt_from=learnt_from)
 
 
 def decided_recordings(decisions, tables: dict) -> list[tuple]:

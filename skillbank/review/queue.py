@@ -600,7 +600,11 @@ def calibration_line(model: dict) -> str:
         segments = "segments: the default settings (not calibrated)"
     learnt = segmentation.get("learnt_from")
     if isinstance(learnt, dict) and _number(learnt.get("confirmations")):
-        segments += f"; cuts learnt from {learnt['confirmations']} confirmed task demonstration(s)"
+        n = f"{learnt['confirmations']} confirmed task demonstration(s)"
+        if learnt.get("adopted", True):  # learnt before the left-out check was kept: adopted
+            segments += f"; cuts learnt from {n}"
+        else:
+            segments += f"; the library's cuts kept (what {n} taught did not carry over to one left out)"
     return f"{novelty}; {segments}"
 
 
