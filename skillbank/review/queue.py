@@ -16,6 +16,7 @@ runs the process, not who looked at the recording.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -57,6 +58,7 @@ from skillbank.review.tables import (
     decision_table,
     library_skills,
 )
+LEARNT_SEGMENTATION = "segmentation_settings"  # skillbank.learning.recognition.LEARNT_SEGMENTATION, the same
 
 # skillbank.learning.recognition's names (not imported here: it loads the classifier's code)
 CLASSIFIER, DETECTOR = "skill_classifier", "novelty_detector"
@@ -542,8 +544,18 @@ def model_calibration(models: Path, version: str) -> dict:
         "threshold": params["threshold"],
         "n_neighbors": params.get("n_neighbors"),
         "calibration": calibration if isinstance(calibration, dict) else {},
-        "segmentation": segmentation if isinstance(segmentation, dict) else {},
+        "segmentation": _learnt_segmentation(models, version)
+        or (segmentation if isinstance(segmentation, dict) else {}),
     }
+
+
+def _learnt_segmentation(models: Path, version: str) -> dict | None:
+    """The segmentation learnt from people's cuts for model ``version``, if it was learnt and can be read."""
+    try:
+        learnt = json.loads((Path(models) / LEARNT_SEGMENTATION / f"{version}.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return learnt if isinstance(learnt, dict) else None
 
 
 def _number(value) -> bool:
@@ -586,6 +598,13 @@ def calibration_line(model: dict) -> str:
         )
     else:
         segments = "segments: the default settings (not calibrated)"
+    learnt = segmentation.get("learnt_from")
+    if isinstance(learnt, dict) and _number(learnt.get("confirmations")):
+        n = f"{learnt['confirmations']} confirmed task demonstration(s)"
+        if learnt.get("adopted", True):  # learnt before the left-out check was kept: adopted
+            segments += f"; cuts learnt from {n}"
+        else:
+            segments += f"; the library's cuts kept (what {n} taught did not carry over to one left out)"
     return f"{novelty}; {segments}"
 
 
