@@ -53,6 +53,8 @@ def refused_by_the_daemon(home, take: str, first: str, current: str, proc) -> No
     candidate learns it from the same motion and reads the take as it: refused, with the
     reason where the UI and `skillbank review` show it, and the models in use stay."""
     wait(lambda: (home.lake / "segment_proposals" / f"{take}.parquet").exists(), 240, "the take's proposal", proc)
+    proposed = pd.read_parquet(home.lake / "segment_predictions" / f"{take}.parquet")
+    assert list(proposed["skill"]) == ["circle_ccw"], "the current model reads the take as the known skill"
     assert cli(home, "review", "confirm", take, "--reviewer", "tester").returncode == 0
     wait(lambda: (home.lake / "confirmed_segments" / f"{take}.parquet").exists(), 240, "the confirmed take", proc)
     assert cli(home, "review", "new-skill", first, "0", "my_circle", "--reviewer", "tester").returncode == 0

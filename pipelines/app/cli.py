@@ -228,8 +228,9 @@ def cmd_classify(args) -> int:
     def show(a):
         ranked = sorted(a["scores"].items(), key=lambda kv: -kv[1])[:3]
         flag = "NEW (in no skill of the library)" if a["novel"] else "known"
+        by = " (named by its templates; the classifier's scores:)" if a.get("named_by") == "template" else ""
         print(
-            f"{a['demo_id']}: {a['skill']}  [{', '.join(f'{k} {v:+.2f}' for k, v in ranked)}]  "
+            f"{a['demo_id']}: {a['skill']}{by}  [{', '.join(f'{k} {v:+.2f}' for k, v in ranked)}]  "
             f"novelty {a['novelty_score']:.2f}: {flag}"
         )
 
@@ -281,6 +282,7 @@ def cmd_segment(args) -> int:
         print(f"{a['demo_id']}: " + (f"change points at {cuts}" if cuts else "no change point") + f" ({a['method']})")
         for s in a["segments"]:
             flag = "NEW" if s["novel"] else "known"
+            flag += " (named by its templates)" if s.get("named_by") == "template" else ""
             print(
                 f"  {s['start_s']:7.2f} - {s['end_s']:7.2f} s  {s['skill']:16s} "
                 f"novelty {s['novelty_score']:.2f}: {flag}"

@@ -22,9 +22,10 @@ library's on the same recordings. Fitting a few demonstrations' cuts is easy (me
 the error on the confirmed recordings always fell, while the held-out plan's cuts got
 worse: benchmarks.md, "Segmentation learnt from confirmed cuts"); so one confirmation,
 which cannot be left out, keeps the library's settings, and so does learning that does not
-carry over. What was learnt from (confirmations, error before and after, the left-out
-errors, whether it was adopted) is kept in the calibration's ``learnt_from`` either way, so
-it is stored and shown with the settings.
+carry over. What was learnt from (confirmations, the error on them of the library's pair
+and of the best pair, that pair's scales, the left-out errors, whether it was adopted) is
+kept in the calibration's ``learnt_from`` either way, so it is stored and shown with the
+settings; when not adopted, the best pair is what was tried, not what is used.
 """
 
 from __future__ import annotations
@@ -40,7 +41,9 @@ from skillbank.segmentation.change_points import SegmentConfig, score_boundaries
 
 PENALTY_SCALES = (0.25, 0.5, 1.0, 2.0, 4.0)
 REFINE_SCALES = (0.5, 1.0, 1.5)
-MIN_CONFIRMATIONS = 1  # one confirmed task says more of this library's people than no task
+# one confirmed task is learnt from and its learnt_from kept (what it would teach, shown), but it
+# cannot be left out of its own choice, so it is never adopted: two are the least that can be
+MIN_CONFIRMATIONS = 1
 TOLERANCE_S = 0.5  # a cut this near the person's counts as found (the issue's "within 0.5 s")
 
 # (t s, positions (n, 3), settings) -> the change points found (s)

@@ -28,7 +28,7 @@ from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.spatial.distance import squareform
 
 from skillbank.learning.library import pieces_as_library_series
-from skillbank.learning.template_distance import LENGTH, distances
+from skillbank.learning.template_distance import distances, shapes
 
 
 def apart(model: dict) -> float:
@@ -39,10 +39,11 @@ def apart(model: dict) -> float:
     return float(novel) if isinstance(novel, (int, float)) and np.isfinite(novel) else float(model["threshold"])
 
 
-def segment_shapes(series: np.ndarray, spans, alignment: str) -> np.ndarray:
+def segment_shapes(series: np.ndarray, spans, length: int, alignment: str) -> np.ndarray:
     """The shapes (n, LENGTH, channels) of the pieces ``series[a:b]`` of a preprocessed
-    demonstration, as the template distance compares them."""
-    return np.ascontiguousarray(np.stack(pieces_as_library_series(series, spans, LENGTH, alignment)))
+    demonstration as the template distance compares them: library series of the model's
+    ``length`` and ``alignment``, resampled to the distance's LENGTH."""
+    return shapes(np.stack(pieces_as_library_series(series, spans, length, alignment)))
 
 
 def groups(distance: np.ndarray, threshold: float) -> np.ndarray:
@@ -55,27 +56,31 @@ def groups(distance: np.ndarray, threshold: float) -> np.ndarray:
     return fcluster(tree, t=threshold, criterion="distance") - 1
 
 
-def turns(distance: np.ndarray, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per item: its turn within its group (0: the medoid, then by total distance to the
-    group, ties by position) and its group's size."""
-    distance, labels = np.asarray(distance, dtype=float), np.asarray(labels)
+def turns(distance: np.ndarray, labels: np.ndarray, owners) -> tuple[np.ndarray, np.ndarray]:
+    """Per item: its owner's turn within the item's group and the group's size, both in
+    owners (recordings: a task with three segments of one motion is one demonstration of
+    it, not three). The owner whose item is the group's most typical (least total distance
+    to the group) goes first, then by their own most typical item; ties by position."""
+    distance, labels, owners = np.asarray(distance, dtype=float), np.asarray(labels), np.asarray(owners)
     turn, size = np.zeros(len(labels), dtype=int), np.zeros(len(labels), dtype=int)
     for label in np.unique(labels):
         members = np.flatnonzero(labels == label)
         spread = distance[np.ix_(members, members)].sum(axis=1)
-        for position, i in enumerate(members[np.argsort(spread, kind="stable")]):
-            turn[i] = position
-        size[members] = len(members)
+        order = list(dict.fromkeys(owners[members[np.argsort(spread, kind="stable")]]))  # owners, best first
+        for i in members:
+            turn[i] = order.index(owners[i])
+        size[members] = len(order)
     return turn, size
 
 
-def alike(shapes: np.ndarray, threshold: float) -> list[dict]:
-    """For flagged segments' ``shapes`` (from ``segment_shapes``): {group, turn, size} each."""
+def alike(shapes: np.ndarray, threshold: float, owners) -> list[dict]:
+    """For flagged segments' ``shapes`` (from ``segment_shapes``) and the recording each is
+    of: {group, turn, size} each (``turns``)."""
     if len(shapes) == 0:
         return []
     d = distances(np.ascontiguousarray(shapes, dtype=float), np.ascontiguousarray(shapes, dtype=float))
     d = (d + d.T) / 2  # DTW is symmetric up to rounding; linkage wants it exactly
     np.fill_diagonal(d, 0.0)
     labels = groups(d, threshold)
-    turn, size = turns(d, labels)
+    turn, size = turns(d, labels, owners)
     return [{"group": int(g), "turn": int(t), "size": int(s)} for g, t, s in zip(labels, turn, size)]

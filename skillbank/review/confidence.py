@@ -75,7 +75,8 @@ def segment_confidence(
             f"sure: {skill} (its template {novelty_score:.2f} away, every other skill's beyond the threshold "
             f"{limit}; the classifier said {best})"
         )
-        second = best
+        # the classifier's margin is between two other skills: no margin of this reading
+        margin, second = None, best
     elif novel:
         limit = f"threshold {threshold:.2f}" if threshold is not None else "threshold not stored"
         word, text = "looks new", f"looks new: score {novelty_score:.2f}, {limit}"

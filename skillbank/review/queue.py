@@ -58,10 +58,9 @@ from skillbank.review.tables import (
     decision_table,
     library_skills,
 )
-LEARNT_SEGMENTATION = "segmentation_settings"  # skillbank.learning.recognition.LEARNT_SEGMENTATION, the same
 
 # skillbank.learning.recognition's names (not imported here: it loads the classifier's code)
-CLASSIFIER, DETECTOR = "skill_classifier", "novelty_detector"
+CLASSIFIER, DETECTOR, LEARNT_SEGMENTATION = "skill_classifier", "novelty_detector", "segmentation_settings"
 
 
 REVIEWER_VARIABLE = "SKILLBANK_REVIEWER"
@@ -142,14 +141,15 @@ class Review:
         return sorted(rows, key=usefulness)
 
     def _group_flagged(self, rows: list[dict]) -> None:
-        """Give each waiting row with a segment flagged new ``alike`` ({segment, group, turn,
-        size}: skillbank.review.alike, by the current model's template distance) and say it
-        in its reason. Left None when the current model's novelty detector is not the
-        template distance, or a row's tables cannot be read (that row only)."""
-        flagged = [r for r in rows if r["status"] == "waiting" and r["flagged_new"]]
+        """Give each waiting row with a segment flagged new by the current model ``alike``
+        ({segment, group, turn, size}: skillbank.review.alike, by that model's template
+        distance) and say it in its reason. Left None when the current model's novelty
+        detector is not the template distance, for a row proposed by another model (its
+        flags and spans are that model's), and for a row whose tables cannot be read."""
         version = current_or_none(self.home.models, DETECTOR)
-        model = model_calibration(self.home.models, version) if flagged and version else {}
-        if not model.get("stored") or model["calibration"].get("method") != "dtw":
+        flagged = [r for r in rows if r["status"] == "waiting" and r["flagged_new"] and r["model_version"] == version]
+        model = model_calibration(self.home.models, version) if flagged else {}
+        if not model.get("stored") or model["method"] != "dtw":
             return
         try:
             params = read_manifest(self.home.models, CLASSIFIER, version)["params"]
@@ -166,17 +166,18 @@ class Review:
                 table = read_table(table_path(self.lake, PREPROCESSED, row["recording_id"]))
                 series = table[list(params.get("channels", ("x", "y", "z")))].to_numpy(dtype=float)
                 spans = list(zip(novel["start_sample"].astype(int), novel["end_sample"].astype(int)))
-                shapes.append(segment_shapes(series, spans, params["alignment"]))
+                shapes.append(segment_shapes(series, spans, int(params["length"]), params["alignment"]))
             except UNREADABLE:
                 continue
             items += [(row, int(s)) for s in novel["segment"]]
         if not items:
             return
+        owners = [row["recording_id"] for row, _ in items]
 
         def first(said: dict) -> tuple:  # a row with several flagged segments stands where its first to ask does
             return said["turn"], -said["size"]
 
-        for (row, segment), said in zip(items, alike(np.concatenate(shapes), apart(model))):
+        for (row, segment), said in zip(items, alike(np.concatenate(shapes), apart(model), owners)):
             if row.get("alike") is None or first(said) < first(row["alike"]):
                 row["alike"] = {"segment": segment, **said}
         for row in flagged:
@@ -202,6 +203,7 @@ class Review:
             "skills": list(predictions["skill"]),
             "flagged_new": int(predictions["novel"].sum()),
             "proposal_id": proposal["proposal_id"],
+            "model_version": version,
             "confidence": worst([s["confidence"] for s in segments]),
             "unsure": any(s["confidence"] == "unsure" for s in segments),
             "segment_confidence": segments,
@@ -402,6 +404,7 @@ def segment_confidences(predictions: pd.DataFrame, model: dict) -> list[dict]:
             "skill": str(s.skill),
             "novelty_score": float(s.novelty_score),
             "novel": bool(s.novel),
+            "named_by": str(getattr(s, "named_by", "classifier")),  # a table from before named_by: the classifier
             **segment_confidence(
                 s.ranked_skills,
                 s.ranked_scores,
@@ -409,7 +412,7 @@ def segment_confidences(predictions: pd.DataFrame, model: dict) -> list[dict]:
                 bool(s.novel),
                 model,
                 cut,
-                (str(s.skill), str(getattr(s, "named_by", "classifier"))),  # a table from before named_by
+                (str(s.skill), str(getattr(s, "named_by", "classifier"))),
             ),
         }
         for s in predictions.itertuples()
@@ -447,6 +450,9 @@ def reason_of(row: dict) -> str:
             said += f"; segment #{alike['segment']} is one of {alike['size']} waiting segments alike ({which})"
         return said
     if row["margin"] is None:
+        named = [s for s in row["segment_confidence"] if s.get("named_by") == "template"]
+        if named:
+            return f"segment #{named[0]['segment']} {named[0]['confidence_text']}"
         return "one skill in the library: nothing to tell apart"
     best, second = row["margin_between"]
     return f"margin {row['margin']:.2f} between {best} and {second} (segment #{row['margin_segment']})"
@@ -490,6 +496,7 @@ def _unreadable_row(rid: str, info, problem: str) -> dict:
         "skills": [],
         "flagged_new": 0,
         "proposal_id": "",
+        "model_version": "",
         "confidence": "",
         "unsure": False,
         "segment_confidence": [],
@@ -541,6 +548,7 @@ def model_calibration(models: Path, version: str) -> dict:
     return {
         "version": version,
         "stored": True,
+        "method": str(params.get("method", "lof")),  # "dtw": the template distance
         "threshold": params["threshold"],
         "n_neighbors": params.get("n_neighbors"),
         "calibration": calibration if isinstance(calibration, dict) else {},
@@ -603,6 +611,8 @@ def calibration_line(model: dict) -> str:
         n = f"{learnt['confirmations']} confirmed task demonstration(s)"
         if learnt.get("adopted", True):  # learnt before the left-out check was kept: adopted
             segments += f"; cuts learnt from {n}"
+        elif learnt.get("left_out_error_s") is None:
+            segments += f"; the library's cuts kept ({n}: too few to check by leaving one out)"
         else:
             segments += f"; the library's cuts kept (what {n} taught did not carry over to one left out)"
     return f"{novelty}; {segments}"
