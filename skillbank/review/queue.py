@@ -148,7 +148,7 @@ class Review:
         flags and spans are that model's), and for a row whose tables cannot be read."""
         version = current_or_none(self.home.models, DETECTOR)
         flagged = [r for r in rows if r["status"] == "waiting" and r["flagged_new"] and r["model_version"] == version]
-        model = model_calibration(self.home.models, version) if flagged else {}
+        model = model_calibration(self.home.models, version) if flagged and version else {}
         if not model.get("stored") or model["method"] != "dtw":
             return
         try:
