@@ -322,9 +322,8 @@ class Recognizer:
         a skill without doubt (``TemplateDistance.read``: within the threshold of one skill's
         templates, beyond every other's): a skill taught from a single demonstration is
         shaped by one template's augmentations, and the classifier can then read another
-        person's drawing of it as a neighbour by a hair (the learning curve's first round:
-        two line_ny read line_py by 0.02 and 0.10, 0.13 and 0.15 from line_ny's template,
-        0.66 and more from every other) while the shape leaves no doubt."""
+        person's drawing of it as a neighbour by a hair while the shape leaves no doubt
+        (docs/recognition.md, "Which skill a proposal names")."""
         X = np.stack([s.T for s in series])
         kept = self.classifier.kept_features(X)
         scores = self.classifier.decision_from_kept(kept)
