@@ -3,14 +3,13 @@
 When several people showed the same motion the library lacks, every one of their segments
 is flagged new, and a queue that only puts flagged segments first asks the same question
 again and again (the learning curve's first round did: benchmarks.md, "The learning
-curve of the review loop"). The flagged
-segments are grouped by
-the novelty detector's own measure, the DTW distance between their shapes
-(``skillbank.learning.template_distance``), with average linkage cut where the library
-says two skills are apart (``apart``): at the distance below which almost no two different
-skills of the library come (the low quantile of the distances between each skill's
-templates and the others' that the detector's threshold is calibrated on). So a group is,
-on average, closer together than almost any two skills the library knows.
+curve of the review loop"). The flagged segments are grouped by the novelty detector's own
+measure, the DTW distance between their shapes (``skillbank.learning.template_distance``),
+with average linkage cut where the library says two skills are apart (``apart``): at the
+distance below which almost no two different skills of the library come (the low quantile
+of the distances between each skill's templates and the others' that the detector's
+threshold is calibrated on). So a group is, on average, closer together than almost any
+two skills the library knows. Groups count recordings, not segments (``turns``).
 
 The order it asks in: each group's most typical segment first (its medoid, the least
 total distance to the rest of its group: a template of the motion, not of one person's
