@@ -71,16 +71,18 @@ retrain_on_change = after_change | can_be_made
 # Missing (a home made before the gate) is made once the candidate is there: the recordings'
 # tables and decisions it reads are never all there (most recordings have no decision).
 EVIDENCE = dg.AssetSelection.assets("annotation_decisions", "preprocessed")
-after_candidate = (
-    deps_changed.allow(dg.AssetSelection.assets("novelty_detector")).since_last_handled()
-    & ~dg.AutomationCondition.any_deps_in_progress()
-    & ~dg.AutomationCondition.in_progress()
-) | (
+# missing: made once what it reads is there (the evidence aside), and not again after a failure
+made_once_there = (
     dg.AutomationCondition.missing()
     & ~dg.AutomationCondition.any_deps_missing().ignore(EVIDENCE)
     & ~dg.AutomationCondition.in_progress()
     & ~dg.AutomationCondition.execution_failed()
 )
+after_candidate = (
+    deps_changed.allow(dg.AssetSelection.assets("novelty_detector")).since_last_handled()
+    & ~dg.AutomationCondition.any_deps_in_progress()
+    & ~dg.AutomationCondition.in_progress()
+) | made_once_there
 
 # The segmentation settings (learnt from people's cuts): when the current models change, or a
 # person decides (a cut confirmed or moved); not when a recording comes, whose tables count
@@ -92,12 +94,7 @@ after_decision = (
     ).since_last_handled()
     & ~dg.AutomationCondition.any_deps_in_progress()
     & ~dg.AutomationCondition.in_progress()
-) | (
-    dg.AutomationCondition.missing()
-    & ~dg.AutomationCondition.any_deps_missing().ignore(EVIDENCE)
-    & ~dg.AutomationCondition.in_progress()
-    & ~dg.AutomationCondition.execution_failed()
-)
+) | made_once_there
 # The proposals: when the segmentation settings change (their version holds the current
 # models', so new models are a change) or the recording's tables; not on current_models
 # itself, which would propose once before the settings followed the new models and once after.

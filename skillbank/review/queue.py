@@ -125,6 +125,7 @@ class Review:
         catalogue = self._catalogue().set_index("recording_id")
         pending = self._pending()
         models: dict[str, dict] = {}  # model_calibration by version
+        predictions: dict[str, pd.DataFrame] = {}  # by recording, read once for its row and its group
         rows = []
         for path in recording_tables(self.lake, SEGMENT_PROPOSALS):
             rid = path.stem
@@ -132,15 +133,15 @@ class Review:
             if info is not None and (info["role"] == "library" or info.get("split") == HELD_OUT):
                 continue  # templates are not reviewed; held-out recordings take no decision (check_decision)
             try:
-                row = self._row(rid, path, info, pending, models)
+                row = self._row(rid, path, info, pending, models, predictions)
             except (DecisionError, *UNREADABLE) as exc:
                 row = _unreadable_row(rid, info, _problem(exc, self.home.root))
             if row is not None and (everything or row["status"] != "reviewed"):
                 rows.append(row)
-        self._group_flagged(rows)
+        self._group_flagged(rows, predictions)
         return sorted(rows, key=usefulness)
 
-    def _group_flagged(self, rows: list[dict]) -> None:
+    def _group_flagged(self, rows: list[dict], read: dict[str, pd.DataFrame]) -> None:
         """Give each waiting row with a segment flagged new by the current model ``alike``
         ({segment, group, turn, size}: skillbank.review.alike, by that model's template
         distance) and say it in its reason. Left None when the current model's novelty
@@ -161,7 +162,7 @@ class Review:
         items, shapes = [], []
         for row in flagged:
             try:
-                predictions = self.predictions(row["recording_id"])
+                predictions = read[row["recording_id"]]
                 novel = predictions[predictions["novel"].astype(bool)]
                 table = read_table(table_path(self.lake, PREPROCESSED, row["recording_id"]))
                 series = table[list(params.get("channels", ("x", "y", "z")))].to_numpy(dtype=float)
@@ -183,13 +184,13 @@ class Review:
         for row in flagged:
             row["reason"] = reason_of(row)
 
-    def _row(self, rid: str, path, info, pending: dict, models: dict) -> dict | None:
+    def _row(self, rid: str, path, info, pending: dict, models: dict, read: dict) -> dict | None:
         """One recording's line of the queue (None: its proposal failed, nothing to review)."""
         proposal = read_table(path).iloc[0]
         if proposal["error"]:
             return None
         status = self.status(rid, pending)
-        predictions = self.predictions(rid)
+        predictions = read[rid] = self.predictions(rid)
         version = str(proposal["model_version"])
         if version not in models:  # one manifest read per model, not per recording
             models[version] = model_calibration(self.home.models, version)
