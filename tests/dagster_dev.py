@@ -12,6 +12,7 @@ import sys
 import time
 import urllib.request
 
+from pipelines.app.cli import UI_SHUTDOWN_S
 from pipelines.environment import DAGSTER_YAML
 from skillbank.home import REPO_ROOT
 
@@ -48,8 +49,9 @@ def wait(predicate, timeout: float, what: str, proc):
 
 
 def answers(url: str):
-    """A ``wait`` predicate: ``url`` answers 200."""
-    return lambda: urllib.request.urlopen(url, timeout=2).status == 200
+    """A ``wait`` predicate: ``url`` answers 200 (within 10 s: a page that gives up sooner
+    and asks again can queue behind its own unanswered questions on a busy machine)."""
+    return lambda: urllib.request.urlopen(url, timeout=10).status == 200
 
 
 @contextlib.contextmanager
@@ -117,5 +119,5 @@ def skillbank_ui(env: dict, log_path):
         )
         yield proc, port, review_port
     finally:
-        stop(proc, 60)
+        stop(proc, UI_SHUTDOWN_S + 10)
         log.close()

@@ -124,4 +124,6 @@ def test_the_ui_path_end_to_end(small_session, home, tmp_path):
         ["pgrep", "-f", "--", f"-p {port}|--port {review_port}|--port {port}"], capture_output=True, text=True
     ).stdout.split()
     assert not leftover, f"processes left running: {leftover}"
+    # Ctrl-C left dagster dev the time to stop its webserver and daemon (not killed in the middle)
+    assert "Dagster services shut down." in (tmp_path / "ui.log").read_text()
     assert (home.dagster_home / "history").is_dir()  # the instance stays: it is not dagster dev's temporary one

@@ -6,6 +6,7 @@ Every subcommand works on SKILLBANK_HOME (default: the repository's datasets/).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import math
@@ -581,6 +582,10 @@ def _rewrite_docs(snapshot: Path) -> list[Path]:
     return changed
 
 
+# dagster dev gives its webserver and its daemon 60 s each to stop before it kills them
+UI_SHUTDOWN_S = 150
+
+
 def cmd_ui(args) -> int:
     """`dagster dev` on this home's instance, and the review page beside it."""
     import subprocess
@@ -593,52 +598,51 @@ def cmd_ui(args) -> int:
     for variable, value in ui_links(args.host, args.port, args.review_port).items():
         os.environ.setdefault(variable, value)  # unless the operator set them (a proxy, another name)
 
-    # started from a script, children inherit SIGINT ignored, and Ctrl-C would not stop dagster dev
-    def interruptible() -> None:
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
+    def start(*argv: str) -> subprocess.Popen:
+        # Its own process group, so one Ctrl-C reaches it once, from here (a second SIGINT
+        # would cut dagster dev's own shutdown of its webserver and daemon short); SIGINT
+        # restored, since a child of a script starts with it ignored.
+        return subprocess.Popen(
+            [sys.executable, "-m", *argv],
+            cwd=REPO_ROOT,
+            process_group=0,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        )
 
-    page = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "pipelines.app.cli",
-            "review",
-            "serve",
-            "--host",
-            args.host,
-            "--port",
-            str(args.review_port),
-        ],
-        cwd=REPO_ROOT,
-        preexec_fn=interruptible,
-    )
+    page = start("pipelines.app.cli", "review", "serve", "--host", args.host, "--port", str(args.review_port))
     print(
         f"Dagster UI on http://{args.host}:{args.port} (instance {os.environ['DAGSTER_HOME']}); "
         f"review page on http://{args.host}:{args.review_port}",
         flush=True,
     )
+    dev = start("dagster", "dev", "-w", str(REPO_ROOT / "workspace.yaml"), "-h", args.host, "-p", str(args.port))
+    interrupted: list[int] = []
+
+    def stop_children() -> None:
+        for child in (dev, page):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(child.pid, signal.SIGINT)
+
+    def on_signal(signum, frame) -> None:
+        if not interrupted:  # once: dagster dev then stops its webserver, daemon and runs itself
+            interrupted.append(signum)
+            stop_children()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     try:
-        return subprocess.call(
-            [
-                sys.executable,
-                "-m",
-                "dagster",
-                "dev",
-                "-w",
-                str(REPO_ROOT / "workspace.yaml"),
-                "-h",
-                args.host,
-                "-p",
-                str(args.port),
-            ],
-            cwd=REPO_ROOT,
-            preexec_fn=interruptible,
-        )
-    except KeyboardInterrupt:
-        return 130
+        code = dev.wait()
     finally:
-        page.terminate()
-        page.wait(timeout=10)
+        if not interrupted:  # dagster dev ended by itself: the page goes with it
+            stop_children()
+        for name, child in (("the review page", page), ("dagster dev", dev)):
+            try:
+                child.wait(timeout=UI_SHUTDOWN_S)
+            except subprocess.TimeoutExpired:
+                print(f"{name} did not stop within {UI_SHUTDOWN_S} s: killed", file=sys.stderr)
+                os.killpg(child.pid, signal.SIGKILL)
+                child.wait()
+    return 130 if interrupted else code
 
 
 def ui_links(host: str, port: int, review_port: int) -> dict[str, str]:

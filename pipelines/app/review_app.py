@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import html
 import json
+import logging
 import re
 from datetime import UTC, datetime
 from pathlib import Path
@@ -470,4 +471,17 @@ def serve(home: Home, host: str = "127.0.0.1", port: int = 8080) -> None:
     import uvicorn
 
     allowed = LOOPBACK_NAMES if host in LOOPBACK_NAMES else None  # bound elsewhere on purpose: the operator's call
-    uvicorn.run(create_app(home, allowed), host=host, port=port, log_level="warning")
+    app = create_app(home, allowed)
+    warm_up(home)
+    uvicorn.run(app, host=host, port=port, log_level="warning")
+
+
+def warm_up(home: Home) -> None:
+    """Build the queue once before listening: the first one imports what grouping alike
+    segments needs and loads its compiled distance (seconds on a busy machine), and the
+    page answers one request at a time, so browsers that give up and ask again would
+    otherwise wait behind each other's first queue."""
+    try:
+        Review(home).queue()
+    except Exception as error:  # the page shows what is wrong when it is asked; it still starts
+        logging.getLogger(__name__).warning("the review queue could not be read yet: %s", error)
