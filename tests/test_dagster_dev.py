@@ -52,7 +52,9 @@ def refused_by_the_daemon(home, take: str, first: str, current: str, proc) -> No
     skill, an evaluation item), then the ``first`` circle declared a new skill; the
     candidate learns it from the same motion and reads the take as it: refused, with the
     reason where the UI and `skillbank review` show it, and the models in use stay."""
-    wait(lambda: (home.lake / "segment_proposals" / f"{take}.parquet").exists(), 240, "the take's proposal", proc)
+    # the proposal and its predictions are two tables written one after the other: wait for both
+    made = [home.lake / name / f"{take}.parquet" for name in ("segment_proposals", "segment_predictions")]
+    wait(lambda: all(p.exists() for p in made), 240, "the take's proposal and predictions", proc)
     proposed = pd.read_parquet(home.lake / "segment_predictions" / f"{take}.parquet")
     assert list(proposed["skill"]) == ["circle_ccw"], "the current model reads the take as the known skill"
     assert cli(home, "review", "confirm", take, "--reviewer", "tester").returncode == 0

@@ -60,16 +60,16 @@ def test_a_new_skill_named_by_a_person_is_learnt(home, tmp_path):
     from skillbank.sim.session import simulate_plan
 
     simulate_plan(expand(load_plan(write_plan(tmp_path, PLAN, "loop.yaml"))), home.raw, workers=2)
-    proposals = home.lake / "segment_proposals"
     inbox, rejected = home.annotations / "inbox", home.annotations / "rejected"
     with dagster_dev(home, tmp_path / "dagster_dev.log") as (proc, port):
         # the sensor registers the recordings; automation builds library, models, proposals
-        wait(
-            lambda: (proposals / f"{TASK}.parquet").exists() and (proposals / f"{SECOND}.parquet").exists(),
-            420,
-            "the proposals",
-            proc,
-        )
+        # a proposal and its predictions are two tables written one after the other: wait for both
+        made = [
+            home.lake / t / f"{key}.parquet"
+            for t in ("segment_proposals", "segment_predictions")
+            for key in (TASK, SECOND)
+        ]
+        wait(lambda: all(p.exists() for p in made), 420, "the proposals and their predictions", proc)
         assert current_classes(home) == {"line_py", "circle_ccw", "z_mirrored"}
         queue = json.loads(skillbank("review", "list", "--json", home=home))
         assert {r["recording_id"] for r in queue} == {TASK, SECOND}  # templates are not reviewed
