@@ -26,3 +26,17 @@ class RecordingError(SkillbankError):
     def __init__(self, path, problem: str):
         self.path, self.problem = str(path), problem
         super().__init__(f"{path}: {problem}")
+
+
+class PrimitiveError(SkillbankError):
+    """A skill's movement primitive cannot be made or run (templates without a direction in
+    the base frame, too few samples, a size or duration that is not positive)."""
+
+
+class ProgramError(SkillbankError):
+    """A task program cannot be executed: the message names the step (index and skill), why,
+    and the limit it breaks when it breaks one."""
+
+    def __init__(self, step: int, skill: str, problem: str, limit: str | None = None):
+        self.step, self.skill, self.problem, self.limit = step, skill, problem, limit
+        super().__init__(f"step {step} ({skill}): {problem}")
