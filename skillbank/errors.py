@@ -34,9 +34,10 @@ class PrimitiveError(SkillbankError):
 
 
 class ProgramError(SkillbankError):
-    """A task program cannot be executed: the message names the step (index and skill), why,
-    and the limit it breaks when it breaks one."""
+    """A task program cannot be executed: the message names the step (index and skill; none
+    when the program as a whole is malformed) and why; ``limit`` names the limit it breaks
+    (tcp_speed, tcp_acceleration, reach, joint_speed) when it breaks one."""
 
-    def __init__(self, step: int, skill: str, problem: str, limit: str | None = None):
+    def __init__(self, step: int | None, skill: str | None, problem: str, limit: str | None = None):
         self.step, self.skill, self.problem, self.limit = step, skill, problem, limit
-        super().__init__(f"step {step} ({skill}): {problem}")
+        super().__init__(f"step {step} ({skill}): {problem}" if step is not None else f"program: {problem}")

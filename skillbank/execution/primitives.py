@@ -129,51 +129,68 @@ def _hold_gains(tau: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return e[:2, 2], e[:2, 3]
 
 
+def _state_response(forcing: np.ndarray, error0: np.ndarray, tau: float, dt: float) -> np.ndarray:
+    """States (n, 2, m), (y - g, z) each, of m transformation systems driven by ``forcing``
+    (n, m) sampled every ``dt`` s from y - g = ``error0`` (m,) at rest; exact for a forcing
+    linear between samples."""
+    n, m = forcing.shape
+    # critically damped: A + omega I is nilpotent, so Phi^k = exp(-omega k dt) (I + (A + omega I) k dt)
+    omega = ALPHA_Z / (2.0 * tau)
+    k_dt = np.arange(n) * dt
+    nilpotent = _system_matrix(tau) + omega * np.eye(2)
+    powers = np.exp(-omega * k_dt)[:, None, None] * (np.eye(2) + k_dt[:, None, None] * nilpotent)  # Phi^k
+    out = powers[:, :, 0, None] * error0  # from rest: the initial state is (error0, 0)
+    if n > 1:
+        gamma0, gamma1 = _hold_gains(tau, dt)
+        # state[k] = Phi^k state[0] + sum_{j<k} Phi^(k-1-j) ((Gamma0 - Gamma1) f[j] + Gamma1 f[j+1]):
+        # two convolutions per state component, by FFT
+        size = 1 << int(np.ceil(np.log2(2 * n)))
+        held, ahead = np.fft.rfft(forcing, size, axis=0), np.fft.rfft(forcing[1:], size, axis=0)
+        for row in range(2):
+            spectrum = np.fft.rfft(powers[:, row] @ (gamma0 - gamma1), size)[:, None] * held
+            spectrum += np.fft.rfft(powers[:, row] @ gamma1, size)[:, None] * ahead
+            out[1:, row] += np.fft.irfft(spectrum, size, axis=0)[: n - 1]
+    return out
+
+
 def transformation_response(
     forcing: np.ndarray, start: np.ndarray, goal: np.ndarray, tau: float, dt: float
 ) -> np.ndarray:
     """Positions y (n, m) of m transformation systems driven by ``forcing`` (n, m) sampled
     every ``dt`` s, from rest at ``start`` (m,) toward ``goal`` (m,); exact for a forcing
     that is linear between samples."""
-    forcing = np.asarray(forcing, dtype=float)
-    n, m = forcing.shape
-    # critically damped: A + omega I is nilpotent, so Phi^k = exp(-omega k dt) (I + (A + omega I) k dt)
-    omega = ALPHA_Z / (2.0 * tau)
-    k_dt = np.arange(n) * dt
-    nilpotent = _system_matrix(tau) + omega * np.eye(2)
-    row0 = np.exp(-omega * k_dt)[:, None] * (np.array([1.0, 0.0]) + k_dt[:, None] * nilpotent[0])  # (Phi^k)[0, :]
-    x0 = np.vstack([np.asarray(start, dtype=float) - goal, np.zeros(m)])
-    out = row0 @ x0
-    if n > 1:
-        gamma0, gamma1 = _hold_gains(tau, dt)
-        # y[k] = (Phi^k x0)[0] + sum_{j<k} (Phi^(k-1-j) ((Gamma0 - Gamma1) f[j] + Gamma1 f[j+1]))[0]: two
-        # convolutions, by FFT
-        size = 1 << int(np.ceil(np.log2(2 * n)))
-        spectrum = np.fft.rfft(row0 @ (gamma0 - gamma1), size)[:, None] * np.fft.rfft(forcing, size, axis=0)
-        spectrum += np.fft.rfft(row0 @ gamma1, size)[:, None] * np.fft.rfft(forcing[1:], size, axis=0)
-        out[1:] += np.fft.irfft(spectrum, size, axis=0)[: n - 1]
-    return out + goal
+    goal = np.asarray(goal, dtype=float)
+    error0 = np.asarray(start, dtype=float) - goal
+    return _state_response(np.asarray(forcing, dtype=float), error0, tau, dt)[:, 0] + goal
 
 
 def fit_weights(path: np.ndarray, config: PrimitiveConfig = PrimitiveConfig()) -> np.ndarray:
     """Weights (3, n_basis) with which the DMP, from rest at path[0] toward path[-1] over a
-    unit duration, follows ``path`` (n, 3, sampled evenly) closest in the least-squares sense.
+    unit duration, follows ``path`` (n, 3, sampled evenly) closest in the least-squares
+    sense, starting with no acceleration and ending at rest (no velocity, no acceleration)
+    at path[-1].
 
     The fit is on positions, through the system's own response to each basis function,
-    rather than on a forcing term computed from the template's second derivative: a trimmed
-    template does not start at rest (the robot does), and twice-differentiated tremor is
-    noise. The ridge (``config.ridge``, on regressors of unit norm) keeps neighbouring
-    weights from cancelling each other's large values, so templates average well.
+    rather than on a forcing term computed from the template's second derivative: a
+    template trimmed of its rest neither starts nor ends at rest (the robot must), and
+    twice-differentiated tremor is noise. The ridge (``config.ridge``, on regressors of
+    unit norm) keeps neighbouring weights from cancelling each other's large values.
     """
-    dt = 1.0 / (len(path) - 1)
-    phase = np.exp(-ALPHA_X * np.arange(len(path)) * dt)
-    zero = np.zeros(config.n_basis)
-    responses = transformation_response(_features(phase, config), zero, zero, 1.0, dt)  # (n, n_basis)
-    free = transformation_response(np.zeros_like(path), path[0], path[-1], 1.0, dt)
-    norms = np.maximum(np.linalg.norm(responses, axis=0), 1e-300)
-    design = responses / norms
-    lhs = design.T @ design + config.ridge * np.eye(config.n_basis)
-    return (np.linalg.solve(lhs, design.T @ (path - free)) / norms[:, None]).T
+    n = len(path)
+    dt = 1.0 / (n - 1)
+    features = _features(np.exp(-ALPHA_X * np.arange(n) * dt), config)
+    responses = _state_response(features, np.zeros(config.n_basis), 1.0, dt)  # (n, 2, n_basis)
+    free = _state_response(np.zeros_like(path), path[0] - path[-1], 1.0, dt)  # (n, 2, 3)
+    norms = np.maximum(np.linalg.norm(responses[:, 0], axis=0), 1e-300)
+    design = responses[:, 0] / norms
+    # equality constraints (tau = 1): f(0) = -alpha_z beta_z (g - y0) is no acceleration at
+    # the start; at the end y = g, z = 0 and f = 0 is rest
+    constraints = np.vstack([features[0], features[-1], responses[-1, 0], responses[-1, 1]]) / norms
+    targets = np.vstack([-ALPHA_Z * BETA_Z * (path[-1] - path[0]), np.zeros(3), -free[-1, 0], -free[-1, 1]])
+    k = config.n_basis
+    kkt = np.block([[design.T @ design + config.ridge * np.eye(k), constraints.T], [constraints, np.zeros((4, 4))]])
+    rhs = np.vstack([design.T @ (path - path[-1] - free[:, 0]), targets])
+    return (np.linalg.solve(kkt, rhs)[:k] / norms[:, None]).T
 
 
 MIN_TEMPLATE_SAMPLES = 10  # fewer cannot give a second derivative worth fitting

@@ -42,6 +42,11 @@ Q_MIN = np.array([-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159])
 Q_MAX = np.array([2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159])
 DQ_MAX = np.array([2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26])
 TAU_MAX = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
+# Franka's documented Cartesian limits of the end effector (FCI documentation, robot and
+# interface specifications: translation 3.0 m/s and 9 m/s^2, rotation 2.5 rad/s).
+TCP_SPEED_MAX = 3.0  # m/s
+TCP_ACCELERATION_MAX = 9.0  # m/s^2
+TCP_ANGULAR_SPEED_MAX = 2.5  # rad/s
 
 Q_HOME = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
 
