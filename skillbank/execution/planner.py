@@ -153,9 +153,9 @@ def _stops(rows: list[dict], stops: Sequence[bool] | None) -> list[bool]:
 
 
 def _schedule(rows: list[dict], stops: list[bool], config: PlannerConfig) -> tuple[list[PlannedStep], list[float]]:
-    """Each step placed on the plan's clock from the program's start, each from where the
-    previous one ended (the program's own start and end displacements), with the
-    primitives' durations (s) lengthened by half of each overlap."""
+    """Each step placed on the plan's clock: the first from the program's start, each next
+    one from the previous step's end (its measured start is a sample off), to its own
+    measured end; the primitives' durations (s) lengthened by half of each overlap."""
     duration = [float(r["duration_s"]) * config.time_scale for r in rows]
     overlap = [
         0.0 if stop else min(config.blend_s, config.max_blend_fraction * min(a, b))
@@ -166,13 +166,13 @@ def _schedule(rows: list[dict], stops: list[bool], config: PlannerConfig) -> tup
     steps, primitive_durations, start_s = [], [], 0.0
     for i, row in enumerate(rows):
         length = duration[i] + 0.5 * (before[i] + after[i])
-        displacement = np.array([row[f"end_{c}"] - row[f"start_{c}"] for c in "xyz"], dtype=float)
+        end = np.array([row[f"end_{c}"] for c in "xyz"], dtype=float)
         steps.append(
             PlannedStep(
                 index=i,
                 skill=str(row["skill"]),
                 start=position,
-                end=position + displacement,
+                end=end,
                 size_m=float(row["size_m"]),
                 start_s=start_s,
                 end_s=start_s + length,
@@ -180,7 +180,7 @@ def _schedule(rows: list[dict], stops: list[bool], config: PlannerConfig) -> tup
             )
         )
         primitive_durations.append(length)
-        position = position + displacement
+        position = end
         start_s += length - after[i]
     return steps, primitive_durations
 
@@ -215,9 +215,10 @@ def _check_ends_in_reach(steps: list[PlannedStep]) -> None:
             raise ProgramError(s.index, s.skill, f"its {where}: {error}", limit="reach") from error
 
 
-def _check_cartesian_limits(t, velocity, acceleration, step, steps: list[PlannedStep]) -> None:
+def _check_cartesian_limits(t, velocity, acceleration, blamed, steps: list[PlannedStep]) -> None:
     """ProgramError at the first sample whose TCP speed or acceleration exceeds the FR3's
     documented Cartesian limits."""
+    first = []
     for name, values, limit, unit in [
         ("speed", velocity, fr3.TCP_SPEED_MAX, "m/s"),
         ("acceleration", acceleration, fr3.TCP_ACCELERATION_MAX, "m/s^2"),
@@ -225,19 +226,21 @@ def _check_cartesian_limits(t, velocity, acceleration, step, steps: list[Planned
         norm = np.linalg.norm(values, axis=1)
         over = np.flatnonzero(norm > limit)
         if len(over):
-            k = int(over[0])
-            peak = float(norm[step == step[k]].max())
-            s = steps[step[k]]
-            raise ProgramError(
-                s.index,
-                s.skill,
-                f"TCP {name} {norm[k]:.3g} {unit} at t = {t[k]:.3f} s (up to {peak:.3g} {unit} in this step) "
-                f"exceeds the FR3's Cartesian {name} limit of {limit:g} {unit}: give the step more time",
-                limit=f"tcp_{name}",
-            )
+            first.append((int(over[0]), name, norm, limit, unit))
+    if first:
+        k, name, norm, limit, unit = min(first, key=lambda f: f[0])
+        s = steps[blamed[k]]
+        peak = float(norm[blamed == s.index].max())
+        raise ProgramError(
+            s.index,
+            s.skill,
+            f"TCP {name} {norm[k]:.3g} {unit} at t = {t[k]:.3f} s (up to {peak:.3g} {unit} in this step) "
+            f"exceeds the FR3's Cartesian {name} limit of {limit:g} {unit}: give the step more time",
+            limit=f"tcp_{name}",
+        )
 
 
-def _check_joints(t, position, step, steps: list[PlannedStep], config: PlannerConfig):
+def _check_joints(t, position, blamed, steps: list[PlannedStep], config: PlannerConfig):
     """(times (m,) s, joint angles (m, 7) rad) at every ``ik_check_s`` along the path and
     at each step's end, each solved from the previous one; ProgramError where a point is
     out of reach within the joint limits or a joint would move faster than its limit."""
@@ -247,7 +250,7 @@ def _check_joints(t, position, step, steps: list[PlannedStep], config: PlannerCo
     joints = np.empty((len(samples), 7))
     q = fr3.Q_HOME
     for j, k in enumerate(samples):
-        s = steps[step[k]]
+        s = steps[blamed[k]]
         try:
             q = fr3.inverse_kinematics(position[k], q_start=q)
         except UnreachableError as error:
