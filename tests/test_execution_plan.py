@@ -95,7 +95,7 @@ def test_a_primitive_reproduces_a_clean_shape():
         primitive = fit_primitive(skill, [shape], [6.0])
         drawn = primitive.rollout(shape[0], path_size(shape), 6.0, end=shape[-1], exact_end=False)
         # the corners of up-down are stops the basis rounds a little
-        assert _normalised_rms(drawn, shape) < (0.0005 if skill == "circle_ccw" else 0.003), skill
+        assert _normalised_rms(drawn, shape) < (0.0005 if skill == "circle_ccw" else 0.005), skill
 
 
 def test_a_primitive_reproduces_each_template_and_hits_start_and_end(library):
@@ -168,6 +168,9 @@ def test_a_two_skill_program_plans_and_passes_the_checks(demonstrated_program, p
     assert plan.duration_s == pytest.approx(program["duration_s"].sum(), abs=2e-3)
     assert set(plan.step) == {0, 1} and np.all(np.diff(plan.step) >= 0)
     assert plan.peak_speed_m_s < fr3.TCP_SPEED_MAX and plan.peak_acceleration_m_s2 < fr3.TCP_ACCELERATION_MAX
+    # a hand's motion: the primitives have not learnt the 8-12 Hz tremor of their templates,
+    # which alone would accelerate by about 1 m/s^2
+    assert plan.peak_acceleration_m_s2 < 0.8
     assert fr3.within_limits(plan.joints).all() and len(plan.joints) >= plan.duration_s / 0.02
     reached = np.array([fr3.forward_kinematics(q)[:3, 3] for q in plan.joints[::25]])
     at = np.searchsorted(plan.t, plan.check_t[::25] - 1e-9)

@@ -43,22 +43,32 @@ EXECUTABLE_ALIGNMENTS = ("none", "centre")
 
 @dataclass(frozen=True)
 class PrimitiveConfig:
-    n_basis: int = setting(60, "Gaussian basis functions per axis, equally spaced in time")
+    # 8 per second follow strokes of a second or so and their stops, not the 8-12 Hz tremor
+    # of the hand (20 per second learn it: accelerations three times the shape's)
+    basis_per_s: float = setting(
+        8.0, "Gaussian basis functions per axis per second of the skill's mean template duration", "1/s"
+    )
+    min_basis: int = setting(10, "basis functions per axis at least, however short the skill")
     basis_overlap: float = setting(1.0, "width of each Gaussian in units of the spacing of their centres")
     ridge: float = setting(1e-6, "ridge penalty of the least-squares fit, on regressors of unit norm")
 
 
-def _basis_centres_and_widths(config: PrimitiveConfig) -> tuple[np.ndarray, np.ndarray]:
+def basis_count(duration_s: float, config: PrimitiveConfig = PrimitiveConfig()) -> int:
+    """Basis functions per axis of a skill whose templates last ``duration_s`` on average."""
+    return max(config.min_basis, int(np.ceil(config.basis_per_s * duration_s)))
+
+
+def _basis_centres_and_widths(n_basis: int, config: PrimitiveConfig) -> tuple[np.ndarray, np.ndarray]:
     # centres equally spaced in time (not in phase, which decays exponentially), widths
     # so that neighbours overlap alike at the start and at the end of the movement
-    centres = np.exp(-ALPHA_X * np.linspace(0.0, 1.0, config.n_basis))
+    centres = np.exp(-ALPHA_X * np.linspace(0.0, 1.0, n_basis))
     spacing = np.abs(np.gradient(centres)) * config.basis_overlap
     return centres, 1.0 / (2.0 * spacing**2)
 
 
-def _features(phase: np.ndarray, config: PrimitiveConfig) -> np.ndarray:
+def _features(phase: np.ndarray, n_basis: int, config: PrimitiveConfig) -> np.ndarray:
     """(n, n_basis): x psi_i(x) / sum_j psi_j(x), the forcing term's regressors."""
-    centres, widths = _basis_centres_and_widths(config)
+    centres, widths = _basis_centres_and_widths(n_basis, config)
     psi = np.exp(-widths * (phase[:, None] - centres) ** 2)
     return phase[:, None] * psi / np.maximum(psi.sum(axis=1, keepdims=True), 1e-300)
 
@@ -100,7 +110,8 @@ class SkillPrimitive:
         end = start + size_m * self.displacement if end is None else np.asarray(end, dtype=float)
         n = int(round(duration_s * rate_hz)) + 1
         t = np.arange(n) / rate_hz
-        forcing = size_m * _features(np.exp(-ALPHA_X * t / duration_s), self.config) @ self.weights.T
+        phase = np.exp(-ALPHA_X * t / duration_s)
+        forcing = size_m * _features(phase, self.weights.shape[1], self.config) @ self.weights.T
         y = transformation_response(forcing, start, end, duration_s, 1.0 / rate_hz)
         if exact_end:
             y += (end - y[-1]) * minimum_jerk(t / t[-1] if n > 1 else t)[:, None]
@@ -164,8 +175,8 @@ def transformation_response(
     return _state_response(np.asarray(forcing, dtype=float), error0, tau, dt)[:, 0] + goal
 
 
-def fit_weights(path: np.ndarray, config: PrimitiveConfig = PrimitiveConfig()) -> np.ndarray:
-    """Weights (3, n_basis) with which the DMP, from rest at path[0] toward path[-1] over a
+def fit_weights(path: np.ndarray, n_basis: int, config: PrimitiveConfig = PrimitiveConfig()) -> np.ndarray:
+    """Weights (3, ``n_basis``) with which the DMP, from rest at path[0] toward path[-1] over a
     unit duration, follows ``path`` (n, 3, sampled evenly) closest in the least-squares
     sense, starting with no acceleration and ending at rest (no velocity, no acceleration)
     at path[-1].
@@ -178,8 +189,8 @@ def fit_weights(path: np.ndarray, config: PrimitiveConfig = PrimitiveConfig()) -
     """
     n = len(path)
     dt = 1.0 / (n - 1)
-    features = _features(np.exp(-ALPHA_X * np.arange(n) * dt), config)
-    responses = _state_response(features, np.zeros(config.n_basis), 1.0, dt)  # (n, 2, n_basis)
+    features = _features(np.exp(-ALPHA_X * np.arange(n) * dt), n_basis, config)
+    responses = _state_response(features, np.zeros(n_basis), 1.0, dt)  # (n, 2, n_basis)
     free = _state_response(np.zeros_like(path), path[0] - path[-1], 1.0, dt)  # (n, 2, 3)
     norms = np.maximum(np.linalg.norm(responses[:, 0], axis=0), 1e-300)
     design = responses[:, 0] / norms
@@ -187,7 +198,7 @@ def fit_weights(path: np.ndarray, config: PrimitiveConfig = PrimitiveConfig()) -
     # the start; at the end y = g, z = 0 and f = 0 is rest
     constraints = np.vstack([features[0], features[-1], responses[-1, 0], responses[-1, 1]]) / norms
     targets = np.vstack([-ALPHA_Z * BETA_Z * (path[-1] - path[0]), np.zeros(3), -free[-1, 0], -free[-1, 1]])
-    k = config.n_basis
+    k = n_basis
     kkt = np.block([[design.T @ design + config.ridge * np.eye(k), constraints.T], [constraints, np.zeros((4, 4))]])
     rhs = np.vstack([design.T @ (path - path[-1] - free[:, 0]), targets])
     return (np.linalg.solve(kkt, rhs)[:k] / norms[:, None]).T
@@ -205,6 +216,7 @@ def fit_primitive(
     if not templates:
         raise PrimitiveError(f"{skill}: no template")
     weights, displacements = [], []
+    n_basis = basis_count(float(np.mean(durations_s)), config)
     for path, duration in zip(templates, durations_s):
         path = np.asarray(path, dtype=float)
         size = path_size(path) if len(path) >= MIN_TEMPLATE_SAMPLES else 0.0
@@ -215,7 +227,7 @@ def fit_primitive(
             )
         unit = (path - path[0]) / size
         # the phase (and so the weights) is on a unit duration: durations differ between templates
-        weights.append(fit_weights(unit, config))
+        weights.append(fit_weights(unit, n_basis, config))
         displacements.append(unit[-1])
     return SkillPrimitive(
         skill=skill,
