@@ -16,14 +16,17 @@ from skillbank.execution.planner import PlannerConfig, plan_program
 from skillbank.execution.primitives import (
     ALPHA_Z,
     BETA_Z,
+    PrimitiveConfig,
     fit_primitive,
     library_primitives,
     minimum_jerk,
     path_size,
     transformation_response,
 )
+from skillbank.home import REPO_ROOT
 from skillbank.learning.library import LibraryConfig, build_library
 from skillbank.learning.preprocess import preprocess
+from skillbank.parameters import parameter_table
 from skillbank.review.programs import task_program
 from skillbank.robot import fr3
 from skillbank.sim.demonstrator import PROFILES, hand_motion
@@ -227,3 +230,9 @@ def test_a_malformed_program_is_one_clear_error(demonstrated_program, primitives
         plan_program(program.drop(columns="size_m"), primitives)
     with pytest.raises(ProgramError, match=r"step 0 \(line_px\): duration -1"):
         plan_program(program.assign(duration_s=[-1.0, 5.0]), primitives)
+
+
+def test_the_docs_give_the_settings_as_the_code_defines_them():
+    page = (REPO_ROOT / "docs" / "execution.md").read_text()
+    for config in (PrimitiveConfig, PlannerConfig):
+        assert parameter_table(config) in page, config.__name__

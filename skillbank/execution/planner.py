@@ -45,6 +45,13 @@ class PlannerConfig:
     )
     rate_hz: float = setting(RATE_HZ, "samples of the plan per second", "Hz")
 
+    def __post_init__(self):
+        for name in ("time_scale", "ik_check_s", "rate_hz"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                raise ValueError(f"{name} must be a finite number > 0, not {getattr(self, name)}")
+        if not (self.blend_s >= 0 and 0 <= self.max_blend_fraction <= 0.5):
+            raise ValueError("blend_s must be >= 0 and max_blend_fraction within 0..0.5")
+
 
 @dataclass(frozen=True)
 class PlannedStep:
@@ -106,6 +113,7 @@ def plan_program(
     rows = _steps(program, primitives)
     stops = _stops(rows, stops)
     steps, durations = _schedule(rows, stops, config)
+    _check_ends_in_reach(steps)
     t, position = _superpose(steps, durations, primitives, config.rate_hz)
     half_sample = 0.5 / config.rate_hz
     step = np.searchsorted([s.owns_from_s - half_sample for s in steps], t, side="right") - 1
@@ -113,7 +121,6 @@ def plan_program(
     blamed = np.searchsorted([s.start_s - half_sample for s in steps], t, side="right") - 1
     velocity = np.gradient(position, 1.0 / config.rate_hz, axis=0)
     acceleration = np.gradient(velocity, 1.0 / config.rate_hz, axis=0)
-    _check_ends_in_reach(steps)
     _check_cartesian_limits(t, velocity, acceleration, blamed, steps)
     check_t, joints = _check_joints(t, position, blamed, steps, config)
     return ProgramPlan(steps, t, position, velocity, acceleration, step, check_t, joints)
