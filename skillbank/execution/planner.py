@@ -112,9 +112,9 @@ def plan_program(
     """
     rows = _steps(program, primitives)
     stops = _stops(rows, stops)
-    steps, durations = _schedule(rows, stops, config)
+    steps = _schedule(rows, stops, config)
     _check_ends_in_reach(steps)
-    t, position = _superpose(steps, durations, primitives, config.rate_hz)
+    t, position = _superpose(steps, primitives, config.rate_hz)
     half_sample = 0.5 / config.rate_hz
     step = np.searchsorted([s.owns_from_s - half_sample for s in steps], t, side="right") - 1
     # a fault where two steps overlap is the later one's: its motion is the one added
@@ -152,17 +152,17 @@ def _steps(program: pd.DataFrame, primitives: Mapping[str, SkillPrimitive]) -> l
 
 def _stops(rows: list[dict], stops: Sequence[bool] | None) -> list[bool]:
     if stops is None:
-        stops = [bool(r.get("stop_after", False)) for r in rows[:-1]]
+        stops = [r.get("stop_after") in (True, 1) for r in rows[:-1]]  # a missing value (NaN) is no stop
     stops = [bool(s) for s in stops]
     if len(stops) != len(rows) - 1:
         raise ProgramError(None, None, f"{len(stops)} stops given for {len(rows) - 1} boundaries between steps")
     return stops
 
 
-def _schedule(rows: list[dict], stops: list[bool], config: PlannerConfig) -> tuple[list[PlannedStep], list[float]]:
+def _schedule(rows: list[dict], stops: list[bool], config: PlannerConfig) -> list[PlannedStep]:
     """Each step placed on the plan's clock: the first from the program's start, each next
     one from the previous step's end (its measured start is a sample off), to its own
-    measured end; the primitives' durations (s) lengthened by half of each overlap."""
+    measured end; each primitive lengthened by half of each of its overlaps."""
     duration = [float(r["duration_s"]) * config.time_scale for r in rows]
     overlap = [
         0.0 if stop else min(config.blend_s, config.max_blend_fraction * min(a, b))
@@ -170,7 +170,7 @@ def _schedule(rows: list[dict], stops: list[bool], config: PlannerConfig) -> tup
     ]
     before, after = [0.0, *overlap], [*overlap, 0.0]
     position = np.array([rows[0][f"start_{c}"] for c in "xyz"], dtype=float)
-    steps, primitive_durations, start_s = [], [], 0.0
+    steps, start_s = [], 0.0
     for i, row in enumerate(rows):
         length = duration[i] + 0.5 * (before[i] + after[i])
         end = np.array([row[f"end_{c}"] for c in "xyz"], dtype=float)
@@ -186,23 +186,22 @@ def _schedule(rows: list[dict], stops: list[bool], config: PlannerConfig) -> tup
                 owns_from_s=start_s + 0.5 * before[i],
             )
         )
-        primitive_durations.append(length)
         position = end
         start_s += length - after[i]
-    return steps, primitive_durations
+    return steps
 
 
 def _superpose(
-    steps: list[PlannedStep], durations: list[float], primitives: Mapping[str, SkillPrimitive], rate_hz: float
+    steps: list[PlannedStep], primitives: Mapping[str, SkillPrimitive], rate_hz: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Times (n,) and positions (n, 3): the program's start plus every step's displacement
     so far (a step before it starts adds nothing, after it ends all of its own)."""
     n = int(round(steps[-1].end_s * rate_hz)) + 1
     t = np.arange(n) / rate_hz
     position = np.repeat(steps[0].start[None, :], n, axis=0)
-    for s, duration in zip(steps, durations):
+    for s in steps:
         try:
-            path = primitives[s.skill].rollout(s.start, s.size_m, duration, end=s.end, rate_hz=rate_hz)
+            path = primitives[s.skill].rollout(s.start, s.size_m, s.end_s - s.start_s, end=s.end, rate_hz=rate_hz)
         except PrimitiveError as error:
             raise ProgramError(s.index, s.skill, str(error)) from error
         first = int(round(s.start_s * rate_hz))
