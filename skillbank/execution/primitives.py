@@ -17,8 +17,11 @@ one skill drawn at other sizes and speeds are averaged in weight space.
 
 The transformation system is linear in (y, z) driven by the known s f(x(t)), so it is
 integrated exactly for a forcing linear between samples (first-order hold), not by Euler
-steps. A DMP only approaches its goal; the residual left at the chosen duration is taken
-away by a minimum-jerk ramp, so a chained next skill starts exactly where this one ended.
+steps, and the weights are fitted by least squares on positions through its response,
+constrained to start without acceleration and to end at rest at the goal. Sent to another
+end than its templates', a DMP arrives a little off (what is left of its spring's
+transient); that residual is taken away by a minimum-jerk ramp, so a chained next skill
+starts exactly where this one ended.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from skillbank.errors import PrimitiveError
+from skillbank.learning.library import channels_of, series_of
 from skillbank.parameters import setting
 
 # Ijspeert et al. 2013's gains: beta_z = alpha_z / 4 makes the spring critically damped
@@ -204,7 +208,7 @@ def fit_weights(path: np.ndarray, n_basis: int, config: PrimitiveConfig = Primit
     return (np.linalg.solve(kkt, rhs)[:k] / norms[:, None]).T
 
 
-MIN_TEMPLATE_SAMPLES = 10  # fewer cannot give a second derivative worth fitting
+MIN_TEMPLATE_SAMPLES = 10  # fewer samples show no shape to fit
 
 
 def fit_primitive(
@@ -242,8 +246,6 @@ def fit_primitive(
 def library_primitives(library: pd.DataFrame, config: PrimitiveConfig = PrimitiveConfig()) -> dict[str, SkillPrimitive]:
     """{skill: its DMP} from a skill library table (``skillbank.learning.library``) of
     position channels x, y, z in an alignment that keeps directions."""
-    from skillbank.learning.library import channels_of, series_of
-
     if library.empty:
         return {}
     channels = channels_of(library)
