@@ -182,8 +182,9 @@ def test_a_two_skill_program_plans_and_passes_the_checks(demonstrated_program, p
     speed = np.linalg.norm(plan.velocity, axis=1)
     boundary = plan.steps[1].owns_from_s
     assert speed[np.abs(plan.t - boundary) < 0.05].min() > 0.05 * speed.max()
-    # the plan draws the demonstrated path
-    assert np.mean(distance_to_path(plan.position, demonstrated)) < 0.01
+    # the plan draws the demonstrated path (the corner between the skills rounded a little more)
+    distance = distance_to_path(plan.position, demonstrated)
+    assert distance.mean() < 0.006 and distance.max() < 0.015
 
 
 def test_a_stop_between_two_skills_comes_to_rest(demonstrated_program, primitives):

@@ -34,9 +34,11 @@ STEP_COLUMNS = ("step", "skill", "duration_s", "size_m", *(f"{e}_{c}" for e in (
 @dataclass(frozen=True)
 class PlannerConfig:
     # a skill's primitive slows to rest over about a second at its end, as its templates did
-    # (the simulated people's ramp_s is 1.1 s): a shorter overlap would nearly stop the TCP
+    # (the simulated people's ramp_s is 1.1 s). Half of that keeps the TCP moving through the
+    # boundary; a whole second rounds the corner between two skills far wider than the person
+    # did (the distance to the demonstrated path doubles)
     blend_s: float = setting(
-        1.0, "how long the next skill starts before the previous one ends where the person flowed", "s"
+        0.5, "how long the next skill starts before the previous one ends where the person flowed", "s"
     )
     max_blend_fraction: float = setting(0.4, "a blend lasts at most this fraction of either step's duration")
     time_scale: float = setting(1.0, "every step's duration times this (below 1: faster than demonstrated)")
