@@ -36,7 +36,10 @@ TRAJECTORIES = "trajectories"
 PREPROCESSED = "preprocessed"
 SEGMENT_PROPOSALS = "segment_proposals"
 SEGMENT_PREDICTIONS = "segment_predictions"
-PER_RECORDING = frozenset({RAW_RECORDING, TRAJECTORIES, PREPROCESSED, SEGMENT_PROPOSALS, SEGMENT_PREDICTIONS})
+TASK_PROGRAMS = "task_programs"  # an annotation asset: a recording's confirmed program
+PER_RECORDING = frozenset(
+    {RAW_RECORDING, TRAJECTORIES, PREPROCESSED, SEGMENT_PROPOSALS, SEGMENT_PREDICTIONS, TASK_PROGRAMS}
+)
 
 # one table each
 RAW_RECORDINGS = "raw_recordings"

@@ -238,6 +238,52 @@ def cmd_classify(args) -> int:
     return _answer_each_demonstration(args, lambda recognizer, t, xyz: recognizer.classify(t, xyz).to_dict(), show)
 
 
+def cmd_execute(args) -> int:
+    """Plan a confirmed task program, run it on the simulated FR3 and record it into
+    raw/executions/, where the pipeline takes it in like any recording; nothing is written
+    when the program cannot be executed (the error names the step)."""
+    from skillbank.execution.planner import PlannerConfig
+    from skillbank.execution.primitives import library_primitives
+    from skillbank.execution.programs import execute_program, execution_path, write_execution
+    from skillbank.io import read_table
+    from skillbank.lake import RAW_RECORDINGS, SKILL_LIBRARY, TASK_PROGRAMS, table_path
+    from skillbank.names import KEY_PATTERN
+
+    home = Home.from_env()
+    key = args.recording_id
+    if not KEY_PATTERN.match(key):
+        raise SkillbankError(f"{key!r} is no recording id (letters, digits, '_', '.', '-'; the ids of `skillbank review list`)")
+    program_file = table_path(home.lake, TASK_PROGRAMS, key)
+    if not program_file.exists():
+        raise SkillbankError(
+            f"{key}: no confirmed task program (its segments are confirmed with `skillbank review confirm {key}`, "
+            "then `skillbank run` makes the program)"
+        )
+    library_file = table_path(home.lake, SKILL_LIBRARY)
+    if not library_file.exists():
+        raise SkillbankError(f"{library_file}: no skill library yet (`skillbank run` makes it)")
+    catalogue_file = table_path(home.lake, RAW_RECORDINGS)
+    catalogue = read_table(catalogue_file) if catalogue_file.exists() else None
+    source = {}
+    if catalogue is not None and (catalogue["recording_id"] == key).any():
+        source = catalogue[catalogue["recording_id"] == key].iloc[0].to_dict()
+    planner = PlannerConfig(time_scale=args.time_scale)
+    executed = execute_program(key, read_table(program_file), library_primitives(read_table(library_file)), planner)
+    path = write_execution(execution_path(home.raw, key), executed, source, planner)
+    summary = {**executed.summary(), "path": str(path.relative_to(home.root) if path.is_relative_to(home.root) else path)}
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(
+        f"{key}: executed [{', '.join(summary['skills'])}] in {summary['duration_s']:.1f} s: tracking RMS "
+        f"{summary['tracking_rms_mm']:.2f} mm (max {summary['tracking_max_mm']:.2f}), "
+        f"{summary['joint_limit_violations']} samples beyond a joint limit, torque margin "
+        f"{100 * summary['min_torque_margin']:.0f} % ({summary['samples_at_torque_limit']} samples at a limit)"
+    )
+    print(f"recorded {summary['path']}: the recordings sensor (or the next `skillbank run`) takes it in")
+    return 0
+
+
 def segment_config(args):
     from skillbank.segmentation.change_points import SegmentConfig
 
@@ -670,6 +716,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_import(sub)
     _add_classify(sub)
     _add_segment(sub)
+    _add_execute(sub)
     _add_review(sub)
     _add_figures(sub)
     _add_ui(sub)
@@ -731,6 +778,21 @@ def _add_classify(sub: argparse._SubParsersAction) -> None:
     p.add_argument("file", type=Path, help="an MCAP recording, or a tabular file (Parquet or CSV, one or more demo_id)")
     p.add_argument("--json", action="store_true", help="one JSON list: demo_id, skill, scores, novelty_score, novel")
     p.set_defaults(func=cmd_classify)
+
+
+def _add_execute(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "execute", help="run a confirmed task program on the simulated FR3 and record it into raw/executions/"
+    )
+    p.add_argument("recording_id", help="the task demonstration whose confirmed program is run")
+    p.add_argument(
+        "--time-scale",
+        type=_number(float, "a factor > 0", lambda v: math.isfinite(v) and v > 0),
+        default=1.0,
+        help="every step's duration times this (above 1: slower than demonstrated; default 1)",
+    )
+    p.add_argument("--json", action="store_true", help="one JSON object: the skills, tracking, limits, the file")
+    p.set_defaults(func=cmd_execute)
 
 
 def _add_segment(sub: argparse._SubParsersAction) -> None:

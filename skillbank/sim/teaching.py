@@ -71,15 +71,23 @@ def teach(target: np.ndarray) -> RobotStateLog:
     state0 = initial_state(model, data, q0)
     held = np.vstack([np.repeat(target[:1], settle, axis=0), target])
     _, sensors = rollout.rollout(model, data, state0, hand_controls(held, model)[None])
-    s = sensors[0, settle:]
-    grip = data.site("grip_ref").xmat.reshape(3, 3)
+    return state_log(sensors[0, settle:], model.opt.timestep, data.site("grip_ref").xmat.reshape(3, 3))
+
+
+def state_log(sensors: np.ndarray, timestep: float, grip: np.ndarray | None = None) -> RobotStateLog:
+    """The arm's state from the model's sensors (n, n_sensordata), in the order fr3.xml
+    declares them. With ``grip`` (the rotation of grip_ref), the wrench is the hand's force
+    and torque on the TCP (teaching), the torque brought into the base frame; without, zero
+    (nobody touches the arm)."""
+    s = sensors
     wxyz = s[:, 3:7]
+    applied = np.zeros((len(s), 6)) if grip is None else np.column_stack([s[:, 28:31], s[:, 31:34] @ grip.T])
     return RobotStateLog(
-        t=np.arange(len(target)) * model.opt.timestep,
+        t=np.arange(len(s)) * timestep,
         q=s[:, 7:14].copy(),
         dq=s[:, 14:21].copy(),
         tau=s[:, 21:28].copy(),
         tcp_position=s[:, 0:3].copy(),
         tcp_orientation=np.column_stack([wxyz[:, 1:], wxyz[:, :1]]),
-        wrench=np.column_stack([s[:, 28:31], s[:, 31:34] @ grip.T]),
+        wrench=applied,
     )
