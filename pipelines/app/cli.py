@@ -252,7 +252,9 @@ def cmd_execute(args) -> int:
     home = Home.from_env()
     key = args.recording_id
     if not KEY_PATTERN.match(key):
-        raise SkillbankError(f"{key!r} is no recording id (letters, digits, '_', '.', '-'; the ids of `skillbank review list`)")
+        raise SkillbankError(
+            f"{key!r} is no recording id (letters, digits, '_', '.', '-': as `skillbank review list` shows)"
+        )
     program_file = table_path(home.lake, TASK_PROGRAMS, key)
     if not program_file.exists():
         raise SkillbankError(
@@ -270,7 +272,8 @@ def cmd_execute(args) -> int:
     planner = PlannerConfig(time_scale=args.time_scale)
     executed = execute_program(key, read_table(program_file), library_primitives(read_table(library_file)), planner)
     path = write_execution(execution_path(home.raw, key), executed, source, planner)
-    summary = {**executed.summary(), "path": str(path.relative_to(home.root) if path.is_relative_to(home.root) else path)}
+    shown = path.relative_to(home.root) if path.is_relative_to(home.root) else path
+    summary = {**executed.summary(), "path": str(shown)}
     if args.json:
         print(json.dumps(summary))
         return 0

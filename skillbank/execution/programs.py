@@ -25,10 +25,10 @@ from skillbank.execution.controller import ControllerConfig, Execution, execute
 from skillbank.execution.planner import PlannerConfig, ProgramPlan, plan_program
 from skillbank.execution.primitives import SkillPrimitive
 from skillbank.recordings.bag import write_recording
+from skillbank.recordings.catalog import EXECUTION_ROLE
 from skillbank.robot import fr3
 
 EXECUTION_SCHEMA = "skillbank.execution/1"
-EXECUTION_ROLE = "execution"
 EXECUTIONS_FOLDER = "executions"  # under raw/
 
 
@@ -54,7 +54,7 @@ class ExecutedProgram:
             "joint_limit_violations": int((~fr3.within_limits(q)).sum()),
             "min_torque_margin": float(self.execution.torque_margin.min()),
             "samples_at_torque_limit": self.execution.samples_at_torque_limit,
-            "decision_sha256": str(self.program["decision_sha256"].iloc[0]) if "decision_sha256" in self.program else "",
+            "decision_sha256": str(self.program.get("decision_sha256", pd.Series([""])).iloc[0]),
         }
 
 
@@ -92,7 +92,7 @@ def ground_truth(
         "program_of": executed.recording_id,
         "decision_sha256": executed.summary()["decision_sha256"],
         "skills": [
-            {"skill": s.skill, "start_s": round(s.owns_from_s, 6), "end_s": round(end, 6)} for s, end in zip(steps, ends)
+            {"skill": s.skill, "start_s": round(s.owns_from_s, 6), "end_s": round(e, 6)} for s, e in zip(steps, ends)
         ],
         "planner": asdict(planner),
         "controller": asdict(controller),

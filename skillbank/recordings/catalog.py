@@ -12,6 +12,11 @@ from skillbank.names import as_text
 from skillbank.recordings import ros2
 from skillbank.recordings.container_reader import read_topics
 
+# what a recording is for (its ground truth's role): a library template, a demonstration to
+# recognise, or the robot's execution of a confirmed program (checked against the program,
+# never a template nor reviewed: its segments would teach the library the robot's own motion)
+EXECUTION_ROLE = "execution"
+
 
 def describe(key: str, path: Path, sha256: str | None = None, shown_path: str | None = None) -> dict:
     """One catalogue row: what the file is, what it holds, and what is known of it
@@ -128,7 +133,7 @@ CATALOGUE_COLUMNS: Columns = {
     "plan": "session plan that simulated it (empty for a real bag)",
     "split": "dev (parameters may be chosen on it; real recordings too) or heldout (only tested on, never a template)",
     "demonstrator": "who demonstrated (ground truth of simulated sessions)",
-    "role": "library (template skills) or demo",
+    "role": f"library (template skills), demo, or {EXECUTION_ROLE} (the robot running a confirmed program)",
     "kind": "skill (one skill) or task (a sequence of skills)",
     "label": "skill name, or task name",
     "skill_sequence": "the skills in order (one for a single-skill demonstration)",

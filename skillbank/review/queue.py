@@ -39,6 +39,7 @@ from skillbank.lake import (
     table_path,
 )
 from skillbank.learning.model_store import ModelError, current_or_none, read_manifest
+from skillbank.recordings.catalog import EXECUTION_ROLE
 from skillbank.review.confidence import segment_confidence, unsure_margin, worst
 from skillbank.review.decisions import (
     REVIEWER,
@@ -130,8 +131,8 @@ class Review:
         for path in recording_tables(self.lake, SEGMENT_PROPOSALS):
             rid = path.stem
             info = catalogue.loc[rid] if rid in catalogue.index else None
-            if info is not None and (info["role"] == "library" or info.get("split") == HELD_OUT):
-                continue  # templates are not reviewed; held-out recordings take no decision (check_decision)
+            if info is not None and (info["role"] in ("library", EXECUTION_ROLE) or info.get("split") == HELD_OUT):
+                continue  # templates and executions are not reviewed; held-out recordings take no decision
             try:
                 row = self._row(rid, path, info, pending, models, predictions)
             except (DecisionError, *UNREADABLE) as exc:

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 from skillbank.columns import Column, Columns
 from skillbank.io import read_table
 from skillbank.lake import RAW_RECORDINGS, SEGMENT_PREDICTIONS, SEGMENT_PROPOSALS, SKILL_LIBRARY, table_path
+from skillbank.recordings.catalog import EXECUTION_ROLE
 from skillbank.review.decisions import Decision, DecisionError, UnknownRecording, resolve
 
 if TYPE_CHECKING:
@@ -46,28 +47,39 @@ def library_skills(lake: UPath) -> dict[str, str]:
 HELD_OUT = "heldout"  # raw_recordings.split of the recordings results are reported on
 
 
-def held_out(lake: UPath, recording_id: str) -> bool:
-    """Whether a recording belongs to the held-out split: the data no choice looks at."""
+def _catalogue_row(lake: UPath, recording_id: str) -> dict:
+    """The recording's catalogue row ({} when there is no catalogue or no such row)."""
     from upath import UPath
 
     path = table_path(UPath(lake), RAW_RECORDINGS)
     if not path.exists():
-        return False
+        return {}
     catalogue = read_table(path)
-    if "split" not in catalogue:  # a catalogue of recordings without plans: nothing is held out
-        return False
-    return bool((catalogue.loc[catalogue["recording_id"] == recording_id, "split"] == HELD_OUT).any())
+    rows = catalogue[catalogue["recording_id"] == recording_id]
+    return rows.iloc[0].to_dict() if len(rows) else {}
+
+
+def held_out(lake: UPath, recording_id: str) -> bool:
+    """Whether a recording belongs to the held-out split: the data no choice looks at."""
+    return _catalogue_row(lake, recording_id).get("split") == HELD_OUT  # no split (no plans): nothing is held out
 
 
 def check_decision(decision: Decision, lake: UPath) -> tuple[list[dict], list[str]]:
     """``resolve`` against what the lake holds now: (the resolved segments, the skills the
     proposal predicted per segment). A held-out recording takes no decision: its segments
-    would become templates and evaluation items of the models measured on it."""
+    would become templates and evaluation items of the models measured on it; nor does the
+    robot's execution of a program (its segments would teach the library the robot's motion)."""
     proposal, predicted = current_proposal(lake, decision.recording_id)
-    if held_out(lake, decision.recording_id):
+    row = _catalogue_row(lake, decision.recording_id)
+    if row.get("split") == HELD_OUT:
         raise DecisionError(
             f"{decision.recording_id}: held out for evaluation (split {HELD_OUT}): the models are measured on it, "
             "so it takes no decision (one would train them on their own test)"
+        )
+    if row.get("role") == EXECUTION_ROLE:
+        raise DecisionError(
+            f"{decision.recording_id}: the robot's execution of a task program: it is checked against its program "
+            "(report execution_quality), not reviewed (its segments would teach the library the robot's own motion)"
         )
     return resolve(decision, proposal, predicted, library_skills(lake)), predicted
 
