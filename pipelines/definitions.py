@@ -4,9 +4,12 @@ import dagster as dg
 
 from assets import annotations, ingest, library, preprocess, raw, recognition, reports, segmentation
 from assets.resources import SkillbankHome
+from pipelines.interrupts import redeliver_lost_interrupts
 from pipelines.io_managers import LakeIOManager
 from pipelines.loggers import console
 from pipelines.sensors import annotations_sensor, recordings_sensor
+
+redeliver_lost_interrupts()  # every process that loads the code location: the step processes too
 
 automation_sensor = dg.AutomationConditionSensorDefinition(
     "automation_sensor",

@@ -19,6 +19,7 @@ import pandas as pd
 import pytest
 
 from pipelines.app import cli, runner
+from skillbank.home import REPO_ROOT
 
 SKILLBANK = str(Path(sys.executable).parent / "skillbank")
 
@@ -349,6 +350,31 @@ def test_a_signal_that_lands_in_a_garbage_collection_callback_still_stops_the_ru
                 time.sleep(0.02)
     assert stop.signum == signal.SIGTERM
     assert "Traceback" not in capfd.readouterr().err
+
+
+def test_an_interrupt_lost_in_a_ctypes_callback_of_a_step_process_comes_again():
+    """A step's process (it loads the code location) interrupted while numba's compiler
+    calls back into Python: the interrupt raised in the ctypes callback is lost there, so it
+    comes again, and no traceback is printed (CI found one in a Ctrl-C'd `skillbank run`)."""
+    script = """
+import ctypes, os, signal, sys, time
+import dagster as dg
+from dagster._utils.interrupts import raise_interrupts_as
+import pipelines.definitions  # what a step's process loads
+callback = ctypes.CFUNCTYPE(None)(lambda: (os.kill(os.getpid(), signal.SIGINT), time.sleep(0.2)))
+try:
+    with raise_interrupts_as(dg.DagsterExecutionInterruptedError):  # as Dagster runs a step
+        callback()
+        for _ in range(100):
+            time.sleep(0.02)
+except dg.DagsterExecutionInterruptedError:
+    print("interrupted")
+    sys.exit(0)
+print("went on")
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)
+    assert done.stdout.strip() == "interrupted", done.stdout + done.stderr
+    assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr, done.stderr
 
 
 # --- 6. files still being written are waited for ------------------------------------------
