@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from skillbank.errors import PrimitiveError, ProgramError
+from skillbank.execution.controller import ControllerConfig
 from skillbank.execution.planner import PlannerConfig, plan_program
 from skillbank.execution.primitives import (
     ALPHA_Z,
@@ -235,5 +236,5 @@ def test_a_malformed_program_is_one_clear_error(demonstrated_program, primitives
 
 def test_the_docs_give_the_settings_as_the_code_defines_them():
     page = (REPO_ROOT / "docs" / "execution.md").read_text()
-    for config in (PrimitiveConfig, PlannerConfig):
+    for config in (PrimitiveConfig, PlannerConfig, ControllerConfig):
         assert parameter_table(config) in page, config.__name__
