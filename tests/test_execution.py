@@ -74,7 +74,7 @@ def test_a_plan_is_tracked_within_the_robots_limits(home):
     assert fr3.within_limits(done.log.q).all() and done.samples_at_torque_limit == 0
     assert (done.torque_margin > 0).all()
     assert not np.any(done.log.wrench)  # nobody touches the arm
-    # the feedforward is what tracks it: the impedance alone lags behind by the joints' friction
+    # the tracking is the controller's doing, not a copy of the plan: a softer impedance follows less closely
     softer = execute(plan, ControllerConfig(stiffness=300.0))
     assert np.sqrt(np.mean(softer.tracking_error**2)) > np.sqrt(np.mean(done.tracking_error**2))
 

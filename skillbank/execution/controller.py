@@ -15,8 +15,8 @@ The controller lives in the model, so the whole execution is one ``mujoco.rollou
   in teaching), J^T Lambda a_d for its acceleration plus the joints' viscous damping and
   Coulomb friction at the planned joint speeds, computed at the planner's inverse
   kinematics and sent through the arm's seven motors. Without it the joints' friction
-  alone leaves the TCP ~4 mm behind (measured, K = 3000 N/m); with it, a fraction of a mm.
-  It is computed from the model's own friction: on a real arm it is an estimate.
+  holds the TCP back against the spring by millimetres, the same order as the issue's
+  bound. It is computed from the model's own friction: on a real arm it is an estimate.
 - **Posture**: a weak joint spring toward the planner's inverse kinematics (moving with it),
   so the redundant arm keeps the posture whose reach and joint limits were checked; at the
   planned posture it pushes nothing.
