@@ -92,12 +92,11 @@ def forward_kinematics(q: np.ndarray) -> np.ndarray:
 def jacobian(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Geometric Jacobian (6, 7) of the TCP (linear rows first) and its pose."""
     frames = joint_frames(np.asarray(q, dtype=float))
-    p_tcp = frames[-1][:3, 3]
+    axes = np.array([f[:3, 2] for f in frames[:7]])  # (7, 3): one cross product call, not seven
+    origins = np.array([f[:3, 3] for f in frames[:7]])
     jac = np.empty((6, 7))
-    for i, f in enumerate(frames[:7]):
-        z, p = f[:3, 2], f[:3, 3]
-        jac[:3, i] = np.cross(z, p_tcp - p)
-        jac[3:, i] = z
+    jac[:3] = np.cross(axes, frames[-1][:3, 3] - origins).T
+    jac[3:] = axes.T
     return jac, frames[-1]
 
 
