@@ -8,18 +8,41 @@ confirmed_segments    the same beside the current proposal: lineage from the pro
                       review again when the proposal has changed since it was decided on.
 task_programs         the confirmed sequence of skills of a recording, each step measured
                       from the demonstration.
+program_executions    a task program (two skills or more) executed on the simulated FR3,
+                      recorded into raw/executions/ and read back by the current models:
+                      made with its task program (a multi-asset: a single skill's confirmation
+                      makes no run of its own), executed again when the library changes.
 
 The loop proposal -> decision -> library -> models -> proposal is no cycle in the graph:
 the library depends on the decisions, which depend on no asset (they come from people).
 """
 
-import dagster as dg
+from collections.abc import Iterator
 
-from assets.automation import where_decided
-from assets.partitions import PerRecording, as_batch, batch_output, per_recording
+import dagster as dg
+import pandas as pd
+
+from assets.automation import after_library, where_decided
+from assets.partitions import PerRecording, as_batch, batch_output, per_recording, problem_of
 from assets.resources import SkillbankHome
 from assets.schema import column_schema
+from skillbank.execution.programs import (
+    EXECUTION_COLUMNS,
+    execute_program,
+    execution_path,
+    execution_row,
+    execution_table,
+    is_task_program,
+    read_back,
+    refused_row,
+    write_execution,
+)
+from skillbank.home import Home
+from skillbank.io import read_table, write_lake_bytes
+from skillbank.lake import PROGRAM_EXECUTIONS, RAW_RECORDINGS, SKILL_LIBRARY, figure_path, table_path
 from skillbank.learning.library import CHANNELS
+from skillbank.plots import execution_figure, markdown_image
+from skillbank.progress import Progress
 from skillbank.review.programs import PROGRAM_COLUMNS, task_program
 from skillbank.review.store import AnnotationFolders
 from skillbank.review.tables import DECISION_COLUMNS, confirmed_table, decision_table
@@ -100,17 +123,112 @@ def confirmed_segments(context: dg.AssetExecutionContext, annotation_decisions, 
     )
 
 
-@dg.asset(**group, metadata=column_schema(PROGRAM_COLUMNS), automation_condition=where_decided)
-def task_programs(context: dg.AssetExecutionContext, confirmed_segments, preprocessed):
+@dg.multi_asset(
+    outs={
+        "task_programs": dg.AssetOut(
+            group_name="annotations",
+            kinds={"parquet"},
+            metadata=column_schema(PROGRAM_COLUMNS),
+            automation_condition=where_decided,
+            description="each recording's confirmed skills in order, measured from the demonstration",
+        ),
+        "program_executions": dg.AssetOut(
+            group_name="execution",
+            kinds={"parquet", "mujoco"},
+            metadata=column_schema(EXECUTION_COLUMNS),
+            automation_condition=after_library,
+            is_required=False,
+            description="a task program executed on the simulated FR3, recorded and read back",
+        ),
+    },
+    ins={"confirmed_segments": dg.AssetIn(), "preprocessed": dg.AssetIn()},
+    deps=["skill_library", "current_models"],
+    internal_asset_deps={
+        "task_programs": {dg.AssetKey("confirmed_segments"), dg.AssetKey("preprocessed")},
+        "program_executions": {
+            dg.AssetKey("task_programs"),
+            dg.AssetKey("preprocessed"),
+            dg.AssetKey("skill_library"),
+            dg.AssetKey("current_models"),
+        },
+    },
+    can_subset=False,
+    **per_recording,
+)
+def confirmed_programs(
+    context: dg.AssetExecutionContext, home: SkillbankHome, confirmed_segments, preprocessed
+) -> Iterator[dg.Output]:
     """Each recording's confirmed skills in order, with each step's start and end position
-    (m, base frame), duration (s), size (m) and path length (m) from the demonstration."""
+    (m, base frame), duration (s), size (m) and path length (m) from the demonstration; the
+    task programs among them executed (``execute_confirmed``), with a figure of the executed
+    path over the demonstrated one."""
     segments, tables = as_batch(context, confirmed_segments), as_batch(context, preprocessed)
-    out = {}
+    programs = {}
     for key in context.partition_keys:
         table = tables[key]
-        out[key] = task_program(segments[key], table["t"].to_numpy(), table[list(CHANNELS)].to_numpy())
+        programs[key] = task_program(segments[key], table["t"].to_numpy(), table[list(CHANNELS)].to_numpy())
         context.add_asset_metadata(
-            {"program": dg.MetadataValue.json(list(out[key]["skill"])), "dagster/row_count": len(out[key])},
+            {"program": dg.MetadataValue.json(list(programs[key]["skill"])), "dagster/row_count": len(programs[key])},
+            asset_key="task_programs",
             partition_key=key,
         )
-    return dg.Output(batch_output(context, out))
+    yield dg.Output(batch_output(context, programs), output_name="task_programs")
+    lake = home.get().lake
+    # executions where there is a task program, or one to replace (the program became a single skill)
+    if any(is_task_program(p) or table_path(lake, PROGRAM_EXECUTIONS, k).exists() for k, p in programs.items()):
+        executions = execute_confirmed(context, home.get(), programs, tables)
+        yield dg.Output(batch_output(context, executions), output_name="program_executions")
+
+
+def execute_confirmed(
+    context: dg.AssetExecutionContext, home: Home, programs: dict[str, pd.DataFrame], tables: dict[str, pd.DataFrame]
+) -> dict[str, pd.DataFrame]:
+    """Each task program planned, executed and recorded (``skillbank execute``'s steps), then
+    read back by the current models; a refused program is a row saying why, with nothing
+    written; a single skill's program an empty table. One program fails only itself."""
+    from skillbank.execution.primitives import library_primitives
+    from skillbank.learning.recognition import load_recognizer
+
+    primitives = library_primitives(read_table(table_path(home.lake, SKILL_LIBRARY)))
+    recognizer = load_recognizer(home.models)
+    catalogue = read_table(table_path(home.lake, RAW_RECORDINGS))
+    sources = {row["recording_id"]: row for row in catalogue.to_dict("records")}
+    beside = context.asset_key_for_output("program_executions").to_user_string()
+    progress = Progress("program_executions", len(programs), context.log.info, unit="programs")
+    out = {}
+    for key, program in programs.items():
+        metadata: dict = {"model_version": recognizer.version}
+        rows = []
+        if is_task_program(program):
+            try:
+                executed = execute_program(key, program, primitives)
+                path = write_execution(execution_path(home.raw, key), executed, sources.get(key, {}))
+                shown = str(path.relative_to(home.root)) if path.is_relative_to(home.root) else str(path)
+                demonstrated = tables[key][list(CHANNELS)].to_numpy()
+                row = execution_row(executed, shown, demonstrated, read_back(path, recognizer), recognizer.version)
+                png = execution_figure(
+                    demonstrated,
+                    executed.plan.position,
+                    executed.execution.log.tcp_position,
+                    f"{key}: [{row['skills']}] executed, read back as [{row['read_back']}]",
+                )
+                figure = write_lake_bytes(figure_path(home.lake, beside, key), png)
+            except Exception as exc:  # this program only: refused (ProgramError names the step) or broken
+                rows.append(refused_row(key, program, problem_of(exc)))
+                metadata["error"] = problem_of(exc)
+                context.log.warning(f"{key}: not executed: {metadata['error']}")
+            else:
+                rows.append(row)
+                shown_metadata = ("skills", "read_back", "same_sequence", "tracking_rms_mm", "path_distance_mm")
+                metadata.update(
+                    {k: row[k] for k in shown_metadata},
+                    recording=row["recording"],
+                    figure=dg.MetadataValue.path(str(figure)),
+                    plot=dg.MetadataValue.md(markdown_image(png, key)),
+                )
+        out[key] = execution_table(rows)
+        context.add_asset_metadata(
+            {**metadata, "dagster/row_count": len(rows)}, asset_key="program_executions", partition_key=key
+        )
+        progress.advance()
+    return out

@@ -20,7 +20,11 @@ can_be_made     a training set, model or proposal that is missing while its inpu
                 recordings yet its inputs are "there" and empty, and the library would
                 follow it, fitted on nothing (the library itself never has every input:
                 most recordings have no decision).
-where_decided   the annotation assets of the recordings people decided on."""
+where_decided   the annotation assets of the recordings people decided on.
+after_library   a task program executed again (program_executions) where it was executed
+                before, when the library's content (its primitives come from the templates)
+                or the current models (which read the execution back) changed. It is first
+                executed with its task program (one multi-asset)."""
 
 import dagster as dg
 
@@ -124,6 +128,16 @@ report_rebuild = report_inputs_changed | nightly
 where_decided = (
     dg.AutomationCondition.any_deps_match(dg.AutomationCondition.newly_updated()).since_last_handled()
     & ~dg.AutomationCondition.any_deps_missing()
+    & ~dg.AutomationCondition.any_deps_in_progress()
+    & ~dg.AutomationCondition.in_progress()
+)
+
+# A program's execution again, when the library's primitives or the models that read it back
+# changed: where it was executed before only (a recording of one skill has a task program and
+# never an execution). The same program from the same primitives writes the same bytes.
+after_library = (
+    ~dg.AutomationCondition.missing()
+    & deps_changed.allow(dg.AssetSelection.assets("skill_library", "current_models")).since_last_handled()
     & ~dg.AutomationCondition.any_deps_in_progress()
     & ~dg.AutomationCondition.in_progress()
 )

@@ -14,6 +14,8 @@ from assets.partitions import FanIn, all_partitions
 from assets.resources import SkillbankHome
 from assets.schema import column_schema
 from skillbank.columns import Columns
+from skillbank.evaluation.execution import QUALITY_COLUMNS, quality_summary, summary_line
+from skillbank.evaluation.execution import execution_quality as quality_table
 from skillbank.evaluation.foreign import FOREIGN_COLUMNS
 from skillbank.evaluation.headline import HEADLINE_COLUMNS, headline_figures
 from skillbank.evaluation.learning_curve import CURVE_COLUMNS
@@ -128,6 +130,19 @@ def classification_reports(
         output_name="downsampling_sweep",
         metadata={"accuracy_by_factor": dg.MetadataValue.json({str(k): float(v) for k, v in by_factor.items()})},
     )
+
+
+@dg.asset(**report(QUALITY_COLUMNS), ins={"program_executions": dg.AssetIn(**fan_in)})
+def execution_quality(context: dg.AssetExecutionContext, program_executions) -> pd.DataFrame:
+    """The confirmed task programs as executed on the simulated FR3: tracking (mm), distance
+    to the demonstrated path (mm), joint and torque margins, and whether the execution was
+    read back as the skills taught (skillbank.evaluation.execution)."""
+    quality = quality_table(all_partitions(context, "program_executions", program_executions))
+    summary = quality_summary(quality)
+    context.add_output_metadata(
+        {"summary": summary_line(summary), "figures": dg.MetadataValue.json(summary), "dagster/row_count": len(quality)}
+    )
+    return quality
 
 
 @dg.asset(**report(NOVELTY_COLUMNS), ins={"evaluation_recordings": dg.AssetIn(), "preprocessed": dg.AssetIn(**fan_in)})

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import dagster as dg
 
-from assets.annotations import annotation_decisions, confirmed_segments, task_programs
+from assets.annotations import annotation_decisions, confirmed_programs, confirmed_segments
 from assets.ingest import trajectories
 from assets.partitions import RECORDINGS
 from assets.preprocess import preprocessed
@@ -21,7 +21,8 @@ from skillbank.review.store import AnnotationFolders, intake
 
 BATCH = 200  # recordings per run: one run's start-up is paid per batch, not per file
 PER_RECORDING = [raw_recording.key, trajectories.key, preprocessed.key]
-ANNOTATIONS = [annotation_decisions.key, confirmed_segments.key, task_programs.key]
+# the task program and its execution are one multi-asset: a decision's run makes both
+ANNOTATIONS = [annotation_decisions.key, confirmed_segments.key, *sorted(confirmed_programs.keys)]
 CURRENT_MODELS = dg.AssetKey("current_models")
 DECISION_TAG = "skillbank/decision"  # the decision file's sha256 (16 hex digits) on the run that took it in
 

@@ -37,8 +37,17 @@ PREPROCESSED = "preprocessed"
 SEGMENT_PROPOSALS = "segment_proposals"
 SEGMENT_PREDICTIONS = "segment_predictions"
 TASK_PROGRAMS = "task_programs"  # an annotation asset: a recording's confirmed program
+PROGRAM_EXECUTIONS = "program_executions"  # its execution on the simulated FR3
 PER_RECORDING = frozenset(
-    {RAW_RECORDING, TRAJECTORIES, PREPROCESSED, SEGMENT_PROPOSALS, SEGMENT_PREDICTIONS, TASK_PROGRAMS}
+    {
+        RAW_RECORDING,
+        TRAJECTORIES,
+        PREPROCESSED,
+        SEGMENT_PROPOSALS,
+        SEGMENT_PREDICTIONS,
+        TASK_PROGRAMS,
+        PROGRAM_EXECUTIONS,
+    }
 )
 
 # one table each
@@ -53,6 +62,7 @@ SEGMENTATION_ACCURACY = f"{REPORTS}/segmentation_accuracy"
 SEGMENT_CLASSIFICATION = f"{REPORTS}/segment_classification"
 FOREIGN_LIBRARY = f"{REPORTS}/foreign_library"
 ROCKET_VARIANTS = f"{REPORTS}/rocket_variants"
+EXECUTION_QUALITY = f"{REPORTS}/execution_quality"
 # written by a benchmark (benchmarks/bench_learning_curve.py), not by an asset: Dagster sees it as external
 LOOP_LEARNING_CURVE = f"{REPORTS}/loop_learning_curve"
 

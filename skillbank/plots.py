@@ -158,6 +158,42 @@ def segmentation_figure(
     return png
 
 
+def execution_figure(demonstrated: np.ndarray, planned: np.ndarray, executed: np.ndarray, title: str) -> bytes:
+    """A task program's executed TCP path over the demonstrated one and the plan, (n, 3) m
+    each in the base frame: seen from above (y against x, as facing the robot) and from the
+    side (z against x), in mm."""
+    plt = _pyplot()
+
+    fig, (top, side) = plt.subplots(1, 2, figsize=(7.5, 3.2))
+    paths = (
+        (demonstrated, "demonstrated", {"color": "0.55", "lw": 2.4}),
+        (planned, "planned", {"color": "tab:blue", "lw": 1.0, "ls": "--"}),
+        (executed, "executed", {"color": "crimson", "lw": 1.0}),
+    )
+    for xyz, label, style in paths:
+        mm = 1000.0 * np.asarray(xyz)
+        top.plot(mm[:, 1], mm[:, 0], label=label, **style)
+        side.plot(mm[:, 0], mm[:, 2], label=label, **style)
+    top.plot(1000.0 * demonstrated[0, 1], 1000.0 * demonstrated[0, 0], "o", ms=4, color="black")  # where it starts
+    top.invert_xaxis()
+    top.set_aspect("equal", adjustable="datalim")
+    top.set_xlabel("y [mm]")
+    top.set_ylabel("x [mm]")
+    top.set_title("from above", fontsize=8)
+    side.set_aspect("equal", adjustable="datalim")
+    side.set_xlabel("x [mm]")
+    side.set_ylabel("z [mm]")
+    side.set_title("from the side", fontsize=8)
+    for ax in (top, side):
+        ax.grid(alpha=0.3)
+    side.legend(fontsize=7, loc="best")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    png = _png(fig, laid_out=True)
+    plt.close(fig)
+    return png
+
+
 def template_figure(series: np.ndarray, skill: str) -> bytes:
     """A template (length, 3) seen from above (y against x, as facing the robot) and from
     the side (z over the samples): small, to compare a segment against."""

@@ -88,6 +88,9 @@ def test_asset_graph_snapshot():
         "annotation_decisions": [],
         "confirmed_segments": ["annotation_decisions", "segment_predictions", "segment_proposals"],
         "task_programs": ["confirmed_segments", "preprocessed"],
+        # a task program executed with the library's primitives, read back by the current models
+        "program_executions": ["current_models", "preprocessed", "skill_library", "task_programs"],
+        "reports/execution_quality": ["program_executions"],
     }
     per_recording = {k.to_user_string() for k in graph.materializable_asset_keys if graph.get(k).partitions_def}
     assert per_recording == {
@@ -99,6 +102,7 @@ def test_asset_graph_snapshot():
         "annotation_decisions",
         "confirmed_segments",
         "task_programs",
+        "program_executions",
     }
     assert {graph.get(dg.AssetKey(k)).partitions_def.name for k in per_recording} == {"recordings"}
     checks = {(c.asset_key.to_user_string(), c.name) for c in graph.asset_check_keys}

@@ -68,16 +68,19 @@ def test_a_template_that_makes_known_skills_worse_is_refused_and_can_be_promoted
     assert cli(home, "review", "confirm", take, "--reviewer", "tester").returncode == 0
     models_before = sorted(p.name for p in home.models.rglob("*.npz"))
     # a confirm adds no template: its annotations, the library rebuilt the same, the segmentation
-    # settings learnt again (a single skill teaches no cut: the same, so no proposal follows)
+    # settings learnt again (a single skill teaches no cut: the same, so no proposal follows).
+    # The task program's run may execute it (one multi-asset): a single skill is never executed.
     confirmed = runs_of(run(home))
     assert set(confirmed) == {
         "annotation_decisions",
         "confirmed_segments",
         "task_programs",
+        "program_executions",
         "skill_library",
         "segmentation_settings",
     }
     assert sorted(p.name for p in home.models.rglob("*.npz")) == models_before, "no model fitted"
+    assert not (home.raw / "executions").exists() and not (home.lake / "program_executions").exists()
 
     assert cli(home, "review", "new-skill", first, "0", "my_circle", "--reviewer", "tester").returncode == 0
     refused = run(home)

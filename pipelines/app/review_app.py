@@ -16,6 +16,8 @@ stored exactly as one made with ``skillbank review``; the annotation sensor take
 /api/confirm-unflagged POST {"reviewer": NAME}: every unflagged single skill confirmed, each
                       as its own decision; 200 with the confirmed and the refused (and why)
 /template/{id}.png    a template seen from above and from the side (the id URL-encoded: it may hold "#")
+/execution/{id}.png   the recording's task program as executed on the simulated FR3, over
+                      the demonstrated path (shown on its recording page once executed)
 
 Labels in the lake are data, never markup: a skill name may come from a table written before
 names were checked. The server-rendered pages escape every value in one place (``_html``),
@@ -45,7 +47,15 @@ from starlette.routing import Route
 
 from skillbank.home import Home
 from skillbank.io import read_table
-from skillbank.lake import PREPROCESSED, SEGMENT_PREDICTIONS, SKILL_LIBRARY, recording_tables, table_path
+from skillbank.lake import (
+    PREPROCESSED,
+    PROGRAM_EXECUTIONS,
+    SEGMENT_PREDICTIONS,
+    SKILL_LIBRARY,
+    figure_path,
+    recording_tables,
+    table_path,
+)
 from skillbank.learning.library import CHANNELS
 from skillbank.learning.model_store import ModelError, current_version
 from skillbank.names import KEY_PATTERN
@@ -299,9 +309,45 @@ def _review_pages(home: Home, review: Review) -> list[Route]:
 
     async def recording(request: Request):
         rid = _known(request.path_params["id"])
-        return _page("recording.html", recording_id=rid, model=calibrated(rid), dagster=dagster_partition_url(rid))
+        return _page(
+            "recording.html",
+            recording_id=rid,
+            model=calibrated(rid),
+            dagster=dagster_partition_url(rid),
+            execution=_execution_section(home, rid),
+        )
 
-    return [Route("/", queue), Route("/recording/{id}", recording)]
+    async def execution_png(request: Request):
+        rid = _known(request.path_params["id"])
+        figure = figure_path(home.lake, PROGRAM_EXECUTIONS, rid)
+        if not figure.exists():
+            return _error("no execution of this recording's task program", 404)
+        return Response(figure.read_bytes(), media_type="image/png")
+
+    return [Route("/", queue), Route("/recording/{id}", recording), Route("/execution/{id}.png", execution_png)]
+
+
+def _execution_section(home: Home, recording_id: str) -> Markup | str:
+    """What became of the recording's confirmed task program on the simulated FR3: the
+    executed path over the demonstrated one, how closely it was tracked and what the models
+    read in it; why it was refused; nothing when it was never executed."""
+    table = table_path(home.lake, PROGRAM_EXECUTIONS, recording_id)
+    rows = read_table(table) if table.exists() else None
+    if rows is None or rows.empty:
+        return ""
+    row = rows.iloc[0]
+    heading = _tag("h2", "Its task program, executed on the simulated FR3")
+    if not row["executed"]:
+        refused = _tag("p", f"Not executed: {row['problem']}", class_="execution-refused", id="execution")
+        return Markup(heading + refused)
+    taught = "the skills taught" if row["same_sequence"] else "NOT the skills taught"
+    said = (
+        f"[{row['skills'].replace(',', ', ')}] in {row['duration_s']:.1f} s: tracking RMS "
+        f"{row['tracking_rms_mm']:.2f} mm, {row['path_distance_mm']:.1f} mm from the demonstrated path on "
+        f"average; read back as [{row['read_back'].replace(',', ', ')}] ({taught})."
+    )
+    picture = _tag("img", src=_url("execution", f"{recording_id}.png"), alt=f"{recording_id} executed")
+    return Markup(heading + _tag("p", said, id="execution") + _tag("div", picture, class_="panel execution"))
 
 
 def _recording_api(home: Home, review: Review) -> list[Route]:

@@ -328,9 +328,10 @@ def automation_launches(requested: dict[dg.AssetKey, set[str] | None], graph, or
 
 
 def missing_reports(defs, graph, instance: dg.DagsterInstance) -> list[dg.AssetKey]:
-    """The reports that do not exist yet and whose library-wide inputs do (the daemon makes
-    reports nightly; `skillbank run` makes a missing one now), with the other outputs of
-    their multi-assets, in graph order."""
+    """The reports that do not exist yet and whose inputs do (library-wide ones made,
+    per-recording ones made for a recording at least: no execution report before a program
+    was executed), with the other outputs of their multi-assets, in graph order (the daemon
+    makes reports nightly; `skillbank run` makes a missing one now)."""
 
     def made(key):
         return instance.get_latest_materialization_event(key) is not None
@@ -340,8 +341,7 @@ def missing_reports(defs, graph, instance: dg.DagsterInstance) -> list[dg.AssetK
         wanted |= set(defs.resolve_assets_def(key).keys)
     ready: list[dg.AssetKey] = []
     for k in graph.toposorted_asset_keys:
-        inputs = [p for p in graph.get(k).parent_keys if graph.get(p).partitions_def is None]
-        if k in wanted and all(made(p) or p in ready for p in inputs):
+        if k in wanted and all(made(p) or p in ready for p in graph.get(k).parent_keys):
             ready.append(k)
     return ready
 
