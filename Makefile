@@ -47,7 +47,7 @@ lint: install  ## formatting, lint, the layering contracts and the types (.ci/ru
 ui: install  ## the Dagster UI (http://127.0.0.1:3000) and the review page (http://127.0.0.1:8080) on the same data
 	$(BIN)/skillbank ui
 
-BENCHMARKS := simulate ingest recognition segment segment_learning load incremental walkthrough learning_curve
+BENCHMARKS := simulate ingest recognition segment segment_learning load incremental walkthrough learning_curve execute primitives
 
 bench: $(addprefix bench-,$(BENCHMARKS))  ## speed measurements, side by side with their baselines (docs/results/bench_NAME.txt)
 
