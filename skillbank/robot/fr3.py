@@ -51,16 +51,19 @@ TCP_ANGULAR_SPEED_MAX = 2.5  # rad/s
 Q_HOME = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
 
 
-def _dh_transform(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
-    ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
-    return np.array(
-        [
-            [ct, -st, 0.0, a],
-            [st * ca, ct * ca, -sa, -d * sa],
-            [st * sa, ct * sa, ca, d * ca],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
+def _dh_transform(a: float, d: float, ca: float, sa: float, theta: float) -> np.ndarray:
+    """A joint's modified-DH transform; ``ca``, ``sa``: cos and sin of its alpha."""
+    ct, st = np.cos(theta), np.sin(theta)
+    t = np.zeros((4, 4))
+    t[0] = ct, -st, 0.0, a
+    t[1] = st * ca, ct * ca, -sa, -d * sa
+    t[2] = st * sa, ct * sa, ca, d * ca
+    t[3, 3] = 1.0
+    return t
+
+
+# each joint's a, d and cos and sin of alpha, computed once (the IK evaluates frames thousands of times)
+_DH_CONSTANTS = [(a, d, np.cos(alpha), np.sin(alpha)) for a, d, alpha in DH]
 
 
 def _tcp_in_link7() -> np.ndarray:
@@ -77,8 +80,8 @@ _TCP_IN_LINK7 = _tcp_in_link7()
 def joint_frames(q: np.ndarray) -> list[np.ndarray]:
     """Frames of joints 1..7 (the z axis is the joint axis) and the TCP, base frame."""
     frames, t = [], np.eye(4)
-    for (a, d, alpha), theta in zip(DH, q):
-        t = t @ _dh_transform(a, d, alpha, theta)
+    for (a, d, ca, sa), theta in zip(_DH_CONSTANTS, q):
+        t = t @ _dh_transform(a, d, ca, sa, theta)
         frames.append(t)
     frames.append(t @ _TCP_IN_LINK7)
     return frames
@@ -92,11 +95,14 @@ def forward_kinematics(q: np.ndarray) -> np.ndarray:
 def jacobian(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Geometric Jacobian (6, 7) of the TCP (linear rows first) and its pose."""
     frames = joint_frames(np.asarray(q, dtype=float))
-    axes = np.array([f[:3, 2] for f in frames[:7]])  # (7, 3): one cross product call, not seven
-    origins = np.array([f[:3, 3] for f in frames[:7]])
+    axes = np.array([f[:3, 2] for f in frames[:7]]).T  # (3, 7): the seven cross products at once
+    arms = frames[-1][:3, 3, None] - np.array([f[:3, 3] for f in frames[:7]]).T
     jac = np.empty((6, 7))
-    jac[:3] = np.cross(axes, frames[-1][:3, 3] - origins).T
-    jac[3:] = axes.T
+    # z x (p_tcp - p), written out: np.cross's own arithmetic without its axis handling
+    jac[0] = axes[1] * arms[2] - axes[2] * arms[1]
+    jac[1] = axes[2] * arms[0] - axes[0] * arms[2]
+    jac[2] = axes[0] * arms[1] - axes[1] * arms[0]
+    jac[3:] = axes
     return jac, frames[-1]
 
 
@@ -138,6 +144,14 @@ _IK_SEEDS = [Q_HOME] + [
 ]
 
 
+@lru_cache(maxsize=1)
+def _home_rotation() -> np.ndarray:
+    """The TCP's rotation at Q_HOME (gripper pointing down), once."""
+    rotation = forward_kinematics(Q_HOME)[:3, :3]
+    rotation.flags.writeable = False
+    return rotation
+
+
 def inverse_kinematics(
     position: np.ndarray,
     rotation: np.ndarray | None = None,
@@ -154,7 +168,7 @@ def inverse_kinematics(
     below ``tol`` (m, and rad for the rotation).
     """
     position = np.asarray(position, dtype=float)
-    rotation = forward_kinematics(Q_HOME)[:3, :3] if rotation is None else rotation
+    rotation = _home_rotation() if rotation is None else rotation
     lo, hi = Q_MIN + limit_margin, Q_MAX - limit_margin
     best = np.inf
     for seed in [q_start, *_IK_SEEDS]:
