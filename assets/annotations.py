@@ -26,6 +26,7 @@ from assets.automation import after_library, where_decided
 from assets.partitions import PerRecording, as_batch, batch_output, per_recording, problem_of
 from assets.resources import SkillbankHome
 from assets.schema import column_schema
+from skillbank.columns import content_version
 from skillbank.execution.programs import (
     EXECUTION_COLUMNS,
     execute_program,
@@ -33,6 +34,7 @@ from skillbank.execution.programs import (
     execution_row,
     execution_table,
     is_task_program,
+    made_from_hash,
     read_back,
     refused_row,
     write_execution,
@@ -189,7 +191,8 @@ def execute_confirmed(
     from skillbank.execution.primitives import library_primitives
     from skillbank.learning.recognition import load_recognizer
 
-    primitives = library_primitives(read_table(table_path(home.lake, SKILL_LIBRARY)))
+    library = read_table(table_path(home.lake, SKILL_LIBRARY))
+    primitives, library_version = library_primitives(library), content_version(library)
     recognizer = load_recognizer(home.models)
     catalogue = read_table(table_path(home.lake, RAW_RECORDINGS))
     sources = {row["recording_id"]: row for row in catalogue.to_dict("records")}
@@ -199,13 +202,21 @@ def execute_confirmed(
     for key, program in programs.items():
         metadata: dict = {"model_version": recognizer.version}
         rows = []
-        if is_task_program(program):
+        made_from = made_from_hash(program, library_version, recognizer.version)
+        previous = _previous_execution(home, key, made_from)
+        if previous is not None:  # a refresh of the same program, library and models: the same row
+            rows, metadata["reused"] = previous.to_dict("records"), True
+            figure = figure_path(home.lake, beside, key)
+            if figure.exists():
+                metadata["plot"] = dg.MetadataValue.md(markdown_image(figure.read_bytes(), key))
+        elif is_task_program(program):
             try:
                 executed = execute_program(key, program, primitives)
                 path = write_execution(execution_path(home.raw, key), executed, sources.get(key, {}))
                 shown = str(path.relative_to(home.root)) if path.is_relative_to(home.root) else str(path)
                 demonstrated = tables[key][list(CHANNELS)].to_numpy()
-                row = execution_row(executed, shown, demonstrated, read_back(path, recognizer), recognizer.version)
+                read = read_back(path, recognizer)
+                row = execution_row(executed, shown, demonstrated, read, recognizer.version, made_from)
                 png = execution_figure(
                     demonstrated,
                     executed.plan.position,
@@ -214,7 +225,7 @@ def execute_confirmed(
                 )
                 figure = write_lake_bytes(figure_path(home.lake, beside, key), png)
             except Exception as exc:  # this program only: refused (ProgramError names the step) or broken
-                rows.append(refused_row(key, program, problem_of(exc)))
+                rows.append(refused_row(key, program, problem_of(exc), made_from))
                 metadata["error"] = problem_of(exc)
                 context.log.warning(f"{key}: not executed: {metadata['error']}")
             else:
@@ -232,3 +243,18 @@ def execute_confirmed(
         )
         progress.advance()
     return out
+
+
+def _previous_execution(home: Home, key: str, made_from: str) -> pd.DataFrame | None:
+    """The recording's program_executions rows when they were made from the same program,
+    library, models and settings (``made_from``) and what they recorded is still there."""
+    table = table_path(home.lake, PROGRAM_EXECUTIONS, key)
+    if not table.exists():
+        return None
+    rows = read_table(table)
+    if rows.empty or "made_from" not in rows or rows["made_from"].iloc[0] != made_from:
+        return None
+    recording = str(rows["recording"].iloc[0])
+    if recording and not (home.root / recording).exists():
+        return None
+    return rows

@@ -205,6 +205,12 @@ def test_the_asset_executes_a_confirmed_task_program_and_the_run_reports_it(home
     (made,) = _executions_of(instance, TASK)
     assert made.metadata["same_sequence"].value and "data:image/png;base64," in made.metadata["plot"].value
     assert (home.lake / "program_executions" / f"{TASK}.png").read_bytes()[:4] == b"\x89PNG"
+    # the same program, library and models again (a refreshed proposal): the row kept, nothing run again
+    written = recording.stat().st_mtime_ns
+    _materialise_programs(home, TASK).dispose()
+    again = _executions_of(instance, TASK)[0]
+    assert again.metadata["reused"].value and recording.stat().st_mtime_ns == written
+    assert pd.read_parquet(home.lake / "program_executions" / f"{TASK}.parquet").to_dict("records") == [row]
 
     # a confirmed single skill is no task program: its run makes the program and no execution
     _demonstrate(home, ONE_SKILL, ["line_py"])

@@ -12,7 +12,9 @@ import pandas as pd
 from skillbank.columns import Columns
 from skillbank.execution.programs import EXECUTION_COLUMNS
 
-QUALITY_COLUMNS: Columns = {name: meaning for name, meaning in EXECUTION_COLUMNS.items() if name != "model_version"}
+QUALITY_COLUMNS: Columns = {
+    name: meaning for name, meaning in EXECUTION_COLUMNS.items() if name not in ("model_version", "made_from")
+}
 
 
 def execution_quality(executions: Mapping[str, pd.DataFrame]) -> pd.DataFrame:

@@ -13,6 +13,7 @@ so executing the same program again writes the same bytes.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from datetime import datetime
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from skillbank.columns import Column, Columns
+from skillbank.columns import Column, Columns, content_version
 from skillbank.execution.controller import ControllerConfig, Execution, execute
 from skillbank.execution.planner import PlannerConfig, ProgramPlan, plan_program
 from skillbank.execution.primitives import SkillPrimitive
@@ -53,6 +54,7 @@ EXECUTION_COLUMNS: Columns = {
     "same_sequence": "read_back is the program's skills, in order",
     "model_version": "the models that read it back",
     "decision_sha256": "the decision the program was confirmed by",
+    "made_from": "hash of what the row was made from (program, library, models, settings): the same is not run again",
 }
 DTW_POINTS = 200  # each path resampled to this many points before the alignment (the cost is its square)
 
@@ -140,6 +142,13 @@ def write_execution(
     return write_recording(path, executed.execution.log, start_ns, truth)
 
 
+def made_from_hash(program: pd.DataFrame, library_version: str, model_version: str) -> str:
+    """What an execution's row depends on, as one hash: the program's content, the library's
+    (its primitives), the models that read it back and the planner's and controller's settings."""
+    parts = [content_version(program), library_version, model_version, repr(PlannerConfig()), repr(ControllerConfig())]
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:16]
+
+
 def is_task_program(program: pd.DataFrame) -> bool:
     """A sequence of skills to execute: two steps or more (``TASK_PROGRAM_MIN_STEPS``)."""
     return len(program) >= TASK_PROGRAM_MIN_STEPS
@@ -179,7 +188,12 @@ def joint_margin(q: np.ndarray) -> float:
 
 
 def execution_row(
-    executed: ExecutedProgram, recording: str, demonstrated: np.ndarray, read_back: list[str], model_version: str
+    executed: ExecutedProgram,
+    recording: str,
+    demonstrated: np.ndarray,
+    read_back: list[str],
+    model_version: str,
+    made_from: str = "",
 ) -> dict:
     """The program_executions row of an executed program (``EXECUTION_COLUMNS``):
     ``recording`` the execution's file, ``demonstrated`` the demonstration's TCP path (n, 3) m,
@@ -207,10 +221,11 @@ def execution_row(
         "same_sequence": list(read_back) == summary["skills"],
         "model_version": model_version,
         "decision_sha256": summary["decision_sha256"],
+        "made_from": made_from,
     }
 
 
-def refused_row(recording_id: str, program: pd.DataFrame, problem: str) -> dict:
+def refused_row(recording_id: str, program: pd.DataFrame, problem: str, made_from: str = "") -> dict:
     """The program_executions row of a program the planner refused: nothing moved or was written."""
     row: dict = {name: np.nan for name in EXECUTION_COLUMNS}
     decision = program["decision_sha256"].iloc[0] if "decision_sha256" in program and len(program) else ""
@@ -227,6 +242,7 @@ def refused_row(recording_id: str, program: pd.DataFrame, problem: str) -> dict:
         same_sequence=False,
         model_version="",
         decision_sha256=str(decision),
+        made_from=made_from,
     )
     return row
 
