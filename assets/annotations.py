@@ -210,39 +210,50 @@ def execute_confirmed(
             if figure.exists():
                 metadata["plot"] = dg.MetadataValue.md(markdown_image(figure.read_bytes(), key))
         elif is_task_program(program):
+            figure = figure_path(home.lake, beside, key)
             try:
-                executed = execute_program(key, program, primitives)
-                path = write_execution(execution_path(home.raw, key), executed, sources.get(key, {}))
-                shown = str(path.relative_to(home.root)) if path.is_relative_to(home.root) else str(path)
-                demonstrated = tables[key][list(CHANNELS)].to_numpy()
-                read = read_back(path, recognizer)
-                row = execution_row(executed, shown, demonstrated, read, recognizer.version, made_from)
-                png = execution_figure(
-                    demonstrated,
-                    executed.plan.position,
-                    executed.execution.log.tcp_position,
-                    f"{key}: [{row['skills']}] executed, read back as [{row['read_back']}]",
+                row, shown = _execute_and_record(
+                    home, key, program, primitives, recognizer, sources.get(key, {}), tables[key], made_from, figure
                 )
-                figure = write_lake_bytes(figure_path(home.lake, beside, key), png)
             except Exception as exc:  # this program only: refused (ProgramError names the step) or broken
                 rows.append(refused_row(key, program, problem_of(exc), made_from))
                 metadata["error"] = problem_of(exc)
                 context.log.warning(f"{key}: not executed: {metadata['error']}")
             else:
                 rows.append(row)
-                shown_metadata = ("skills", "read_back", "same_sequence", "tracking_rms_mm", "path_distance_mm")
-                metadata.update(
-                    {k: row[k] for k in shown_metadata},
-                    recording=row["recording"],
-                    figure=dg.MetadataValue.path(str(figure)),
-                    plot=dg.MetadataValue.md(markdown_image(png, key)),
-                )
+                metadata.update(shown)
         out[key] = execution_table(rows)
         context.add_asset_metadata(
             {**metadata, "dagster/row_count": len(rows)}, asset_key="program_executions", partition_key=key
         )
         progress.advance()
     return out
+
+
+def _execute_and_record(
+    home: Home, key, program, primitives, recognizer, source, demonstration: pd.DataFrame, made_from: str, figure
+) -> tuple[dict, dict]:
+    """One task program executed, recorded into raw/executions/, read back by ``recognizer``
+    and drawn over its ``demonstration`` (its preprocessed table) into ``figure``: its row
+    and the metadata the UI shows."""
+    executed = execute_program(key, program, primitives)
+    path = write_execution(execution_path(home.raw, key), executed, source)
+    shown = str(path.relative_to(home.root)) if path.is_relative_to(home.root) else str(path)
+    demonstrated = demonstration[list(CHANNELS)].to_numpy()
+    row = execution_row(executed, shown, demonstrated, read_back(path, recognizer), recognizer.version, made_from)
+    png = execution_figure(
+        demonstrated,
+        executed.plan.position,
+        executed.execution.log.tcp_position,
+        f"{key}: [{row['skills']}] executed, read back as [{row['read_back']}]",
+    )
+    written = write_lake_bytes(figure, png)
+    metadata = {k: row[k] for k in ("skills", "read_back", "same_sequence", "tracking_rms_mm", "path_distance_mm")}
+    return row, metadata | {
+        "recording": row["recording"],
+        "figure": dg.MetadataValue.path(str(written)),
+        "plot": dg.MetadataValue.md(markdown_image(png, key)),
+    }
 
 
 def _previous_execution(home: Home, key: str, made_from: str) -> pd.DataFrame | None:
