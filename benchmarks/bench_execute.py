@@ -19,16 +19,16 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core: numpy's BLAS too
 
 import argparse  # noqa: E402
-import statistics  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import mujoco  # noqa: E402
 import pandas as pd  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from timing import median_time  # noqa: E402  (benchmarks/timing.py, beside this script)
 
 from skillbank.execution.controller import execute, execution_model  # noqa: E402
 from skillbank.execution.planner import plan_program  # noqa: E402
@@ -41,15 +41,6 @@ from skillbank.review.programs import task_program  # noqa: E402
 from skillbank.sim.teaching import SETTLE_S  # noqa: E402
 
 GOAL_S_PER_20_S = 2.0
-
-
-def median_time(fn, repeats: int) -> tuple[float, object]:
-    walls, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        walls.append(time.perf_counter() - t0)
-    return statistics.median(walls), out
 
 
 def ground_truth_program(home: Home, row: dict) -> pd.DataFrame:

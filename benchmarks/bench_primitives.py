@@ -20,9 +20,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import functools  # noqa: E402
-import statistics  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -31,19 +29,12 @@ from movement_primitives.dmp import DMP  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from timing import median_time  # noqa: E402  (benchmarks/timing.py, beside this script)
+
 from skillbank.execution.primitives import RATE_HZ, basis_count, fit_primitive, path_size  # noqa: E402
 from skillbank.home import Home  # noqa: E402
 from skillbank.lake import SKILL_LIBRARY, table_path  # noqa: E402
 from skillbank.learning.library import series_of  # noqa: E402
-
-
-def median_time(fn, repeats: int):
-    walls, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        walls.append(time.perf_counter() - t0)
-    return statistics.median(walls), out
 
 
 def at_rate(template: np.ndarray, duration_s: float) -> np.ndarray:

@@ -10,9 +10,7 @@ Needs `make run` first (SKILLBANK_HOME, default datasets/).
 """
 
 import argparse
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +18,8 @@ import pandas as pd
 import ruptures as rpt
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from timing import median_time  # noqa: E402  (benchmarks/timing.py, beside this script)
 
 from skillbank.home import Home  # noqa: E402
 from skillbank.lake import RAW_RECORDINGS, TRAJECTORIES, table_path  # noqa: E402
@@ -33,15 +33,6 @@ from skillbank.segmentation.change_points import (
     rbf_gamma,
     standardise,
 )  # noqa: E402
-
-
-def median_time(fn, repeats: int) -> tuple[float, object]:
-    walls, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        walls.append(time.perf_counter() - t0)
-    return statistics.median(walls), out
 
 
 def main() -> None:
