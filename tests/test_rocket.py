@@ -222,7 +222,7 @@ def test_fast_sfd_in_its_own_layout_and_work_space_gives_the_same_curve(fitted, 
     codes = np.unique(y, return_inverse=True)[1]
     val = np.random.default_rng(4).random(len(F)) < 0.25
     train, held = np.flatnonzero(~val), np.flatnonzero(val)
-    Ft, Fv = _standardise_by_feature(F, train, held, block=7)
+    Ft, Fv = _standardise_by_feature(np.asfortranarray(F[np.concatenate([train, held])]), len(train), block=7)
     assert Ft.flags.f_contiguous and Fv.flags.f_contiguous
     naive_t, naive_v = _standardise(F[train], F[held])
     np.testing.assert_allclose(Ft, naive_t, rtol=0, atol=1e-12)

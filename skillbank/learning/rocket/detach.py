@@ -50,23 +50,23 @@ def _standardise(train: np.ndarray, val: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def _standardise_by_feature(
-    F: np.ndarray, train: np.ndarray, val: np.ndarray | None, F_val: np.ndarray | None = None, block: int = 64
+    F: np.ndarray, n_train: int, F_val: np.ndarray | None = None, block: int = 64
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``_standardise(F[train], F[val] or F_val)`` for features laid out a feature per row
-    (Fortran order, as the fast fit's transform gives them), the results laid out the same
-    way: what the Gram matrix and SFD read, without a transposed copy. A block of features
-    at a time, so each value is read from memory once (the rest is in cache); the means
-    are summed in another order than ``_standardise``'s (the same values up to round-off)."""
-    FT, VT_from = F.T, (F if F_val is None else F_val).T  # (features, series)
-    XT, VT = np.empty((F.shape[1], len(train))), np.empty((F.shape[1], len(VT_from[0]) if val is None else len(val)))
+    """``_standardise(F[:n_train], F[n_train:] or F_val)`` for features laid out a feature
+    per row (Fortran order, as the fast fit's transform gives them), the results laid out
+    the same way: what the Gram matrix and SFD read, without a transposed copy. The
+    training series come first, so each feature's training values are one run of memory.
+    A block of features at a time, so each value is read from memory once (the rest is
+    in cache); the means are summed in another order than ``_standardise``'s (the same
+    values up to round-off)."""
+    FT = F.T  # (features, series)
+    VT_from = FT[:, n_train:] if F_val is None else F_val.T
+    XT, VT = np.empty((F.shape[1], n_train)), np.empty(VT_from.shape)
     for first in range(0, len(FT), block):
         rows = slice(first, first + block)
         t, v = XT[rows], VT[rows]
-        np.take(FT[rows], train, axis=1, out=t, mode="clip")  # clip: no checks, the indices are the split's
-        if val is None:
-            v[:] = VT_from[rows]
-        else:
-            np.take(VT_from[rows], val, axis=1, out=v, mode="clip")
+        t[:] = FT[rows, :n_train]
+        v[:] = VT_from[rows]
         mean = t.mean(axis=1)[:, None]
         t -= mean
         scale = np.sqrt(np.einsum("ij,ij->i", t, t) / t.shape[1])
@@ -120,18 +120,22 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         y = np.asarray(y)
         self.classes_, codes = np.unique(y, return_inverse=True)
         started = time.perf_counter()
-        F = self._fit_transform(X)
+        train, val, self.held_out_templates_ = self._validation_split(codes, groups)
+        # the features of the training series, then of the validation series: each split one run of rows
+        order = np.concatenate([train, val])
+        F = self._fit_transform(X, order)
+        codes, groups = codes[order], None if groups is None else np.asarray(groups)[order]
         self.timings_ = {"transform_s": time.perf_counter() - started}
 
         t0 = time.perf_counter()
-        train, Ft, Fv, codes_val = self._standardised_split(F, codes, groups, validation)
-        gram, covariance = self._fit_full_alpha(Ft, codes[train])
+        Ft, Fv, codes_val = self._standardised_split(F, codes, len(train), groups, validation)
+        gram, covariance = self._fit_full_alpha(Ft, codes[: len(train)])
         self.timings_["alpha_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
         self.sfd_ = sfd(
             Ft,
-            codes[train],
+            codes[: len(train)],
             Fv,
             codes_val,
             self.full_alpha_,
@@ -147,38 +151,38 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
         self.timings_["sfd_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        self._refit(F, codes)
+        self._refit(F, codes, np.argsort(order))
         self.timings_["refit_s"] = time.perf_counter() - t0
         self.timings_["fit_s"] = time.perf_counter() - started
         return self
 
-    def _fit_transform(self, X: np.ndarray) -> np.ndarray:
-        """The transform fitted on ``X`` (``transform_``), and the features of ``X``."""
+    def _fit_transform(self, X: np.ndarray, order: np.ndarray) -> np.ndarray:
+        """The transform fitted on ``X`` (``transform_``), and the features of ``X[order]``
+        (the fit draws its random examples from ``X`` in the caller's order)."""
         transform = make_transform(self.transform, self.num_kernels, self.random_state, self.n_jobs)
         transform.fit(X)
         self.transform_ = transform.parameters if self.transform == "minirocket" else transform
-        return self._features(X, order="F")
+        return self._features(X[order], order="F")
 
     def _standardised_split(
-        self, F: np.ndarray, codes: np.ndarray, groups, validation
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(training rows, their features and the validation features, both standardised by
-        the training rows, the validation codes); sets ``held_out_templates_`` and the
+        self, F: np.ndarray, codes: np.ndarray, n_train: int, groups, validation
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(the training features, the first ``n_train`` rows of F, and the validation
+        features, both standardised by the training rows, the validation codes); sets the
         ``trade_off_`` SFD uses (see ``fit``)."""
-        train, val, self.held_out_templates_ = self._validation_split(codes, groups)
         self.trade_off_ = self.trade_off if self.held_out_templates_ or groups is None else 0.0
-        Fval, codes_val = None, codes[val]
+        Fval, codes_val = None, codes[n_train:]
         if validation is not None and self.held_out_templates_:
-            X_val, y_val = validation(np.unique(np.asarray(groups)[val]))
+            X_val, y_val = validation(np.unique(groups[n_train:]))
             Fval, codes_val = (
                 self._features(np.asarray(X_val, dtype=np.float64), order="F"),
                 np.searchsorted(self.classes_, np.asarray(y_val)),
             )
         if self.implementation == "fast" and F.flags.f_contiguous:  # our MINIROCKET's layout for the fit
-            Ft, Fv = _standardise_by_feature(F, train, val if Fval is None else None, Fval)
+            Ft, Fv = _standardise_by_feature(F, n_train, Fval)
         else:
-            Ft, Fv = _standardise(F[train], F[val] if Fval is None else Fval)
-        return train, Ft, Fv, codes_val
+            Ft, Fv = _standardise(F[:n_train].copy(), F[n_train:].copy() if Fval is None else Fval)  # in place
+        return Ft, Fv, codes_val
 
     def _fit_full_alpha(self, Ft: np.ndarray, codes: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
         """``full_alpha_``, the ridge alpha on all standardised features ``Ft`` by leave-one-out
@@ -191,10 +195,11 @@ class DetachRocketClassifier(ClassifierMixin, BaseEstimator):
             self.full_alpha_ = float(RidgeClassifierCV(alphas=ALPHAS).fit(Ft, codes).alpha_)
         return gram, covariance
 
-    def _refit(self, F: np.ndarray, codes: np.ndarray) -> None:
+    def _refit(self, F: np.ndarray, codes: np.ndarray, rows: np.ndarray) -> None:
         """The scaler and the ridge classifier (LOOCV alpha) refitted on every series with
-        only the kept features."""
-        kept = np.ascontiguousarray(F[:, self.feature_mask_])  # rows of series, whatever the layout of F
+        only the kept features; ``rows`` puts F's rows back in the order the series came in."""
+        codes = codes[rows]
+        kept = np.ascontiguousarray(F[:, self.feature_mask_][rows])  # rows of series, whatever the layout of F
         self.mean_, self.scale_ = kept.mean(axis=0), kept.std(axis=0)
         self.scale_[self.scale_ == 0] = 1.0
         kept = (kept - self.mean_) / self.scale_
