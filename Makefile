@@ -32,11 +32,17 @@ run: install  ## simulate the default and the held-out plan, materialise every a
 	$(BIN)/skillbank simulate --plan heldout
 	$(BIN)/skillbank run
 
+# two workers, a test file each at a time (a file's tests share its fixtures and run in order),
+# in the order tests/conftest.py gives them (the longest first), not re-sorted by size: run
+# one after another the tests left the CPU idle more than half the time, waiting on dagster
+# dev's daemon and the runs it launches
+PYTEST := $(BIN)/python -m pytest -n 2 --dist loadfile --no-loadscope-reorder
+
 test: install  ## the whole test suite
-	$(BIN)/python -m pytest
+	$(PYTEST)
 
 test-fast: install  ## the inner loop: every test not marked slow
-	$(BIN)/python -m pytest -m "not slow"
+	$(PYTEST) -m "not slow"
 
 lint: install  ## formatting, lint, the layering contracts and the types (.ci/run runs it before make test)
 	$(BIN)/ruff format --check .

@@ -32,6 +32,19 @@ recordings:
   - {demonstrators: [novice], tasks: [flow], repeats: 1, size_scale: 0.7}
 """
 
+# the files of the real `dagster dev` stories: the longest by far (its daemon's ticks and
+# launched runs), so they go first
+LONGEST = ("test_dagster_dev.py", "test_review_loop.py")
+
+
+def pytest_collection_modifyitems(items):
+    """The longest files first, then those with a slow test, then the rest, each file's
+    tests together and in their order: `make test`'s two workers take a file at a time, and
+    a long file taken last would run alone at the end while the other worker idles."""
+    slow = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: 0 if item.path.name in LONGEST else 1 if item.path in slow else 2)
+
+
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 NO_BROWSER = "needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)"
 
